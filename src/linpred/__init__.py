@@ -1,0 +1,35 @@
+"""linpred: predictor feedback for systems whose inputs arrive after distinct delays.
+
+The plant is ``X'(t) = A X(t) + sum_i b_i U_i(t - D_i)``, one delay per input
+channel. linpred builds the explicit predictor laws of Bekiaris-Liberis and
+Krstic (``U_i = k_i^T P_i`` with ``P_i(t) = X(t + D_i)``), runs them exactly
+in sampled data, and compares them against the same gains applied without
+compensation. Conventions: ``u = K x``; channels in the user's order; time
+series indexed ``(signal, time)``.
+"""
+
+from .controllers import NominalFeedback, PredictorFeedback
+from .errors import DesignInfeasibleError, NotStabilizableError, UnstableGainWarning
+from .gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
+from .history import InputHistory
+from .result import SimulationResult
+from .simulate import simulate
+from .system import DelaySystem
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DelaySystem",
+    "InputHistory",
+    "PredictorFeedback",
+    "NominalFeedback",
+    "SimulationResult",
+    "simulate",
+    "is_stabilizable",
+    "uncontrollable_modes",
+    "place_gain",
+    "lqr_gain",
+    "NotStabilizableError",
+    "DesignInfeasibleError",
+    "UnstableGainWarning",
+]

@@ -1,0 +1,49 @@
+"""Time grids, delays measured in samples, and exact zero-order-hold flows."""
+
+import numpy as np
+from scipy.linalg import expm
+
+#: Relative distance to an integer below which a ratio counts as that integer.
+SNAP = 1e-9
+
+
+def snap(ratio):
+    """Round ratios that are within `SNAP` (relative) of an integer onto it."""
+    ratio = np.asarray(ratio, dtype=float)
+    nearest = np.round(ratio)
+    return np.where(np.abs(ratio - nearest) <= SNAP * np.maximum(1.0, np.abs(nearest)), nearest, ratio)
+
+
+def delay_in_samples(delays, dt):
+    """Delays in units of `dt`: ``(tau, whole, frac)`` with ``tau = whole + frac``, ``0 <= frac < 1``.
+
+    A delay within `SNAP` (relative) of a whole number of samples is taken
+    as exactly that many, so that ``0.3 / 1e-3`` counts as 300 samples.
+    """
+    tau = snap(np.asarray(delays, dtype=float) / dt)
+    whole = np.floor(tau).astype(int)
+    return tau, whole, tau - whole
+
+
+def history_lags(delays, dt):
+    """Number of past held samples each channel can reach: ``ceil(D_i / dt)``."""
+    return np.ceil(delay_in_samples(delays, dt)[0]).astype(int)
+
+
+def sample_count(T, dt):
+    """Number of steps ``N`` of a run over ``[0, T]``: the last sample is at or before `T`."""
+    return int(np.floor(snap(T / dt)))
+
+
+def flow(M, B, tau):
+    """Exact flow of ``p' = M p + B v`` over a time `tau` with constant ``v``.
+
+    Returns ``(e^{M tau}, integral_0^tau e^{M s} ds B)`` from one matrix
+    exponential of the block matrix ``[[M, B], [0, 0]] tau``.
+    """
+    n, k = B.shape
+    block = np.zeros((n + k, n + k))
+    block[:n, :n] = M
+    block[:n, n:] = B
+    E = expm(block * tau)
+    return E[:n, :n], E[:n, n:]

@@ -1,0 +1,307 @@
+"""Sampled-data controllers: the predictor feedback and the uncompensated law.
+
+Both are linear in the sampled data: ``u_k = kernel @ [x_k; u_{k-1}; ...;
+u_{k-L}]`` with a kernel computed once at construction. A step is one
+matrix-vector product on an :class:`~linpred.InputHistory`; no matrix
+exponential or quadrature runs in the time loop.
+"""
+
+import warnings
+
+import numpy as np
+
+from . import _kernels
+from ._sampling import delay_in_samples, flow
+from ._validation import positive_scalar, read_only, real_array
+from .errors import UnstableGainWarning
+from .history import InputHistory
+from .system import DelaySystem
+
+__all__ = ["PredictorFeedback", "NominalFeedback", "initial_history"]
+
+METHODS = ("discrete", "continuous")
+
+
+def check_gain(K, n, m, name="K"):
+    """Return `K` as a finite ``(m, n)`` array (``u = K x``)."""
+    return real_array(K, name, (m, n), fix=f"linpred uses u = K x: one row per input ({m}) and one column "
+                                           f"per state ({n}). If K came from control.place or control.lqr, "
+                                           "use -K or linpred.place_gain / linpred.lqr_gain.")
+
+
+def initial_history(u_history, m, dt, length):
+    """Held input samples before ``t = 0``, shape ``(m, length)``, chronological.
+
+    Parameters
+    ----------
+    u_history : None or sequence of length m
+        Per channel a constant, or a callable ``theta -> U_i(theta)``. A
+        callable is sampled at ``theta = -l dt`` (``l = 1..length``) and held
+        for one sample, as the controller would have produced it. None means
+        zero history.
+    m : int
+        Number of channels.
+    dt : float
+        Sample period.
+    length : int
+        Number of past samples.
+
+    Returns
+    -------
+    numpy.ndarray, shape (m, length)
+        Column ``-1`` is ``u_{-1}``, held on ``[-dt, 0)``.
+    """
+    past = np.zeros((m, length))
+    if u_history is None:
+        return past
+    if callable(u_history) or np.ndim(u_history) != 1 or len(u_history) != m:
+        found = "a callable" if callable(u_history) else f"shape {np.shape(u_history)}"
+        raise ValueError(f"`u_history` must hold one entry per input channel, {m} in all; found {found}. "
+                         "Give a list with a constant or a callable theta -> U_i(theta) per channel.")
+    thetas = -dt * np.arange(length, 0, -1)
+    for i, entry in enumerate(u_history):
+        if callable(entry):
+            for column, theta in enumerate(thetas):
+                value = np.asarray(entry(theta), dtype=float)
+                if value.size != 1:
+                    raise ValueError(f"`u_history[{i}]` must return one number U_{i}(theta); at theta={theta:g} "
+                                     f"it returned shape {value.shape}.")
+                past[i, column] = value.item()
+        else:
+            try:
+                past[i] = float(entry)
+            except (TypeError, ValueError):
+                raise TypeError(f"`u_history[{i}]` must be a number or a callable theta -> U_{i}(theta); "
+                                f"found {type(entry).__name__}.") from None
+    if not np.all(np.isfinite(past)):
+        i, column = np.argwhere(~np.isfinite(past))[0]
+        raise ValueError(f"`u_history[{i}]` must be finite; found {past[i, column]} at theta={thetas[column]:g}.")
+    return past
+
+
+class _LinearFeedback:
+    """Shared machinery of controllers of the form ``u_k = kernel @ [x_k; u_{k-1}; ...]``."""
+
+    def __init__(self, kernel, n, m, length, dt, prediction_kernel=None):
+        self.n, self.m, self.history_length, self.dt = n, m, length, dt
+        self.kernel = read_only(kernel)
+        self.prediction_kernel = None if prediction_kernel is None else read_only(prediction_kernel)
+        self._width = n + length * m
+
+    @property
+    def predicts(self):
+        """Whether the controller computes predictions."""
+        return self.prediction_kernel is not None
+
+    @property
+    def state_gain(self):
+        """``Kx``, shape (m, n): the weight of the current state."""
+        return self.kernel[:, :self.n]
+
+    @property
+    def history_gain(self):
+        """``Kz``, shape (m, L, m): ``history_gain[i, l - 1, j]`` weighs ``u_{k-l, j}`` in ``u_{k, i}``."""
+        return self.kernel[:, self.n:].reshape(self.m, self.history_length, self.m)
+
+    def new_history(self, u_history=None):
+        """An :class:`InputHistory` sized for this controller, loaded with `u_history`.
+
+        See :func:`initial_history` for the accepted forms of `u_history`.
+        """
+        history = InputHistory(self.m, self.history_length, state_size=self.n)
+        if self.history_length:
+            history.fill(initial_history(u_history, self.m, self.dt, self.history_length))
+        return history
+
+    def _data(self, x, history):
+        # Light checks only: this runs once per sample in a real-time loop.
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.n,):
+            raise ValueError(f"`x` must have shape ({self.n},); found {x.shape}.")
+        if not isinstance(history, InputHistory) or history.m != self.m or history.state_size != self.n \
+                or history.length < self.history_length:
+            raise ValueError(f"`history` must be an InputHistory with m={self.m}, length >= {self.history_length} "
+                             f"and state_size={self.n}; found {history!r}. Create it with new_history().")
+        data = history.stacked(x)
+        return data if data.size == self._width else data[:self._width]
+
+    def control(self, x, history):
+        """The input ``u_k`` for the state `x` and the held inputs in `history`.
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+            Measured state ``x_k``.
+        history : InputHistory
+            Inputs ``u_{k-1}, ...``; push ``u_k`` into it after applying it.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m,)
+        """
+        return self.kernel @ self._data(x, history)
+
+    def step(self, x, history):
+        """One sample of the loop: compute ``u_k``, push it into `history`, return it.
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+            Measured state ``x_k``.
+        history : InputHistory
+            Inputs ``u_{k-1}, ...`` (see :meth:`new_history`); updated in place.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m,)
+
+        Examples
+        --------
+        >>> import linpred
+        >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+        >>> ctrl = linpred.PredictorFeedback(sys, [[-1.0]], dt=0.1)
+        >>> history = ctrl.new_history()
+        >>> ctrl.step([1.0], history)
+        array([-1.])
+        >>> history.lag(1)
+        array([-1.])
+        """
+        u = self.kernel @ self._data(x, history)
+        history.push(u)
+        return u
+
+
+class PredictorFeedback(_LinearFeedback):
+    """Predictor feedback ``U_i = k_i^T P_i`` with ``P_i(t) = X(t + D_i)``, sampled every `dt`.
+
+    Parameters
+    ----------
+    sys : DelaySystem
+        The model the predictor is built on.
+    K : array_like, shape (m, n)
+        Nominal gain, ``u = K x`` (row ``i`` is ``k_i^T``).
+    dt : float
+        Sample period; inputs are held constant between samples.
+    method : {"discrete", "continuous"}, optional
+        ``"discrete"`` (default): the exact sampled-data predictor, chain
+        ``F_l = F + sum_{j<=l} G_j k_j^T`` of the discretized plant; in closed
+        loop ``P_i(t_k) = x_{k+d_i}`` exactly and after ``d_m`` samples the
+        loop is ``x_{k+1} = (F + G K) x_k``. Needs delays that are whole
+        multiples of `dt`. ``"continuous"``: the paper's law (chain
+        ``A_l = A + sum_{j<=l} b_j k_j^T``, products ``Phi``), evaluated
+        exactly on the held history; ``P_1(t_k) = X(t_k + D_1)`` exactly, and
+        the loop approaches the continuous ideal as ``O(dt)``. Any delays.
+
+    Attributes
+    ----------
+    chain : tuple of numpy.ndarray
+        ``A_0, ..., A_m`` (continuous) or ``F_0, ..., F_m`` (discrete), in
+        ascending-delay order (``sys.order``).
+    transition : numpy.ndarray, shape (m, n, n)
+        ``Phi(D_i, 0)`` per channel in the user's order: the weight of the
+        current state in ``P_i``.
+    kernel : numpy.ndarray, shape (m, n + L m)
+        ``u_k = kernel @ [x_k; u_{k-1}; ...; u_{k-L}]``.
+    prediction_kernel : numpy.ndarray, shape (m, n, n + L m)
+        ``P_i(t_k) = prediction_kernel[i] @ [x_k; u_{k-1}; ...]``.
+    history_length : int
+        ``L``, the number of past samples read.
+
+    Warns
+    -----
+    UnstableGainWarning
+        If ``A + B K`` is not Hurwitz (comparing unstable designs is allowed).
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> sys = linpred.DelaySystem([[0, 1], [0, 0]], np.eye(2), [0.2, 0.5])
+    >>> K = linpred.place_gain(sys, [-1, -2])
+    >>> ctrl = linpred.PredictorFeedback(sys, K, dt=0.1)
+    >>> ctrl.history_length, len(ctrl.chain)
+    (5, 3)
+    >>> history = ctrl.new_history()
+    >>> u = ctrl.control([1.0, 0.0], history)
+    >>> np.allclose(u, np.einsum("ij,ij->i", K, ctrl.predict([1.0, 0.0], history)))
+    True
+    """
+
+    def __init__(self, sys, K, dt, *, method="discrete"):
+        if not isinstance(sys, DelaySystem):
+            raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}. "
+                            "Build one with DelaySystem(A, B, delays) or DelaySystem.from_statespace(sys, delays).")
+        if method not in METHODS:
+            raise ValueError(f"`method` must be one of {METHODS}; found {method!r}.")
+        dt = positive_scalar(dt, "dt")
+        K = check_gain(K, sys.n, sys.m)
+        warn_if_not_hurwitz(sys.A + sys.B @ K, stacklevel=3)
+        tau, whole, frac = delay_in_samples(sys.delays, dt)
+        if method == "discrete":
+            if np.any(frac > 0):
+                i = int(np.flatnonzero(frac > 0)[0])
+                raise ValueError(
+                    f"method='discrete' needs delays that are whole multiples of `dt`; delay {i} is "
+                    f"{sys.delays[i]:g} = {tau[i]:.6g} samples of dt={dt:g}. Use method='continuous', "
+                    "which handles any delay, or a dt that divides every delay.")
+            F, G = flow(sys.A, sys.B, dt)
+            kernels, chain = _kernels.discrete_kernel(F, G, K, whole, sys.order)
+        else:
+            kernels, chain = _kernels.continuous_kernel(sys.A, sys.B, K, tau, dt, sys.order)
+        length = (kernels.shape[2] - sys.n) // sys.m
+        super().__init__(np.einsum("in,inw->iw", K, kernels), sys.n, sys.m, length, dt, kernels)
+        self.system, self.gain, self.method = sys, read_only(K), method
+        self.chain = tuple(read_only(M) for M in chain)
+        self.transition = read_only(kernels[:, :, :sys.n].copy())
+
+    def predict(self, x, history):
+        """Predictions ``P_i(t_k)`` of the state ``D_i`` ahead, shape (m, n), user's channel order.
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+            Measured state ``x_k``.
+        history : InputHistory
+            Inputs ``u_{k-1}, u_{k-2}, ...``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m, n)
+            Row ``i`` is ``P_i(t_k)``.
+        """
+        return self.prediction_kernel @ self._data(x, history)
+
+    def __repr__(self):
+        return f"PredictorFeedback({self.system!r}, dt={self.dt:g}, method={self.method!r})"
+
+
+class NominalFeedback(_LinearFeedback):
+    """The uncompensated law ``u(t_k) = K x(t_k)``: the gain applied as if there were no delay.
+
+    Parameters
+    ----------
+    K : array_like, shape (m, n)
+        Gain, ``u = K x``.
+
+    Examples
+    --------
+    >>> import linpred
+    >>> ctrl = linpred.NominalFeedback([[-1.0, -2.0]])
+    >>> ctrl.control([1.0, 1.0], ctrl.new_history())
+    array([-3.])
+    """
+
+    def __init__(self, K):
+        K = real_array(K, "K", (None, None), fix="linpred uses u = K x with K of shape (m, n).")
+        super().__init__(K, K.shape[1], K.shape[0], 0, None)
+        self.gain = self.kernel
+
+    def __repr__(self):
+        return f"NominalFeedback(m={self.m}, n={self.n})"
+
+
+def warn_if_not_hurwitz(closed_loop, stacklevel=2):
+    """Warn with :class:`UnstableGainWarning` when `closed_loop` has an eigenvalue with ``Re >= 0``."""
+    abscissa = np.linalg.eigvals(closed_loop).real.max()
+    if abscissa >= 0:
+        warnings.warn(f"A + B K is not Hurwitz (spectral abscissa {abscissa:.4g} >= 0): even a perfect "
+                      "predictor will not stabilize this loop.", UnstableGainWarning, stacklevel=stacklevel + 1)

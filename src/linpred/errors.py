@@ -1,0 +1,39 @@
+"""Exceptions and warnings raised by linpred.
+
+Every error is a subclass of the built-in exception a caller would catch
+anyway (dimension and value problems are :class:`ValueError`), so
+``except ValueError`` keeps working; the subclasses let a caller tell the
+reasons apart.
+"""
+
+__all__ = [
+    "NotStabilizableError",
+    "DesignInfeasibleError",
+    "UnstableGainWarning",
+]
+
+
+class NotStabilizableError(ValueError):
+    """The pair ``(A, B)`` has modes that no gain can move.
+
+    Attributes
+    ----------
+    eigenvalues : numpy.ndarray
+        The eigenvalues of ``A`` that fail the PBH rank test.
+    """
+
+    def __init__(self, message, eigenvalues):
+        super().__init__(message)
+        self.eigenvalues = eigenvalues
+
+
+class DesignInfeasibleError(ValueError):
+    """A convex gain-design or certificate problem has no solution."""
+
+
+class UnstableGainWarning(UserWarning):
+    """A gain leaves ``A + B K`` without a stability margin.
+
+    A warning rather than an error: comparing unstable designs is a
+    legitimate study.
+    """

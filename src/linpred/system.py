@@ -1,0 +1,145 @@
+"""The plant: ``X'(t) = A X(t) + sum_i b_i U_i(t - D_i)``."""
+
+import numpy as np
+
+from ._validation import read_only, real_array
+
+__all__ = ["DelaySystem"]
+
+
+def check_delays(delays, m, name="delays"):
+    """Return `delays` as a read-only float array of length `m`, each finite and >= 0."""
+    array = np.atleast_1d(np.asarray(delays))
+    if array.dtype.kind not in "biuf":
+        raise TypeError(f"`{name}` must be real numbers; found {delays!r}.")
+    if array.ndim != 1 or array.shape[0] != m:
+        raise ValueError(
+            f"`{name}` must hold one delay per input channel, {m} in all; found shape {array.shape}. "
+            f"Give a sequence of {m} nonnegative numbers in the order of the columns of B."
+        )
+    delays = array.astype(float)
+    bad = ~np.isfinite(delays) | (delays < 0)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"`{name}` must be finite and >= 0; found {delays[i]} for channel {i}. "
+            "A delay is the time an input takes to reach the plant."
+        )
+    return read_only(delays)
+
+
+def check_plant_matrices(A, B):
+    """Return ``A`` (n, n) and ``B`` (n, m) as finite float arrays, or raise naming the culprit."""
+    n = np.shape(A)[0] if np.ndim(A) == 2 else None
+    A = real_array(A, "A", (n, n), fix="The state matrix must be square, n x n.")
+    B = real_array(B, "B", (A.shape[0], None),
+                   fix="B needs one row per state and one column per input; "
+                       "for a single input use B.reshape(-1, 1).")
+    if B.shape[1] == 0:
+        raise ValueError(f"`B` must have at least one column (one input channel); found shape {B.shape}.")
+    return A, B
+
+
+class DelaySystem:
+    """A linear plant whose input channels arrive after distinct delays.
+
+    ``X'(t) = A X(t) + sum_i b_i U_i(t - D_i)``, where ``b_i`` is column ``i``
+    of ``B`` and ``D_i = delays[i]``. Instances are immutable; the matrices
+    are read-only copies.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix, one column per channel.
+    delays : sequence of float, length m
+        Delay of each channel, in the order of the columns of `B`. Zero is
+        allowed (an undelayed input), as are equal delays.
+
+    Attributes
+    ----------
+    A, B : numpy.ndarray
+    delays : numpy.ndarray, shape (m,)
+        In the user's channel order.
+    order : numpy.ndarray of int, shape (m,)
+        Stable permutation that sorts the channels by ascending delay:
+        ``delays[order]`` is nondecreasing and equal delays keep their order.
+    n, m : int
+        Numbers of states and inputs.
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[0, 1], [0, 0]], [[0, 1], [1, 0]], [0.7, 0.2])
+    >>> sys.n, sys.m
+    (2, 2)
+    >>> sys.order
+    array([1, 0])
+    """
+
+    __slots__ = ("_A", "_B", "_delays", "_order")
+
+    def __init__(self, A, B, delays):
+        A, B = check_plant_matrices(A, B)
+        self._A = read_only(A)
+        self._B = read_only(B)
+        self._delays = check_delays(delays, B.shape[1])
+        self._order = read_only(np.argsort(self._delays, kind="stable"))
+
+    @classmethod
+    def from_statespace(cls, sys, delays):
+        """Build from a continuous-time :class:`control.StateSpace`.
+
+        Only ``sys.A`` and ``sys.B`` are used: predictor feedback is state
+        feedback.
+
+        Parameters
+        ----------
+        sys : control.StateSpace
+            Continuous-time system (``sys.dt`` equal to 0 or None).
+        delays : sequence of float
+            One delay per input of `sys`.
+
+        Returns
+        -------
+        DelaySystem
+
+        Examples
+        --------
+        >>> import control, linpred
+        >>> plant = control.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], [[0]])
+        >>> linpred.DelaySystem.from_statespace(plant, [0.5]).delays
+        array([0.5])
+        """
+        import control
+
+        if not isinstance(sys, control.StateSpace):
+            raise TypeError(f"`sys` must be a control.StateSpace; found {type(sys).__name__}. "
+                            "Convert with control.ss(sys) or pass A and B to DelaySystem.")
+        if sys.dt not in (0, None):
+            raise ValueError(f"`sys` must be continuous-time; found a discrete-time system with dt={sys.dt}. "
+                             "linpred samples the continuous plant itself: pass the continuous model.")
+        return cls(sys.A, sys.B, delays)
+
+    A = property(lambda self: self._A, doc="State matrix, shape (n, n).")
+    B = property(lambda self: self._B, doc="Input matrix, shape (n, m).")
+    delays = property(lambda self: self._delays, doc="Channel delays in the user's order, shape (m,).")
+    order = property(lambda self: self._order, doc="Stable permutation sorting channels by delay.")
+    n = property(lambda self: self._A.shape[0], doc="Number of states.")
+    m = property(lambda self: self._B.shape[1], doc="Number of input channels.")
+
+    def with_delays(self, delays):
+        """Return the same plant with other delays.
+
+        Examples
+        --------
+        >>> import linpred
+        >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [1.0])
+        >>> sys.with_delays([2.0]).delays
+        array([2.])
+        """
+        return DelaySystem(self._A, self._B, delays)
+
+    def __repr__(self):
+        return f"DelaySystem(n={self.n}, m={self.m}, delays={self._delays.tolist()})"
