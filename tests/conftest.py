@@ -1,5 +1,9 @@
 """Shared fixtures: seeded random plants with stabilizing gains."""
 
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")  # headless plots everywhere in the suite
+
 import numpy as np
 import pytest
 

@@ -167,7 +167,7 @@ def place_gain(*args):
     >>> import numpy as np, linpred
     >>> A, B = [[0, 1], [0, 0]], [[0], [1]]
     >>> K = linpred.place_gain(A, B, [-1, -2])
-    >>> np.sort(np.linalg.eigvals(np.array(A) + np.array(B) @ K).real)
+    >>> np.sort(np.linalg.eigvals(np.array(A) + np.array(B) @ K).real).round(8)
     array([-2., -1.])
     """
     import control
@@ -223,8 +223,8 @@ def lqr_gain(*args):
     Examples
     --------
     >>> import numpy as np, linpred
-    >>> K = linpred.lqr_gain([[0.0]], [[1.0]], [[1.0]], [[1.0]])
-    >>> K
+    >>> K = linpred.lqr_gain([[0.0]], [[1.0]], [[1.0]], [[1.0]])  # Riccati: S = 1, K = -R^-1 B' S
+    >>> K.round(8)
     array([[-1.]])
     """
     import control

@@ -12,7 +12,10 @@ STATUSES = ("success", "diverged")
 class SimulationResult:
     """One closed-loop run; every array is read-only and indexed ``(signal, time)``.
 
-    Attributes
+    Built by the simulators; each parameter is kept as an attribute of the
+    same name.
+
+    Parameters
     ----------
     t : numpy.ndarray, shape (N + 1,)
         Sample times ``t_k = k dt``.
@@ -24,10 +27,12 @@ class SimulationResult:
     u_past : numpy.ndarray, shape (m, L)
         Held inputs before ``t = 0``, chronological: column ``-1`` is held on
         ``[-dt, 0)``. Enough columns to cover the plant's longest delay.
-    predictions : numpy.ndarray, shape (m, n, N + 1), or None
+    predictions : numpy.ndarray, shape (m, n, N + 1), callable or None
         ``predictions[i, :, k] = P_i(t_k)`` when the controller predicts, else
-        None. For the linear controllers it is computed on first access from
-        the recorded data, with the same linear map the controller applied.
+        None. A callable is evaluated on first access: the linear simulator
+        recomputes the predictions from the recorded data with the same
+        linear map the controller applied, so a run costs nothing extra
+        unless they are read.
     dt : float
         Sample period.
     delays : numpy.ndarray, shape (m,)
@@ -38,6 +43,18 @@ class SimulationResult:
         at the last finite sample.
     message : str
         Human-readable account of `status`.
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, [[-1.0]], 0.1), [1.0], T=0.3, dt=0.1)
+    >>> run.t
+    array([0. , 0.1, 0.2, 0.3])
+    >>> bool(run.predictions[0, 0, 0] == run.x[0, 2])  # P(0) = x(D)
+    True
+    >>> run.status
+    'success'
     """
 
     def __init__(self, t, x, u, *, dt, delays, u_past, predictions=None, status="success", message=""):

@@ -1,0 +1,124 @@
+"""The zero-order-hold simulator: exact between samples, any delay, plant separate from the model."""
+
+import control
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import linpred
+from conftest import random_plant
+from linpred._sampling import flow
+
+
+def replay(sys, run, fine):
+    """Independent replay: integrate the plant at a step `fine` that divides dt and every delay.
+
+    Each fine step sees constant delayed inputs U_i(t - D_i) looked up from the
+    recorded samples, so the replay needs no step splitting at all.
+    """
+    dt = run.dt
+    ratio = int(round(dt / fine))
+    past = run.u_past
+    record = np.hstack([past, run.u])  # column past.shape[1] + k is u_k
+
+    def held(i, theta):
+        return record[i, int(np.floor(theta / dt + 1e-9)) + past.shape[1]]
+
+    F, G = flow(sys.A, sys.B, fine)
+    x = run.x[:, 0].copy()
+    states = [x.copy()]
+    for j in range((run.t.size - 1) * ratio):
+        t = j * fine
+        v = np.array([held(i, t - sys.delays[i]) for i in range(sys.m)])
+        x = F @ x + G @ v
+        if (j + 1) % ratio == 0:
+            states.append(x.copy())
+    return np.array(states).T
+
+
+@pytest.mark.parametrize("delays", [[0.035, 0.0725], [0.0025, 0.05], [0.0, 0.0475]],
+                         ids=["both-fractional", "sub-sample", "zero-and-fractional"])
+def test_fractional_delays_are_exact(delays, rng):
+    """A delay off the grid gives the trajectory of an exact replay of the held inputs at a finer step."""
+    sys, K = random_plant(rng, 3, delays)
+    ctrl = linpred.PredictorFeedback(sys, K, 0.01, method="continuous")
+    run = linpred.simulate(sys, ctrl, rng.standard_normal(3), 1.0, 0.01,
+                           u_history=[0.5, lambda theta: np.sin(40 * theta)])
+    np.testing.assert_allclose(run.x, replay(sys, run, 0.0025), rtol=1e-11, atol=1e-12 * np.abs(run.x).max())
+
+
+def test_controller_model_and_plant_are_separate(rng):
+    """A controller built for one model drives a plant with other matrices and delays."""
+    model, K = random_plant(rng, 3, [0.05, 0.1])
+    plant = linpred.DelaySystem(model.A * 1.1, model.B, [0.07, 0.125])  # longer delays, one fractional
+    ctrl = linpred.PredictorFeedback(model, K, 0.01)
+    run = linpred.simulate(plant, ctrl, rng.standard_normal(3), 1.0, 0.01, u_history=[1.0, -1.0])
+    np.testing.assert_allclose(run.x, replay(plant, run, 0.0025), rtol=1e-11, atol=1e-12)
+    # The inputs are the controller's law applied to the recorded data.
+    history = ctrl.new_history(u_history=[1.0, -1.0])
+    for k in range(run.t.size):
+        np.testing.assert_allclose(ctrl.step(run.x[:, k], history), run.u[:, k], rtol=1e-12, atol=1e-14)
+    assert run.u_past.shape == (2, 13)  # the plant reaches back ceil(0.125 / 0.01) samples
+
+
+def test_zero_gain_is_the_open_loop_closed_form(rng):
+    A = rng.standard_normal((3, 3))
+    sys = linpred.DelaySystem(A, rng.standard_normal((3, 2)), [0.3, 0.0])
+    x0 = rng.standard_normal(3)
+    run = linpred.simulate(sys, linpred.NominalFeedback(np.zeros((2, 3))), x0, 2.0, 0.05)
+    expected = np.array([expm(A * t) @ x0 for t in run.t]).T
+    np.testing.assert_allclose(run.x, expected, rtol=1e-10, atol=1e-12)
+
+
+def test_constant_history_acts_until_the_delay_elapses():
+    """x' = u(t - D) with u = 0 from t = 0 and u = c before: x grows by c D, then stays."""
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.45])
+    run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], 1.0, 0.1, u_history=[2.0])
+    expected = 1.0 + 2.0 * np.minimum(run.t, 0.45)
+    np.testing.assert_allclose(run.x[0], expected, rtol=1e-13)
+
+
+def test_callable_history_is_sampled_at_the_sample_instants():
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.3])
+    run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [0.0], 0.3, 0.1, u_history=[lambda th: th])
+    np.testing.assert_allclose(run.u_past, [[-0.3, -0.2, -0.1]])
+    # x(0.3) = sum of the held samples times dt.
+    np.testing.assert_allclose(run.x[0, -1], -0.06, rtol=1e-13)
+
+
+def test_result_shapes_and_timeresponse(rng):
+    sys, K = random_plant(rng, 2, [0.1, 0.2, 0.0])
+    run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.05), [1.0, 0.0], 1.02, 0.05)
+    assert run.t.shape == (21,) and run.x.shape == (2, 21) and run.u.shape == (3, 21)
+    assert run.predictions.shape == (3, 2, 21)
+    np.testing.assert_allclose(run.t[-1], 1.0)
+    response = run.to_timeresponse()
+    assert isinstance(response, control.TimeResponseData)
+    np.testing.assert_array_equal(response.states, run.x)
+    np.testing.assert_array_equal(response.inputs, run.u)
+    with pytest.raises(ValueError, match="read-only"):
+        run.x[0, 0] = 1.0
+    nominal = linpred.simulate(sys, linpred.NominalFeedback(K), [1.0, 0.0], 1.0, 0.05)
+    assert nominal.predictions is None
+
+
+def test_growing_loop_stops_with_diverged_status():
+    sys = linpred.DelaySystem([[400.0]], [[1.0]], [0.1])
+    run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], 5.0, 0.01)
+    assert run.status == "diverged" and not run.success
+    assert "floating-point range" in run.message
+    assert np.all(np.isfinite(run.x)) and run.t.size == run.x.shape[1] < 501
+    np.testing.assert_allclose(run.x[0, -1], np.exp(400.0 * run.t[-1]), rtol=1e-9)
+
+
+def test_input_history_matches_a_naive_queue(rng):
+    history = linpred.InputHistory(m=2, length=5, state_size=3)
+    queue = [np.zeros(2)] * 5
+    for _ in range(23):
+        u = rng.standard_normal(2)
+        history.push(u)
+        queue = [u] + queue[:-1]
+        x = rng.standard_normal(3)
+        np.testing.assert_array_equal(history.window(), np.array(queue))
+        np.testing.assert_array_equal(history.stacked(x), np.concatenate([x] + queue))
+        np.testing.assert_array_equal(history.lag(5), queue[4])

@@ -1,0 +1,41 @@
+"""DelaySystem: validated, immutable, channel order exposed."""
+
+import control
+import numpy as np
+import pytest
+
+import linpred
+
+
+def test_order_is_a_stable_ascending_permutation():
+    sys = linpred.DelaySystem(np.eye(2), np.ones((2, 4)), [0.5, 0.0, 0.5, 0.2])
+    np.testing.assert_array_equal(sys.order, [1, 3, 0, 2])  # ties keep the user's order
+    np.testing.assert_array_equal(sys.delays, [0.5, 0.0, 0.5, 0.2])  # user's order untouched
+    assert (sys.n, sys.m) == (2, 4)
+
+
+def test_is_immutable_and_copies_its_input():
+    A = np.eye(2)
+    sys = linpred.DelaySystem(A, np.ones((2, 1)), [0.1])
+    A[0, 0] = 5.0
+    assert sys.A[0, 0] == 1.0
+    for array in (sys.A, sys.B, sys.delays, sys.order):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 0
+    with pytest.raises(AttributeError):
+        sys.A = np.zeros((2, 2))
+
+
+def test_from_statespace_keeps_A_and_B():
+    plant = control.ss([[0.0, 1.0], [-2.0, -3.0]], [[0.0, 1.0], [1.0, 0.0]], np.eye(2), np.zeros((2, 2)))
+    sys = linpred.DelaySystem.from_statespace(plant, [0.3, 0.1])
+    np.testing.assert_array_equal(sys.A, plant.A)
+    np.testing.assert_array_equal(sys.B, plant.B)
+    np.testing.assert_array_equal(sys.order, [1, 0])
+    assert repr(sys) == "DelaySystem(n=2, m=2, delays=[0.3, 0.1])"
+
+
+def test_scalar_delay_for_a_single_input_and_with_delays():
+    sys = linpred.DelaySystem([[1.0]], [[1.0]], 0.4)
+    np.testing.assert_array_equal(sys.delays, [0.4])
+    np.testing.assert_array_equal(sys.with_delays([0.8]).delays, [0.8])
