@@ -10,11 +10,12 @@ from conftest import random_plant
 from linpred._sampling import flow
 
 
-def replay(sys, run, fine):
+def replay(sys, run, fine, every_fine_step=False):
     """Independent replay: integrate the plant at a step `fine` that divides dt and every delay.
 
     Each fine step sees constant delayed inputs U_i(t - D_i) looked up from the
-    recorded samples, so the replay needs no step splitting at all.
+    recorded samples, so the replay needs no step splitting at all. Returns the
+    states at the coarse samples, or at every fine step.
     """
     dt = run.dt
     ratio = int(round(dt / fine))
@@ -31,7 +32,7 @@ def replay(sys, run, fine):
         t = j * fine
         v = np.array([held(i, t - sys.delays[i]) for i in range(sys.m)])
         x = F @ x + G @ v
-        if (j + 1) % ratio == 0:
+        if every_fine_step or (j + 1) % ratio == 0:
             states.append(x.copy())
     return np.array(states).T
 
@@ -45,6 +46,17 @@ def test_fractional_delays_are_exact(delays, rng):
     run = linpred.simulate(sys, ctrl, rng.standard_normal(3), 1.0, 0.01,
                            u_history=[0.5, lambda theta: np.sin(40 * theta)])
     np.testing.assert_allclose(run.x, replay(sys, run, 0.0025), rtol=1e-11, atol=1e-12 * np.abs(run.x).max())
+
+
+def test_continuous_first_prediction_is_exact_off_the_grid(rng):
+    """P_1(t_k) = X(t_k + D_1) also when t_k + D_1 falls between samples."""
+    sys, K = random_plant(rng, 3, [0.0725, 0.035])
+    ctrl = linpred.PredictorFeedback(sys, K, 0.01, method="continuous")
+    run = linpred.simulate(sys, ctrl, rng.standard_normal(3), 1.0, 0.01, u_history=[0.2, -0.4])
+    fine = replay(sys, run, 0.0025, every_fine_step=True)  # x at multiples of 0.0025
+    ahead = int(round(0.035 / 0.0025))
+    samples = np.arange(0, fine.shape[1] - ahead, 4) // 4
+    np.testing.assert_allclose(run.predictions[1][:, samples], fine[:, 4 * samples + ahead], rtol=1e-9, atol=1e-12)
 
 
 def test_controller_model_and_plant_are_separate(rng):
