@@ -16,6 +16,8 @@ from .result import SimulationResult
 from .simulate import simulate
 from .system import DelaySystem
 
+from . import examples, nonlinear, plot  # plot imports matplotlib on first use
+
 __version__ = "0.1.0"
 
 __all__ = [

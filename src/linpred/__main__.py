@@ -1,7 +1,9 @@
-"""Command line: ``linpred demo`` (or ``python -m linpred demo``)."""
+"""Command line: ``linpred demo`` and ``linpred unicycle`` (or ``python -m linpred ...``)."""
 
 import argparse
+import pathlib
 import sys
+import time
 
 import numpy as np
 
@@ -26,6 +28,51 @@ def demo(args):
     return 0
 
 
+def unicycle(args):
+    """The paper's unicycle: predictor feedback vs the uncompensated laws, three figures and a table."""
+    from linpred import nonlinear as nl
+    from linpred import plot
+    from linpred.examples import unicycle as example
+
+    case = example()
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    predictor = nl.simulate(case.plant, nl.PredictorFeedback(case.plant, case.kappas, args.dt), case.x0, args.T, args.dt)
+    nominal = nl.simulate(case.plant, nl.NominalFeedback(case.kappas), case.x0, args.T, args.dt)
+    elapsed = time.perf_counter() - start
+    D1, D2 = case.delays
+    print(f"unicycle, D1 = {D1:g} s (turning rate), D2 = {D2:g} s (speed), X(0) = {case.x0.tolist()}, "
+          f"dt = {args.dt:g} s; both loops simulated in {elapsed:.2f} s")
+    print(f"{'t [s]':>7}  {'predictor |X|':>14}  {'uncompensated |X|':>18}")
+    for t in sorted({0.0, D2, 2.0, 5.0, 10.0, 15.0, args.T}):
+        if t > args.T:
+            continue
+        k = int(round(t / args.dt))
+        row = [f"{np.linalg.norm(run.x[:, k]):.3e}" if k < run.t.size else run.status for run in (predictor, nominal)]
+        print(f"{t:7.2f}  {row[0]:>14}  {row[1]:>18}")
+    for run, name in ((predictor, "predictor"), (nominal, "uncompensated")):
+        if not run.success:
+            print(f"{name}: {run.message}")
+
+    figures = {
+        "unicycle_states_predictor.png": plot.plot_states(
+            predictor, labels=case.state_labels, title=f"Unicycle under predictor feedback (D1 = {D1:g} s, D2 = {D2:g} s)"),
+        "unicycle_states_uncompensated.png": plot.plot_states(
+            nominal, labels=case.state_labels, ylim=(-4, 4),
+            title="Unicycle under the uncompensated laws (clipped at |X_i| = 4)"),
+    }
+    fig, axes = plot.subplots(2)
+    for i, ax in enumerate(axes):
+        plot.plot_inputs(predictor, ax, channels=[i], labels=[case.input_labels[i]], ylabel=f"$U_{i + 1}$",
+                         title="Control efforts of the predictor feedback" if i == 0 else None)
+    figures["unicycle_inputs_predictor.png"] = axes[0]
+    for name, ax in figures.items():
+        ax.figure.savefig(out / name, dpi=120)
+        print(f"wrote {out / name}")
+    return 0
+
+
 def main(argv=None):
     """Entry point of the ``linpred`` console script."""
     parser = argparse.ArgumentParser(prog="linpred", description="Predictor feedback for multi-delay systems.")
@@ -34,6 +81,11 @@ def main(argv=None):
     run.add_argument("--T", type=float, default=20.0, help="final time [s] (default 20)")
     run.add_argument("--dt", type=float, default=0.01, help="sample period [s] (default 0.01)")
     run.set_defaults(func=demo)
+    run = commands.add_parser("unicycle", help="reproduce the paper's unicycle figures (predictor vs uncompensated)")
+    run.add_argument("--out", default=".", help="directory for the PNG files (default: current directory)")
+    run.add_argument("--T", type=float, default=20.0, help="final time [s] (default 20)")
+    run.add_argument("--dt", type=float, default=0.01, help="sample period [s] (default 0.01)")
+    run.set_defaults(func=unicycle)
     args = parser.parse_args(argv)
     return args.func(args)
 

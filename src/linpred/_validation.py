@@ -57,6 +57,15 @@ def positive_scalar(value, name, *, allow_zero=False):
     return value
 
 
+def positive_integer(value, name):
+    """Return `value` as a positive int; booleans and non-integral numbers are refused."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"`{name}` must be a positive integer; found {value!r} of type {type(value).__name__}.")
+    if value < 1:
+        raise ValueError(f"`{name}` must be a positive integer; found {value}.")
+    return int(value)
+
+
 def read_only(array):
     """Mark `array` read-only and return it."""
     array.flags.writeable = False

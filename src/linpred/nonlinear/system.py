@@ -1,0 +1,155 @@
+"""The nonlinear plant ``X'(t) = f(t, X(t), U_1(t - D_1), ..., U_m(t - D_m))``."""
+
+import numpy as np
+
+from .._validation import positive_integer
+from ..system import check_delays
+
+__all__ = ["NonlinearDelaySystem"]
+
+
+def format_values(values):
+    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
+
+
+def check_returned(value, name, shape, call):
+    """Return what a user function returned as a finite float array of `shape`, or raise naming it.
+
+    Parameters
+    ----------
+    value : object
+        The returned value.
+    name : str
+        The function as the user knows it (``"f"``, ``"kappas[1]"``).
+    shape : tuple of int
+        Expected shape: ``(n,)`` for a vector field, ``()`` for a law.
+    call : str
+        The call that produced `value`, quoted in the message.
+    """
+    expected = "one number" if shape == () else f"a sequence of {shape[0]} numbers"
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"`{name}` must return {expected}; {call} returned {type(value).__name__} ({exc}).") from None
+    if array.dtype.kind not in "biuf":
+        raise TypeError(f"`{name}` must return {expected} (real); {call} returned {type(value).__name__} "
+                        f"of dtype {array.dtype}.")
+    if array.shape != shape:
+        fix = " Return a float, not an array." if shape == () else ""
+        raise ValueError(f"`{name}` must return {expected}; {call} returned shape {array.shape}.{fix}")
+    array = array.astype(float)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"`{name}` must return finite values; {call} returned {array.tolist()}.")
+    return array
+
+
+def float_list(value, name, length):
+    """`value` as a list of `length` Python floats (the form the integrator passes to user functions)."""
+    array = np.asarray(value, dtype=float)
+    if array.shape != (length,):
+        raise ValueError(f"`{name}` must have shape ({length},); found {array.shape}.")
+    return array.tolist()
+
+
+class NonlinearDelaySystem:
+    """A nonlinear plant whose input channels arrive after distinct delays.
+
+    ``X'(t) = f(t, X(t), [U_1(t - D_1), ..., U_m(t - D_m)])``. Instances are
+    immutable.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, x, u) -> dx/dt``. `x` (length n) and `u` (length m, the inputs
+        acting now, in the user's channel order) are passed as Python lists of
+        floats, because indexing them is much faster than indexing small
+        NumPy arrays: write ``f`` with indexing and :mod:`math` or NumPy
+        functions, and use ``np.asarray(x)`` before whole-vector arithmetic
+        (``2 * x`` repeats a list). Return any sequence of n real numbers
+        (list, tuple or array); do not modify `x` or `u`. The output is
+        checked (shape, finiteness) on first use.
+    n : int
+        Number of states.
+    delays : sequence of float, length m
+        Delay of each input channel, in the order of `u`. Zero and equal
+        delays are allowed.
+
+    Attributes
+    ----------
+    f : callable
+    n, m : int
+    delays : numpy.ndarray, shape (m,)
+        In the user's channel order.
+    order : numpy.ndarray of int, shape (m,)
+        Stable permutation sorting the channels by ascending delay.
+
+    Examples
+    --------
+    >>> import math
+    >>> from linpred.nonlinear import NonlinearDelaySystem
+    >>> def f(t, x, u):
+    ...     return [u[1] * math.cos(x[2]), u[1] * math.sin(x[2]), u[0]]
+    >>> plant = NonlinearDelaySystem(f, 3, [0.5, 1.0])
+    >>> plant.m, plant.order
+    (2, array([0, 1]))
+    >>> plant.rhs(0.0, [0.0, 0.0, 0.0], [0.1, 2.0])
+    array([2. , 0. , 0.1])
+    """
+
+    __slots__ = ("_f", "_n", "_delays", "_order")
+
+    def __init__(self, f, n, delays):
+        if not callable(f):
+            raise TypeError(f"`f` must be a callable f(t, x, u) -> dx/dt; found {type(f).__name__}.")
+        self._f = f
+        self._n = positive_integer(n, "n")
+        count = np.size(delays)
+        if count == 0:
+            raise ValueError("`delays` must hold one delay per input channel; found none. "
+                             "A plant needs at least one input.")
+        self._delays = check_delays(delays, count)
+        self._order = np.argsort(self._delays, kind="stable")
+        self._order.flags.writeable = False
+
+    f = property(lambda self: self._f, doc="The vector field ``f(t, x, u)``.")
+    n = property(lambda self: self._n, doc="Number of states.")
+    m = property(lambda self: self._delays.size, doc="Number of input channels.")
+    delays = property(lambda self: self._delays, doc="Channel delays in the user's order, shape (m,).")
+    order = property(lambda self: self._order, doc="Stable permutation sorting channels by delay.")
+
+    def rhs(self, t, x, u):
+        """``f(t, x, u)`` with the arguments and the output checked, as an array.
+
+        Parameters
+        ----------
+        t : float
+        x : array_like, shape (n,)
+        u : array_like, shape (m,)
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+
+        Raises
+        ------
+        ValueError
+            If `f` returns the wrong shape or a non-finite value.
+        """
+        x, u = float_list(x, "x", self.n), float_list(u, "u", self.m)
+        call = f"f(t={float(t):g}, x={format_values(x)}, u={format_values(u)})"
+        return check_returned(self._f(float(t), x, u), "f", (self.n,), call)
+
+    def with_delays(self, delays):
+        """The same vector field with other delays (for robustness studies).
+
+        Examples
+        --------
+        >>> from linpred.nonlinear import NonlinearDelaySystem
+        >>> NonlinearDelaySystem(lambda t, x, u: u, 1, [1.0]).with_delays([1.2]).delays
+        array([1.2])
+        """
+        return NonlinearDelaySystem(self._f, self._n, delays)
+
+    def __repr__(self):
+        name = getattr(self._f, "__name__", type(self._f).__name__)
+        return f"NonlinearDelaySystem(f={name}, n={self.n}, m={self.m}, delays={self._delays.tolist()})"
