@@ -1,6 +1,7 @@
 """Command line: ``linpred demo`` and ``linpred unicycle`` (or ``python -m linpred ...``)."""
 
 import argparse
+import math
 import pathlib
 import sys
 import time
@@ -45,11 +46,11 @@ def unicycle(args):
     print(f"unicycle, D1 = {D1:g} s (turning rate), D2 = {D2:g} s (speed), X(0) = {case.x0.tolist()}, "
           f"dt = {args.dt:g} s; both loops simulated in {elapsed:.2f} s")
     print(f"{'t [s]':>7}  {'predictor |X|':>14}  {'uncompensated |X|':>18}")
-    for t in sorted({0.0, D2, 2.0, 5.0, 10.0, 15.0, args.T}):
+    for t in sorted({0.0, D2, 2.0, 5.0, 10.0, 15.0, 20.0, 40.0, args.T}):
         if t > args.T:
             continue
         k = int(round(t / args.dt))
-        row = [f"{np.linalg.norm(run.x[:, k]):.3e}" if k < run.t.size else run.status for run in (predictor, nominal)]
+        row = [f"{math.hypot(*run.x[:, k]):.3e}" if k < run.t.size else run.status for run in (predictor, nominal)]
         print(f"{t:7.2f}  {row[0]:>14}  {row[1]:>18}")
     for run, name in ((predictor, "predictor"), (nominal, "uncompensated")):
         if not run.success:

@@ -139,6 +139,8 @@ def _run(plant, controller, x, history, pieces, steps, dt, substeps):
                 return xs, us, ps, f"the prediction at t = {t:g} failed: {exc}"
             if not _finite(u):
                 return xs, us, ps, f"the inputs at t = {t:g} are {u}"
+            if P is not None and not all(map(_finite, P)):
+                return xs, us, ps, f"the prediction at t = {t:g} is not finite"
             us.append(u)
             if ps is not None:
                 ps.append(P)
