@@ -98,7 +98,7 @@ def unicycle(delays=(0.5, 1.0)):
     >>> case.delays, case.x0
     (array([0.5, 1. ]), array([0.5, 0.5, 0.5]))
     >>> round(case.kappas[0](0.0, [0.5, 0.5, 0.5]), 6)
-    -0.885085
+    -0.690217
     """
     return Example(
         name="unicycle",

@@ -163,8 +163,8 @@ class PredictorFeedback(_Feedback):
     >>> P = ctrl.predict(0.0, [0.5], history)   # the plant coasts: x(0.1) = 0.5 / (1 - 0.05)
     >>> bool(np.isclose(P[0, 0], 0.5 / 0.95))
     True
-    >>> ctrl.control(0.0, [0.5], history)       # kappa(0.1, P)
-    array([-0.80332410])
+    >>> ctrl.control(0.0, [0.5], history).round(6)   # kappa(0.1, P)
+    array([-0.803324])
     """
 
     predicts = True
