@@ -194,3 +194,20 @@ def test_an_error_of_f_at_finite_arguments_is_not_divergence():
     plant = nl.NonlinearDelaySystem(f, 1, [0.1])
     with pytest.raises(ValueError, match="model undefined here"):
         nl.simulate(plant, nl.NominalFeedback([lambda t, x: -x[0]]), [1.0], 1.0, 0.01)
+
+
+def test_zero_delays_reduce_to_the_nominal_loop():
+    """With no delay the predictions are the measured state and the predictor is the nominal law."""
+    plant, kappas = escape_plant(delays=(0.0, 0.0))
+    predictor = nl.simulate(plant, nl.PredictorFeedback(plant, kappas, 0.01), [0.5, 0.3], 2.0, 0.01)
+    nominal = nl.simulate(plant, nl.NominalFeedback(kappas), [0.5, 0.3], 2.0, 0.01)
+    np.testing.assert_array_equal(predictor.x, nominal.x)
+    np.testing.assert_array_equal(predictor.predictions, np.stack([predictor.x, predictor.x]))
+
+
+def test_equal_delays_give_equal_predictions():
+    plant, kappas = escape_plant(delays=(0.3, 0.3))
+    run = nl.simulate(plant, nl.PredictorFeedback(plant, kappas, 0.01), [0.5, 0.3], 1.0, 0.01,
+                      u_history=[lambda theta: math.sin(9 * theta), 0.2])
+    np.testing.assert_array_equal(run.predictions[0], run.predictions[1])
+    np.testing.assert_allclose(run.predictions[0][:, :-30], run.x[:, 30:], rtol=0, atol=1e-12)

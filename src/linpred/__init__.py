@@ -34,4 +34,7 @@ __all__ = [
     "NotStabilizableError",
     "DesignInfeasibleError",
     "UnstableGainWarning",
+    "nonlinear",
+    "examples",
+    "plot",
 ]

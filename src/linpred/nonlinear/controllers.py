@@ -14,7 +14,7 @@ from . import _rk4
 from ._grid import SwitchGrid
 from .system import NonlinearDelaySystem, format_values, check_returned, float_list
 
-__all__ = ["PredictorFeedback", "NominalFeedback", "check_laws"]
+__all__ = ["PredictorFeedback", "NominalFeedback"]
 
 
 def check_laws(kappas, m=None):
@@ -76,7 +76,7 @@ class _Feedback:
         x = float_list(x, "x", self.n if self.n is not None else np.size(x))
         src = [0.0] * self.m + history.window().ravel().tolist()
         if not self._checked:
-            self.validate(float(t), x, src)
+            self._validate(float(t), x, src)
         return float(t), x, src
 
     def control(self, t, x, history):
@@ -96,7 +96,7 @@ class _Feedback:
         -------
         numpy.ndarray, shape (m,)
         """
-        return np.array(self.evaluate(*self._inputs(t, x, history))[0])
+        return np.array(self._evaluate(*self._inputs(t, x, history))[0])
 
     def step(self, t, x, history):
         """One sample of the loop: compute ``u_k``, push it into `history`, return it.
@@ -185,7 +185,7 @@ class PredictorFeedback(_Feedback):
         self._final = final
         self._ahead = tuple(zip(kappas, plant.delays.tolist()))
 
-    def validate(self, t, x, src):
+    def _validate(self, t, x, src):
         """Check ``f`` and the laws once, at the first prediction (raise naming the culprit)."""
         laws = evaluate_laws(self.kappas, [t] * self.m, [x] * self.m)
         take = self._pieces[0][2] if self._pieces else tuple(range(self.m))
@@ -193,7 +193,7 @@ class PredictorFeedback(_Feedback):
         self.plant.rhs(t, x, u)
         self._checked = True
 
-    def evaluate(self, t, x, src):
+    def _evaluate(self, t, x, src):
         """Inputs and predictions from plain lists (the time loop's call; arguments are not checked).
 
         Returns ``(u, P)``: `u` a list of m floats, `P` a list of m state lists.
@@ -226,7 +226,7 @@ class PredictorFeedback(_Feedback):
         -------
         numpy.ndarray, shape (m, n)
         """
-        return np.array(self.evaluate(*self._inputs(t, x, history))[1])
+        return np.array(self._evaluate(*self._inputs(t, x, history))[1])
 
     def __repr__(self):
         return f"PredictorFeedback({self.plant!r}, dt={self.dt:g}, substeps={self.substeps})"
@@ -252,12 +252,12 @@ class NominalFeedback(_Feedback):
         kappas = check_laws(kappas)
         super().__init__(kappas, None, 0, None)
 
-    def validate(self, t, x, src):
+    def _validate(self, t, x, src):
         """Check the laws once, at the first call (raise naming the culprit)."""
         evaluate_laws(self.kappas, [t] * self.m, [x] * self.m)
         self._checked = True
 
-    def evaluate(self, t, x, src):
+    def _evaluate(self, t, x, src):
         """Inputs from plain lists (the time loop's call); returns ``(u, None)``."""
         return [kappa(t, x) for kappa in self.kappas], None
 

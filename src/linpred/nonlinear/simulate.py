@@ -126,9 +126,9 @@ def _run(plant, controller, x, history, pieces, steps, dt, substeps):
     finite inputs (`x` may hold one more state).
     """
     m, f, held = plant.m, plant.f, _rk4.held
-    evaluate, push, window = controller.evaluate, history.push, history.window
+    evaluate, push, window = controller._evaluate, history.push, history.window
     xs, us, ps = [x], [], [] if controller.predicts else None
-    controller.validate(0.0, x, [0.0] * m + window().ravel().tolist())
+    controller._validate(0.0, x, [0.0] * m + window().ravel().tolist())
     with np.errstate(all="ignore"):  # user functions written with NumPy overflow to inf, detected below
         for k in range(steps + 1):
             t = k * dt

@@ -1,0 +1,100 @@
+"""Nonlinear predictor on the paper's unicycle (D = 0.5, 1; dt = 0.01): one prediction, its error, the 20 s loops.
+
+The baseline is the straightforward implementation: RK4 on NumPy arrays,
+re-integrating the predictor ODE at every sample, with the vector field
+returning an array and the held inputs read by index.
+"""
+
+import numpy as np
+
+import linpred.nonlinear as nl
+from linpred.examples import unicycle
+from run import Row, median_time
+
+DT, T = 0.01, 20.0
+CASE = unicycle()
+
+
+def f_array(t, x, u):
+    return np.array([u[1] * np.cos(x[2]), u[1] * np.sin(x[2]), u[0]])
+
+
+def rk4(rhs, y, p, h):
+    a = rhs(y, p)
+    b = rhs(y + h / 2, p + h / 2 * a)
+    c = rhs(y + h / 2, p + h / 2 * b)
+    d = rhs(y + h, p + h * c)
+    return p + h / 6 * (a + 2 * b + 2 * c + d)
+
+
+def baseline_predict(t, x, past):
+    """P_1, P_2 by RK4 on arrays; `past[l - 1]` is u_{k-l} (delays are whole multiples of DT here)."""
+    (D1, D2), (k1, k2) = CASE.delays, CASE.kappas
+    d1, d2 = int(round(D1 / DT)), int(round(D2 / DT))
+    p, P1 = np.array(x, dtype=float), None
+    for q in range(d2):
+        if q == d1:
+            P1 = p
+        held = past[d2 - q - 1, 1]
+        if q < d1:
+            u = np.array([past[d1 - q - 1, 0], held])
+            p = rk4(lambda y, s: f_array(t + y, s, u), q * DT, p, DT)
+        else:
+            p = rk4(lambda y, s: f_array(t + y, s, np.array([k1(t + y, s), held])), q * DT, p, DT)
+    return [P1, p], [k1(t + D1, P1), k2(t + D2, p)]
+
+
+def baseline_loop(steps):
+    """The predictor loop and the uncompensated loop, both with array RK4 and a shifted input array."""
+    (k1, k2), d2 = CASE.kappas, int(round(CASE.delays[1] / DT))
+    d1 = int(round(CASE.delays[0] / DT))
+    for predict in (True, False):
+        past, x = np.zeros((d2, 2)), CASE.x0.copy()
+        for k in range(steps):
+            t = k * DT
+            u = baseline_predict(t, x, past)[1] if predict else [k1(t, x), k2(t, x)]
+            acting = np.array([past[d1 - 1, 0], past[d2 - 1, 1]])
+            x = rk4(lambda y, s: f_array(y, s, acting), t, x, DT)
+            past = np.vstack([u, past[:-1]])
+            if not np.all(np.isfinite(x)) or np.abs(x).max() > 1e100:
+                break
+
+
+def cases(count, rng):
+    """Random states and held histories of the size the unicycle loop produces."""
+    ctrl = nl.PredictorFeedback(CASE.plant, CASE.kappas, DT)
+    out = []
+    for _ in range(count):
+        history = ctrl.new_history()
+        history.fill(rng.uniform(-0.7, 0.7, (2, ctrl.history_length)))
+        out.append((rng.uniform(0, 10), rng.uniform(-0.6, 0.6, 3), history))
+    return ctrl, out
+
+
+def rows(quick):
+    rng = np.random.default_rng(4)
+    ctrl, samples = cases(5 if quick else 20, rng)
+    reference = nl.PredictorFeedback(CASE.plant, CASE.kappas, DT, substeps=256)
+    t, x, history = samples[0]
+    number = 20 if quick else 100
+    ours = median_time(lambda: ctrl.predict(t, x, history), repeat=5, number=number)
+    past = history.window().copy()
+    plain = median_time(lambda: baseline_predict(t, x, past), repeat=5, number=max(number // 5, 4))
+    yield Row("unicycle prediction, P1 and P2 (100 RK4 steps)", ours, plain, "s",
+              "<= 0.5 ms (published 2-9 ms)", "RK4 on arrays")
+
+    ours_err, plain_err = [], []
+    for t, x, history in samples:
+        exact = reference.predict(t, x, history)
+        ours_err.append(np.abs(ctrl.predict(t, x, history) - exact).max())
+        plain_err.append(np.abs(np.array(baseline_predict(t, x, history.window())[0]) - exact).max())
+    yield Row(f"prediction error, max of {len(samples)} states (vs 256 substeps)", max(ours_err), max(plain_err),
+              "", "<= 1e-6 (published ~3e-2 mean)", "RK4 on arrays")
+
+    def reproduction():
+        nl.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, DT), CASE.x0, T, DT)
+        nl.simulate(CASE.plant, nl.NominalFeedback(CASE.kappas), CASE.x0, T, DT)
+
+    whole = median_time(reproduction, repeat=1 if quick else 3)
+    plain_whole = median_time(lambda: baseline_loop(int(round(T / DT))), repeat=1)
+    yield Row("unicycle reproduction, both loops, T = 20 s", whole, plain_whole, "s", "<= 2 s", "RK4 on arrays")
