@@ -39,12 +39,9 @@ def check_laws(kappas, m=None):
 
 
 def evaluate_laws(kappas, t, x):
-    """``[kappa_i(t_i, x_i)]`` with every output checked; `t` and `x` per channel."""
-    out = []
-    for i, (kappa, ti, xi) in enumerate(zip(kappas, t, x)):
-        call = f"kappas[{i}](t={ti:g}, x={format_values(xi)})"
-        out.append(float(check_returned(kappa(ti, xi), f"kappas[{i}]", (), call)))
-    return out
+    """``[kappa_i(t, x)]`` with every output checked (shape, finiteness), as floats."""
+    return [float(check_returned(kappa(t, x), f"kappas[{i}]", (), f"kappas[{i}](t={t:g}, x={format_values(x)})"))
+            for i, kappa in enumerate(kappas)]
 
 
 class _Feedback:
@@ -95,6 +92,14 @@ class _Feedback:
         Returns
         -------
         numpy.ndarray, shape (m,)
+
+        Raises
+        ------
+        ValueError
+            On the first call, if ``f`` or a law returns a wrong shape or a
+            non-finite value.
+        ArithmeticError
+            If the prediction leaves the floating-point range.
         """
         return np.array(self._evaluate(*self._inputs(t, x, history))[0])
 
@@ -150,6 +155,8 @@ class PredictorFeedback(_Feedback):
     ----------
     plant : NonlinearDelaySystem
     kappas : tuple of callable
+    dt : float
+    substeps : int
     history_length : int
         Number of held samples read, ``max_i ceil(D_i / dt)``.
 
@@ -187,7 +194,7 @@ class PredictorFeedback(_Feedback):
 
     def _validate(self, t, x, src):
         """Check ``f`` and the laws once, at the first prediction (raise naming the culprit)."""
-        laws = evaluate_laws(self.kappas, [t] * self.m, [x] * self.m)
+        laws = evaluate_laws(self.kappas, t, x)
         take = self._pieces[0][2] if self._pieces else tuple(range(self.m))
         u = [laws[j] if index == j else src[index] for j, index in enumerate(take)]
         self.plant.rhs(t, x, u)
@@ -254,7 +261,7 @@ class NominalFeedback(_Feedback):
 
     def _validate(self, t, x, src):
         """Check the laws once, at the first call (raise naming the culprit)."""
-        evaluate_laws(self.kappas, [t] * self.m, [x] * self.m)
+        evaluate_laws(self.kappas, t, x)
         self._checked = True
 
     def _evaluate(self, t, x, src):

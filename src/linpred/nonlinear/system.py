@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .._validation import positive_integer
+from .._validation import positive_integer, read_only
 from ..system import check_delays
 
 __all__ = ["NonlinearDelaySystem"]
@@ -108,8 +108,7 @@ class NonlinearDelaySystem:
             raise ValueError("`delays` must hold one delay per input channel; found none. "
                              "A plant needs at least one input.")
         self._delays = check_delays(delays, count)
-        self._order = np.argsort(self._delays, kind="stable")
-        self._order.flags.writeable = False
+        self._order = read_only(np.argsort(self._delays, kind="stable"))
 
     f = property(lambda self: self._f, doc="The vector field ``f(t, x, u)``.")
     n = property(lambda self: self._n, doc="Number of states.")
