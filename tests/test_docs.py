@@ -17,7 +17,7 @@ MODULES = sorted(name for _, name, _ in pkgutil.walk_packages(linpred.__path__, 
 def test_doctests_pass(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS)
-    assert result.failed == 0
+    assert result.failed == 0, f"{result.failed} of {result.attempted} examples failed in {name}"
 
 
 def public_objects():
