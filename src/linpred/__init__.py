@@ -9,10 +9,11 @@ series indexed ``(signal, time)``.
 """
 
 from .controllers import NominalFeedback, PredictorFeedback
-from .errors import DesignInfeasibleError, NotStabilizableError, UnstableGainWarning
+from .errors import DesignInfeasibleError, IncompleteAnalysisWarning, NotStabilizableError, UnstableGainWarning
 from .gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .history import InputHistory
 from .result import SimulationResult
+from .roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .simulate import simulate
 from .system import DelaySystem
 
@@ -32,4 +33,9 @@ __all__ = [
     "NotStabilizableError",
     "DesignInfeasibleError",
     "UnstableGainWarning",
+    "characteristic_roots",
+    "uncompensated_roots",
+    "spectral_abscissa",
+    "CharacteristicRoots",
+    "IncompleteAnalysisWarning",
 ]

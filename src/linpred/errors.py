@@ -10,6 +10,7 @@ __all__ = [
     "NotStabilizableError",
     "DesignInfeasibleError",
     "UnstableGainWarning",
+    "IncompleteAnalysisWarning",
 ]
 
 
@@ -36,4 +37,13 @@ class UnstableGainWarning(UserWarning):
 
     A warning rather than an error: comparing unstable designs is a
     legitimate study.
+    """
+
+
+class IncompleteAnalysisWarning(UserWarning):
+    """An analysis could not examine everything it was asked to.
+
+    Its result still holds within the limits the message states (for
+    example, roots to the right of a given real part, or delay scales up to
+    a given bound); the message says which limit to raise.
     """
