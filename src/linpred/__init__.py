@@ -12,6 +12,7 @@ from .controllers import NominalFeedback, PredictorFeedback
 from .errors import DesignInfeasibleError, IncompleteAnalysisWarning, NotStabilizableError, UnstableGainWarning
 from .gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .history import InputHistory
+from .margin import delay_margin
 from .result import SimulationResult
 from .roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .simulate import simulate
@@ -37,5 +38,6 @@ __all__ = [
     "uncompensated_roots",
     "spectral_abscissa",
     "CharacteristicRoots",
+    "delay_margin",
     "IncompleteAnalysisWarning",
 ]

@@ -1,0 +1,224 @@
+"""Delay margin of the loop closed without prediction.
+
+Scaling every delay by a common factor ``c``, the uncompensated loop is
+``X'(t) = A X(t) + sum_i b_i k_i^T X(t - c D_i)``. At ``c = 0`` it is
+``A + B K``; as ``c`` grows, stability can only be lost when a
+characteristic root crosses the imaginary axis, at some ``s = i omega``:
+
+    det(i omega I - A - sum_i b_i k_i^T e^{-i omega c D_i}) = 0.
+
+``s = 0`` is never a root (``A + B K`` is nonsingular when it is Hurwitz),
+and roots come in conjugate pairs, so ``omega > 0``. With the phase
+``theta = omega c`` this reads: ``i omega`` is an eigenvalue of
+
+    M(theta) = A + sum_i b_i k_i^T e^{-i theta D_i},
+
+a crossing at the scale ``c = theta / omega``. :func:`delay_margin` scans
+``theta`` and follows the ``n`` eigenvalue branches of ``M(theta)``;
+every zero of a branch's real part (with positive imaginary part) is a
+crossing, and the margin is the smallest ``theta / omega``.
+
+Why the scan is finite. Every crossing frequency obeys
+``omega <= Omega = ||A||_2 + sum_i ||b_i k_i^T||_2``, so a crossing at a
+scale below ``c`` has ``theta < Omega c``: once a crossing is known, the
+scan stops at ``Omega`` times its scale. When the delays are commensurate
+(all multiples of some ``g``; ratios with denominators up to 1000),
+``M(theta)`` has period ``2 pi / g`` and a crossing at ``theta`` repeats at
+``theta + 2 pi / g`` with a larger scale: one period suffices, and no
+crossing in it means that no scale destabilizes the loop. Otherwise the
+scan covers the scales up to `max_scale`.
+
+Why no crossing is missed. The grid moves every phase ``theta D_i`` by at
+most ``pi / 32`` per step; branches are matched between grid points by
+nearest eigenvalues (an assignment problem when that is ambiguous). Sign
+changes of a branch's real part are bracketed and solved by Brent's method;
+a branch that approaches the axis and turns back between grid points (a
+local extremum of its real part within twice the change over one step of
+the axis) is maximized (or minimized) in between, so that a brief
+excursion into the right half plane is found too. A root that only touches
+the axis without crossing it may be missed; such a loop is not
+exponentially stable at that scale, but it is stable on both sides of it.
+"""
+
+import math
+import warnings
+from fractions import Fraction
+
+import numpy as np
+from scipy.optimize import brentq, linear_sum_assignment, minimize_scalar
+
+from ._validation import positive_scalar
+from .errors import IncompleteAnalysisWarning
+from .roots import check_terms, loop_terms
+
+__all__ = ["delay_margin"]
+
+#: Largest denominator of the delay ratios that counts as commensurate.
+MAX_DENOMINATOR = 1000
+#: Grid points per radian of the fastest phase ``theta * max(D_i)``: a step of pi / 32 there.
+POINTS_PER_RADIAN = 32 / np.pi
+#: Grid points per block of the scan (the scan can stop after any block).
+BLOCK = 2048
+
+
+def _period(delays):
+    """Period in ``theta`` of ``M(theta)`` when the delays are commensurate, else inf."""
+    longest = delays.max()
+    denominator = 1
+    for d in delays:
+        ratio = Fraction(d / longest).limit_denominator(MAX_DENOMINATOR)
+        if abs(float(ratio) - d / longest) > 1e-12:
+            return math.inf
+        denominator = math.lcm(denominator, ratio.denominator)
+    return 2 * math.pi * denominator / longest
+
+
+class _Branches:
+    """Eigenvalues of ``M(theta) = A0 + sum_k A_k e^{-i theta tau_k}``."""
+
+    def __init__(self, A0, matrices, delays):
+        self.A0, self.matrices, self.delays = A0, matrices, delays
+
+    def eigenvalues(self, thetas):
+        phases = np.exp(-1j * np.multiply.outer(np.atleast_1d(thetas), self.delays))
+        return np.linalg.eigvals(self.A0 + np.einsum("tk,kij->tij", phases, self.matrices))
+
+    def nearest(self, theta, guess):
+        """The eigenvalue of ``M(theta)`` nearest to `guess`."""
+        values = self.eigenvalues(theta)[0]
+        return values[np.argmin(np.abs(values - guess))]
+
+
+def _track(previous, rows):
+    """Order each row of eigenvalues like the row before it (nearest neighbours, or an assignment)."""
+    out = np.empty((rows.shape[0] + 1, rows.shape[1]), dtype=complex)
+    out[0] = previous
+    for k, row in enumerate(rows):
+        distance = np.abs(out[k][:, None] - row[None, :])
+        match = distance.argmin(axis=1)
+        if np.unique(match).size < match.size:
+            match = linear_sum_assignment(distance)[1]
+        out[k + 1] = row[match]
+    return out
+
+
+def _crossings_in(branches, thetas, values):
+    """Crossings ``(theta, omega)`` of the tracked branches `values` (shape (points, n)) on the grid `thetas`."""
+    crossings = []
+
+    def crossing(lo, hi, guess_lo, guess_hi):
+        def real_part(theta):
+            weight = (theta - lo) / (hi - lo)
+            return branches.nearest(theta, (1 - weight) * guess_lo + weight * guess_hi).real
+
+        if real_part(lo) * real_part(hi) > 0:
+            return
+        theta = brentq(real_part, lo, hi, xtol=1e-15 * max(1.0, hi), rtol=4 * np.finfo(float).eps)
+        weight = (theta - lo) / (hi - lo)
+        omega = branches.nearest(theta, (1 - weight) * guess_lo + weight * guess_hi).imag
+        if omega > 0:
+            crossings.append((theta, omega))
+
+    re = values.real
+    for j in range(values.shape[1]):
+        for k in np.flatnonzero((re[:-1, j] < 0) != (re[1:, j] < 0)):
+            crossing(thetas[k], thetas[k + 1], values[k, j], values[k + 1, j])
+        # Excursions between grid points: local extrema close to the axis.
+        inner = re[1:-1, j]
+        change = np.maximum(np.abs(inner - re[:-2, j]), np.abs(inner - re[2:, j]))
+        peak = (inner >= re[:-2, j]) & (inner >= re[2:, j]) & (inner < 0) & (inner + 2 * change >= 0)
+        dip = (inner <= re[:-2, j]) & (inner <= re[2:, j]) & (inner > 0) & (inner - 2 * change <= 0)
+        for k in np.flatnonzero(peak | dip) + 1:
+            sign = 1.0 if re[k, j] < 0 else -1.0
+            guess = values[k, j]
+            lo, hi = thetas[k - 1], thetas[k + 1]
+            best = minimize_scalar(lambda t: -sign * branches.nearest(t, guess).real, bounds=(lo, hi),
+                                   method="bounded", options={"xatol": 1e-12 * max(1.0, hi)})
+            middle = best.x
+            extreme = branches.nearest(middle, guess)
+            if sign * extreme.real >= 0:
+                crossing(lo, middle, values[k - 1, j], extreme)
+                crossing(middle, hi, extreme, values[k + 1, j])
+    return crossings
+
+
+def delay_margin(sys, K, *, max_scale=100.0):
+    """Largest common scale ``c`` of the delays for which the uncompensated loop stays stable.
+
+    The loop ``U_i(t) = k_i^T X(t)`` with delays ``c D_i`` is
+    ``X'(t) = A X(t) + sum_i b_i k_i^T X(t - c D_i)``. The margin is the
+    largest ``c`` such that the loop is exponentially stable for every scale
+    in ``[0, c)``: the first scale at which a characteristic root reaches the
+    imaginary axis. Multiply it by a delay to get that channel's critical
+    delay. See the module documentation for the method and why it does not
+    miss crossings (several crossings are handled: the smallest scale wins).
+
+    Parameters
+    ----------
+    sys : DelaySystem
+        The plant, with the nominal delays ``D_i`` (``c = 1``).
+    K : array_like, shape (m, n)
+        Gain, ``u = K x``.
+    max_scale : float, optional
+        Largest scale examined when the delays are not commensurate
+        (default 100). Commensurate delays are examined for every scale.
+
+    Returns
+    -------
+    float
+        The margin ``c``: 0 if ``A + B K`` is not Hurwitz, ``inf`` if no
+        scale destabilizes the loop. ``c > 1`` means the loop is stable with
+        the nominal delays.
+
+    Warns
+    -----
+    IncompleteAnalysisWarning
+        If the delays are not commensurate and no crossing was found at
+        scales up to `max_scale` (then ``inf`` is returned, valid up to
+        `max_scale`), or the first crossing found lies beyond it (then the
+        margin is between `max_scale` and the returned value).
+
+    Examples
+    --------
+    ``x' = -x(t - c)`` is stable exactly for ``c < pi / 2``:
+
+    >>> import numpy as np, linpred
+    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
+    >>> bool(np.isclose(linpred.delay_margin(sys, [[-1.0]]), np.pi / 2, rtol=1e-12))
+    True
+    >>> linpred.delay_margin(sys, [[1.0]])  # A + B K = 1: unstable without delay
+    0.0
+    >>> linpred.delay_margin(linpred.DelaySystem([[-2.0]], [[1.0]], [1.0]), [[-1.0]])  # stable for any delay
+    inf
+    """
+    max_scale = positive_scalar(max_scale, "max_scale")
+    A, terms = loop_terms(sys, K)
+    A0, matrices, delays = check_terms(A, terms)
+    if np.linalg.eigvals(A0 + matrices.sum(axis=0)).real.max() >= 0:
+        return 0.0
+    if delays.size == 0:
+        return math.inf
+    branches = _Branches(A0, matrices, delays)
+    Omega = np.linalg.norm(A0, 2) + sum(np.linalg.norm(Ak, 2) for Ak in matrices)
+    period = _period(delays)
+    end = min(period, Omega * max_scale)
+    step = 1.0 / (POINTS_PER_RADIAN * delays.max())
+    margin, start = math.inf, 0.0
+    tracked = branches.eigenvalues(0.0)  # last two rows of the grid, tracked
+    thetas = np.array([0.0])
+    while start < end and start < Omega * margin:
+        stop = min(end, start + BLOCK * step)
+        grid = np.linspace(start, stop, max(2, math.ceil((stop - start) / step) + 1))[1:]
+        rows = _track(tracked[-1], branches.eigenvalues(grid))[1:]
+        values = np.vstack([tracked, rows])
+        thetas = np.concatenate([thetas[-len(tracked):], grid])
+        for theta, omega in _crossings_in(branches, thetas, values):
+            margin = min(margin, theta / omega)
+        tracked, start = values[-2:], stop
+    if period > Omega * max_scale and margin > max_scale:
+        found = f"the first crossing found is at scale {margin:.6g}" if np.isfinite(margin) else "no crossing was found"
+        warnings.warn(
+            f"delay_margin: the delays are not commensurate (ratios with denominators <= {MAX_DENOMINATOR}), so only "
+            f"scales up to max_scale={max_scale:g} were examined and {found}. Pass a larger `max_scale` to look "
+            "further.", IncompleteAnalysisWarning, stacklevel=2)
+    return float(margin)
