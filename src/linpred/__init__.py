@@ -9,6 +9,7 @@ series indexed ``(signal, time)``.
 """
 
 from .controllers import NominalFeedback, PredictorFeedback
+from .decay import DecayReport, verify_decay
 from .errors import DesignInfeasibleError, IncompleteAnalysisWarning, NotStabilizableError, UnstableGainWarning
 from .gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .history import InputHistory
@@ -39,5 +40,7 @@ __all__ = [
     "spectral_abscissa",
     "CharacteristicRoots",
     "delay_margin",
+    "verify_decay",
+    "DecayReport",
     "IncompleteAnalysisWarning",
 ]
