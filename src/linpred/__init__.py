@@ -8,11 +8,13 @@ compensation. Conventions: ``u = K x``; channels in the user's order; time
 series indexed ``(signal, time)``.
 """
 
+from .certificate import DecayCertificate, decay_certificate
 from .controllers import NominalFeedback, PredictorFeedback
 from .decay import DecayReport, verify_decay
 from .errors import DesignInfeasibleError, IncompleteAnalysisWarning, NotStabilizableError, UnstableGainWarning
 from .gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .history import InputHistory
+from .lmi import lmi_gain
 from .margin import delay_margin
 from .result import SimulationResult
 from .roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
@@ -32,6 +34,7 @@ __all__ = [
     "uncontrollable_modes",
     "place_gain",
     "lqr_gain",
+    "lmi_gain",
     "NotStabilizableError",
     "DesignInfeasibleError",
     "UnstableGainWarning",
@@ -42,5 +45,7 @@ __all__ = [
     "delay_margin",
     "verify_decay",
     "DecayReport",
+    "decay_certificate",
+    "DecayCertificate",
     "IncompleteAnalysisWarning",
 ]

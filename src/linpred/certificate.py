@@ -1,0 +1,290 @@
+"""A guaranteed decay estimate for the predictor loop, from a Lyapunov-Krasovskii LMI.
+
+What is certified. For the continuous-time loop with the exact predictor
+(``U_i = k_i^T P_i``, ``P_i(t) = X(t + D_i)``), for all initial data
+``X(0)`` and input histories in ``L^2``,
+
+    Gamma_2(t) <= mu Gamma_2(0) e^{-rate t},
+    Gamma_2(t) = |X(t)|^2 + sum_i integral_{t - D_i}^t U_i(theta)^2 dtheta.
+
+The homogeneous (quadratic) norm is the one a constant ``mu`` can hold for
+(DESIGN.md uses ``|X|``; see :mod:`linpred.decay`). Sampled implementations
+approach this loop as ``dt -> 0``.
+
+Proof, in three steps.
+
+1. Backstepping. With the actuator states ``u_i(y) = U_i(t + y - D_i)``,
+   ``y in [0, D_i]``, and the chain prediction ``g(y)`` of the state ``y``
+   ahead (flow ``A_l`` on each segment between consecutive delays, inputs
+   still in the pipe), ``w_i(y) = u_i(y) - k_i^T g(y)`` obeys the target
+   system ``X' = (A + B K) X + sum_i b_i w_i(0)``, ``w_t = w_y``,
+   ``w_i(D_i) = 0`` (the paper's (eq21)-(bac2new1)). Its inverse is
+   ``u_i(y) = w_i(y) + k_i^T h(y)`` with
+   ``h(y) = e^{A_cl y} X + integral_0^y e^{A_cl (y - s)} sum_{D_j > s} b_j w_j(s) ds``.
+2. Lyapunov-Krasovskii. ``V = X^T P X + sum_i a_i integral_0^{D_i} e^{c y} w_i(y)^2 dy``
+   has, using ``w_i(D_i) = 0``,
+   ``V' = X^T (A_cl^T P + P A_cl) X + 2 X^T P B w(0) - sum_i a_i w_i(0)^2 - c sum_i a_i integral e^{c y} w_i^2``.
+   With ``c = rate`` and the LMI
+   ``[[A_cl^T P + P A_cl + rate P, P B_d], [B_d^T P, -diag(a)]] <= 0``
+   (``B_d``: the delayed channels), ``V' <= -rate V``. With ``P >= I``,
+   ``a >= 1`` and ``P <= t I``, ``a_i e^{rate D_i} <= t``, the SDP minimizes
+   ``t``; then ``v_lo Xi <= V <= v_hi Xi`` for ``Xi = |X|^2 + ||w||^2``, with
+   ``v_lo = min(eig P, a)``, ``v_hi = max(eig P, a_i e^{rate D_i})`` computed
+   from the solution, and the LMI is checked on the numbers.
+3. Norms of the transformations. Writing ``w = u - G_X X - G_u u`` and
+   ``u = w + H_X X + H_w w``, ``Xi <= beta_f Gamma_2`` and
+   ``Gamma_2 <= beta_i Xi`` with
+   ``beta = lambda_max([[1 + g_X^2, g_X (1 + g_u)], [g_X (1 + g_u), (1 + g_u)^2]])``
+   for operator-norm bounds ``g_X >= ||G_X||``, ``g_u >= ||G_u||``. The
+   bounds are exact: ``||G_X||^2`` is the largest eigenvalue of the Gramian
+   ``sum_i integral_0^{D_i} Phi(y, 0)^T k_i k_i^T Phi(y, 0) dy``, and
+   ``||G_u||`` is at most the Hilbert-Schmidt norm of the Volterra kernel
+   ``k_i^T Phi(y, s) b_j``; both are sums of integrals of matrix
+   exponentials, segment by segment, evaluated in closed form by
+   block-triangular exponentials (Van Loan 1978). The squares are inflated
+   by ``1e-8`` (relative) against rounding.
+
+So ``Gamma_2(t) <= beta_i Xi(t) <= beta_i V(t) / v_lo <= beta_i V(0) e^{-rate t} / v_lo
+<= mu Gamma_2(0) e^{-rate t}`` with ``mu = beta_f beta_i v_hi / v_lo``.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from ._validation import positive_scalar, read_only
+from .controllers import check_gain
+from .decay import NORMS
+from .errors import DesignInfeasibleError
+from .lmi import solve_lmi, symmetric
+from .system import DelaySystem
+
+__all__ = ["DecayCertificate", "decay_certificate"]
+
+#: Relative inflation of the computed squared operator norms, against rounding in the matrix exponentials.
+ROUNDING = 1e-8
+#: Strictness of the LMI in the solver, relative to its scale ``t`` (the result is checked without it).
+STRICT = 1e-7
+
+
+@dataclass(frozen=True, eq=False)
+class DecayCertificate:
+    """A proven bound ``Gamma_2(t) <= mu Gamma_2(0) e^{-rate t}`` for the predictor loop.
+
+    Attributes
+    ----------
+    mu, rate : float
+        The constants of the bound.
+    norm : str
+        The norm bounded: ``Gamma_2(t) = |X(t)|^2 + sum_i int_{t-D_i}^t U_i^2``
+        (measure it with ``verify_decay(..., norm="quadratic")``).
+    P : numpy.ndarray, shape (n, n)
+        Lyapunov matrix of the state.
+    weights : numpy.ndarray, shape (m,)
+        ``a_i`` of the actuator states, user's channel order (0 for
+        channels without delay, which have no actuator state).
+    condition : float
+        ``v_hi / v_lo``: how far ``V`` is from the norm ``|X|^2 + ||w||^2``.
+    forward, inverse : float
+        ``beta_f`` and ``beta_i``, the squared norm bounds of the
+        backstepping transformation and of its inverse.
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
+    >>> cert = linpred.decay_certificate(sys, [[-2.0]])  # A + B K = -1
+    >>> cert.rate
+    1.0
+    >>> bool(cert.bound(2.0, 1.0) == cert.mu * 1.0 * np.exp(-2.0))
+    True
+    """
+
+    mu: float
+    rate: float
+    norm: str
+    P: np.ndarray
+    weights: np.ndarray
+    condition: float
+    forward: float
+    inverse: float
+
+    def bound(self, t, gamma0):
+        """``mu * gamma0 * exp(-rate t)``: the certified bound on ``Gamma_2(t)``."""
+        return self.mu * gamma0 * np.exp(-self.rate * np.asarray(t, dtype=float))
+
+    @property
+    def summary(self):
+        """The certified statement, in words."""
+        return (f"For the continuous-time predictor loop and all initial data, {self.norm} satisfies "
+                f"Gamma_2(t) <= {self.mu:.4g} Gamma_2(0) exp(-{self.rate:.4g} t) "
+                f"(mu = Lyapunov condition {self.condition:.3g} x transformation {self.forward:.3g} x "
+                f"inverse {self.inverse:.3g}).")
+
+    def __str__(self):
+        return self.summary
+
+    def __repr__(self):
+        return f"DecayCertificate(mu={self.mu:.6g}, rate={self.rate:.6g})"
+
+
+def _observability_gramian(M, Q, L):
+    """``integral_0^L e^{M^T s} Q e^{M s} ds`` (Van Loan)."""
+    n = M.shape[0]
+    E = expm(np.block([[-M.T, Q], [np.zeros((n, n)), M]]) * L)
+    G = E[n:, n:].T @ E[:n, n:]
+    return (G + G.T) / 2
+
+
+def _weighted_gramian(M, R, L):
+    """``integral_0^L (L - s) e^{M s} R e^{M^T s} ds``, from one exponential of a vectorized block."""
+    n = M.shape[0]
+    N = n * n
+    block = np.zeros((N + 2, N + 2))
+    block[:N, :N] = np.kron(M, np.eye(n)) + np.kron(np.eye(n), M)
+    block[:N, N] = R.ravel()
+    block[N, N + 1] = 1.0
+    J = expm(block * L)[:N, N + 1].reshape(n, n)
+    return (J + J.T) / 2
+
+
+def _segment_norms(segments):
+    """``(g_X, g_u)``: ``||G_X||`` exactly and the Hilbert-Schmidt bound of ``G_u`` (module docstring, step 3).
+
+    ``segments`` lists ``(M, L, Q, R)`` per segment between consecutive distinct
+    delays: the flow matrix, the length, ``sum k_i k_i^T`` and
+    ``sum b_j b_j^T`` over the channels whose interval covers the segment.
+    """
+    n = segments[0][0].shape[0]
+    transition = np.eye(n)        # Phi(d_l, 0)
+    pipe = np.zeros((n, n))       # sum over earlier segments of S H S^T, carried to d_l
+    gram = np.zeros((n, n))
+    hilbert_schmidt = 0.0
+    for M, L, Q, R in segments:
+        G = _observability_gramian(M, Q, L)
+        gram += transition.T @ G @ transition
+        hilbert_schmidt += np.sum(G * pipe) + np.sum(Q * _weighted_gramian(M, R, L))
+        step = expm(M * L)
+        pipe = step @ pipe @ step.T + _observability_gramian(M.T, R, L)
+        transition = step @ transition
+    g_X = np.sqrt(max(np.linalg.eigvalsh(gram).max(), 0.0) * (1 + ROUNDING))
+    g_u = np.sqrt(max(hilbert_schmidt, 0.0) * (1 + ROUNDING))
+    return g_X, g_u
+
+
+def _squared_bound(g_X, g_u):
+    """``lambda_max`` of ``[[1 + g_X^2, g_X (1 + g_u)], [g_X (1 + g_u), (1 + g_u)^2]]``."""
+    c = 1 + g_u
+    return float(np.linalg.eigvalsh(np.array([[1 + g_X ** 2, g_X * c], [g_X * c, c ** 2]])).max())
+
+
+def _segments(sys, K, forward):
+    """Segments of ``[0, max D]`` between distinct delays, for the transformation (forward) or its inverse."""
+    A, B, D = sys.A, sys.B, sys.delays
+    stops = np.unique(D[D > 0])
+    segments, start = [], 0.0
+    for stop in stops:
+        alive = D >= stop
+        arrived = D <= start
+        M = A + B[:, arrived] @ K[arrived] if forward else A + B @ K
+        segments.append((M, stop - start, K[alive].T @ K[alive], B[:, alive] @ B[:, alive].T))
+        start = stop
+    return segments
+
+
+def decay_certificate(sys, K, *, rate=None):
+    """Guaranteed ``(mu, rate)`` with ``Gamma_2(t) <= mu Gamma_2(0) e^{-rate t}`` for the predictor loop.
+
+    Solves a Lyapunov-Krasovskii LMI on the target system of the
+    backstepping transformation and bounds the transformation's norms in
+    closed form; see the module documentation for the statement and the
+    proof. The certificate concerns the continuous-time loop with the exact
+    predictor, for every initial state and input history.
+
+    Parameters
+    ----------
+    sys : DelaySystem
+        The plant.
+    K : array_like, shape (m, n)
+        Nominal gain, ``u = K x``; ``A + B K`` must be Hurwitz.
+    rate : float, optional
+        Decay rate to certify for ``Gamma_2``, below ``2 alpha`` where
+        ``alpha = -max Re eig(A + B K)`` (``Gamma_2`` is quadratic, so it
+        decays at ``2 alpha``). Default ``alpha``: a larger rate costs a
+        larger ``mu``.
+
+    Returns
+    -------
+    DecayCertificate
+
+    Raises
+    ------
+    DesignInfeasibleError
+        If ``A + B K`` is not Hurwitz, `rate` is not below ``2 alpha``, or the
+        LMI cannot be solved to a verified solution (ask for a smaller rate).
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> sys = linpred.DelaySystem([[0, 1], [0, 0]], np.eye(2), [0.2, 0.5])
+    >>> K = linpred.place_gain(sys, [-1, -2])
+    >>> cert = linpred.decay_certificate(sys, K)
+    >>> cert.rate, bool(cert.mu > 1)
+    (1.0, True)
+    >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01, method="continuous"), [1, 0], 10.0, 0.01)
+    >>> gamma = linpred.verify_decay(run, sys, K, norm="quadratic").gamma
+    >>> bool(np.all(gamma <= cert.bound(run.t, gamma[0])))
+    True
+    """
+    import cvxpy as cp
+
+    if not isinstance(sys, DelaySystem):
+        raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}.")
+    K = check_gain(K, sys.n, sys.m)
+    closed = sys.A + sys.B @ K
+    alpha = -float(np.linalg.eigvals(closed).real.max())
+    if alpha <= 0:
+        raise DesignInfeasibleError(f"decay_certificate: A + B K is not Hurwitz (spectral abscissa {-alpha:.4g}); "
+                                    "no decay to certify. Choose a stabilizing gain.")
+    rate = alpha if rate is None else positive_scalar(rate, "rate")
+    if rate >= 2 * alpha:
+        raise DesignInfeasibleError(f"decay_certificate: Gamma_2 decays at most at 2 alpha = {2 * alpha:.6g} "
+                                    f"(alpha = -max Re eig(A + B K)); found rate={rate:g}. Ask for a smaller rate.")
+    n, delays = sys.n, sys.delays
+    delayed = np.flatnonzero(delays > 0)
+    Bd = sys.B[:, delayed]
+    P = cp.Variable((n, n), symmetric=True)
+    a = cp.Variable(delayed.size) if delayed.size else None
+    t = cp.Variable()
+    lyapunov = closed.T @ P + P @ closed + rate * P
+    if delayed.size:
+        lmi = cp.bmat([[lyapunov, P @ Bd], [Bd.T @ P, -cp.diag(a)]])
+        extra = [a >= 1, cp.multiply(np.exp(rate * delays[delayed]), a) <= t]
+    else:
+        lmi, extra = lyapunov, []
+    size = n + delayed.size
+    constraints = [P >> np.eye(n), P << t * np.eye(n), symmetric(lmi) + STRICT * t * np.eye(size) << 0] + extra
+    solve_lmi(cp.Problem(cp.Minimize(t), constraints), f"a decay certificate at rate {rate:g}",
+              f"Ask for a smaller rate (below 2 alpha = {2 * alpha:.6g}).")
+    Pv = (P.value + P.value.T) / 2
+    av = np.asarray(a.value, dtype=float) if delayed.size else np.zeros(0)
+    check = closed.T @ Pv + Pv @ closed + rate * Pv
+    if delayed.size:
+        check = np.block([[check, Pv @ Bd], [Bd.T @ Pv, -np.diag(av)]])
+    eig_P = np.linalg.eigvalsh(Pv)
+    if np.linalg.eigvalsh((check + check.T) / 2).max() > 0 or eig_P.min() <= 0 or np.any(av <= 0):
+        raise DesignInfeasibleError(f"decay_certificate: the solver's answer fails the LMI check at rate {rate:g}. "
+                                    f"Ask for a smaller rate (below 2 alpha = {2 * alpha:.6g}).")
+    low = min(eig_P.min(), av.min(initial=np.inf))
+    high = max(eig_P.max(), (av * np.exp(rate * delays[delayed])).max(initial=0.0))
+    if delayed.size:
+        forward = _squared_bound(*_segment_norms(_segments(sys, K, forward=True)))
+        inverse = _squared_bound(*_segment_norms(_segments(sys, K, forward=False)))
+    else:
+        forward = inverse = 1.0
+    weights = np.zeros(sys.m)
+    weights[delayed] = av
+    condition = high / low
+    return DecayCertificate(float(forward * inverse * condition), float(rate), NORMS["quadratic"], read_only(Pv),
+                            read_only(weights), float(condition), forward, inverse)
