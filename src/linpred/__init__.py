@@ -9,6 +9,7 @@ series indexed ``(signal, time)``.
 """
 
 from .certificate import DecayCertificate, decay_certificate
+from .compare import Comparison, compare
 from .controllers import NominalFeedback, PredictorFeedback
 from .decay import DecayReport, verify_decay
 from .errors import DesignInfeasibleError, IncompleteAnalysisWarning, NotStabilizableError, UnstableGainWarning
@@ -47,5 +48,7 @@ __all__ = [
     "DecayReport",
     "decay_certificate",
     "DecayCertificate",
+    "compare",
+    "Comparison",
     "IncompleteAnalysisWarning",
 ]

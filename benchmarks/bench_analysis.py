@@ -1,0 +1,58 @@
+"""Analysis: rightmost roots, delay margin and decay check of the 4-state, 3-delay loop of bench_linear."""
+
+import numpy as np
+
+import linpred
+from bench_linear import DT, T, case
+from run import Row, median_time
+
+#: Collocation size of the baseline: a generous fixed size, without the root-bound rule.
+DENSE_N = 200
+
+
+def sweep_margin(sys, K, scales):
+    """Baseline: the first sign change of the spectral abscissa over a grid of scales, then bisection."""
+    def abscissa(c):
+        return linpred.uncompensated_roots(sys.with_delays(sys.delays * c), K, count=1).abscissa
+
+    previous = scales[0]
+    for c in scales[1:]:
+        if abscissa(c) >= 0:
+            lo, hi = previous, c
+            for _ in range(30):
+                mid = (lo + hi) / 2
+                lo, hi = (lo, mid) if abscissa(mid) >= 0 else (mid, hi)
+            return hi
+        previous = c
+    return np.inf
+
+
+def rows(quick):
+    sys, K, x0 = case()
+    found = linpred.uncompensated_roots(sys, K, count=10)
+    dense = linpred.uncompensated_roots(sys, K, count=10, N=DENSE_N)
+    assert np.allclose(found.roots, dense.roots, rtol=1e-10, atol=1e-10)
+    repeat = 5 if quick else 20
+    fast = median_time(lambda: linpred.uncompensated_roots(sys, K, count=10), repeat=repeat)
+    slow = median_time(lambda: linpred.uncompensated_roots(sys, K, count=10, N=DENSE_N), repeat=max(3, repeat // 4))
+    yield Row(f"10 rightmost roots, n=4, 3 delays (N={found.discretization})", fast, slow, "s", "<= 0.1 s",
+              f"fixed N={DENSE_N}, same Newton")
+    yield Row("  max residual (relative backward error)", found.residuals.max(), dense.residuals.max(), "",
+              "<= 1e-10", f"fixed N={DENSE_N}")
+
+    margin = linpred.delay_margin(sys, K)
+    scales = np.linspace(0.0, 2.0, 41)[1:]
+    assert abs(sweep_margin(sys, K, scales) - margin) < 1e-6 * margin
+    yield Row("delay margin (phase scan)", median_time(lambda: linpred.delay_margin(sys, K), repeat=repeat // 2 + 1),
+              median_time(lambda: sweep_margin(sys, K, scales), repeat=1 if quick else 3), "s", "",
+              "abscissa sweep (40 scales) + bisection")
+
+    ctrl = linpred.PredictorFeedback(sys, K, DT)
+    run = linpred.simulate(sys, ctrl, x0, T, DT)
+    yield Row("verify_decay, 20 s run (20,000 samples)", median_time(lambda: linpred.verify_decay(run, sys, K),
+                                                                     repeat=3 if quick else 7),
+              median_time(lambda: linpred.simulate(sys, ctrl, x0, T, DT), repeat=3 if quick else 7), "s", "",
+              "the simulation itself")
+    yield Row("decay_certificate", median_time(lambda: linpred.decay_certificate(sys, K), repeat=1 if quick else 3),
+              median_time(lambda: linpred.lmi_gain(sys, decay=1.0), repeat=1 if quick else 3), "s", "",
+              "lmi_gain on the same plant")
