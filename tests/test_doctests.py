@@ -8,7 +8,8 @@ import pytest
 
 import linpred
 
-MODULES = sorted(name for _, name, _ in pkgutil.iter_modules(linpred.__path__, "linpred.") if name != "linpred.__main__")
+MODULES = sorted(name for _, name, _ in pkgutil.iter_modules(linpred.__path__, "linpred.")
+                 if name != "linpred.__main__")
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -33,7 +33,7 @@ def test_decoupled_loops_take_the_smaller_margin():
 
 
 def test_brief_excursion_between_grid_points_is_found(monkeypatch):
-    """a = -0.99, k = 1: the root visits the right half plane for 0.28 rad of phase only; a coarse grid steps over it."""
+    """a = -0.99, k = 1: the root visits the right half plane for 0.28 rad of phase; a coarse grid steps over it."""
     monkeypatch.setattr(margin_module, "POINTS_PER_RADIAN", 1 / 0.7)
     sys = linpred.DelaySystem([[-0.99]], [[1.0]], [1.0])
     assert linpred.delay_margin(sys, [[-1.0]]) == pytest.approx(scalar_margin(-0.99, 1.0, 1.0), rel=1e-12)

@@ -119,7 +119,7 @@ def _check_run(result, sys):
         raise ValueError(f"`result` was simulated with delays {result.delays.tolist()} but `sys` has delays "
                          f"{sys.delays.tolist()}. {fix}")
     needed = int(history_lags(sys.delays, result.dt).max())
-    if result.u_past.shape != (sys.m, result.u_past.shape[1]) or result.u_past.shape[1] < needed:
+    if result.u_past.ndim != 2 or result.u_past.shape[0] != sys.m or result.u_past.shape[1] < needed:
         raise ValueError(f"`result.u_past` must hold at least {needed} past samples per channel to cover the longest "
                          f"delay; found shape {result.u_past.shape}.")
 

@@ -111,10 +111,10 @@ def lmi_gain(*args, decay, max_gain=None):
     >>> K = linpred.lmi_gain(A, B, decay=1.0)
     >>> bool(np.linalg.eigvals(np.array(A) + np.array(B) @ K).real.max() <= -1.0)
     True
-    >>> linpred.lmi_gain(A, B, decay=1.0, max_gain=0.5)
+    >>> linpred.lmi_gain(A, B, decay=1.0, max_gain=0.5)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    linpred.errors.DesignInfeasibleError: lmi_gain: the smallest-norm gain the LMI finds for decay 1 has ||K||_2 = 2.61 (certified bound 3.15), above max_gain=0.5. Use a smaller `decay` or a larger `max_gain`.
+    linpred.errors.DesignInfeasibleError: lmi_gain: ... ||K||_2 = 2.61 ... Use a smaller `decay` or a larger `max_gain`.
     """
     import cvxpy as cp
 

@@ -35,9 +35,12 @@ changes of a branch's real part are bracketed and solved by Brent's method;
 a branch that approaches the axis and turns back between grid points (a
 local extremum of its real part within twice the change over one step of
 the axis) is maximized (or minimized) in between, so that a brief
-excursion into the right half plane is found too. A root that only touches
-the axis without crossing it may be missed; such a loop is not
-exponentially stable at that scale, but it is stable on both sides of it.
+excursion into the right half plane is found too. This assumes that the
+branches move smoothly on the scale of the grid, which holds unless an
+eigenvalue of ``M(theta)`` is extremely sensitive (nearly defective); then
+raise ``POINTS_PER_RADIAN``. A root that only touches the axis without
+crossing it may be missed; such a loop is not exponentially stable at that
+scale, but it is stable on both sides of it.
 """
 
 import math

@@ -19,8 +19,11 @@ Choice of ``N``. Every root with ``Re s >= r`` lies in the disc
 ``|s| <= R(r) = ||A0||_2 + sum_k ||A_k||_2 e^{-r tau_k}`` (take norms in
 ``s v = A0 v + sum_k A_k e^{-s tau_k} v``). Collocation on ``N + 1``
 Chebyshev points resolves ``e^{s theta}`` on ``[-tau_max, 0]`` once
-``N >~ |s| tau_max``, so ``N(r) = ceil(tau_max R(r)) + 10`` captures every
-root to the right of ``r`` well enough for Newton to converge to it. The
+``N >~ |s| tau_max`` (the interpolation error then falls like ``(e/4)^N``),
+so with ``N(r) = ceil(tau_max R(r)) + 10`` every root to the right of ``r``
+has an approximation close enough for Newton to converge to it (a
+heuristic rule, checked against Lambert W and independent searches in the
+tests; the roots returned are verified by their residuals). The
 abscissa ``r`` of the ``count``-th root is not known in advance: a first
 pass with a small ``N`` estimates it, and a second pass with ``N(r)`` is
 made when the first was too small. Roots found by a pass are roots, so the
@@ -156,7 +159,7 @@ def loop_terms(sys, K):
     return sys.A, [(np.outer(sys.B[:, i], K[i]), sys.delays[i]) for i in range(sys.m)]
 
 
-def characteristic_matrix(A0, matrices, delays, s):
+def _characteristic_matrix(A0, matrices, delays, s):
     """``M(s)`` and ``M'(s)`` for an array of points `s`, shapes ``s.shape + (n, n)``."""
     s = np.asarray(s, dtype=complex)
     n = A0.shape[0]
@@ -173,12 +176,12 @@ def _scale(A0, matrices, delays, s):
     return np.abs(s) + np.linalg.norm(A0, 2) + np.abs(np.exp(-np.multiply.outer(s, delays))) @ norms
 
 
-def backward_errors(A0, matrices, delays, s):
+def _backward_errors(A0, matrices, delays, s):
     """Relative backward error of each point of `s` as a root (see :class:`CharacteristicRoots`)."""
     s = np.asarray(s, dtype=complex)
     if s.size == 0:
         return np.zeros(0)
-    M, _ = characteristic_matrix(A0, matrices, delays, s)
+    M, _ = _characteristic_matrix(A0, matrices, delays, s)
     return np.linalg.svd(M, compute_uv=False)[..., -1] / _scale(A0, matrices, delays, s)
 
 
@@ -205,7 +208,7 @@ def _interpolation_rows(x, points):
     return rows
 
 
-def generator_matrix(A0, matrices, delays, N):
+def _generator_matrix(A0, matrices, delays, N):
     """Chebyshev collocation of the infinitesimal generator on ``[-tau_max, 0]``, order ``n (N + 1)``.
 
     Block row 0 is the equation at ``theta = 0``
@@ -223,14 +226,14 @@ def generator_matrix(A0, matrices, delays, N):
     return big
 
 
-def newton(A0, matrices, delays, s):
+def _newton(A0, matrices, delays, s):
     """Refine the approximate roots `s` by Newton's method on ``det M(s)``; returns the refined values."""
     s = np.array(s, dtype=complex)
     active = np.ones(s.size, dtype=bool)
     for _ in range(NEWTON_STEPS):
         if not active.any():
             break
-        M, dM = characteristic_matrix(A0, matrices, delays, s[active])
+        M, dM = _characteristic_matrix(A0, matrices, delays, s[active])
         ok = np.all(np.isfinite(M), axis=(1, 2))
         trace = np.zeros(M.shape[0], dtype=complex)
         try:
@@ -295,12 +298,12 @@ def _envelope_size(A0, matrices, delays, r):
 def _pass(A0, matrices, delays, N, count, found):
     """One discretization of size N; new roots are merged into `found` (list of (refined, start, N))."""
     n = A0.shape[0]
-    eigenvalues = np.linalg.eigvals(generator_matrix(A0, matrices, delays, N))
+    eigenvalues = np.linalg.eigvals(_generator_matrix(A0, matrices, delays, N))
     upper = eigenvalues[eigenvalues.imag >= 0]
     starts = upper[np.argsort(-upper.real, kind="stable")][:count + n + 2]
-    refined = newton(A0, matrices, delays, starts)
+    refined = _newton(A0, matrices, delays, starts)
     good = np.isfinite(refined)
-    good[good] = backward_errors(A0, matrices, delays, refined[good]) <= ACCEPT
+    good[good] = _backward_errors(A0, matrices, delays, refined[good]) <= ACCEPT
     found += [(z, z0, N) for z, z0 in zip(refined[good], starts[good])]
     if len(found) == 0:
         return np.zeros(0, dtype=complex), starts
@@ -330,11 +333,14 @@ def characteristic_roots(A0, terms=(), *, count=10, N=None):
         Number of rightmost roots to return (default 10). Without a delay
         there are only ``n`` roots, the eigenvalues of ``A0``.
     N : int, optional
-        Collocation size (``N + 1`` Chebyshev points). Default: chosen
-        automatically so that every root to the right of the ``count``-th
-        is captured (capped at a matrix order of 1600, with an
-        :class:`IncompleteAnalysisWarning`). With a fixed `N` one pass is
-        made and fewer than `count` roots may come back if `N` is too small.
+        Collocation size (``N + 1`` Chebyshev points). Default: automatic,
+        a first pass with ``N = max(12, ceil(2 count / n) + 10)`` and, if the
+        root bound of the module documentation asks for more, a second one
+        with ``N(r) = ceil(tau_max R(r)) + 10`` (``r``: real part of the
+        ``count``-th root), capped at a matrix order ``n (N + 1) <= 1600``
+        with an :class:`IncompleteAnalysisWarning`. With a fixed `N` one
+        pass is made, and fewer than `count` roots come back if `N` is too
+        small to resolve them.
 
     Returns
     -------
@@ -347,6 +353,15 @@ def characteristic_roots(A0, terms=(), *, count=10, N=None):
     ValueError
         If a matrix has the wrong shape or non-finite entries, a delay is
         negative or not finite, or `count` is not an integer >= 1.
+
+    Notes
+    -----
+    The size rule is the envelope bound plus the resolution of Chebyshev
+    interpolation (``N >~ |s| tau_max``): a heuristic for which
+    approximations are accurate enough to start Newton's method, not a
+    proof; the refined values themselves are verified roots (see
+    `residuals`). A root of multiplicity ``k`` is computed to about
+    ``eps^(1/k)`` relative accuracy, which is all its conditioning allows.
 
     Warns
     -----
@@ -374,7 +389,7 @@ def characteristic_roots(A0, terms=(), *, count=10, N=None):
     if delays.size == 0:
         roots = np.linalg.eigvals(A0).astype(complex)
         roots = roots[np.lexsort((-roots.imag, -roots.real))][:count]
-        return CharacteristicRoots(read_only(roots), read_only(backward_errors(A0, matrices, delays, roots)), 0)
+        return CharacteristicRoots(read_only(roots), read_only(_backward_errors(A0, matrices, delays, roots)), 0)
     found = []
     if N is not None:
         roots, _ = _pass(A0, matrices, delays, N, count, found)
@@ -397,7 +412,7 @@ def characteristic_roots(A0, terms=(), *, count=10, N=None):
                 break
             N = min(cap, max(needed, math.ceil(1.5 * N)))
     roots = roots[:count]
-    return CharacteristicRoots(read_only(roots), read_only(backward_errors(A0, matrices, delays, roots)), N)
+    return CharacteristicRoots(read_only(roots), read_only(_backward_errors(A0, matrices, delays, roots)), N)
 
 
 def uncompensated_roots(sys, K, *, count=10, N=None):
