@@ -163,3 +163,9 @@ def test_uncompensated_roots_checks_the_gain():
         linpred.uncompensated_roots(sys, [[1.0], [2.0]])
     with pytest.raises(TypeError, match=r"`sys` must be a linpred.DelaySystem"):
         linpred.uncompensated_roots(np.eye(2), [[1.0, 2.0]])
+
+
+def test_a_fixed_small_size_returns_only_the_roots_it_resolves():
+    found = linpred.characteristic_roots([[0.5]], [([[-2.0]], 1.0)], count=10, N=3)
+    assert 0 < found.roots.size < 10 and found.discretization == 3
+    np.testing.assert_allclose(found.roots, lambert_roots(0.5, -2.0, 1.0, found.roots.size), atol=1e-10)

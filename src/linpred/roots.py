@@ -411,6 +411,9 @@ def characteristic_roots(A0, terms=(), *, count=10, N=None):
                     IncompleteAnalysisWarning, stacklevel=2)
                 break
             N = min(cap, max(needed, math.ceil(1.5 * N)))
+    if roots.size == 0:
+        raise ValueError(f"characteristic_roots: no approximation of the discretization with N={N} converged to a "
+                         "root. Pass a larger `N`, or leave it to the automatic rule (N=None).")
     roots = roots[:count]
     return CharacteristicRoots(read_only(roots), read_only(_backward_errors(A0, matrices, delays, roots)), N)
 
