@@ -1,5 +1,6 @@
 """Every public docstring is numpydoc with a runnable example, and every example runs."""
 
+import dataclasses
 import doctest
 import importlib
 import inspect
@@ -33,7 +34,9 @@ def test_public_docstrings_are_numpydoc_with_examples(name, obj):
     assert "Examples\n--------" in doc, f"{name} has no Examples section"
     parameters = [p for p in inspect.signature(obj).parameters if p not in ("self", "args", "kwargs")]
     if parameters:
-        assert "Parameters\n----------" in doc, f"{name} documents no parameters"
+        # Result types (frozen dataclasses) document their fields as Attributes.
+        section = "Attributes\n----------" if dataclasses.is_dataclass(obj) else "Parameters\n----------"
+        assert section in doc, f"{name} has no {section.splitlines()[0]} section"
         missing = [p for p in parameters if p not in doc]
         assert not missing, f"{name} does not document {missing}"
     if inspect.isfunction(obj):

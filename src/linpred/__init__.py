@@ -8,11 +8,17 @@ compensation. Conventions: ``u = K x``; channels in the user's order; time
 series indexed ``(signal, time)``.
 """
 
+from .certificate import DecayCertificate, decay_certificate
+from .compare import Comparison, compare
 from .controllers import NominalFeedback, PredictorFeedback
-from .errors import DesignInfeasibleError, NotStabilizableError, UnstableGainWarning
+from .decay import DecayReport, verify_decay
+from .errors import DesignInfeasibleError, IncompleteAnalysisWarning, NotStabilizableError, UnstableGainWarning
 from .gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .history import InputHistory
+from .lmi import lmi_gain
+from .margin import delay_margin
 from .result import SimulationResult
+from .roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .simulate import simulate
 from .system import DelaySystem
 
@@ -31,9 +37,22 @@ __all__ = [
     "uncontrollable_modes",
     "place_gain",
     "lqr_gain",
+    "lmi_gain",
     "NotStabilizableError",
     "DesignInfeasibleError",
     "UnstableGainWarning",
+    "characteristic_roots",
+    "uncompensated_roots",
+    "spectral_abscissa",
+    "CharacteristicRoots",
+    "delay_margin",
+    "verify_decay",
+    "DecayReport",
+    "decay_certificate",
+    "DecayCertificate",
+    "compare",
+    "Comparison",
+    "IncompleteAnalysisWarning",
     "nonlinear",
     "examples",
     "plot",

@@ -15,7 +15,7 @@ def demo(args):
 
     plant = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], np.eye(2), [0.4, 0.9])
     K = linpred.place_gain(plant, [-2.5, -3.0])
-    x0 = [1.0, 0.0]
+    x0 = [1.0, 1.0]  # excites the mode that the uncompensated loop leaves unstable
     runs = {
         "predictor": linpred.simulate(plant, linpred.PredictorFeedback(plant, K, args.dt), x0, args.T, args.dt),
         "uncompensated": linpred.simulate(plant, linpred.NominalFeedback(K), x0, args.T, args.dt),
