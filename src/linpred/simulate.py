@@ -169,7 +169,7 @@ def _run(plant, controller, x0, past, steps):
     return x, u
 
 
-def replay_predictions(prediction_kernel, x, record, offset, chunk=2048):
+def replay_predictions(prediction_kernel, x, record, offset, chunk=128):
     """``P_i(t_k)`` for every sample, from the recorded states and inputs.
 
     Parameters
@@ -183,7 +183,7 @@ def replay_predictions(prediction_kernel, x, record, offset, chunk=2048):
     offset : int
         Number of samples before ``t = 0`` in `record` (``>= L``).
     chunk : int
-        Samples per matrix product (bounds the temporary memory).
+        Samples per matrix product: small chunks keep the copied windows in cache.
 
     Returns
     -------
