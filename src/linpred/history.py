@@ -16,6 +16,8 @@ class InputHistory:
     The buffer keeps room for a state vector just before the window, so that
     a linear controller evaluates ``K [x_k; u_{k-1}; ...; u_{k-L}]`` as one
     matrix-vector product on :meth:`stacked` without copying the history.
+    Every view slices the first axis of one flat array, so a trailing batch
+    axis (many initial conditions at once) fits the same layout.
 
     Parameters
     ----------
