@@ -16,7 +16,7 @@ from .errors import DesignInfeasibleError, IncompleteAnalysisWarning, NotStabili
 from .gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .history import InputHistory
 from .lmi import lmi_gain
-from .margin import delay_margin
+from .margin import abscissa_sweep, delay_margin
 from .result import SimulationResult
 from .roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .simulate import simulate
@@ -46,6 +46,7 @@ __all__ = [
     "spectral_abscissa",
     "CharacteristicRoots",
     "delay_margin",
+    "abscissa_sweep",
     "verify_decay",
     "DecayReport",
     "decay_certificate",

@@ -58,18 +58,16 @@ def unicycle(args):
 
     figures = {
         "unicycle_states_predictor.png": plot.plot_states(
-            predictor, labels=case.state_labels, title=f"Unicycle under predictor feedback (D1 = {D1:g} s, D2 = {D2:g} s)"),
+            predictor, labels=case.state_labels,
+            title=f"Unicycle under predictor feedback (D1 = {D1:g} s, D2 = {D2:g} s)").figure,
         "unicycle_states_uncompensated.png": plot.plot_states(
             nominal, labels=case.state_labels, ylim=(-4, 4),
-            title="Unicycle under the uncompensated laws (clipped at |X_i| = 4)"),
+            title="Unicycle under the uncompensated laws (clipped at |X_i| = 4)").figure,
     }
-    fig, axes = plot.subplots(2)
-    for i, ax in enumerate(axes):
-        plot.plot_inputs(predictor, ax, channels=[i], labels=[case.input_labels[i]], ylabel=f"$U_{i + 1}$",
-                         title="Control efforts of the predictor feedback" if i == 0 else None)
-    figures["unicycle_inputs_predictor.png"] = axes[0]
-    for name, ax in figures.items():
-        ax.figure.savefig(out / name, dpi=120)
+    figures["unicycle_inputs_predictor.png"] = plot.plot_input_panels(
+        predictor, labels=case.input_labels, title="Control efforts of the predictor feedback")
+    for name, fig in figures.items():
+        fig.savefig(out / name, dpi=120)
         print(f"wrote {out / name}")
     return 0
 

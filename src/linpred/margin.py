@@ -50,11 +50,12 @@ from fractions import Fraction
 import numpy as np
 from scipy.optimize import brentq, linear_sum_assignment, minimize_scalar
 
-from ._validation import positive_scalar
+from ._validation import positive_scalar, read_only, real_array
 from .errors import IncompleteAnalysisWarning
-from .roots import check_terms, loop_terms
+from .roots import check_terms, loop_terms, uncompensated_roots
+from .system import DelaySystem
 
-__all__ = ["delay_margin"]
+__all__ = ["delay_margin", "abscissa_sweep"]
 
 #: Largest denominator of the delay ratios that counts as commensurate.
 MAX_DENOMINATOR = 1000
@@ -225,3 +226,46 @@ def delay_margin(sys, K, *, max_scale=100.0):
             f"scales up to max_scale={max_scale:g} were examined and {found}. Pass a larger `max_scale` to look "
             "further.", IncompleteAnalysisWarning, stacklevel=2)
     return float(margin)
+
+
+def abscissa_sweep(sys, K, scales, *, N=None):
+    """Spectral abscissa of the uncompensated loop when every delay is scaled by ``c``, for each ``c`` in `scales`.
+
+    The loop with delays ``c D_i`` is ``X'(t) = A X(t) + sum_i b_i k_i^T X(t - c D_i)``;
+    its spectral abscissa is computed by :func:`~linpred.uncompensated_roots`
+    on ``sys.with_delays(c * sys.delays)``. It starts at ``max Re eig(A + B K)``
+    for ``c = 0`` and crosses zero at the :func:`delay_margin`.
+
+    Parameters
+    ----------
+    sys : DelaySystem
+        The plant, with the nominal delays ``D_i`` (``c = 1``).
+    K : array_like, shape (m, n)
+        Gain, ``u = K x``.
+    scales : array_like, shape (k,)
+        Delay scales ``c >= 0``.
+    N : int, optional
+        Collocation size; see :func:`~linpred.characteristic_roots`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (k,)
+        The spectral abscissa [1/s] at each scale: negative where the loop is
+        exponentially stable.
+
+    Examples
+    --------
+    ``x' = -x(t - c)`` loses stability at ``c = pi / 2``:
+
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
+    >>> linpred.abscissa_sweep(sys, [[-1.0]], [0.0, 1.0, 2.0]).round(4)
+    array([-1.    , -0.3181,  0.0864])
+    """
+    if not isinstance(sys, DelaySystem):
+        raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}.")
+    scales = real_array(scales, "scales", (None,), fix="Give a 1-D sequence of delay scales c >= 0.")
+    if np.any(scales < 0):
+        raise ValueError(f"`scales` must be >= 0 (they multiply the delays); found {scales[scales < 0][0]:g}.")
+    return read_only(np.array([uncompensated_roots(sys.with_delays(c * sys.delays), K, count=1, N=N).abscissa
+                               for c in scales]))

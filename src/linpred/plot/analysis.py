@@ -1,0 +1,202 @@
+"""Analysis plots: characteristic roots, the decay of Gamma(t) against its bounds, delay-margin sweeps."""
+
+import math
+
+import numpy as np
+
+from ..certificate import DecayCertificate
+from ..compare import Comparison
+from ..decay import NORMS, DecayReport
+from ..margin import abscissa_sweep, delay_margin
+from ..roots import CharacteristicRoots
+from ._axes import check_type, finish, new_axes
+
+__all__ = ["plot_roots", "plot_decay", "plot_margin_sweep"]
+
+#: Matplotlib gid of the reference lines that a sweep draws once per axes.
+_REFERENCE = "linpred-reference"
+
+
+def plot_roots(roots, eigenvalues=None, ax=None, *, title=None):
+    """Plot the uncompensated loop's roots beside the compensated spectrum ``eig(A + B K)`` in the complex plane.
+
+    The uncompensated roots (crosses) are those of
+    ``det(s I - A - sum_i b_i k_i^T e^{-s D_i})``; the eigenvalues of
+    ``A + B K`` (open circles) are the spectrum of the predictor loop after
+    the longest delay. The imaginary axis, the stability boundary, is drawn
+    and the right half-plane shaded.
+
+    Parameters
+    ----------
+    roots : CharacteristicRoots or Comparison
+        From :func:`~linpred.uncompensated_roots`, or a
+        :func:`~linpred.compare` result (which also supplies `eigenvalues`).
+    eigenvalues : array_like of complex, optional
+        ``eig(A + B K)``; not allowed with a Comparison, which has its own.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default: a new figure).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> from linpred.plot import plot_roots
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [1.0])
+    >>> found = linpred.uncompensated_roots(sys, [[-2.0]], count=3)
+    >>> ax = plot_roots(found, [-1.0])
+    >>> crosses = ax.collections[0].get_offsets()
+    >>> bool(np.allclose(crosses[:, 0] + 1j * crosses[:, 1], found.roots))
+    True
+    >>> ax.get_xlabel()
+    'Re s [1/s]'
+    """
+    if isinstance(roots, Comparison):
+        if eigenvalues is not None:
+            raise ValueError("`eigenvalues` must be None when `roots` is a Comparison, which carries eig(A + B K) "
+                             "itself; pass comparison.roots to plot other eigenvalues.")
+        roots, eigenvalues = roots.roots, roots.closed_loop_eigenvalues
+    check_type(roots, CharacteristicRoots, "roots",
+               "Pass linpred.uncompensated_roots(sys, K) or the result of linpred.compare.")
+    ax = new_axes(ax)
+    found = roots.roots
+    ax.scatter(found.real, found.imag, marker="x", color="tab:red", zorder=3,
+               label=f"uncompensated loop: {found.size} rightmost roots")
+    if eigenvalues is not None:
+        eigenvalues = np.asarray(eigenvalues, dtype=complex).ravel()
+        ax.scatter(eigenvalues.real, eigenvalues.imag, marker="o", facecolors="none", edgecolors="tab:blue",
+                   zorder=3, label="eig(A + B K): predictor loop after the longest delay")
+    left, right = ax.get_xlim()
+    right = max(right, 0.15 * (right - left))
+    ax.axvspan(0, right, color="tab:red", alpha=0.06, label="unstable half-plane")
+    ax.axvline(0, color="black", linewidth=0.8, label="imaginary axis")
+    ax.set_xlim(left, right)
+    return finish(ax, "Re s [1/s]", "Im s [rad/s]", title or "Characteristic roots with and without prediction")
+
+
+def plot_decay(report, certificate=None, ax=None, *, title=None):
+    """Plot ``Gamma(t)`` on a log scale with the measured bound and, optionally, the certified one.
+
+    The measured bound is ``mu Gamma(0) e^{-rate t}`` with the constants of
+    the :class:`~linpred.DecayReport`; the certified bound is
+    ``certificate.bound(t, Gamma(0))``. A certificate bounds the quadratic
+    norm ``Gamma_2``, so it is compared only with a report measured with
+    ``norm="quadratic"``.
+
+    Parameters
+    ----------
+    report : DecayReport
+        From :func:`~linpred.verify_decay`.
+    certificate : DecayCertificate, optional
+        From :func:`~linpred.decay_certificate` for the same plant and gain.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default: a new figure).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Raises
+    ------
+    ValueError
+        If a certificate is given with a report of another norm than
+        ``"quadratic"``.
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> from linpred.plot import plot_decay
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
+    >>> K = [[-2.0]]
+    >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, dt=0.01), [1.0], T=5.0, dt=0.01)
+    >>> report = linpred.verify_decay(run, sys, K, norm="quadratic")
+    >>> ax = plot_decay(report, linpred.decay_certificate(sys, K))
+    >>> gamma, measured, certified = ax.get_lines()
+    >>> bool(np.allclose(measured.get_ydata(), report.mu * report.gamma[0] * np.exp(-report.rate * report.t)))
+    True
+    >>> plot_decay(linpred.verify_decay(run, sys, K), linpred.decay_certificate(sys, K))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: `certificate` bounds the quadratic norm ... but `report` measured norm='paper' ...
+    """
+    check_type(report, DecayReport, "report", "Pass the result of linpred.verify_decay.")
+    if certificate is not None:
+        check_type(certificate, DecayCertificate, "certificate", "Pass the result of linpred.decay_certificate.")
+        if report.norm != "quadratic":
+            raise ValueError(f"`certificate` bounds the quadratic norm {NORMS['quadratic']} but `report` measured "
+                             f"norm={report.norm!r} ({NORMS[report.norm]}); compare like with like: "
+                             "verify_decay(result, sys, K, norm='quadratic').")
+    name = r"\Gamma_2" if report.norm == "quadratic" else r"\Gamma"
+    t, gamma = report.t, report.gamma
+    ax = new_axes(ax)
+    ax.plot(t, gamma, label=f"${name}(t)$, simulated")
+    ax.plot(t, report.mu * gamma[0] * np.exp(-report.rate * t), linestyle="--",
+            label=rf"measured: ${report.mu:.3g}\,{name}(0)\,e^{{-{report.rate:.3g}\,t}}$")
+    if certificate is not None:
+        ax.plot(t, certificate.bound(t, gamma[0]), linestyle=":", color="black",
+                label=rf"certified: ${certificate.mu:.3g}\,{name}(0)\,e^{{-{certificate.rate:.3g}\,t}}$")
+    ax.set_yscale("log")
+    state = "|X(t)|^2" if report.norm == "quadratic" else "|X(t)|"
+    formula = rf"${name}(t) = {state} + \sum_i \int_{{t - D_i}}^t U_i^2$"
+    return finish(ax, "time t [s]", f"${name}(t)$ (log scale)", title or f"Decay of {formula}")
+
+
+def plot_margin_sweep(sys, K, ax=None, *, scales=None, margin=None, label=None, title=None):
+    """Plot the spectral abscissa of the uncompensated loop against a common scale ``c`` of the delays.
+
+    The loop with delays ``c D_i`` (:func:`~linpred.abscissa_sweep`) is
+    stable where the curve is below zero; the :func:`~linpred.delay_margin`
+    is marked where it first crosses, and ``c = 1`` (the nominal delays) is
+    marked too. Several gains can share one axes (pass `ax` and `label`).
+
+    Parameters
+    ----------
+    sys : DelaySystem
+        The plant, with the nominal delays.
+    K : array_like, shape (m, n)
+        Gain, ``u = K x``.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default: a new figure).
+    scales : array_like, optional
+        The scales ``c >= 0`` (default: 61 points on ``[0, max(2, 1.5 margin)]``,
+        or ``[0, 2]`` without a finite margin).
+    margin : float, optional
+        The delay margin, if already computed (default: computed).
+    label : str, optional
+        Name of the gain in the legend (default ``"spectral abscissa"``).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> from linpred.plot import plot_margin_sweep
+    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
+    >>> ax = plot_margin_sweep(sys, [[-1.0]], scales=[0.0, 1.0, 2.0])
+    >>> ax.get_lines()[0].get_ydata().round(4)
+    array([-1.    , -0.3181,  0.0864])
+    >>> bool(np.isclose(ax.get_lines()[1].get_xdata()[0], np.pi / 2))  # the margin
+    True
+    """
+    margin = delay_margin(sys, K) if margin is None else float(margin)
+    if scales is None:
+        scales = np.linspace(0.0, max(2.0, 1.5 * margin) if math.isfinite(margin) else 2.0, 61)
+    scales = np.asarray(scales, dtype=float)
+    abscissa = abscissa_sweep(sys, K, scales)
+    ax = new_axes(ax)
+    line, = ax.plot(scales, abscissa, label=label or "spectral abscissa")
+    if math.isfinite(margin):
+        ax.axvline(margin, color=line.get_color(), linestyle="--",
+                   label=f"{label + ': ' if label else ''}delay margin c = {margin:.3g}")
+    if not any(artist.get_gid() == _REFERENCE for artist in ax.get_lines()):
+        ax.axhline(0, color="black", linewidth=0.8, label="stability boundary", gid=_REFERENCE)
+        ax.axvline(1, color="gray", linestyle=":", label="nominal delays (c = 1)", gid=_REFERENCE)
+    return finish(ax, "delay scale c (delays c D_i) [-]", "spectral abscissa [1/s]",
+                  title or "Uncompensated loop as the delays grow")

@@ -1,0 +1,291 @@
+"""Time responses: states, inputs, predictions, and two loops side by side."""
+
+import numpy as np
+
+from ..compare import Comparison
+from ..result import SimulationResult
+from ..system import check_delays
+from ._axes import check_type, finish, indices, labels_for, new_axes, subplots
+
+__all__ = ["plot_states", "plot_inputs", "plot_input_panels", "plot_predictions", "plot_comparison"]
+
+TIME = "time t [s]"
+
+
+def _check_result(result, name="result"):
+    check_type(result, SimulationResult, name, "Pass the result of linpred.simulate or linpred.nonlinear.simulate.")
+
+
+def _finish_run(ax, result, ylabel, title, yscale, ylim):
+    """Scale, limits, labels, and a red note when the run stopped early."""
+    if yscale:
+        ax.set_yscale(yscale)
+    if ylim is not None:
+        ax.set_ylim(ylim)
+    if result.status != "success":
+        ax.annotate(f"{result.status} after t = {result.t[-1]:g} s" if result.t.size else result.status,
+                    xy=(0.02, 0.04), xycoords="axes fraction", fontsize="small", color="tab:red")
+    return finish(ax, TIME, ylabel, title)
+
+
+def plot_states(result, ax=None, *, states=None, labels=None, ylabel="state", title=None, yscale=None, ylim=None):
+    """Plot the sampled states of a run against time.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default: a new figure).
+    states : sequence of int, optional
+        Which states (default: all).
+    labels : sequence of str, optional
+        Legend entries, one per plotted state, with units if known
+        (default ``X_1, X_2, ...``).
+    ylabel : str, optional
+        Vertical axis label.
+    title : str, optional
+    yscale : str, optional
+        A matplotlib scale, e.g. ``"symlog"`` for a loop that blows up.
+    ylim : (float, float), optional
+        Vertical limits; curves that leave them are clipped (a loop that
+        blows up stays readable).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Examples
+    --------
+    >>> import linpred
+    >>> from linpred.plot import plot_states
+    >>> sys = linpred.DelaySystem([[-1.0]], [[1.0]], [0.5])
+    >>> run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], T=1.0, dt=0.1)
+    >>> ax = plot_states(run, labels=["x [m]"], title="free decay")
+    >>> ax.get_xlabel(), [line.get_label() for line in ax.get_lines()]
+    ('time t [s]', ['x [m]'])
+    """
+    _check_result(result)
+    ax = new_axes(ax)
+    states = indices(states, result.x.shape[0], "states")
+    for i, label in zip(states, labels_for(labels, len(states), "$X_{}$")):
+        ax.plot(result.t, result.x[i], label=label)
+    return _finish_run(ax, result, ylabel, title, yscale, ylim)
+
+
+def plot_inputs(result, ax=None, *, channels=None, labels=None, ylabel="input", title=None, yscale=None, ylim=None):
+    """Plot the held inputs of a run: ``u[:, k]`` is drawn as a step on ``[t_k, t_{k+1})``.
+
+    The curves are the inputs as computed, ``U_i(t)``; channel ``i`` acts on
+    the plant ``D_i`` later.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default: a new figure).
+    channels : sequence of int, optional
+        Which input channels (default: all).
+    labels : sequence of str, optional
+        Legend entries, one per plotted channel (default ``U_1, U_2, ...``).
+    ylabel : str, optional
+        Vertical axis label.
+    title : str, optional
+    yscale : str, optional
+        A matplotlib scale.
+    ylim : (float, float), optional
+        Vertical limits.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Examples
+    --------
+    >>> import linpred
+    >>> from linpred.plot import plot_inputs
+    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, [[-1.0]], dt=0.1), [1.0], T=1.0, dt=0.1)
+    >>> ax = plot_inputs(run, labels=["U [N]"])
+    >>> ax.get_legend().get_texts()[0].get_text()
+    'U [N]'
+    """
+    _check_result(result)
+    ax = new_axes(ax)
+    channels = indices(channels, result.u.shape[0], "channels")
+    for i, label in zip(channels, labels_for(labels, len(channels), "$U_{}$")):
+        ax.step(result.t, result.u[i], where="post", label=label)
+    return _finish_run(ax, result, ylabel, title, yscale, ylim)
+
+
+def plot_input_panels(result, *, channels=None, labels=None, title=None):
+    """Plot each input channel of a run on its own axes, stacked, sharing the time axis.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    channels : sequence of int, optional
+        Which input channels (default: all), one panel each.
+    labels : sequence of str, optional
+        One name per plotted channel, with units: the panel's vertical
+        label and legend entry (default ``U_1, U_2, ...``).
+    title : str, optional
+        Title of the top panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> from linpred.plot import plot_input_panels
+    >>> sys = linpred.DelaySystem([[0, 1], [0, 0]], np.eye(2), [0.2, 0.4])
+    >>> K = linpred.place_gain(sys, [-1, -2])
+    >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.1), [1, 0], T=2.0, dt=0.1)
+    >>> fig = plot_input_panels(run, labels=["$U_1$ [N]", "$U_2$ [N]"])
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['$U_1$ [N]', '$U_2$ [N]']
+    """
+    _check_result(result)
+    channels = indices(channels, result.u.shape[0], "channels")
+    labels = labels_for(labels, len(channels), "$U_{}$")
+    fig, axes = subplots(len(channels))
+    for k, (ax, i, label) in enumerate(zip(axes, channels, labels)):
+        plot_inputs(result, ax, channels=[i], labels=[label], ylabel=label, title=title if k == 0 else None)
+        if k < len(channels) - 1:
+            ax.set_xlabel("")  # the panels share the time axis, labelled once at the bottom
+    return fig
+
+
+def plot_predictions(result, ax=None, *, channel=0, delays=None, states=None, labels=None, title=None, markers=40):
+    """Plot the predictions ``P_i(t_k)`` at the times ``t_k + D_i`` they predict, over the realized state.
+
+    A predictor computes ``P_i(t_k)``, its estimate of ``X(t_k + D_i)``.
+    Drawn at ``t_k + D_i`` (open markers), it lies on the state curve that
+    the run later realized (lines) when the prediction is exact: for the
+    discrete linear predictor at every sample, for the continuous and
+    nonlinear ones up to the sampling error of the later channels.
+    Predictions of times beyond the end of the run are left out.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run with a predictor (``result.predictions`` is not None).
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default: a new figure).
+    channel : int, optional
+        The channel ``i`` whose prediction is drawn (user's order, from 0).
+    delays : sequence of float, optional
+        The delays the controller predicted over (default
+        ``result.delays``, those of the simulated plant); pass the
+        controller model's delays when they differ.
+    states : sequence of int, optional
+        Which states (default: all).
+    labels : sequence of str, optional
+        Names of the plotted states, with units (default ``X_1, X_2, ...``).
+    title : str, optional
+        Default: names the channel and its delay.
+    markers : int, optional
+        About how many prediction markers to draw per state (every sample
+        is kept in the line's data).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Raises
+    ------
+    ValueError
+        If `result` holds no predictions, or `channel`, `delays` or
+        `states` do not fit it.
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> from linpred.plot import plot_predictions
+    >>> sys = linpred.DelaySystem([[0, 1], [0, 0]], np.eye(2), [0.2, 0.5])
+    >>> K = linpred.place_gain(sys, [-1, -2])
+    >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.1), [1, 0], T=3.0, dt=0.1)
+    >>> ax = plot_predictions(run, channel=1, states=[0])
+    >>> state, predicted = ax.get_lines()
+    >>> bool(np.allclose(predicted.get_xdata(), run.t[:-5] + 0.5))
+    True
+    >>> bool(np.allclose(predicted.get_ydata(), run.x[0, 5:]))   # P_2(t_k) = x(t_k + 0.5)
+    True
+    """
+    _check_result(result)
+    if result.predictions is None:
+        raise ValueError("`result` holds no predictions: it was simulated with a controller that does not predict "
+                         "(NominalFeedback). Simulate with a PredictorFeedback to plot its predictions.")
+    m, n = result.predictions.shape[:2]
+    if isinstance(channel, bool) or not isinstance(channel, (int, np.integer)):
+        raise TypeError(f"`channel` must be one channel index, an int from 0 to {m - 1}; found {channel!r}.")
+    channel = indices(channel, m, "channel")[0]
+    delays = result.delays if delays is None else check_delays(delays, m)
+    states = indices(states, n, "states")
+    labels = labels_for(labels, len(states), "$X_{}$")
+    D = float(delays[channel])
+    shift = int(np.count_nonzero(result.t + D <= result.t[-1] + 1e-9 * result.dt))
+    every = max(1, shift // max(1, int(markers)))
+    ax = new_axes(ax)
+    for j, label in zip(states, labels):
+        line, = ax.plot(result.t, result.x[j], label=f"{label} realized")
+        ax.plot(result.t[:shift] + D, result.predictions[channel, j, :shift], linestyle="none", marker="o",
+                markevery=every, markerfacecolor="none", color=line.get_color(),
+                label=f"{label} predicted {D:g} s earlier ($P_{channel + 1}$)")
+    if title is None:
+        i = channel + 1
+        title = f"Prediction $P_{i}(t - D_{i})$ against the state $X(t)$, $D_{i}$ = {D:g} s"
+    return _finish_run(ax, result, "state", title, None, None)
+
+
+def plot_comparison(comparison, *, states=None, labels=None, input_labels=None, ylim=None, input_ylim=None,
+                    title=None):
+    """Plot the predictor loop and the uncompensated loop of a :func:`~linpred.compare` side by side.
+
+    Left column: with the predictor; right column: the same gain without
+    compensation. Top row: states; bottom row: inputs.
+
+    Parameters
+    ----------
+    comparison : Comparison
+        The result of :func:`linpred.compare`.
+    states : sequence of int, optional
+        Which states (default: all).
+    labels : sequence of str, optional
+        Names of the plotted states, with units (default ``X_1, X_2, ...``).
+    input_labels : sequence of str, optional
+        Names of the input channels, with units (default ``U_1, U_2, ...``).
+    ylim, input_ylim : (float, float), optional
+        Vertical limits of the state row and of the input row (both columns):
+        an uncompensated loop that blows up is clipped instead of squashing
+        the scale.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> from linpred.plot import plot_comparison
+    >>> sys = linpred.DelaySystem([[0, 1], [0, 0]], np.eye(2), [0.4, 0.9])
+    >>> both = linpred.compare(sys, linpred.place_gain(sys, [-2.5, -3.0]), [1, 1], T=5.0, dt=0.05, count=2)
+    >>> fig = plot_comparison(both, ylim=(-5, 5))
+    >>> [ax.get_title().splitlines()[0] for ax in fig.axes[:2]]
+    ['with predictor', 'uncompensated']
+    """
+    check_type(comparison, Comparison, "comparison", "Pass the result of linpred.compare.")
+    fig, axes = subplots(2, 2, width=11.0, height=6.4)
+    runs = (comparison.predictor, comparison.uncompensated)
+    heads = (f"with predictor\nmax Re eig(A + B K) = {comparison.closed_loop_eigenvalues[0].real:.3g}",
+             f"uncompensated\nrightmost root {comparison.roots.roots[0]:.3g}, "
+             f"delay margin {comparison.delay_margin:.3g}")
+    for column, (run, head) in enumerate(zip(runs, heads)):
+        plot_states(run, axes[0, column], states=states, labels=labels, title=head, ylim=ylim)
+        plot_inputs(run, axes[1, column], labels=input_labels, ylim=input_ylim)
+        axes[0, column].set_xlabel("")
+    fig.suptitle(title or "The same gain with and without delay compensation")
+    return fig
