@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.special import lambertw
 
 import linpred
 from linpred import margin as margin_module
@@ -47,12 +48,28 @@ def test_margin_agrees_with_a_sweep_of_the_spectral_abscissa(delays, rng):
     c = linpred.delay_margin(sys, K)
     assert 0 < c < np.inf
 
-    def abscissa(scale):
-        return linpred.uncompensated_roots(sys.with_delays(sys.delays * scale), K, count=1).abscissa
+    assert np.all(linpred.abscissa_sweep(sys, K, np.linspace(0.01, 0.999, 40) * c) < 0)
+    at, above = linpred.abscissa_sweep(sys, K, [c, c * 1.001])
+    assert abs(at) < 1e-9
+    assert above > 0
 
-    assert all(abscissa(scale) < 0 for scale in np.linspace(0.01, 0.999, 40) * c)
-    assert abs(abscissa(c)) < 1e-9
-    assert abscissa(c * 1.001) > 0
+
+def test_abscissa_sweep_is_the_lambert_w_closed_form():
+    """x' = -x(t - c): the rightmost root is W_0(-c) / c (principal branch), and -1 at c = 0."""
+    scales = np.array([0.0, 0.2, 1.0, np.pi / 2, 3.0])
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
+    expected = [-1.0] + [(lambertw(-c, 0) / c).real for c in scales[1:]]
+    np.testing.assert_allclose(linpred.abscissa_sweep(sys, [[-1.0]], scales), expected, rtol=0, atol=1e-12)
+
+
+def test_abscissa_sweep_bad_input():
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
+    with pytest.raises(ValueError, match=r"`scales` must be >= 0 \(they multiply the delays\); found -0.5"):
+        linpred.abscissa_sweep(sys, [[-1.0]], [1.0, -0.5])
+    with pytest.raises(ValueError, match=r"`scales` must have shape \(any,\); found \(1, 2\)"):
+        linpred.abscissa_sweep(sys, [[-1.0]], [[1.0, 2.0]])
+    with pytest.raises(TypeError, match=r"`sys` must be a linpred.DelaySystem; found list"):
+        linpred.abscissa_sweep([[0.0]], [[-1.0]], [1.0])
 
 
 def test_unstable_without_delay_has_margin_zero():

@@ -1,0 +1,253 @@
+"""Every plotting function renders to a PNG file and draws the data it is given."""
+
+import inspect
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import linpred
+import linpred.nonlinear as nl
+from linpred import plot
+from linpred.examples import unicycle
+
+PNG = b"\x89PNG\r\n\x1a\n"
+LABELS = ["$p$ [m]", "$v$ [m/s]"]
+
+
+def render(drawn, path):
+    """Save the figure of an Axes or Figure as a PNG and check that a real image was written."""
+    drawn.figure.savefig(path, dpi=60)
+    data = path.read_bytes()
+    assert data[:8] == PNG and len(data) > 2000, f"{path.name}: {len(data)} bytes"
+
+
+@pytest.fixture(scope="module")
+def plant():
+    """A double integrator with force and velocity inputs delayed by 0.2 s and 0.5 s, and its placed gain."""
+    sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], np.eye(2), [0.2, 0.5])
+    return sys, linpred.place_gain(sys, [-1.0, -2.0])
+
+
+@pytest.fixture(scope="module")
+def comparison(plant):
+    sys, K = plant
+    return linpred.compare(sys.with_delays([0.4, 0.9]), linpred.place_gain(sys, [-2.5, -3.0]), [1.0, 1.0],
+                           T=6.0, dt=0.05, count=4)
+
+
+@pytest.fixture(scope="module")
+def run(plant):
+    sys, K = plant
+    return linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.05), [1.0, -0.5], T=6.0, dt=0.05)
+
+
+def test_subplots_shapes():
+    fig, axes = plot.subplots(3)
+    assert axes.shape == (3,) and len(fig.axes) == 3
+    fig, axes = plot.subplots(2, 3)
+    assert axes.shape == (2, 3) and fig.get_size_inches()[0] == pytest.approx(12.6)
+
+
+def test_states_draw_the_selected_states(run, tmp_path):
+    ax = plot.plot_states(run, states=[1], labels=LABELS[1:], title="velocity")
+    render(ax, tmp_path / "states.png")
+    (line,) = ax.get_lines()
+    np.testing.assert_array_equal(line.get_xdata(), run.t)
+    np.testing.assert_array_equal(line.get_ydata(), run.x[1])
+    assert ax.get_xlabel() == "time t [s]" and ax.get_title() == "velocity"
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["$v$ [m/s]"]
+    with pytest.raises(ValueError, match=r"`labels` must hold one name per plotted signal, 2 in all; found 1"):
+        plot.plot_states(run, labels=["x"])
+    with pytest.raises(ValueError, match=r"`states` must index the 2 signals of the result \(0 to 1\); found \[2\]"):
+        plot.plot_states(run, states=[2])
+    with pytest.raises(TypeError, match=r"`result` must be a SimulationResult; found ndarray"):
+        plot.plot_states(run.x)
+
+
+def test_a_run_that_stopped_early_says_so(tmp_path):
+    t = np.arange(4) * 0.1
+    stopped = linpred.SimulationResult(t, [np.exp(10 * t)], [-np.exp(10 * t)], dt=0.1, delays=[0.1],
+                                       u_past=[[0.0]], status="diverged", message="|x| overflowed")
+    ax = plot.plot_states(stopped, yscale="symlog", ylim=(-5, 5))
+    render(ax, tmp_path / "diverged.png")
+    assert [text.get_text() for text in ax.texts] == ["diverged after t = 0.3 s"]
+    assert ax.get_yscale() == "symlog" and ax.get_ylim() == (-5, 5)
+
+
+def test_inputs_are_held_steps(run, tmp_path):
+    ax = plot.plot_inputs(run, labels=["$U_1$ [N]", "$U_2$ [m/s]"])
+    render(ax, tmp_path / "inputs.png")
+    lines = ax.get_lines()
+    assert [line.get_drawstyle() for line in lines] == ["steps-post"] * 2
+    for line, u in zip(lines, run.u):
+        np.testing.assert_array_equal(line.get_ydata(), u)
+
+
+def test_input_panels_one_axes_per_channel(run, tmp_path):
+    fig = plot.plot_input_panels(run, labels=["$U_1$ [N]", "$U_2$ [m/s]"], title="efforts")
+    render(fig, tmp_path / "panels.png")
+    top, bottom = fig.axes
+    assert [ax.get_ylabel() for ax in fig.axes] == ["$U_1$ [N]", "$U_2$ [m/s]"]
+    assert top.get_title() == "efforts" and top.get_xlabel() == "" and bottom.get_xlabel() == "time t [s]"
+    np.testing.assert_array_equal(bottom.get_lines()[0].get_ydata(), run.u[1])
+
+
+@pytest.mark.parametrize("channel, lag", [(0, 4), (1, 10)])
+def test_discrete_predictions_lie_on_the_realized_state(run, channel, lag, tmp_path):
+    """P_i(t_k), drawn at t_k + D_i, is x(t_k + D_i) at every sample (the discrete predictor is exact)."""
+    ax = plot.plot_predictions(run, channel=channel, labels=LABELS)
+    render(ax, tmp_path / f"predictions{channel}.png")
+    lines = ax.get_lines()
+    assert len(lines) == 4
+    for j in range(2):
+        state, predicted = lines[2 * j], lines[2 * j + 1]
+        np.testing.assert_array_equal(state.get_ydata(), run.x[j])
+        np.testing.assert_allclose(predicted.get_xdata(), run.t[:-lag] + run.delays[channel], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(predicted.get_ydata(), run.x[j, lag:], rtol=0, atol=1e-12)
+        assert predicted.get_label() == f"{LABELS[j]} predicted {run.delays[channel]:g} s earlier ($P_{channel + 1}$)"
+    assert f"$D_{channel + 1}$ = {run.delays[channel]:g} s" in ax.get_title()
+
+
+def test_predictions_with_other_delays_and_bad_arguments(run, plant):
+    sys, K = plant
+    ax = plot.plot_predictions(run, channel=1, delays=[0.2, 1.0], states=[0])
+    np.testing.assert_allclose(ax.get_lines()[1].get_xdata(), run.t[:-20] + 1.0, atol=1e-12)
+    nominal = linpred.simulate(sys, linpred.NominalFeedback(K), [1.0, 0.0], T=1.0, dt=0.05)
+    with pytest.raises(ValueError, match=r"`result` holds no predictions: .*\(NominalFeedback\)\. Simulate with a "
+                                         r"PredictorFeedback"):
+        plot.plot_predictions(nominal)
+    with pytest.raises(ValueError, match=r"`channel` must index the 2 signals of the result \(0 to 1\); found \[2\]"):
+        plot.plot_predictions(run, channel=2)
+    with pytest.raises(TypeError, match=r"`channel` must be one channel index, an int from 0 to 1; found \[0, 1\]"):
+        plot.plot_predictions(run, channel=[0, 1])
+    with pytest.raises(ValueError, match=r"`delays` must hold one delay per input channel, 2 in all"):
+        plot.plot_predictions(run, delays=[0.2])
+
+
+def test_nonlinear_first_prediction_lies_on_the_state(tmp_path):
+    case = unicycle()
+    run = nl.simulate(case.plant, nl.PredictorFeedback(case.plant, case.kappas, 0.05), case.x0, T=3.0, dt=0.05)
+    ax = plot.plot_predictions(run, channel=0, labels=case.state_labels)
+    render(ax, tmp_path / "unicycle_predictions.png")
+    for j in range(3):
+        np.testing.assert_allclose(ax.get_lines()[2 * j + 1].get_ydata(), run.x[j, 10:], rtol=0, atol=1e-9)
+
+
+def test_comparison_side_by_side(comparison, tmp_path):
+    fig = plot.plot_comparison(comparison, labels=LABELS, input_labels=["$U_1$ [N]", "$U_2$ [m/s]"], ylim=(-5, 5))
+    render(fig, tmp_path / "comparison.png")
+    (states_p, states_u), (inputs_p, inputs_u) = np.reshape(fig.axes, (2, 2))
+    for ax, run in ((states_p, comparison.predictor), (states_u, comparison.uncompensated)):
+        np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(), run.x[0])
+        assert ax.get_ylim() == (-5, 5)
+    for ax, run in ((inputs_p, comparison.predictor), (inputs_u, comparison.uncompensated)):
+        np.testing.assert_array_equal(ax.get_lines()[1].get_ydata(), run.u[1])
+    assert f"delay margin {comparison.delay_margin:.3g}" in states_u.get_title()
+    assert states_p.get_title().startswith("with predictor") and inputs_u.get_xlabel() == "time t [s]"
+    with pytest.raises(TypeError, match=r"`comparison` must be a Comparison; found SimulationResult"):
+        plot.plot_comparison(comparison.predictor)
+
+
+def test_root_markers_are_the_roots(comparison, tmp_path):
+    for drawn in (plot.plot_roots(comparison),
+                  plot.plot_roots(comparison.roots, comparison.closed_loop_eigenvalues, title="roots")):
+        render(drawn, tmp_path / "roots.png")
+        crosses, circles = (c.get_offsets() for c in drawn.collections[:2])
+        np.testing.assert_allclose(crosses[:, 0] + 1j * crosses[:, 1], comparison.roots.roots, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(circles[:, 0] + 1j * circles[:, 1], comparison.closed_loop_eigenvalues, atol=1e-12)
+        axis = [line for line in drawn.get_lines() if line.get_label() == "imaginary axis"]
+        assert len(axis) == 1 and np.all(np.asarray(axis[0].get_xdata()) == 0)
+        assert (drawn.get_xlabel(), drawn.get_ylabel()) == ("Re s [1/s]", "Im s [rad/s]")
+        assert drawn.get_xlim()[0] < comparison.roots.roots.real.min() and drawn.get_xlim()[1] > 0
+    with pytest.raises(ValueError, match=r"`eigenvalues` must be None when `roots` is a Comparison"):
+        plot.plot_roots(comparison, [-1.0])
+    with pytest.raises(TypeError, match=r"`roots` must be a CharacteristicRoots; found ndarray"):
+        plot.plot_roots(comparison.roots.roots)
+
+
+def test_decay_bounds_are_the_reported_constants(plant, tmp_path):
+    sys, K = plant
+    run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01, method="continuous"), [1.0, 0.0], 8.0, 0.01)
+    report = linpred.verify_decay(run, sys, K, norm="quadratic")
+    certificate = linpred.decay_certificate(sys, K)
+    ax = plot.plot_decay(report, certificate)
+    render(ax, tmp_path / "decay.png")
+    gamma, measured, certified = ax.get_lines()
+    np.testing.assert_array_equal(gamma.get_ydata(), report.gamma)
+    np.testing.assert_allclose(measured.get_ydata(), report.mu * report.gamma[0] * np.exp(-report.rate * run.t),
+                               rtol=1e-12)
+    np.testing.assert_allclose(certified.get_ydata(), certificate.mu * report.gamma[0] * np.exp(-certificate.rate
+                                                                                               * run.t), rtol=1e-12)
+    assert np.all(gamma.get_ydata() <= certified.get_ydata())  # the certificate holds on this run
+    assert ax.get_yscale() == "log" and ax.get_xlabel() == "time t [s]" and r"\Gamma_2" in ax.get_ylabel()
+
+    paper = linpred.verify_decay(run, sys, K)
+    ax = plot.plot_decay(paper)
+    render(ax, tmp_path / "decay_paper.png")
+    assert len(ax.get_lines()) == 2 and r"|X(t)| +" in ax.get_title()
+    with pytest.raises(ValueError, match=r"`certificate` bounds the quadratic norm .* but `report` measured "
+                                         r"norm='paper' .*verify_decay\(result, sys, K, norm='quadratic'\)"):
+        plot.plot_decay(paper, certificate)
+    with pytest.raises(TypeError, match=r"`certificate` must be a DecayCertificate; found float"):
+        plot.plot_decay(report, 1.0)
+
+
+def test_margin_sweep_draws_the_abscissa_and_the_margin(tmp_path):
+    """x' = -k x(t - c): margin pi / (2 k) for A = 0; two gains on one axes share the reference lines."""
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
+    ax = plot.plot_margin_sweep(sys, [[-1.0]], label="k = 1")
+    plot.plot_margin_sweep(sys, [[-2.0]], ax, scales=np.linspace(0, 1.5, 7), label="k = 2")
+    render(ax, tmp_path / "sweep.png")
+    lines = {line.get_label(): line for line in ax.get_lines()}
+    curve = lines["k = 1"]
+    np.testing.assert_allclose(curve.get_xdata(), np.linspace(0, 1.5 * np.pi / 2, 61))
+    np.testing.assert_allclose(curve.get_ydata(), linpred.abscissa_sweep(sys, [[-1.0]], curve.get_xdata()), atol=1e-12)
+    assert lines["k = 1: delay margin c = 1.57"].get_xdata()[0] == pytest.approx(np.pi / 2, rel=1e-12)
+    assert lines["k = 2: delay margin c = 0.785"].get_xdata()[0] == pytest.approx(np.pi / 4, rel=1e-12)
+    assert sum(line.get_gid() == "linpred-reference" for line in ax.get_lines()) == 2
+    assert ax.get_xlabel().endswith("[-]") and ax.get_ylabel() == "spectral abscissa [1/s]"
+
+
+def test_margin_sweep_without_finite_margin_marks_none():
+    sys = linpred.DelaySystem([[-2.0]], [[1.0]], [1.0])
+    ax = plot.plot_margin_sweep(sys, [[-1.0]])
+    assert not any("delay margin" in line.get_label() for line in ax.get_lines())
+    assert ax.get_lines()[0].get_xdata()[-1] == 2.0 and np.all(ax.get_lines()[0].get_ydata() < 0)
+
+
+@pytest.mark.parametrize("name", plot.__all__)
+def test_plot_functions_are_documented_and_take_an_axes(name):
+    function = getattr(plot, name)
+    doc = inspect.getdoc(function)
+    for section in ("Parameters\n----------", "Returns\n-------", "Examples\n--------"):
+        assert section in doc, f"{name} lacks {section.splitlines()[0]}"
+    parameters = inspect.signature(function).parameters
+    assert not [p for p in parameters if p not in doc], name
+    draws_many = name in ("subplots", "plot_comparison", "plot_input_panels")
+    assert ("ax" in parameters) != draws_many, name
+
+
+def test_plots_are_headless_and_import_matplotlib_lazily(tmp_path):
+    """No pyplot, no display: a fresh interpreter without DISPLAY draws and saves every kind of figure."""
+    code = """
+import sys
+import numpy as np
+import linpred
+assert "matplotlib" not in sys.modules, "import linpred must not import matplotlib"
+from linpred import plot
+sys_ = linpred.DelaySystem([[0.0]], [[1.0]], [0.5])
+both = linpred.compare(sys_, [[-1.0]], [1.0], T=2.0, dt=0.1, count=2)
+plot.plot_comparison(both).savefig(sys.argv[1])
+plot.plot_roots(both).figure.savefig(sys.argv[1])
+assert "matplotlib.pyplot" not in sys.modules, "linpred.plot must not import pyplot"
+"""
+    env = {key: value for key, value in os.environ.items() if key not in ("DISPLAY", "MPLBACKEND")}
+    env["PYTHONPATH"] = str(pathlib.Path(linpred.__file__).parents[1])
+    done = subprocess.run([sys.executable, "-c", code, str(tmp_path / "fig.png")], env=env, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "fig.png").read_bytes()[:8] == PNG
