@@ -48,8 +48,10 @@ def run(plant):
 def test_subplots_shapes():
     fig, axes = plot.subplots(3)
     assert axes.shape == (3,) and len(fig.axes) == 3
-    fig, axes = plot.subplots(2, 3)
+    fig, axes = plot.subplots(2, 3, sharey="row")
     assert axes.shape == (2, 3) and fig.get_size_inches()[0] == pytest.approx(12.6)
+    axes[0, 0].set_ylim(-1, 2)
+    assert axes[0, 2].get_ylim() == (-1, 2) and axes[1, 0].get_ylim() != (-1, 2)
 
 
 def test_states_draw_the_selected_states(run, tmp_path):
@@ -109,6 +111,9 @@ def test_discrete_predictions_lie_on_the_realized_state(run, channel, lag, tmp_p
         np.testing.assert_allclose(predicted.get_xdata(), run.t[:-lag] + run.delays[channel], rtol=0, atol=1e-12)
         np.testing.assert_allclose(predicted.get_ydata(), run.x[j, lag:], rtol=0, atol=1e-12)
         assert predicted.get_label() == f"{LABELS[j]} predicted {run.delays[channel]:g} s earlier ($P_{channel + 1}$)"
+        assert predicted.get_color() == state.get_color() and predicted.get_marker() == "o"
+    legend = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert legend == LABELS + [f"predicted {run.delays[channel]:g} s earlier ($P_{channel + 1}$)"]
     assert f"$D_{channel + 1}$ = {run.delays[channel]:g} s" in ax.get_title()
 
 
@@ -203,19 +208,25 @@ def test_margin_sweep_draws_the_abscissa_and_the_margin(tmp_path):
     plot.plot_margin_sweep(sys, [[-2.0]], ax, scales=np.linspace(0, 1.5, 7), label="k = 2")
     render(ax, tmp_path / "sweep.png")
     lines = {line.get_label(): line for line in ax.get_lines()}
-    curve = lines["k = 1"]
+    curve = lines["k = 1, delay margin c = 1.57"]
     np.testing.assert_allclose(curve.get_xdata(), np.linspace(0, 1.5 * np.pi / 2, 61))
     np.testing.assert_allclose(curve.get_ydata(), linpred.abscissa_sweep(sys, [[-1.0]], curve.get_xdata()), atol=1e-12)
-    assert lines["k = 1: delay margin c = 1.57"].get_xdata()[0] == pytest.approx(np.pi / 2, rel=1e-12)
-    assert lines["k = 2: delay margin c = 0.785"].get_xdata()[0] == pytest.approx(np.pi / 4, rel=1e-12)
+    assert "k = 2, delay margin c = 0.785" in lines
+    margins = [line for line in ax.get_lines() if line.get_gid() == "linpred-margin"]
+    np.testing.assert_allclose([line.get_xdata()[0] for line in margins], [np.pi / 2, np.pi / 4], rtol=1e-12)
+    assert margins[0].get_color() == curve.get_color()
     assert sum(line.get_gid() == "linpred-reference" for line in ax.get_lines()) == 2
+    legend = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert legend == ["k = 1, delay margin c = 1.57", "stability boundary", "nominal delays (c = 1)",
+                      "k = 2, delay margin c = 0.785"]
     assert ax.get_xlabel().endswith("[-]") and ax.get_ylabel() == "spectral abscissa [1/s]"
 
 
 def test_margin_sweep_without_finite_margin_marks_none():
     sys = linpred.DelaySystem([[-2.0]], [[1.0]], [1.0])
     ax = plot.plot_margin_sweep(sys, [[-1.0]])
-    assert not any("delay margin" in line.get_label() for line in ax.get_lines())
+    assert not any(line.get_gid() == "linpred-margin" for line in ax.get_lines())
+    assert ax.get_lines()[0].get_label() == "spectral abscissa, delay margin c = inf"
     assert ax.get_lines()[0].get_xdata()[-1] == 2.0 and np.all(ax.get_lines()[0].get_ydata() < 0)
 
 

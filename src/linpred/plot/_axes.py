@@ -5,7 +5,7 @@ import numpy as np
 __all__ = ["subplots"]
 
 
-def subplots(rows=1, cols=None, *, width=None, height=None, sharex=True):
+def subplots(rows=1, cols=None, *, width=None, height=None, sharex=True, sharey=False):
     """A new headless figure with a grid of axes.
 
     Parameters
@@ -22,6 +22,9 @@ def subplots(rows=1, cols=None, *, width=None, height=None, sharex=True):
         Figure height in inches (default: 2.2 per row, at least 3.6).
     sharex : bool, optional
         Whether the axes share the horizontal axis.
+    sharey : bool or {"row", "col"}, optional
+        Whether (or along which direction) the axes share the vertical axis;
+        ``"row"`` puts the panels of one row on one scale.
 
     Returns
     -------
@@ -37,7 +40,8 @@ def subplots(rows=1, cols=None, *, width=None, height=None, sharex=True):
     >>> fig, axes = subplots(2)
     >>> axes.shape
     (2,)
-    >>> subplots(2, 3)[1].shape
+    >>> fig, axes = subplots(2, 3, sharey="row")
+    >>> axes.shape
     (2, 3)
     """
     from matplotlib.figure import Figure
@@ -45,7 +49,7 @@ def subplots(rows=1, cols=None, *, width=None, height=None, sharex=True):
     columns = 1 if cols is None else cols
     width = width or (6.4 if columns == 1 else 4.2 * columns)
     fig = Figure(figsize=(width, height or max(3.6, 2.2 * rows)), layout="constrained")
-    axes = fig.subplots(rows, columns, sharex=sharex, squeeze=False)
+    axes = fig.subplots(rows, columns, sharex=sharex, sharey=sharey, squeeze=False)
     return fig, axes[:, 0] if cols is None else axes
 
 

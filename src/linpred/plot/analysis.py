@@ -13,8 +13,9 @@ from ._axes import check_type, finish, new_axes
 
 __all__ = ["plot_roots", "plot_decay", "plot_margin_sweep"]
 
-#: Matplotlib gid of the reference lines that a sweep draws once per axes.
+#: Matplotlib gids of the reference lines that a sweep draws once per axes, and of its margin line.
 _REFERENCE = "linpred-reference"
+_MARGIN = "linpred-margin"
 
 
 def plot_roots(roots, eigenvalues=None, ax=None, *, title=None):
@@ -36,6 +37,7 @@ def plot_roots(roots, eigenvalues=None, ax=None, *, title=None):
     ax : matplotlib.axes.Axes, optional
         Where to draw (default: a new figure).
     title : str, optional
+        Default: a title naming what is drawn; ``""`` for none.
 
     Returns
     -------
@@ -74,7 +76,7 @@ def plot_roots(roots, eigenvalues=None, ax=None, *, title=None):
     ax.axvspan(0, right, color="tab:red", alpha=0.06, label="unstable half-plane")
     ax.axvline(0, color="black", linewidth=0.8, label="imaginary axis")
     ax.set_xlim(left, right)
-    return finish(ax, "Re s [1/s]", "Im s [rad/s]", title or "Characteristic roots with and without prediction")
+    return finish(ax, "Re s [1/s]", "Im s [rad/s]", "Characteristic roots with and without prediction" if title is None else title)
 
 
 def plot_decay(report, certificate=None, ax=None, *, title=None):
@@ -95,6 +97,7 @@ def plot_decay(report, certificate=None, ax=None, *, title=None):
     ax : matplotlib.axes.Axes, optional
         Where to draw (default: a new figure).
     title : str, optional
+        Default: a title naming what is drawn; ``""`` for none.
 
     Returns
     -------
@@ -142,7 +145,7 @@ def plot_decay(report, certificate=None, ax=None, *, title=None):
     ax.set_yscale("log")
     state = "|X(t)|^2" if report.norm == "quadratic" else "|X(t)|"
     formula = rf"${name}(t) = {state} + \sum_i \int_{{t - D_i}}^t U_i^2$"
-    return finish(ax, "time t [s]", f"${name}(t)$ (log scale)", title or f"Decay of {formula}")
+    return finish(ax, "time t [s]", f"${name}(t)$ (log scale)", f"Decay of {formula}" if title is None else title)
 
 
 def plot_margin_sweep(sys, K, ax=None, *, scales=None, margin=None, label=None, title=None):
@@ -150,8 +153,9 @@ def plot_margin_sweep(sys, K, ax=None, *, scales=None, margin=None, label=None, 
 
     The loop with delays ``c D_i`` (:func:`~linpred.abscissa_sweep`) is
     stable where the curve is below zero; the :func:`~linpred.delay_margin`
-    is marked where it first crosses, and ``c = 1`` (the nominal delays) is
-    marked too. Several gains can share one axes (pass `ax` and `label`).
+    is marked where it first crosses (a dashed line of the curve's color,
+    its value in the legend), and ``c = 1`` (the nominal delays) is marked
+    too. Several gains can share one axes (pass `ax` and `label`).
 
     Parameters
     ----------
@@ -167,8 +171,10 @@ def plot_margin_sweep(sys, K, ax=None, *, scales=None, margin=None, label=None, 
     margin : float, optional
         The delay margin, if already computed (default: computed).
     label : str, optional
-        Name of the gain in the legend (default ``"spectral abscissa"``).
+        Name of the gain in the legend (default ``"spectral abscissa"``),
+        followed by its margin.
     title : str, optional
+        Default: a title naming what is drawn; ``""`` for none.
 
     Returns
     -------
@@ -191,12 +197,12 @@ def plot_margin_sweep(sys, K, ax=None, *, scales=None, margin=None, label=None, 
     scales = np.asarray(scales, dtype=float)
     abscissa = abscissa_sweep(sys, K, scales)
     ax = new_axes(ax)
-    line, = ax.plot(scales, abscissa, label=label or "spectral abscissa")
+    name = label or "spectral abscissa"
+    line, = ax.plot(scales, abscissa, label=f"{name}, delay margin c = {margin:.3g}")
     if math.isfinite(margin):
-        ax.axvline(margin, color=line.get_color(), linestyle="--",
-                   label=f"{label + ': ' if label else ''}delay margin c = {margin:.3g}")
+        ax.axvline(margin, color=line.get_color(), linestyle="--", label="_margin", gid=_MARGIN)
     if not any(artist.get_gid() == _REFERENCE for artist in ax.get_lines()):
         ax.axhline(0, color="black", linewidth=0.8, label="stability boundary", gid=_REFERENCE)
         ax.axvline(1, color="gray", linestyle=":", label="nominal delays (c = 1)", gid=_REFERENCE)
     return finish(ax, "delay scale c (delays c D_i) [-]", "spectral abscissa [1/s]",
-                  title or "Uncompensated loop as the delays grow")
+                  "Uncompensated loop as the delays grow" if title is None else title)

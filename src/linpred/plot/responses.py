@@ -16,7 +16,7 @@ def _check_result(result, name="result"):
     check_type(result, SimulationResult, name, "Pass the result of linpred.simulate or linpred.nonlinear.simulate.")
 
 
-def _finish_run(ax, result, ylabel, title, yscale, ylim):
+def _finish_run(ax, result, ylabel, title, yscale, ylim, *, legend=True):
     """Scale, limits, labels, and a red note when the run stopped early."""
     if yscale:
         ax.set_yscale(yscale)
@@ -25,7 +25,7 @@ def _finish_run(ax, result, ylabel, title, yscale, ylim):
     if result.status != "success":
         ax.annotate(f"{result.status} after t = {result.t[-1]:g} s" if result.t.size else result.status,
                     xy=(0.02, 0.04), xycoords="axes fraction", fontsize="small", color="tab:red")
-    return finish(ax, TIME, ylabel, title)
+    return finish(ax, TIME, ylabel, title, legend=legend)
 
 
 def plot_states(result, ax=None, *, states=None, labels=None, ylabel="state", title=None, yscale=None, ylim=None):
@@ -161,8 +161,9 @@ def plot_predictions(result, ax=None, *, channel=0, delays=None, states=None, la
     """Plot the predictions ``P_i(t_k)`` at the times ``t_k + D_i`` they predict, over the realized state.
 
     A predictor computes ``P_i(t_k)``, its estimate of ``X(t_k + D_i)``.
-    Drawn at ``t_k + D_i`` (open markers), it lies on the state curve that
-    the run later realized (lines) when the prediction is exact: for the
+    Drawn at ``t_k + D_i`` (open markers, in the color of their state), it
+    lies on the state curve that the run later realized (lines) when the
+    prediction is exact: for the
     discrete linear predictor at every sample, for the continuous and
     nonlinear ones up to the sampling error of the later channels.
     Predictions of times beyond the end of the run are left out.
@@ -184,7 +185,7 @@ def plot_predictions(result, ax=None, *, channel=0, delays=None, states=None, la
     labels : sequence of str, optional
         Names of the plotted states, with units (default ``X_1, X_2, ...``).
     title : str, optional
-        Default: names the channel and its delay.
+        Default: names the channel and its delay; ``""`` for none.
     markers : int, optional
         About how many prediction markers to draw per state (every sample
         is kept in the line's data).
@@ -227,16 +228,23 @@ def plot_predictions(result, ax=None, *, channel=0, delays=None, states=None, la
     D = float(delays[channel])
     shift = int(np.count_nonzero(result.t + D <= result.t[-1] + 1e-9 * result.dt))
     every = max(1, shift // max(1, int(markers)))
+    from matplotlib.lines import Line2D
+
+    i = channel + 1
+    marker = dict(linestyle="none", marker="o", markerfacecolor="none")
     ax = new_axes(ax)
+    handles = []
     for j, label in zip(states, labels):
-        line, = ax.plot(result.t, result.x[j], label=f"{label} realized")
-        ax.plot(result.t[:shift] + D, result.predictions[channel, j, :shift], linestyle="none", marker="o",
-                markevery=every, markerfacecolor="none", color=line.get_color(),
-                label=f"{label} predicted {D:g} s earlier ($P_{channel + 1}$)")
+        line, = ax.plot(result.t, result.x[j], label=label)
+        ax.plot(result.t[:shift] + D, result.predictions[channel, j, :shift], markevery=every, color=line.get_color(),
+                label=f"{label} predicted {D:g} s earlier ($P_{i}$)", **marker)
+        handles.append(line)
+    handles.append(Line2D([], [], color="gray", label=f"predicted {D:g} s earlier ($P_{i}$)", **marker))
     if title is None:
-        i = channel + 1
         title = f"Prediction $P_{i}(t - D_{i})$ against the state $X(t)$, $D_{i}$ = {D:g} s"
-    return _finish_run(ax, result, "state", title, None, None)
+    _finish_run(ax, result, "state", title, None, None, legend=False)
+    ax.legend(handles=handles, loc="best", fontsize="small")  # one entry for the markers of every state
+    return ax
 
 
 def plot_comparison(comparison, *, states=None, labels=None, input_labels=None, ylim=None, input_ylim=None,
@@ -261,7 +269,7 @@ def plot_comparison(comparison, *, states=None, labels=None, input_labels=None, 
         an uncompensated loop that blows up is clipped instead of squashing
         the scale.
     title : str, optional
-        Figure title.
+        Figure title (default: says what is compared; ``""`` for none).
 
     Returns
     -------
@@ -287,5 +295,5 @@ def plot_comparison(comparison, *, states=None, labels=None, input_labels=None, 
         plot_states(run, axes[0, column], states=states, labels=labels, title=head, ylim=ylim)
         plot_inputs(run, axes[1, column], labels=input_labels, ylim=input_ylim)
         axes[0, column].set_xlabel("")
-    fig.suptitle(title or "The same gain with and without delay compensation")
+    fig.suptitle("The same gain with and without delay compensation" if title is None else title)
     return fig
