@@ -170,8 +170,11 @@ def test_root_markers_are_the_roots(comparison, tmp_path):
         assert drawn.get_xlim()[0] < comparison.roots.roots.real.min() and drawn.get_xlim()[1] > 0
     with pytest.raises(ValueError, match=r"`eigenvalues` must be None when `roots` is a Comparison"):
         plot.plot_roots(comparison, [-1.0])
-    with pytest.raises(TypeError, match=r"`roots` must be a CharacteristicRoots; found ndarray"):
+    with pytest.raises(TypeError, match=r"`roots` must be a CharacteristicRoots or Comparison; found ndarray"):
         plot.plot_roots(comparison.roots.roots)
+    with pytest.raises(TypeError, match=r"`eigenvalues` must be numbers, e.g. np.linalg.eigvals\(A \+ B @ K\); "
+                                        r"found str"):
+        plot.plot_roots(comparison.roots, "eig")
 
 
 def test_decay_bounds_are_the_reported_constants(plant, tmp_path):
@@ -224,6 +227,8 @@ def test_margin_sweep_draws_the_abscissa_and_the_margin(tmp_path):
 
 def test_margin_sweep_without_finite_margin_marks_none():
     sys = linpred.DelaySystem([[-2.0]], [[1.0]], [1.0])
+    with pytest.raises(ValueError, match=r"`scales` must be >= 0"):
+        plot.plot_margin_sweep(sys, [[-1.0]], scales=[-1.0, 0.0])
     ax = plot.plot_margin_sweep(sys, [[-1.0]])
     assert not any(line.get_gid() == "linpred-margin" for line in ax.get_lines())
     assert ax.get_lines()[0].get_label() == "spectral abscissa, delay margin c = inf"

@@ -61,14 +61,18 @@ def plot_roots(roots, eigenvalues=None, ax=None, *, title=None):
             raise ValueError("`eigenvalues` must be None when `roots` is a Comparison, which carries eig(A + B K) "
                              "itself; pass comparison.roots to plot other eigenvalues.")
         roots, eigenvalues = roots.roots, roots.closed_loop_eigenvalues
-    check_type(roots, CharacteristicRoots, "roots",
+    check_type(roots, (CharacteristicRoots, Comparison), "roots",
                "Pass linpred.uncompensated_roots(sys, K) or the result of linpred.compare.")
     ax = new_axes(ax)
     found = roots.roots
     ax.scatter(found.real, found.imag, marker="x", color="tab:red", zorder=3,
                label=f"uncompensated loop: {found.size} rightmost roots")
     if eigenvalues is not None:
-        eigenvalues = np.asarray(eigenvalues, dtype=complex).ravel()
+        try:
+            eigenvalues = np.asarray(eigenvalues, dtype=complex).ravel()
+        except (TypeError, ValueError):
+            raise TypeError(f"`eigenvalues` must be numbers, e.g. np.linalg.eigvals(A + B @ K); found "
+                            f"{type(eigenvalues).__name__}.") from None
         ax.scatter(eigenvalues.real, eigenvalues.imag, marker="o", facecolors="none", edgecolors="tab:blue",
                    zorder=3, label="eig(A + B K): predictor loop after the longest delay")
     left, right = ax.get_xlim()
@@ -194,8 +198,7 @@ def plot_margin_sweep(sys, K, ax=None, *, scales=None, margin=None, label=None, 
     margin = delay_margin(sys, K) if margin is None else float(margin)
     if scales is None:
         scales = np.linspace(0.0, max(2.0, 1.5 * margin) if math.isfinite(margin) else 2.0, 61)
-    scales = np.asarray(scales, dtype=float)
-    abscissa = abscissa_sweep(sys, K, scales)
+    abscissa = abscissa_sweep(sys, K, scales)  # checks `scales`
     ax = new_axes(ax)
     name = label or "spectral abscissa"
     line, = ax.plot(scales, abscissa, label=f"{name}, delay margin c = {margin:.3g}")
