@@ -25,7 +25,6 @@ class PlainLoop:
     """Baseline: the same precomputed kernel on a channel-major buffer that is shifted by copying."""
 
     def __init__(self, ctrl):
-        m = ctrl.m
         self.lags = [int(round(d / DT)) for d in DELAYS]
         self.starts = np.concatenate([[0], np.cumsum(self.lags)])
         self.Kx = ctrl.state_gain.copy()

@@ -14,10 +14,10 @@ from . import _kernels
 from ._sampling import delay_in_samples, flow
 from ._validation import positive_scalar, read_only, real_array
 from .errors import UnstableGainWarning
-from .history import InputHistory
+from .history import InputHistory, initial_history
 from .system import DelaySystem
 
-__all__ = ["PredictorFeedback", "NominalFeedback", "initial_history"]
+__all__ = ["PredictorFeedback", "NominalFeedback"]
 
 METHODS = ("discrete", "continuous")
 
@@ -27,56 +27,6 @@ def check_gain(K, n, m, name="K"):
     return real_array(K, name, (m, n), fix=f"linpred uses u = K x: one row per input ({m}) and one column "
                                            f"per state ({n}). If K came from control.place or control.lqr, "
                                            "use -K or linpred.place_gain / linpred.lqr_gain.")
-
-
-def initial_history(u_history, m, dt, length):
-    """Held input samples before ``t = 0``, shape ``(m, length)``, chronological.
-
-    Parameters
-    ----------
-    u_history : None or sequence of length m
-        Per channel a constant, or a callable ``theta -> U_i(theta)``. A
-        callable is sampled at ``theta = -l dt`` (``l = 1..length``) and held
-        for one sample, as the controller would have produced it. None means
-        zero history.
-    m : int
-        Number of channels.
-    dt : float
-        Sample period.
-    length : int
-        Number of past samples.
-
-    Returns
-    -------
-    numpy.ndarray, shape (m, length)
-        Column ``-1`` is ``u_{-1}``, held on ``[-dt, 0)``.
-    """
-    past = np.zeros((m, length))
-    if u_history is None:
-        return past
-    if callable(u_history) or np.ndim(u_history) != 1 or len(u_history) != m:
-        found = "a callable" if callable(u_history) else f"shape {np.shape(u_history)}"
-        raise ValueError(f"`u_history` must hold one entry per input channel, {m} in all; found {found}. "
-                         "Give a list with a constant or a callable theta -> U_i(theta) per channel.")
-    thetas = -dt * np.arange(length, 0, -1)
-    for i, entry in enumerate(u_history):
-        if callable(entry):
-            for column, theta in enumerate(thetas):
-                value = np.asarray(entry(theta), dtype=float)
-                if value.size != 1:
-                    raise ValueError(f"`u_history[{i}]` must return one number U_{i}(theta); at theta={theta:g} "
-                                     f"it returned shape {value.shape}.")
-                past[i, column] = value.item()
-        else:
-            try:
-                past[i] = float(entry)
-            except (TypeError, ValueError):
-                raise TypeError(f"`u_history[{i}]` must be a number or a callable theta -> U_{i}(theta); "
-                                f"found {type(entry).__name__}.") from None
-    if not np.all(np.isfinite(past)):
-        i, column = np.argwhere(~np.isfinite(past))[0]
-        raise ValueError(f"`u_history[{i}]` must be finite; found {past[i, column]} at theta={thetas[column]:g}.")
-    return past
 
 
 class _LinearFeedback:
@@ -106,12 +56,10 @@ class _LinearFeedback:
     def new_history(self, u_history=None):
         """An :class:`InputHistory` sized for this controller, loaded with `u_history`.
 
-        See :func:`initial_history` for the accepted forms of `u_history`.
+        See :func:`~linpred.history.initial_history` for the accepted forms of `u_history`.
         """
-        history = InputHistory(self.m, self.history_length, state_size=self.n)
-        if self.history_length:
-            history.fill(initial_history(u_history, self.m, self.dt, self.history_length))
-        return history
+        past = initial_history(u_history, self.m, self.dt, self.history_length)
+        return InputHistory.from_samples(past, state_size=self.n)
 
     def _data(self, x, history):
         # Light checks only: this runs once per sample in a real-time loop.

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-__all__ = ["InputHistory"]
+__all__ = ["InputHistory", "initial_history"]
 
 
 class InputHistory:
@@ -96,5 +96,70 @@ class InputHistory:
         for u in past.T:
             self.push(u)
 
+    @classmethod
+    def from_samples(cls, past, *, state_size=0):
+        """A buffer holding the chronological samples `past`, shape ``(m, length)`` (see :meth:`fill`).
+
+        Examples
+        --------
+        >>> from linpred import InputHistory
+        >>> InputHistory.from_samples([[1.0, 2.0, 3.0]]).window()[:, 0]
+        array([3., 2., 1.])
+        """
+        past = np.asarray(past, dtype=float)
+        history = cls(past.shape[0], past.shape[1], state_size=state_size)
+        history.fill(past)
+        return history
+
     def __repr__(self):
         return f"InputHistory(m={self.m}, length={self.length})"
+
+
+def initial_history(u_history, m, dt, length):
+    """Held input samples before ``t = 0``, shape ``(m, length)``, chronological.
+
+    Parameters
+    ----------
+    u_history : None or sequence of length m
+        Per channel a constant, or a callable ``theta -> U_i(theta)``. A
+        callable is sampled at ``theta = -l dt`` (``l = 1..length``) and held
+        for one sample, as the controller would have produced it. None means
+        zero history.
+    m : int
+        Number of channels.
+    dt : float
+        Sample period.
+    length : int
+        Number of past samples.
+
+    Returns
+    -------
+    numpy.ndarray, shape (m, length)
+        Column ``-1`` is ``u_{-1}``, held on ``[-dt, 0)``.
+    """
+    past = np.zeros((m, length))
+    if u_history is None:
+        return past
+    if callable(u_history) or np.ndim(u_history) != 1 or len(u_history) != m:
+        found = "a callable" if callable(u_history) else f"shape {np.shape(u_history)}"
+        raise ValueError(f"`u_history` must hold one entry per input channel, {m} in all; found {found}. "
+                         "Give a list with a constant or a callable theta -> U_i(theta) per channel.")
+    thetas = -dt * np.arange(length, 0, -1)
+    for i, entry in enumerate(u_history):
+        if callable(entry):
+            for column, theta in enumerate(thetas):
+                value = np.asarray(entry(theta), dtype=float)
+                if value.size != 1:
+                    raise ValueError(f"`u_history[{i}]` must return one number U_{i}(theta); at theta={theta:g} "
+                                     f"it returned shape {value.shape}.")
+                past[i, column] = value.item()
+        else:
+            try:
+                past[i] = float(entry)
+            except (TypeError, ValueError):
+                raise TypeError(f"`u_history[{i}]` must be a number or a callable theta -> U_{i}(theta); "
+                                f"found {type(entry).__name__}.") from None
+    if not np.all(np.isfinite(past)):
+        i, column = np.argwhere(~np.isfinite(past))[0]
+        raise ValueError(f"`u_history[{i}]` must be finite; found {past[i, column]} at theta={thetas[column]:g}.")
+    return past

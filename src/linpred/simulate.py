@@ -5,8 +5,8 @@ import numpy as np
 from ._kernels import column
 from ._sampling import delay_in_samples, flow, sample_count
 from ._validation import positive_scalar, real_array
-from .controllers import _LinearFeedback, initial_history
-from .history import InputHistory
+from .controllers import _LinearFeedback
+from .history import InputHistory, initial_history
 from .result import SimulationResult
 from .system import DelaySystem
 
@@ -144,8 +144,7 @@ def simulate(sys, controller, x0, T, dt, *, u_history=None):
 def _run(plant, controller, x0, past, steps):
     """The time loop: per step one product for the control and one for the plant."""
     n, m = controller.n, controller.m
-    history = InputHistory(m, past.shape[1], state_size=n)
-    history.fill(past)
+    history = InputHistory.from_samples(past, state_size=n)
     x = np.empty((steps + 1, n))
     u = np.empty((steps + 1, m))
     x[0] = x0

@@ -8,8 +8,7 @@ buffer type the linear controllers use), in the user's channel order.
 import numpy as np
 
 from .._validation import positive_integer, positive_scalar
-from ..controllers import initial_history
-from ..history import InputHistory
+from ..history import InputHistory, initial_history
 from . import _rk4
 from ._grid import SwitchGrid
 from .system import NonlinearDelaySystem, format_values, check_returned, float_list
@@ -57,13 +56,10 @@ class _Feedback:
     def new_history(self, u_history=None):
         """An :class:`~linpred.InputHistory` sized for this controller, loaded with `u_history`.
 
-        See :func:`linpred.controllers.initial_history` for the accepted forms
+        See :func:`linpred.history.initial_history` for the accepted forms
         of `u_history`.
         """
-        history = InputHistory(self.m, self.history_length)
-        if self.history_length:
-            history.fill(initial_history(u_history, self.m, self.dt, self.history_length))
-        return history
+        return InputHistory.from_samples(initial_history(u_history, self.m, self.dt, self.history_length))
 
     def _inputs(self, t, x, history):
         """Checked arguments of the public calls, as ``(t, x list, src list)``."""

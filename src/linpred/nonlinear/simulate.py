@@ -6,8 +6,7 @@ import numpy as np
 
 from .._sampling import sample_count
 from .._validation import positive_integer, positive_scalar, real_array
-from ..controllers import initial_history
-from ..history import InputHistory
+from ..history import InputHistory, initial_history
 from ..result import SimulationResult
 from . import _rk4
 from ._grid import SwitchGrid
@@ -95,8 +94,7 @@ def simulate(plant, controller, x0, T, dt, *, u_history=None, substeps=1):
     grid = SwitchGrid(plant.delays, dt)
     length = max(controller.history_length, grid.history_length)
     past = initial_history(u_history, m, dt, length)
-    history = InputHistory(m, length)
-    history.fill(past)
+    history = InputHistory.from_samples(past)
 
     steps = sample_count(T, dt)
     x, u, predictions, reason = _run(plant, controller, x0.tolist(), history, grid.step_pieces(), steps, dt,
