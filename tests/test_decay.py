@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import linpred
-from linpred.decay import decay_norm
-from linpred._sampling import flow
+from linpred.analysis.decay import decay_norm
+from linpred.sampled._sampling import flow
 
 
 def held_energy(record, past, dt, t, delay):

@@ -5,7 +5,7 @@ import pytest
 from scipy.special import lambertw
 
 import linpred
-from linpred import margin as margin_module
+from linpred.analysis import margin as margin_module
 from conftest import random_plant
 
 

@@ -5,7 +5,7 @@ import pytest
 from scipy.special import lambertw
 
 import linpred
-from linpred import roots as roots_module
+from linpred.analysis import roots as roots_module
 from conftest import random_plant
 
 

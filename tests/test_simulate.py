@@ -7,7 +7,7 @@ from scipy.linalg import expm
 
 import linpred
 from conftest import random_plant
-from linpred._sampling import flow
+from linpred.sampled._sampling import flow
 
 
 def replay(sys, run, fine, every_fine_step=False):

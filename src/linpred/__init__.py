@@ -8,23 +8,22 @@ compensation. Conventions: ``u = K x``; channels in the user's order; time
 series indexed ``(signal, time)``.
 """
 
-from .certificate import DecayCertificate, decay_certificate
-from .compare import Comparison, compare
-from .controllers import NominalFeedback, PredictorFeedback
-from .decay import DecayReport, verify_decay
+from ._version import __version__
+from .analysis.certificate import DecayCertificate, decay_certificate
+from .analysis.compare import Comparison, compare
+from .analysis.decay import DecayReport, verify_decay
+from .analysis.margin import abscissa_sweep, delay_margin
+from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
+from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
+from .design.lmi import lmi_gain
 from .errors import DesignInfeasibleError, IncompleteAnalysisWarning, NotStabilizableError, UnstableGainWarning
-from .gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
-from .history import InputHistory
-from .lmi import lmi_gain
-from .margin import abscissa_sweep, delay_margin
-from .result import SimulationResult
-from .roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
-from .simulate import simulate
+from .sampled.controllers import NominalFeedback, PredictorFeedback
+from .sampled.history import InputHistory
+from .sampled.result import SimulationResult
+from .sampled.simulate import simulate
 from .system import DelaySystem
 
 from . import examples, nonlinear, plot  # plot imports matplotlib on first use
-
-__version__ = "0.1.0"
 
 __all__ = [
     "DelaySystem",

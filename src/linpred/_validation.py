@@ -5,8 +5,11 @@ what the argument must be, what was found, and how to fix it.
 """
 
 import numbers
+import warnings
 
 import numpy as np
+
+from .errors import UnstableGainWarning
 
 
 def _shape_text(shape):
@@ -70,3 +73,88 @@ def read_only(array):
     """Mark `array` read-only and return it."""
     array.flags.writeable = False
     return array
+
+
+def check_delays(delays, m, name="delays"):
+    """Return `delays` as a read-only float array of length `m`, each finite and >= 0."""
+    array = np.atleast_1d(np.asarray(delays))
+    if array.dtype.kind not in "biuf":
+        raise TypeError(f"`{name}` must be real numbers; found {delays!r}.")
+    if array.ndim != 1 or array.shape[0] != m:
+        raise ValueError(
+            f"`{name}` must hold one delay per input channel, {m} in all; found shape {array.shape}. "
+            f"Give a sequence of {m} nonnegative numbers in the order of the columns of B."
+        )
+    delays = array.astype(float)
+    bad = ~np.isfinite(delays) | (delays < 0)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"`{name}` must be finite and >= 0; found {delays[i]} for channel {i}. "
+            "A delay is the time an input takes to reach the plant."
+        )
+    return read_only(delays)
+
+
+def check_plant_matrices(A, B):
+    """Return ``A`` (n, n) and ``B`` (n, m) as finite float arrays, or raise naming the culprit."""
+    n = np.shape(A)[0] if np.ndim(A) == 2 else None
+    A = real_array(A, "A", (n, n), fix="The state matrix must be square, n x n.")
+    B = real_array(B, "B", (A.shape[0], None),
+                   fix="B needs one row per state and one column per input; "
+                       "for a single input use B.reshape(-1, 1).")
+    if B.shape[1] == 0:
+        raise ValueError(f"`B` must have at least one column (one input channel); found shape {B.shape}.")
+    return A, B
+
+
+def check_gain(K, n, m, name="K"):
+    """Return `K` as a finite ``(m, n)`` array (``u = K x``)."""
+    return real_array(K, name, (m, n), fix=f"linpred uses u = K x: one row per input ({m}) and one column "
+                                           f"per state ({n}). If K came from control.place or control.lqr, "
+                                           "use -K or linpred.place_gain / linpred.lqr_gain.")
+
+
+def warn_if_not_hurwitz(closed_loop, stacklevel=2):
+    """Warn with :class:`UnstableGainWarning` when `closed_loop` has an eigenvalue with ``Re >= 0``."""
+    abscissa = np.linalg.eigvals(closed_loop).real.max()
+    if abscissa >= 0:
+        warnings.warn(f"A + B K is not Hurwitz (spectral abscissa {abscissa:.4g} >= 0): even a perfect "
+                      "predictor will not stabilize this loop.", UnstableGainWarning, stacklevel=stacklevel + 1)
+
+
+def plant_matrices(args, rest, func):
+    """Split ``(A, B, *rest)`` or ``(sys, *rest)`` into checked ``A, B`` and the rest.
+
+    Parameters
+    ----------
+    args : tuple
+        Positional arguments of the public function.
+    rest : tuple of str
+        Names of the arguments that follow the plant, for the message.
+    func : str
+        Name of the public function, for the message.
+
+    Returns
+    -------
+    A, B : numpy.ndarray
+    rest : tuple
+    """
+    import control
+
+    from .system import DelaySystem
+
+    is_system = bool(args) and isinstance(args[0], (DelaySystem, control.StateSpace))
+    values = args[1:] if is_system else args[2:]
+    if len(args) < (1 if is_system else 2) or len(values) != len(rest):
+        names = "".join(", " + name for name in rest)
+        raise TypeError(f"{func}() takes {func}(A, B{names}) or {func}(sys{names}); "
+                        f"found {len(args)} positional argument(s).")
+    if not is_system:
+        A, B = check_plant_matrices(args[0], args[1])
+    else:
+        plant = args[0]
+        if isinstance(plant, control.StateSpace):
+            plant = DelaySystem.from_statespace(plant, np.zeros(plant.ninputs))
+        A, B = plant.A, plant.B
+    return A, B, tuple(values)

@@ -2,42 +2,9 @@
 
 import numpy as np
 
-from ._validation import read_only, real_array
+from ._validation import check_delays, check_gain, check_plant_matrices, read_only
 
-__all__ = ["DelaySystem"]
-
-
-def check_delays(delays, m, name="delays"):
-    """Return `delays` as a read-only float array of length `m`, each finite and >= 0."""
-    array = np.atleast_1d(np.asarray(delays))
-    if array.dtype.kind not in "biuf":
-        raise TypeError(f"`{name}` must be real numbers; found {delays!r}.")
-    if array.ndim != 1 or array.shape[0] != m:
-        raise ValueError(
-            f"`{name}` must hold one delay per input channel, {m} in all; found shape {array.shape}. "
-            f"Give a sequence of {m} nonnegative numbers in the order of the columns of B."
-        )
-    delays = array.astype(float)
-    bad = ~np.isfinite(delays) | (delays < 0)
-    if np.any(bad):
-        i = int(np.flatnonzero(bad)[0])
-        raise ValueError(
-            f"`{name}` must be finite and >= 0; found {delays[i]} for channel {i}. "
-            "A delay is the time an input takes to reach the plant."
-        )
-    return read_only(delays)
-
-
-def check_plant_matrices(A, B):
-    """Return ``A`` (n, n) and ``B`` (n, m) as finite float arrays, or raise naming the culprit."""
-    n = np.shape(A)[0] if np.ndim(A) == 2 else None
-    A = real_array(A, "A", (n, n), fix="The state matrix must be square, n x n.")
-    B = real_array(B, "B", (A.shape[0], None),
-                   fix="B needs one row per state and one column per input; "
-                       "for a single input use B.reshape(-1, 1).")
-    if B.shape[1] == 0:
-        raise ValueError(f"`B` must have at least one column (one input channel); found shape {B.shape}.")
-    return A, B
+__all__ = ["DelaySystem", "loop_terms"]
 
 
 class DelaySystem:
@@ -143,3 +110,12 @@ class DelaySystem:
 
     def __repr__(self):
         return f"DelaySystem(n={self.n}, m={self.m}, delays={self._delays.tolist()})"
+
+
+def loop_terms(sys, K):
+    """``(A, [(b_i k_i^T, D_i), ...])`` of the uncompensated loop ``U_i(t) = k_i^T X(t)``."""
+    if not isinstance(sys, DelaySystem):
+        raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}. "
+                        "Build one with DelaySystem(A, B, delays).")
+    K = check_gain(K, sys.n, sys.m)
+    return sys.A, [(np.outer(sys.B[:, i], K[i]), sys.delays[i]) for i in range(sys.m)]

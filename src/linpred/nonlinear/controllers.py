@@ -8,9 +8,9 @@ buffer type the linear controllers use), in the user's channel order.
 import numpy as np
 
 from .._validation import positive_integer, positive_scalar
-from ..history import InputHistory, initial_history
+from ..sampled.history import InputHistory, initial_history
+from ..sampled.schedule import SwitchGrid
 from . import _rk4
-from ._grid import SwitchGrid
 from .system import NonlinearDelaySystem, format_values, check_returned, float_list
 
 __all__ = ["PredictorFeedback", "NominalFeedback"]
@@ -56,7 +56,7 @@ class _Feedback:
     def new_history(self, u_history=None):
         """An :class:`~linpred.InputHistory` sized for this controller, loaded with `u_history`.
 
-        See :func:`linpred.history.initial_history` for the accepted forms
+        See :func:`linpred.sampled.history.initial_history` for the accepted forms
         of `u_history`.
         """
         return InputHistory.from_samples(initial_history(u_history, self.m, self.dt, self.history_length))

@@ -4,12 +4,12 @@ import math
 
 import numpy as np
 
-from .._sampling import sample_count
 from .._validation import positive_integer, positive_scalar, real_array
-from ..history import InputHistory, initial_history
-from ..result import SimulationResult
+from ..sampled._sampling import sample_count
+from ..sampled.history import InputHistory, initial_history
+from ..sampled.result import SimulationResult
+from ..sampled.schedule import SwitchGrid
 from . import _rk4
-from ._grid import SwitchGrid
 from .controllers import NominalFeedback, PredictorFeedback
 from .system import NonlinearDelaySystem
 
@@ -110,7 +110,8 @@ def simulate(plant, controller, x0, T, dt, *, u_history=None, substeps=1):
     if predictions is not None:
         predictions = np.array(predictions[:last + 1], dtype=float).reshape(last + 1, m, n).transpose(1, 2, 0)
     return SimulationResult(dt * np.arange(last + 1), x.T, u.T, dt=dt, delays=plant.delays, u_past=past,
-                            predictions=predictions, status=status, message=message)
+                            predictions=predictions, status=status, message=message,
+                            system=plant, controller=controller)
 
 
 def _finite(values):

@@ -2,8 +2,7 @@
 
 import numpy as np
 
-from .._validation import positive_integer, read_only
-from ..system import check_delays
+from .._validation import check_delays, positive_integer, read_only
 
 __all__ = ["NonlinearDelaySystem"]
 

@@ -4,11 +4,11 @@ import math
 
 import numpy as np
 
-from ..certificate import DecayCertificate
-from ..compare import Comparison
-from ..decay import NORMS, DecayReport
-from ..margin import abscissa_sweep, delay_margin
-from ..roots import CharacteristicRoots
+from ..analysis.certificate import DecayCertificate
+from ..analysis.compare import Comparison
+from ..analysis.decay import NORMS, DecayReport
+from ..analysis.margin import abscissa_sweep, delay_margin
+from ..analysis.roots import CharacteristicRoots
 from ._axes import check_type, finish, new_axes
 
 __all__ = ["plot_roots", "plot_decay", "plot_margin_sweep"]

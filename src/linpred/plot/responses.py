@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from ..compare import Comparison
-from ..result import SimulationResult
-from ..system import check_delays
+from ..analysis.compare import Comparison
+from ..sampled.result import SimulationResult
+from .._validation import check_delays
 from ._axes import check_type, finish, indices, labels_for, new_axes, subplots
 
 __all__ = ["plot_states", "plot_inputs", "plot_input_panels", "plot_predictions", "plot_comparison"]

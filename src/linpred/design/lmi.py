@@ -21,54 +21,18 @@ with a smaller norm may exist when ``Q`` would need eigenvalues below 1 in
 some directions and large ones in others.
 """
 
-import warnings
-
 import numpy as np
 
-from ._validation import positive_scalar
-from .errors import DesignInfeasibleError
-from .gains import plant_matrices, uncontrollable_modes
+from .._cvx import solve_lmi, symmetric
+from .._validation import plant_matrices, positive_scalar
+from ..errors import DesignInfeasibleError
+from .gains import uncontrollable_modes
 
-__all__ = ["lmi_gain", "solve_lmi", "symmetric"]
+__all__ = ["lmi_gain"]
 
 #: Safety margins on the decay tried in turn (relative to max(1, decay)): the solver satisfies constraints
 #: only to its tolerance, so the LMI asks for a little more and the result is checked on the eigenvalues.
 MARGINS = (1e-6, 1e-4)
-
-
-def symmetric(expression):
-    """The symmetric part of a cvxpy matrix expression, for ``>>`` constraints."""
-    return (expression + expression.T) / 2
-
-
-def solve_lmi(problem, what, relax):
-    """Solve a cvxpy problem with Clarabel; raise :class:`DesignInfeasibleError` unless it is solved.
-
-    An ``optimal_inaccurate`` status is accepted: callers check what they
-    need (eigenvalues, inequalities) on the numbers.
-
-    Parameters
-    ----------
-    problem : cvxpy.Problem
-    what : str
-        What was asked, for the message ("a gain with spectral abscissa <= -2").
-    relax : str
-        What to relax, for the message.
-    """
-    import cvxpy as cp
-
-    try:
-        with warnings.catch_warnings():  # an inaccurate solution is reported by its status, and checked by the caller
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-            problem.solve(solver=cp.CLARABEL)
-    except cp.error.SolverError as exc:
-        raise DesignInfeasibleError(f"The LMI for {what} could not be solved ({exc}). {relax}") from None
-    if problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-        raise DesignInfeasibleError(f"The LMI for {what} is infeasible. {relax}")
-    if problem.status in (cp.UNBOUNDED, cp.UNBOUNDED_INACCURATE):
-        raise DesignInfeasibleError(f"The LMI for {what} is unbounded. {relax}")
-    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-        raise DesignInfeasibleError(f"The LMI for {what} ended with status {problem.status!r}. {relax}")
 
 
 def lmi_gain(*args, decay, max_gain=None):

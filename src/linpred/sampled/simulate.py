@@ -2,13 +2,13 @@
 
 import numpy as np
 
-from ._kernels import column
+from .._validation import positive_scalar, real_array
+from ..system import DelaySystem
 from ._sampling import delay_in_samples, flow, sample_count
-from ._validation import positive_scalar, real_array
 from .controllers import _LinearFeedback
 from .history import InputHistory, initial_history
+from .kernels import column
 from .result import SimulationResult
-from .system import DelaySystem
 
 __all__ = ["simulate"]
 
@@ -52,6 +52,10 @@ class SampledPlant:
         self.matrix = np.hstack([F] + [g[:, None] for _, _, g in lagged] + [current])
         self.gather = np.array(list(range(n)) + [column(lag, i, n, m) for lag, i, _ in lagged], dtype=int)
         self.max_lag = max((lag for lag, _, _ in terms), default=0)
+        self.F = F
+        self.lag_matrices = np.zeros((self.max_lag + 1, n, m))  # x_{k+1} = F x_k + sum_l lag_matrices[l] u_{k-l}
+        for lag, i, g in terms:
+            self.lag_matrices[lag, :, i] += g
 
 
 def _check_controller(controller, sys, dt):
@@ -138,7 +142,8 @@ def simulate(sys, controller, x0, T, dt, *, u_history=None):
         record = np.vstack([past.T, u])
         predictions = lambda: replay_predictions(controller.prediction_kernel, x, record, length)  # noqa: E731
     return SimulationResult(dt * np.arange(last + 1), x.T, u.T, dt=dt, delays=sys.delays, u_past=past,
-                            predictions=predictions, status=status, message=message)
+                            predictions=predictions, status=status, message=message,
+                            system=sys, controller=controller)
 
 
 def _run(plant, controller, x0, past, steps):

@@ -23,11 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._sampling import delay_in_samples, history_lags
-from ._validation import positive_scalar, read_only
-from .controllers import check_gain
-from .result import SimulationResult
-from .system import DelaySystem
+from .._validation import check_gain, positive_scalar, read_only
+from ..sampled._sampling import delay_in_samples, history_lags
+from ..sampled.result import SimulationResult
+from ..system import DelaySystem
 
 __all__ = ["DecayReport", "verify_decay", "NORMS"]
 

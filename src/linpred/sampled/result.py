@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ._validation import read_only
+from .._validation import read_only
 
 __all__ = ["SimulationResult"]
 
@@ -57,13 +57,15 @@ class SimulationResult:
     'success'
     """
 
-    def __init__(self, t, x, u, *, dt, delays, u_past, predictions=None, status="success", message=""):
+    def __init__(self, t, x, u, *, dt, delays, u_past, predictions=None, status="success", message="",
+                 system=None, controller=None):
         if status not in STATUSES:
             raise ValueError(f"`status` must be one of {STATUSES}; found {status!r}.")
         self.t, self.x, self.u, self.u_past = (read_only(np.asarray(a, dtype=float)) for a in (t, x, u, u_past))
         self.delays = read_only(np.asarray(delays, dtype=float))
         self.dt, self.status, self.message = float(dt), status, message
         self._predictions = predictions
+        self.system, self.controller = system, controller
 
     @property
     def predictions(self):

@@ -6,27 +6,17 @@ matrix-vector product on an :class:`~linpred.InputHistory`; no matrix
 exponential or quadrature runs in the time loop.
 """
 
-import warnings
-
 import numpy as np
 
-from . import _kernels
+from .._validation import check_gain, positive_scalar, read_only, real_array, warn_if_not_hurwitz
+from ..system import DelaySystem
+from . import kernels as _kernels
 from ._sampling import delay_in_samples, flow
-from ._validation import positive_scalar, read_only, real_array
-from .errors import UnstableGainWarning
 from .history import InputHistory, initial_history
-from .system import DelaySystem
 
 __all__ = ["PredictorFeedback", "NominalFeedback"]
 
 METHODS = ("discrete", "continuous")
-
-
-def check_gain(K, n, m, name="K"):
-    """Return `K` as a finite ``(m, n)`` array (``u = K x``)."""
-    return real_array(K, name, (m, n), fix=f"linpred uses u = K x: one row per input ({m}) and one column "
-                                           f"per state ({n}). If K came from control.place or control.lqr, "
-                                           "use -K or linpred.place_gain / linpred.lqr_gain.")
 
 
 class _LinearFeedback:
@@ -56,7 +46,7 @@ class _LinearFeedback:
     def new_history(self, u_history=None):
         """An :class:`InputHistory` sized for this controller, loaded with `u_history`.
 
-        See :func:`~linpred.history.initial_history` for the accepted forms of `u_history`.
+        See :func:`~linpred.sampled.history.initial_history` for the accepted forms of `u_history`.
         """
         past = initial_history(u_history, self.m, self.dt, self.history_length)
         return InputHistory.from_samples(past, state_size=self.n)
@@ -245,11 +235,3 @@ class NominalFeedback(_LinearFeedback):
 
     def __repr__(self):
         return f"NominalFeedback(m={self.m}, n={self.n})"
-
-
-def warn_if_not_hurwitz(closed_loop, stacklevel=2):
-    """Warn with :class:`UnstableGainWarning` when `closed_loop` has an eigenvalue with ``Re >= 0``."""
-    abscissa = np.linalg.eigvals(closed_loop).real.max()
-    if abscissa >= 0:
-        warnings.warn(f"A + B K is not Hurwitz (spectral abscissa {abscissa:.4g} >= 0): even a perfect "
-                      "predictor will not stabilize this loop.", UnstableGainWarning, stacklevel=stacklevel + 1)

@@ -53,12 +53,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from ._validation import positive_scalar, read_only
-from .controllers import check_gain
+from .._cvx import solve_lmi, symmetric
+from .._validation import check_gain, positive_scalar, read_only
+from ..errors import DesignInfeasibleError
+from ..system import DelaySystem
 from .decay import NORMS
-from .errors import DesignInfeasibleError
-from .lmi import solve_lmi, symmetric
-from .system import DelaySystem
 
 __all__ = ["DecayCertificate", "decay_certificate"]
 

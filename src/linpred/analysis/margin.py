@@ -50,10 +50,10 @@ from fractions import Fraction
 import numpy as np
 from scipy.optimize import brentq, linear_sum_assignment, minimize_scalar
 
-from ._validation import positive_scalar, read_only, real_array
-from .errors import IncompleteAnalysisWarning
-from .roots import check_terms, loop_terms, uncompensated_roots
-from .system import DelaySystem
+from .._validation import positive_scalar, read_only, real_array
+from ..errors import IncompleteAnalysisWarning
+from ..system import DelaySystem, loop_terms
+from .roots import check_terms, uncompensated_roots
 
 __all__ = ["delay_margin", "abscissa_sweep"]
 

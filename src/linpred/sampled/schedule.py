@@ -22,7 +22,7 @@ Held samples are addressed in a flat list ``src`` whose entry ``l m + j`` is
 
 import numpy as np
 
-from .._sampling import SNAP, delay_in_samples
+from ._sampling import SNAP, delay_in_samples
 
 __all__ = ["SwitchGrid"]
 

@@ -9,49 +9,13 @@ or a continuous-time :class:`control.StateSpace`).
 
 import numpy as np
 
-from ._validation import real_array
-from .errors import NotStabilizableError
-from .system import DelaySystem, check_plant_matrices
+from .._validation import plant_matrices, real_array
+from ..errors import NotStabilizableError
 
-__all__ = ["uncontrollable_modes", "is_stabilizable", "place_gain", "lqr_gain", "plant_matrices"]
+__all__ = ["uncontrollable_modes", "is_stabilizable", "place_gain", "lqr_gain"]
 
 #: Default relative tolerance of the PBH rank test.
 PBH_TOL = 1e-9
-
-
-def plant_matrices(args, rest, func):
-    """Split ``(A, B, *rest)`` or ``(sys, *rest)`` into checked ``A, B`` and the rest.
-
-    Parameters
-    ----------
-    args : tuple
-        Positional arguments of the public function.
-    rest : tuple of str
-        Names of the arguments that follow the plant, for the message.
-    func : str
-        Name of the public function, for the message.
-
-    Returns
-    -------
-    A, B : numpy.ndarray
-    rest : tuple
-    """
-    import control
-
-    is_system = bool(args) and isinstance(args[0], (DelaySystem, control.StateSpace))
-    values = args[1:] if is_system else args[2:]
-    if len(args) < (1 if is_system else 2) or len(values) != len(rest):
-        names = "".join(", " + name for name in rest)
-        raise TypeError(f"{func}() takes {func}(A, B{names}) or {func}(sys{names}); "
-                        f"found {len(args)} positional argument(s).")
-    if not is_system:
-        A, B = check_plant_matrices(args[0], args[1])
-    else:
-        plant = args[0]
-        if isinstance(plant, control.StateSpace):
-            plant = DelaySystem.from_statespace(plant, np.zeros(plant.ninputs))
-        A, B = plant.A, plant.B
-    return A, B, tuple(values)
 
 
 def _pbh_defect(A, B, eigenvalues):

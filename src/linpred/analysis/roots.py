@@ -36,10 +36,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import positive_scalar, read_only, real_array
-from .controllers import check_gain
-from .errors import IncompleteAnalysisWarning
-from .system import DelaySystem
+from .._validation import positive_scalar, read_only, real_array
+from ..errors import IncompleteAnalysisWarning
+from ..system import loop_terms
 
 __all__ = ["CharacteristicRoots", "characteristic_roots", "uncompensated_roots", "spectral_abscissa"]
 
@@ -148,15 +147,6 @@ def check_terms(A0, terms):
     delays = np.array(sorted(merged))
     matrices = np.array([merged[tau] for tau in delays]).reshape(-1, n, n)
     return A0, matrices, delays
-
-
-def loop_terms(sys, K):
-    """``(A, [(b_i k_i^T, D_i), ...])`` of the uncompensated loop ``U_i(t) = k_i^T X(t)``."""
-    if not isinstance(sys, DelaySystem):
-        raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}. "
-                        "Build one with DelaySystem(A, B, delays).")
-    K = check_gain(K, sys.n, sys.m)
-    return sys.A, [(np.outer(sys.B[:, i], K[i]), sys.delays[i]) for i in range(sys.m)]
 
 
 def _characteristic_matrix(A0, matrices, delays, s):

@@ -4,13 +4,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import read_only
-from .controllers import NominalFeedback, PredictorFeedback, check_gain
+from .._validation import check_gain, read_only
+from ..sampled.controllers import NominalFeedback, PredictorFeedback
+from ..sampled.result import SimulationResult
+from ..sampled.simulate import simulate
+from ..system import DelaySystem
 from .margin import delay_margin
-from .result import SimulationResult
 from .roots import CharacteristicRoots, uncompensated_roots
-from .simulate import simulate
-from .system import DelaySystem
 
 __all__ = ["Comparison", "compare"]
 

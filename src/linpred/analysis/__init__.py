@@ -1,0 +1,1 @@
+"""Analysis of the loops: characteristic roots, delay margin, measured and certified decay, comparison."""
