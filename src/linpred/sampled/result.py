@@ -43,6 +43,10 @@ class SimulationResult:
         at the last finite sample.
     message : str
         Human-readable account of `status`.
+    system : DelaySystem or NonlinearDelaySystem
+        The simulated plant.
+    controller : object
+        The controller that closed the loop.
 
     Examples
     --------
