@@ -82,7 +82,7 @@ def rows(quick):
     history = ctrl.new_history()
     x = x0.copy()
     number = 2000 if quick else 20000
-    step = median_time(lambda: ctrl.step(x, history), repeat=5, number=number)
+    step = median_time(lambda: ctrl.step(0.0, x, history), repeat=5, number=number)
     plain = PlainLoop(ctrl)
     plain_step = median_time(lambda: plain.step(x), repeat=5, number=number // 4)
     yield Row("controller step, m=3 (sum d_i = 2200)", step, plain_step, "s", "<= 5 us", "plain kernel loop")
@@ -104,10 +104,10 @@ def rows(quick):
               "n sum d_i doubles")
     tracemalloc.start()
     for _ in range(5000):
-        ctrl.step(x, history)
+        ctrl.step(0.0, x, history)
     before = tracemalloc.get_traced_memory()[0]
     for _ in range(20000):
-        ctrl.step(x, history)
+        ctrl.step(0.0, x, history)
     after, _ = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     yield Row("memory growth, 20,000 more steps", after - before, before, "B", "flat (0)",

@@ -7,6 +7,7 @@ returning an array and the held inputs read by index.
 
 import numpy as np
 
+import linpred
 import linpred.nonlinear as nl
 from linpred.examples import unicycle
 from run import Row, median_time
@@ -92,8 +93,8 @@ def rows(quick):
               "", "<= 1e-6 (published ~3e-2 mean)", "RK4 on arrays")
 
     def reproduction():
-        nl.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, DT), CASE.x0, T, DT)
-        nl.simulate(CASE.plant, nl.NominalFeedback(CASE.kappas), CASE.x0, T, DT)
+        linpred.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, DT), CASE.x0, T, DT)
+        linpred.simulate(CASE.plant, nl.NominalFeedback(CASE.kappas), CASE.x0, T, DT)
 
     whole = median_time(reproduction, repeat=1 if quick else 3)
     plain_whole = median_time(lambda: baseline_loop(int(round(T / DT))), repeat=1)

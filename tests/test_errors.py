@@ -88,9 +88,9 @@ def test_controllers_reject(sys):
         linpred.PredictorFeedback(control.ss(A2, B2, np.eye(2), 0), K2, 0.1)
     ctrl = linpred.PredictorFeedback(sys, K2, 0.1)
     with pytest.raises(ValueError, match=r"`x` must have shape \(2,\); found \(3,\)"):
-        ctrl.control([1.0, 2.0, 3.0], ctrl.new_history())
+        ctrl.control(0.0, [1.0, 2.0, 3.0], ctrl.new_history())
     with pytest.raises(ValueError, match=r"`history` must be an InputHistory with m=1, length >= 2"):
-        ctrl.control([1.0, 2.0], linpred.InputHistory(1, 1, state_size=2))
+        ctrl.control(0.0, [1.0, 2.0], linpred.InputHistory(1, 1, state_size=2))
 
 
 def test_simulate_rejects(sys):
@@ -103,17 +103,16 @@ def test_simulate_rejects(sys):
         linpred.simulate(sys, ctrl, [1.0, 0.0, 0.0], 1.0, 0.1)
     with pytest.raises(ValueError, match=r"`controller` samples every dt=0\.1 but `dt`=0\.05"):
         linpred.simulate(sys, ctrl, [1.0, 0.0], 1.0, 0.05)
-    with pytest.raises(ValueError, match=r"`controller` was built for n=2 states and m=2 inputs; the plant `sys` has "
-                                         r"n=2, m=1"):
+    with pytest.raises(ValueError, match=r"`controller` drives 2 input channels but `plant` has m = 1"):
         linpred.simulate(sys, linpred.NominalFeedback(np.zeros((2, 2))), [1.0, 0.0], 1.0, 0.1)
-    with pytest.raises(TypeError, match=r"`controller` must be a linpred\.PredictorFeedback or "
-                                        r"linpred\.NominalFeedback; found function"):
+    with pytest.raises(TypeError, match=r"`controller` must be a linpred controller \(PredictorFeedback, "
+                                        r"NominalFeedback, or their linpred.nonlinear versions\); found function"):
         linpred.simulate(sys, lambda x: -x, [1.0, 0.0], 1.0, 0.1)
     with pytest.raises(ValueError, match=r"`u_history` must hold one entry per input channel, 1 in all; "
                                          r"found shape \(2,\)"):
         linpred.simulate(sys, ctrl, [1.0, 0.0], 1.0, 0.1, u_history=[0.0, 1.0])
-    with pytest.raises(ValueError, match=r"`u_history\[0\]` must return one number U_0\(theta\); at theta=-0\.2 it "
-                                         r"returned shape \(2,\)"):
+    with pytest.raises(ValueError, match=r"`u_history\[0\]` must return one real number U_0\(theta\); at "
+                                         r"theta=-0\.1 it returned shape \(2,\)"):
         linpred.simulate(sys, ctrl, [1.0, 0.0], 1.0, 0.1, u_history=[lambda th: [th, th]])
     with pytest.raises(ValueError, match=r"`u_history\[0\]` must be finite; found nan at theta=-0\.1"):
         linpred.simulate(sys, ctrl, [1.0, 0.0], 1.0, 0.1, u_history=[lambda th: np.nan if th > -0.15 else 0.0])

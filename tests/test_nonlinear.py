@@ -30,7 +30,7 @@ def test_linear_f_agrees_with_linear_continuous_predictor(delays, rng):
     plant, kappas = linear_as_nonlinear(sys, K)
     errors = []
     for substeps in (1, 2):
-        run = nl.simulate(plant, nl.PredictorFeedback(plant, kappas, dt, substeps=substeps), x0, T, dt,
+        run = linpred.simulate(plant, nl.PredictorFeedback(plant, kappas, dt, substeps=substeps), x0, T, dt,
                           u_history=history, substeps=substeps)
         assert run.status == "success"
         scale = np.abs(exact.x).max()
@@ -87,7 +87,7 @@ def test_nonlinear_loop_converges_to_closed_form_at_order_one():
     steps = np.array([0.02, 0.01, 0.005])
     errors, prediction_errors, coast_errors = [], [], []
     for dt in steps:
-        run = nl.simulate(plant, nl.PredictorFeedback(plant, kappas, dt), x0, 4.0, dt)
+        run = linpred.simulate(plant, nl.PredictorFeedback(plant, kappas, dt), x0, 4.0, dt)
         exact = escape_closed_form(x0, plant.delays, run.t)
         coast = run.t <= plant.delays[0]
         coast_errors.append(np.abs(run.x[:, coast] - exact[:, coast]).max())
@@ -125,9 +125,9 @@ def test_plant_integration_is_fourth_order(rng):
     plant, kappas = escape_plant()
     ctrl = nl.NominalFeedback(kappas)
     x0 = rng.uniform(0.1, 0.4, 2)
-    exact = nl.simulate(plant, ctrl, x0, 2.0, 0.05, substeps=256, u_history=[0.3, -0.2]).x
+    exact = linpred.simulate(plant, ctrl, x0, 2.0, 0.05, substeps=256, u_history=[0.3, -0.2]).x
     substeps = np.array([1, 2, 4])
-    errors = [np.abs(nl.simulate(plant, ctrl, x0, 2.0, 0.05, substeps=int(s), u_history=[0.3, -0.2]).x - exact).max()
+    errors = [np.abs(linpred.simulate(plant, ctrl, x0, 2.0, 0.05, substeps=int(s), u_history=[0.3, -0.2]).x - exact).max()
               for s in substeps]
     order = -np.polyfit(np.log(substeps), np.log(errors), 1)[0]
     assert 3.6 < order < 4.4, (order, errors)
@@ -139,7 +139,7 @@ def test_held_inputs_switch_at_the_exact_delayed_instants():
     plant = nl.NonlinearDelaySystem(lambda t, x, u: u, 3, delays)
     laws = [lambda t, x, c=c: math.cos(3 * t + c) for c in range(3)]
     before = [0.7, -0.4, 0.25]
-    run = nl.simulate(plant, nl.NominalFeedback(laws), np.zeros(3), T, dt, u_history=before)
+    run = linpred.simulate(plant, nl.NominalFeedback(laws), np.zeros(3), T, dt, u_history=before)
     for j in range(3):
         # u[j, k] acts on [t_k + D_j, t_{k+1} + D_j); the constant history on [0, D_j).
         for k in (10, 33, 50):
@@ -153,7 +153,7 @@ def test_real_time_calls_reproduce_simulate():
     """control/step on an InputHistory give the inputs and predictions of simulate."""
     plant, kappas = escape_plant(delays=(0.05, 0.12))
     ctrl = nl.PredictorFeedback(plant, kappas, 0.01)
-    run = nl.simulate(plant, ctrl, [0.4, 0.2], 0.5, 0.01, u_history=[0.1, 0.2])
+    run = linpred.simulate(plant, ctrl, [0.4, 0.2], 0.5, 0.01, u_history=[0.1, 0.2])
     history = ctrl.new_history(u_history=[0.1, 0.2])
     assert isinstance(history, linpred.InputHistory)
     for k, t in enumerate(run.t):
@@ -176,7 +176,7 @@ def test_blow_up_stops_with_status_diverged(kind, predict):
     plant = nl.NonlinearDelaySystem(escape_f(kind), 1, [0.2])
     laws = [lambda t, x: 0.0]
     ctrl = nl.PredictorFeedback(plant, laws, 0.01) if predict else nl.NominalFeedback(laws)
-    run = nl.simulate(plant, ctrl, [1.0], 5.0, 0.01)
+    run = linpred.simulate(plant, ctrl, [1.0], 5.0, 0.01, on_divergence="ignore")
     assert run.status == "diverged" and not run.success
     assert run.message.startswith("The loop diverged after t = ")
     assert run.t[-1] < 5.0 and run.x.shape == (1, run.t.size) and run.u.shape == (1, run.t.size)
@@ -193,21 +193,21 @@ def test_an_error_of_f_at_finite_arguments_is_not_divergence():
 
     plant = nl.NonlinearDelaySystem(f, 1, [0.1])
     with pytest.raises(ValueError, match="model undefined here"):
-        nl.simulate(plant, nl.NominalFeedback([lambda t, x: -x[0]]), [1.0], 1.0, 0.01)
+        linpred.simulate(plant, nl.NominalFeedback([lambda t, x: -x[0]]), [1.0], 1.0, 0.01)
 
 
 def test_zero_delays_reduce_to_the_nominal_loop():
     """With no delay the predictions are the measured state and the predictor is the nominal law."""
     plant, kappas = escape_plant(delays=(0.0, 0.0))
-    predictor = nl.simulate(plant, nl.PredictorFeedback(plant, kappas, 0.01), [0.5, 0.3], 2.0, 0.01)
-    nominal = nl.simulate(plant, nl.NominalFeedback(kappas), [0.5, 0.3], 2.0, 0.01)
+    predictor = linpred.simulate(plant, nl.PredictorFeedback(plant, kappas, 0.01), [0.5, 0.3], 2.0, 0.01)
+    nominal = linpred.simulate(plant, nl.NominalFeedback(kappas), [0.5, 0.3], 2.0, 0.01)
     np.testing.assert_array_equal(predictor.x, nominal.x)
     np.testing.assert_array_equal(predictor.predictions, np.stack([predictor.x, predictor.x]))
 
 
 def test_equal_delays_give_equal_predictions():
     plant, kappas = escape_plant(delays=(0.3, 0.3))
-    run = nl.simulate(plant, nl.PredictorFeedback(plant, kappas, 0.01), [0.5, 0.3], 1.0, 0.01,
+    run = linpred.simulate(plant, nl.PredictorFeedback(plant, kappas, 0.01), [0.5, 0.3], 1.0, 0.01,
                       u_history=[lambda theta: math.sin(9 * theta), 0.2])
     np.testing.assert_array_equal(run.predictions[0], run.predictions[1])
     np.testing.assert_allclose(run.predictions[0][:, :-30], run.x[:, 30:], rtol=0, atol=1e-12)

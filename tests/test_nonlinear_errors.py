@@ -47,7 +47,7 @@ def test_bad_vector_field_is_caught_on_first_use(f, message, predict):
     plant = nl.NonlinearDelaySystem(f, 2, [0.1, 0.2])
     ctrl = nl.PredictorFeedback(plant, LAWS, 0.05) if predict else nl.NominalFeedback(LAWS)
     with pytest.raises((ValueError, TypeError), match=message):
-        nl.simulate(plant, ctrl, [1.0, 2.0], 1.0, 0.05)
+        linpred.simulate(plant, ctrl, [1.0, 2.0], 1.0, 0.05)
 
 
 @pytest.mark.parametrize("law, message", [
@@ -62,7 +62,7 @@ def test_bad_law_is_caught_on_first_use(law, message, predict):
     laws = [LAWS[0], law]
     ctrl = nl.PredictorFeedback(PLANT, laws, 0.05) if predict else nl.NominalFeedback(laws)
     with pytest.raises((ValueError, TypeError), match=message):
-        nl.simulate(PLANT, ctrl, [1.0, 2.0], 1.0, 0.05)
+        linpred.simulate(PLANT, ctrl, [1.0, 2.0], 1.0, 0.05)
     with pytest.raises((ValueError, TypeError), match=message):  # the real-time calls check too
         ctrl.control(0.0, [1.0, 2.0], ctrl.new_history())
 
@@ -92,9 +92,9 @@ def test_predictor_refuses_linear_plant_and_bad_sampling():
 
 
 def test_nominal_feedback_with_wrong_number_of_laws():
-    with pytest.raises(ValueError, match=r"`kappas` of the controller must hold one law per input channel of "
-                                         r"`plant`, m = 2 in all; found 3"):
-        nl.simulate(PLANT, nl.NominalFeedback(LAWS + LAWS[:1]), [1.0, 2.0], 1.0, 0.05)
+    with pytest.raises(ValueError, match=r"`controller` drives 3 input channels but `plant` has m = 2: one gain "
+                                         r"row, or one law kappas\[i\], per input channel"):
+        linpred.simulate(PLANT, nl.NominalFeedback(LAWS + LAWS[:1]), [1.0, 2.0], 1.0, 0.05)
 
 
 @pytest.mark.parametrize("kwargs, error, message", [
@@ -111,22 +111,22 @@ def test_simulate_arguments(kwargs, error, message):
     args = dict(x0=[1.0, 2.0], T=1.0, dt=0.05) | kwargs
     ctrl = nl.NominalFeedback(LAWS)
     with pytest.raises(error, match=message):
-        nl.simulate(PLANT, ctrl, args.pop("x0"), args.pop("T"), args.pop("dt"), **args)
+        linpred.simulate(PLANT, ctrl, args.pop("x0"), args.pop("T"), args.pop("dt"), **args)
 
 
 def test_simulate_refuses_mismatched_objects():
     linear = linpred.DelaySystem([[0.0]], [[1.0]], [0.1])
-    with pytest.raises(TypeError, match=r"`plant` must be a linpred.nonlinear.NonlinearDelaySystem; found "
-                                        r"DelaySystem\. Linear plants run with linpred.simulate\."):
-        nl.simulate(linear, nl.NominalFeedback(LAWS[:1]), [1.0], 1.0, 0.05)
-    with pytest.raises(TypeError, match=r"`controller` must be a linpred.nonlinear.PredictorFeedback or "
-                                        r"NominalFeedback; found NominalFeedback\. Linear controllers run with "
-                                        r"linpred.simulate\."):
-        nl.simulate(PLANT, linpred.NominalFeedback(np.zeros((2, 2))), [1.0, 2.0], 1.0, 0.05)
+    with pytest.raises(TypeError, match=r"`controller` is a linpred.nonlinear.controllers.NominalFeedback, which "
+                                        r"cannot drive a linear plant\. Use a controller of the linear family, or "
+                                        r"wrap a linear plant as a NonlinearDelaySystem"):
+        linpred.simulate(linear, nl.NominalFeedback(LAWS[:1]), [1.0], 1.0, 0.05)
+    with pytest.raises(TypeError, match=r"`controller` is a linpred.sampled.controllers.NominalFeedback, which "
+                                        r"cannot drive a nonlinear plant"):
+        linpred.simulate(PLANT, linpred.NominalFeedback(np.zeros((2, 2))), [1.0, 2.0], 1.0, 0.05)
     with pytest.raises(ValueError, match=r"`controller` samples every dt=0.05 but `dt`=0.1"):
-        nl.simulate(PLANT, nl.PredictorFeedback(PLANT, LAWS, 0.05), [1.0, 2.0], 1.0, 0.1)
-    with pytest.raises(ValueError, match=r"`controller` predicts n=3 states; the plant has n=2"):
-        nl.simulate(PLANT, nl.PredictorFeedback(CASE.plant, CASE.kappas, 0.05), [1.0, 2.0], 1.0, 0.05)
+        linpred.simulate(PLANT, nl.PredictorFeedback(PLANT, LAWS, 0.05), [1.0, 2.0], 1.0, 0.1)
+    with pytest.raises(ValueError, match=r"`controller` was built for n=3 states; `plant` has n=2"):
+        linpred.simulate(PLANT, nl.PredictorFeedback(CASE.plant, CASE.kappas, 0.05), [1.0, 2.0], 1.0, 0.05)
 
 
 def test_real_time_calls_check_their_arguments():

@@ -72,8 +72,10 @@ def test_states_draw_the_selected_states(run, tmp_path):
 
 def test_a_run_that_stopped_early_says_so(tmp_path):
     t = np.arange(4) * 0.1
-    stopped = linpred.SimulationResult(t, [np.exp(10 * t)], [-np.exp(10 * t)], dt=0.1, delays=[0.1],
-                                       u_past=[[0.0]], status="diverged", message="|x| overflowed")
+    sys = linpred.DelaySystem([[10.0]], [[1.0]], [0.1])
+    stopped = linpred.SimulationResult(t, [np.exp(10 * t)], [-np.exp(10 * t)], [[0.0]], dt=0.1, system=sys,
+                                       controller=linpred.NominalFeedback([[0.0]]), status="diverged",
+                                       message="|x| overflowed")
     ax = plot.plot_states(stopped, yscale="symlog", ylim=(-5, 5))
     render(ax, tmp_path / "diverged.png")
     assert [text.get_text() for text in ax.texts] == ["diverged after t = 0.3 s"]
@@ -135,7 +137,7 @@ def test_predictions_with_other_delays_and_bad_arguments(run, plant):
 
 def test_nonlinear_first_prediction_lies_on_the_state(tmp_path):
     case = unicycle()
-    run = nl.simulate(case.plant, nl.PredictorFeedback(case.plant, case.kappas, 0.05), case.x0, T=3.0, dt=0.05)
+    run = linpred.simulate(case.plant, nl.PredictorFeedback(case.plant, case.kappas, 0.05), case.x0, T=3.0, dt=0.05)
     ax = plot.plot_predictions(run, channel=0, labels=case.state_labels)
     render(ax, tmp_path / "unicycle_predictions.png")
     for j in range(3):

@@ -109,8 +109,8 @@ def test_equal_delays_reduce_to_single_delay_predictor(rng):
     for method in ("discrete", "continuous"):
         ctrl = linpred.PredictorFeedback(sys, K, DT, method=method)
         history = ctrl.new_history()
-        history.fill(past)
-        P = ctrl.predict(x, history)
+        history.fill(past[:, ::-1])  # lag order
+        P = ctrl.predict(0.0, x, history)
         np.testing.assert_allclose(P[0], P[1], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(P[0], discrete, rtol=1e-10, atol=1e-12)  # ZOH: both laws coincide
 
@@ -166,11 +166,11 @@ def test_two_inputs_match_paper_explicit_formulas(rng):
     P2 = expm(A1 * D21) @ P1 + i3
     ctrl = linpred.PredictorFeedback(sys, K, dt, method="continuous")
     history = ctrl.new_history()
-    history.fill(past)
-    P = ctrl.predict(x, history)
+    history.fill(past[:, ::-1])  # lag order
+    P = ctrl.predict(0.0, x, history)
     np.testing.assert_allclose(P[0], P1, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(P[1], P2, rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(ctrl.control(x, history), [k1 @ P1, k2 @ P2], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(ctrl.control(0.0, x, history), [k1 @ P1, k2 @ P2], rtol=1e-10, atol=1e-12)
     # The chain exposed is A_0, A_1, A_2 in ascending-delay order.
     np.testing.assert_allclose(ctrl.chain[1], A1)
     np.testing.assert_allclose(ctrl.chain[2], A + sys.B @ K)
@@ -185,9 +185,9 @@ def test_continuous_predictor_matches_ode_integration_for_fractional_delays(rng)
     ctrl = linpred.PredictorFeedback(sys, K, dt, method="continuous")
     past = rng.standard_normal((3, ctrl.history_length))
     history = ctrl.new_history()
-    history.fill(past)
+    history.fill(past[:, ::-1])  # lag order
     x = rng.standard_normal(3)
-    P = ctrl.predict(x, history)
+    P = ctrl.predict(0.0, x, history)
     order, L = sys.order, ctrl.history_length
 
     def held(j, y):  # u_j(y, 0) = U_j(y - D_j): sample floor((y - D_j)/dt)
@@ -225,7 +225,7 @@ def test_step_loop_matches_simulate(rng):
     run = linpred.simulate(sys, ctrl, [1.0, -1.0, 0.5], 0.5, DT)
     history = ctrl.new_history()
     for k in range(run.t.size):
-        u = ctrl.step(run.x[:, k], history)
+        u = ctrl.step(run.t[k], run.x[:, k], history)
         np.testing.assert_allclose(u, run.u[:, k], rtol=1e-12, atol=1e-14)
 
 

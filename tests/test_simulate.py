@@ -1,5 +1,7 @@
 """The zero-order-hold simulator: exact between samples, any delay, plant separate from the model."""
 
+import warnings
+
 import control
 import numpy as np
 import pytest
@@ -19,7 +21,7 @@ def replay(sys, run, fine, every_fine_step=False):
     """
     dt = run.dt
     ratio = int(round(dt / fine))
-    past = run.u_past
+    past = run.u_past[:, ::-1]  # chronological
     record = np.hstack([past, run.u])  # column past.shape[1] + k is u_k
 
     def held(i, theta):
@@ -69,7 +71,7 @@ def test_controller_model_and_plant_are_separate(rng):
     # The inputs are the controller's law applied to the recorded data.
     history = ctrl.new_history(u_history=[1.0, -1.0])
     for k in range(run.t.size):
-        np.testing.assert_allclose(ctrl.step(run.x[:, k], history), run.u[:, k], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(ctrl.step(run.t[k], run.x[:, k], history), run.u[:, k], rtol=1e-12, atol=1e-14)
     assert run.u_past.shape == (2, 13)  # the plant reaches back ceil(0.125 / 0.01) samples
 
 
@@ -93,7 +95,7 @@ def test_constant_history_acts_until_the_delay_elapses():
 def test_callable_history_is_sampled_at_the_sample_instants():
     sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.3])
     run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [0.0], 0.3, 0.1, u_history=[lambda th: th])
-    np.testing.assert_allclose(run.u_past, [[-0.3, -0.2, -0.1]])
+    np.testing.assert_allclose(run.u_past, [[-0.1, -0.2, -0.3]])  # lag order: u_{-1} first
     # x(0.3) = sum of the held samples times dt.
     np.testing.assert_allclose(run.x[0, -1], -0.06, rtol=1e-13)
 
@@ -116,7 +118,8 @@ def test_result_shapes_and_timeresponse(rng):
 
 def test_growing_loop_stops_with_diverged_status():
     sys = linpred.DelaySystem([[400.0]], [[1.0]], [0.1])
-    run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], 5.0, 0.01)
+    with pytest.warns(linpred.DivergenceWarning, match=r"The loop diverged after t = .*on_divergence=\"ignore\""):
+        run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], 5.0, 0.01)
     assert run.status == "diverged" and not run.success
     assert "floating-point range" in run.message
     assert np.all(np.isfinite(run.x)) and run.t.size == run.x.shape[1] < 501
@@ -131,6 +134,45 @@ def test_input_history_matches_a_naive_queue(rng):
         history.push(u)
         queue = [u] + queue[:-1]
         x = rng.standard_normal(3)
-        np.testing.assert_array_equal(history.window(), np.array(queue))
+        np.testing.assert_array_equal(history.window(), np.array(queue).T)
         np.testing.assert_array_equal(history.stacked(x), np.concatenate([x] + queue))
         np.testing.assert_array_equal(history.lag(5), queue[4])
+
+
+def test_divergence_policy_warns_raises_or_stays_silent():
+    sys = linpred.DelaySystem([[400.0]], [[1.0]], [0.1])
+    ctrl = linpred.NominalFeedback([[0.0]])
+    with pytest.raises(linpred.SimulationDivergedError, match=r"The loop diverged after t = ") as caught:
+        linpred.simulate(sys, ctrl, [1.0], 5.0, 0.01, on_divergence="raise")
+    assert caught.value.result.status == "diverged" and np.all(np.isfinite(caught.value.result.x))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        quiet = linpred.simulate(sys, ctrl, [1.0], 5.0, 0.01, on_divergence="ignore")
+    np.testing.assert_array_equal(quiet.x, caught.value.result.x)
+    with pytest.raises(ValueError, match=r"`on_divergence` must be one of \('warn', 'raise', 'ignore'\); found 'stop'"):
+        linpred.simulate(sys, ctrl, [1.0], 5.0, 0.01, on_divergence="stop")
+
+
+def test_result_is_immutable_unpacks_and_names_its_signals():
+    plant = control.ss([[0, 1], [-1, 0]], [[0], [1]], np.eye(2), 0, states=["angle", "rate"], inputs=["torque"])
+    sys = linpred.DelaySystem.from_statespace(plant, [0.2])
+    ctrl = linpred.PredictorFeedback(sys, [[-1.0, -1.0]], 0.1)
+    run = linpred.simulate(sys, ctrl, [1.0, 0.0], 1.0, label="predictor")
+    t, x, u = run
+    assert t is run.t and x is run.x and u is run.u
+    assert run.system is sys and run.controller is ctrl
+    assert run.state_labels == ("angle", "rate") and run.input_labels == ("torque",)
+    response = run.to_timeresponse()
+    assert response.state_labels == ["angle", "rate"] and response.input_labels == ["torque"]
+    assert run.summary.startswith("predictor: PredictorFeedback(") and "torque" in run.summary
+    with pytest.raises(AttributeError, match="SimulationResult is immutable; `x` cannot be set"):
+        run.x = x
+
+
+def test_dt_defaults_to_the_controller_and_a_memoryless_law_needs_one():
+    sys = linpred.DelaySystem([[-1.0]], [[1.0]], [0.3])
+    run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]], dt=0.1), [1.0], 1.0)
+    assert run.dt == 0.1 and run.t.size == 11
+    with pytest.raises(ValueError, match=r"`dt` is needed: the controller NominalFeedback\(m=1, n=1\) has no sample "
+                                         r"period of its own"):
+        linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], 1.0)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+import linpred
 import linpred.nonlinear as nl
 from linpred.__main__ import main
 from linpred.examples import unicycle
@@ -55,7 +56,7 @@ def test_first_prediction_is_the_state_D1_later(order):
         plant, kappas = swapped_unicycle(delays[::-1])
         first = 1
     history = [lambda theta: 0.3 * math.sin(4 * theta), lambda theta: 0.2 + 0.1 * theta]
-    run = nl.simulate(plant, nl.PredictorFeedback(plant, kappas, dt), CASE.x0, 3.0, dt,
+    run = linpred.simulate(plant, nl.PredictorFeedback(plant, kappas, dt), CASE.x0, 3.0, dt,
                       u_history=history if order == "paper" else history[::-1])
     assert run.success
     lag = 30
@@ -65,15 +66,15 @@ def test_first_prediction_is_the_state_D1_later(order):
 def test_speed_first_order_gives_the_same_loop():
     delays = [0.5, 1.0]
     plant, kappas = swapped_unicycle(delays[::-1])
-    swapped = nl.simulate(plant, nl.PredictorFeedback(plant, kappas, 0.02), CASE.x0, 3.0, 0.02)
-    paper = nl.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, 0.02), CASE.x0, 3.0, 0.02)
+    swapped = linpred.simulate(plant, nl.PredictorFeedback(plant, kappas, 0.02), CASE.x0, 3.0, 0.02)
+    paper = linpred.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, 0.02), CASE.x0, 3.0, 0.02)
     np.testing.assert_allclose(swapped.x, paper.x, rtol=0, atol=1e-14)
     np.testing.assert_allclose(swapped.u[::-1], paper.u, rtol=0, atol=1e-14)
 
 
 def test_zero_histories_freeze_the_delayed_states():
     """Nothing arrives before D_1; the speed arrives at D_2, so the position stays put until then."""
-    run = nl.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, 0.01), CASE.x0, 1.5, 0.01)
+    run = linpred.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, 0.01), CASE.x0, 1.5, 0.01)
     np.testing.assert_array_equal(run.x[:, run.t <= 0.5], np.repeat(CASE.x0[:, None], 51, axis=1))
     np.testing.assert_array_equal(run.x[:2, run.t <= 1.0], np.repeat(CASE.x0[:2, None], 101, axis=1))
     assert abs(run.x[2, 100] - CASE.x0[2]) > 0.1  # the turning rate did act
@@ -84,7 +85,7 @@ def test_after_D2_the_loop_is_the_delay_free_one_to_order_dt():
     steps = np.array([0.02, 0.01, 0.005])
     errors = []
     for dt in steps:
-        run = nl.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, dt), CASE.x0, 6.0, dt)
+        run = linpred.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, dt), CASE.x0, 6.0, dt)
         start = int(round(1.0 / dt))
         reference = delay_free(1.0, run.x[:, start], run.t[start:])
         errors.append(np.abs(run.x[:, start:] - reference).max())
@@ -97,8 +98,8 @@ def test_uncompensated_laws_do_not_stabilize():
     """What happens (checked at dt = 0.02, 0.01, 0.005): |X| grows past 5 near t = 13 s and the
     loop leaves the floating-point range a few seconds later; the predictor loop decays meanwhile."""
     dt = 0.01
-    nominal = nl.simulate(CASE.plant, nl.NominalFeedback(CASE.kappas), CASE.x0, 25.0, dt)
-    predictor = nl.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, dt), CASE.x0, 14.0, dt)
+    nominal = linpred.simulate(CASE.plant, nl.NominalFeedback(CASE.kappas), CASE.x0, 25.0, dt)
+    predictor = linpred.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, dt), CASE.x0, 14.0, dt)
     assert np.abs(nominal.x[:, nominal.t <= 14.0]).max() > 5.0
     assert nominal.status == "diverged" and nominal.t[-1] < 25.0, nominal.message
     assert np.linalg.norm(predictor.x, axis=0)[predictor.t >= 5].max() < 0.6 * np.linalg.norm(CASE.x0)

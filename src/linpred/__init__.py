@@ -16,9 +16,11 @@ from .analysis.margin import abscissa_sweep, delay_margin
 from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
-from .errors import DesignInfeasibleError, IncompleteAnalysisWarning, NotStabilizableError, UnstableGainWarning
+from .errors import (DesignInfeasibleError, DivergenceWarning, IncompleteAnalysisWarning, NotStabilizableError,
+                     SimulationDivergedError, UnstableGainWarning)
 from .sampled.controllers import NominalFeedback, PredictorFeedback
 from .sampled.history import InputHistory
+from .sampled.protocol import Controller
 from .sampled.result import SimulationResult
 from .sampled.simulate import simulate
 from .system import DelaySystem
@@ -28,6 +30,7 @@ from . import examples, nonlinear, plot  # plot imports matplotlib on first use
 __all__ = [
     "DelaySystem",
     "InputHistory",
+    "Controller",
     "PredictorFeedback",
     "NominalFeedback",
     "SimulationResult",
@@ -53,6 +56,8 @@ __all__ = [
     "compare",
     "Comparison",
     "IncompleteAnalysisWarning",
+    "SimulationDivergedError",
+    "DivergenceWarning",
     "nonlinear",
     "examples",
     "plot",

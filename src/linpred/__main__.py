@@ -31,6 +31,7 @@ def demo(args):
 
 def unicycle(args):
     """The paper's unicycle: predictor feedback vs the uncompensated laws, three figures and a table."""
+    import linpred
     from linpred import nonlinear as nl
     from linpred import plot
     from linpred.examples import unicycle as example
@@ -39,8 +40,8 @@ def unicycle(args):
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    predictor = nl.simulate(case.plant, nl.PredictorFeedback(case.plant, case.kappas, args.dt), case.x0, args.T, args.dt)
-    nominal = nl.simulate(case.plant, nl.NominalFeedback(case.kappas), case.x0, args.T, args.dt)
+    predictor = linpred.simulate(case.plant, nl.PredictorFeedback(case.plant, case.kappas, args.dt), case.x0, args.T, args.dt)
+    nominal = linpred.simulate(case.plant, nl.NominalFeedback(case.kappas), case.x0, args.T, args.dt)
     elapsed = time.perf_counter() - start
     D1, D2 = case.delays
     print(f"unicycle, D1 = {D1:g} s (turning rate), D2 = {D2:g} s (speed), X(0) = {case.x0.tolist()}, "

@@ -158,3 +158,36 @@ def plant_matrices(args, rest, func):
             plant = DelaySystem.from_statespace(plant, np.zeros(plant.ninputs))
         A, B = plant.A, plant.B
     return A, B, tuple(values)
+
+
+def signal_names(names, count, prefix, name):
+    """Names of `count` signals, as python-control takes them: None (``prefix[i]``), a prefix string, or a list.
+
+    Parameters
+    ----------
+    names : None, str or sequence of str
+        None gives ``"x[0]", "x[1]", ...`` with the default `prefix`; a
+        string is a prefix; a sequence gives one name per signal.
+    count : int
+        Number of signals.
+    prefix : str
+        Default prefix.
+    name : str
+        Argument name used in messages.
+
+    Returns
+    -------
+    tuple of str
+    """
+    if names is None or isinstance(names, str):
+        return tuple(f"{names or prefix}[{i}]" for i in range(count))
+    try:
+        names = tuple(names)
+    except TypeError:
+        raise TypeError(f"`{name}` must be None, a prefix string or a sequence of {count} names; "
+                        f"found {type(names).__name__}.") from None
+    if len(names) != count or not all(isinstance(label, str) for label in names):
+        raise ValueError(f"`{name}` must hold {count} names (strings), one per signal; found {names!r:.80}.")
+    if len(set(names)) != count:
+        raise ValueError(f"`{name}` must hold distinct names; found {names!r:.80}.")
+    return names

@@ -11,6 +11,8 @@ __all__ = [
     "DesignInfeasibleError",
     "UnstableGainWarning",
     "IncompleteAnalysisWarning",
+    "SimulationDivergedError",
+    "DivergenceWarning",
 ]
 
 
@@ -47,3 +49,21 @@ class IncompleteAnalysisWarning(UserWarning):
     example, roots to the right of a given real part, or delay scales up to
     a given bound); the message says which limit to raise.
     """
+
+
+class SimulationDivergedError(ArithmeticError):
+    """A simulation left the floating-point range (raised by ``simulate(..., on_divergence="raise")``).
+
+    Attributes
+    ----------
+    result : SimulationResult
+        The run up to the last finite sample.
+    """
+
+    def __init__(self, message, result):
+        super().__init__(message)
+        self.result = result
+
+
+class DivergenceWarning(UserWarning):
+    """A simulation left the floating-point range and stopped early (the default of ``simulate``)."""

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ._validation import check_delays, check_gain, check_plant_matrices, read_only
+from ._validation import check_delays, check_gain, check_plant_matrices, read_only, signal_names
 
 __all__ = ["DelaySystem", "loop_terms"]
 
@@ -23,6 +23,10 @@ class DelaySystem:
     delays : sequence of float, length m
         Delay of each channel, in the order of the columns of `B`. Zero is
         allowed (an undelayed input), as are equal delays.
+    states, inputs : str or sequence of str, optional
+        Signal names, as in python-control: a list of names, or a prefix
+        (default ``"x"`` and ``"u"``, giving ``x[0], x[1], ...``). Results,
+        plots and summaries use them.
 
     Attributes
     ----------
@@ -34,6 +38,8 @@ class DelaySystem:
         ``delays[order]`` is nondecreasing and equal delays keep their order.
     n, m : int
         Numbers of states and inputs.
+    state_labels, input_labels : tuple of str
+        Signal names.
 
     Examples
     --------
@@ -45,18 +51,20 @@ class DelaySystem:
     array([1, 0])
     """
 
-    __slots__ = ("_A", "_B", "_delays", "_order")
+    __slots__ = ("_A", "_B", "_delays", "_order", "_states", "_inputs")
 
-    def __init__(self, A, B, delays):
+    def __init__(self, A, B, delays, *, states=None, inputs=None):
         A, B = check_plant_matrices(A, B)
         self._A = read_only(A)
         self._B = read_only(B)
         self._delays = check_delays(delays, B.shape[1])
         self._order = read_only(np.argsort(self._delays, kind="stable"))
+        self._states = signal_names(states, A.shape[0], "x", "states")
+        self._inputs = signal_names(inputs, B.shape[1], "u", "inputs")
 
     @classmethod
     def from_statespace(cls, sys, delays):
-        """Build from a continuous-time :class:`control.StateSpace`.
+        """Build from a continuous-time :class:`control.StateSpace`, keeping its state and input names.
 
         Only ``sys.A`` and ``sys.B`` are used: predictor feedback is state
         feedback.
@@ -75,9 +83,10 @@ class DelaySystem:
         Examples
         --------
         >>> import control, linpred
-        >>> plant = control.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], [[0]])
-        >>> linpred.DelaySystem.from_statespace(plant, [0.5]).delays
-        array([0.5])
+        >>> plant = control.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], [[0]], states=["p", "v"], inputs=["F"])
+        >>> delayed = linpred.DelaySystem.from_statespace(plant, [0.5])
+        >>> delayed.delays, delayed.state_labels, delayed.input_labels
+        (array([0.5]), ('p', 'v'), ('F',))
         """
         import control
 
@@ -87,7 +96,7 @@ class DelaySystem:
         if sys.dt not in (0, None):
             raise ValueError(f"`sys` must be continuous-time; found a discrete-time system with dt={sys.dt}. "
                              "linpred samples the continuous plant itself: pass the continuous model.")
-        return cls(sys.A, sys.B, delays)
+        return cls(sys.A, sys.B, delays, states=list(sys.state_labels), inputs=list(sys.input_labels))
 
     A = property(lambda self: self._A, doc="State matrix, shape (n, n).")
     B = property(lambda self: self._B, doc="Input matrix, shape (n, m).")
@@ -95,6 +104,8 @@ class DelaySystem:
     order = property(lambda self: self._order, doc="Stable permutation sorting channels by delay.")
     n = property(lambda self: self._A.shape[0], doc="Number of states.")
     m = property(lambda self: self._B.shape[1], doc="Number of input channels.")
+    state_labels = property(lambda self: self._states, doc="Names of the states.")
+    input_labels = property(lambda self: self._inputs, doc="Names of the inputs.")
 
     def with_delays(self, delays):
         """Return the same plant with other delays.
@@ -106,7 +117,7 @@ class DelaySystem:
         >>> sys.with_delays([2.0]).delays
         array([2.])
         """
-        return DelaySystem(self._A, self._B, delays)
+        return DelaySystem(self._A, self._B, delays, states=self._states, inputs=self._inputs)
 
     def __repr__(self):
         return f"DelaySystem(n={self.n}, m={self.m}, delays={self._delays.tolist()})"

@@ -9,7 +9,7 @@ import numpy as np
 
 from .._validation import positive_integer, positive_scalar
 from ..sampled.history import InputHistory, initial_history
-from ..sampled.schedule import SwitchGrid
+from ..sampled.schedule import Schedule
 from . import _rk4
 from .system import NonlinearDelaySystem, format_values, check_returned, float_list
 
@@ -67,7 +67,7 @@ class _Feedback:
             raise ValueError(f"`history` must be an InputHistory with m={self.m} and length >= "
                              f"{self.history_length}; found {history!r}. Create it with new_history().")
         x = float_list(x, "x", self.n if self.n is not None else np.size(x))
-        src = [0.0] * self.m + history.window().ravel().tolist()
+        src = [0.0] * self.m + history.vector().tolist()
         if not self._checked:
             self._validate(float(t), x, src)
         return float(t), x, src
@@ -179,10 +179,10 @@ class PredictorFeedback(_Feedback):
         kappas = check_laws(kappas, plant.m)
         dt = positive_scalar(dt, "dt")
         self.substeps = positive_integer(substeps, "substeps")
-        grid = SwitchGrid(plant.delays, dt)
-        super().__init__(kappas, dt, grid.history_length, plant.n)
+        schedule = Schedule(plant.delays, dt)
+        super().__init__(kappas, dt, schedule.history_length, plant.n)
         self.plant = plant
-        pieces, final = grid.horizon_pieces()
+        pieces, final = schedule.horizon_pieces()
         self._pieces = [(y, h, take, tuple((j, kappas[j]) for j in laws), marks)
                         for y, h, take, laws, marks in pieces]
         self._final = final
@@ -242,6 +242,8 @@ class NominalFeedback(_Feedback):
     ----------
     kappas : sequence of callable
         Nominal laws ``kappa_i(t, x) -> float``, one per input channel.
+    dt : float, optional
+        Sample period; :func:`~linpred.simulate` needs it when this is None.
 
     Examples
     --------
@@ -251,9 +253,9 @@ class NominalFeedback(_Feedback):
     array([-1.,  6.])
     """
 
-    def __init__(self, kappas):
+    def __init__(self, kappas, *, dt=None):
         kappas = check_laws(kappas)
-        super().__init__(kappas, None, 0, None)
+        super().__init__(kappas, None if dt is None else positive_scalar(dt, "dt"), 0, None)
 
     def _validate(self, t, x, src):
         """Check the laws once, at the first call (raise naming the culprit)."""
@@ -265,4 +267,4 @@ class NominalFeedback(_Feedback):
         return [kappa(t, x) for kappa in self.kappas], None
 
     def __repr__(self):
-        return f"NominalFeedback(m={self.m})"
+        return f"NominalFeedback(m={self.m}" + ("" if self.dt is None else f", dt={self.dt:g}") + ")"

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .._validation import check_delays, positive_integer, read_only
+from .._validation import check_delays, positive_integer, read_only, signal_names
 
 __all__ = ["NonlinearDelaySystem"]
 
@@ -72,6 +72,9 @@ class NonlinearDelaySystem:
     delays : sequence of float, length m
         Delay of each input channel, in the order of `u`. Zero and equal
         delays are allowed.
+    states, inputs : str or sequence of str, optional
+        Signal names, as in python-control: a list of names or a prefix
+        (default ``"x"`` and ``"u"``).
 
     Attributes
     ----------
@@ -81,6 +84,8 @@ class NonlinearDelaySystem:
         In the user's channel order.
     order : numpy.ndarray of int, shape (m,)
         Stable permutation sorting the channels by ascending delay.
+    state_labels, input_labels : tuple of str
+        Signal names.
 
     Examples
     --------
@@ -95,9 +100,9 @@ class NonlinearDelaySystem:
     array([2. , 0. , 0.1])
     """
 
-    __slots__ = ("_f", "_n", "_delays", "_order")
+    __slots__ = ("_f", "_n", "_delays", "_order", "_states", "_inputs")
 
-    def __init__(self, f, n, delays):
+    def __init__(self, f, n, delays, *, states=None, inputs=None):
         if not callable(f):
             raise TypeError(f"`f` must be a callable f(t, x, u) -> dx/dt; found {type(f).__name__}.")
         self._f = f
@@ -108,12 +113,16 @@ class NonlinearDelaySystem:
                              "A plant needs at least one input.")
         self._delays = check_delays(delays, count)
         self._order = read_only(np.argsort(self._delays, kind="stable"))
+        self._states = signal_names(states, self._n, "x", "states")
+        self._inputs = signal_names(inputs, count, "u", "inputs")
 
     f = property(lambda self: self._f, doc="The vector field ``f(t, x, u)``.")
     n = property(lambda self: self._n, doc="Number of states.")
     m = property(lambda self: self._delays.size, doc="Number of input channels.")
     delays = property(lambda self: self._delays, doc="Channel delays in the user's order, shape (m,).")
     order = property(lambda self: self._order, doc="Stable permutation sorting channels by delay.")
+    state_labels = property(lambda self: self._states, doc="Names of the states.")
+    input_labels = property(lambda self: self._inputs, doc="Names of the inputs.")
 
     def rhs(self, t, x, u):
         """``f(t, x, u)`` with the arguments and the output checked, as an array.
@@ -146,7 +155,7 @@ class NonlinearDelaySystem:
         >>> NonlinearDelaySystem(lambda t, x, u: u, 1, [1.0]).with_delays([1.2]).delays
         array([1.2])
         """
-        return NonlinearDelaySystem(self._f, self._n, delays)
+        return NonlinearDelaySystem(self._f, self._n, delays, states=self._states, inputs=self._inputs)
 
     def __repr__(self):
         name = getattr(self._f, "__name__", type(self._f).__name__)

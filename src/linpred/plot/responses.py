@@ -13,7 +13,7 @@ TIME = "time t [s]"
 
 
 def _check_result(result, name="result"):
-    check_type(result, SimulationResult, name, "Pass the result of linpred.simulate or linpred.nonlinear.simulate.")
+    check_type(result, SimulationResult, name, "Pass the result of linpred.simulate.")
 
 
 def _finish_run(ax, result, ylabel, title, yscale, ylim, *, legend=True):

@@ -1,9 +1,10 @@
-"""Sampled-data controllers: the predictor feedback and the uncompensated law.
+"""Sampled-data controllers for linear plants: the predictor feedback and the uncompensated law.
 
 Both are linear in the sampled data: ``u_k = kernel @ [x_k; u_{k-1}; ...;
 u_{k-L}]`` with a kernel computed once at construction. A step is one
 matrix-vector product on an :class:`~linpred.InputHistory`; no matrix
-exponential or quadrature runs in the time loop.
+exponential or quadrature runs in the time loop. Both implement the
+:class:`~linpred.Controller` protocol, like the nonlinear controllers.
 """
 
 import numpy as np
@@ -12,7 +13,8 @@ from .._validation import check_gain, positive_scalar, read_only, real_array, wa
 from ..system import DelaySystem
 from . import kernels as _kernels
 from ._sampling import delay_in_samples, flow
-from .history import InputHistory, initial_history
+from .history import InputHistory, Layout, initial_history
+from .schedule import Schedule
 
 __all__ = ["PredictorFeedback", "NominalFeedback"]
 
@@ -24,9 +26,9 @@ class _LinearFeedback:
 
     def __init__(self, kernel, n, m, length, dt, prediction_kernel=None):
         self.n, self.m, self.history_length, self.dt = n, m, length, dt
+        self.layout = Layout(n, m, length)
         self.kernel = read_only(kernel)
         self.prediction_kernel = None if prediction_kernel is None else read_only(prediction_kernel)
-        self._width = n + length * m
 
     @property
     def predicts(self):
@@ -40,8 +42,8 @@ class _LinearFeedback:
 
     @property
     def history_gain(self):
-        """``Kz``, shape (m, L, m): ``history_gain[i, l - 1, j]`` weighs ``u_{k-l, j}`` in ``u_{k, i}``."""
-        return self.kernel[:, self.n:].reshape(self.m, self.history_length, self.m)
+        """``Kz``, shape (m, m, L) in lag order: ``history_gain[i, j, l - 1]`` weighs ``u_{k-l, j}`` in ``u_{k, i}``."""
+        return self.layout.history_block(self.kernel)
 
     def new_history(self, u_history=None):
         """An :class:`InputHistory` sized for this controller, loaded with `u_history`.
@@ -61,13 +63,16 @@ class _LinearFeedback:
             raise ValueError(f"`history` must be an InputHistory with m={self.m}, length >= {self.history_length} "
                              f"and state_size={self.n}; found {history!r}. Create it with new_history().")
         data = history.stacked(x)
-        return data if data.size == self._width else data[:self._width]
+        return data if data.size == self.layout.width else data[:self.layout.width]
 
-    def control(self, x, history):
+    def control(self, t, x, history):
         """The input ``u_k`` for the state `x` and the held inputs in `history`.
 
         Parameters
         ----------
+        t : float
+            Sample time ``t_k`` (the law is time-invariant; part of the
+            :class:`~linpred.Controller` protocol).
         x : array_like, shape (n,)
             Measured state ``x_k``.
         history : InputHistory
@@ -79,11 +84,13 @@ class _LinearFeedback:
         """
         return self.kernel @ self._data(x, history)
 
-    def step(self, x, history):
+    def step(self, t, x, history):
         """One sample of the loop: compute ``u_k``, push it into `history`, return it.
 
         Parameters
         ----------
+        t : float
+            Sample time ``t_k`` (unused by these time-invariant laws).
         x : array_like, shape (n,)
             Measured state ``x_k``.
         history : InputHistory
@@ -99,7 +106,7 @@ class _LinearFeedback:
         >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
         >>> ctrl = linpred.PredictorFeedback(sys, [[-1.0]], dt=0.1)
         >>> history = ctrl.new_history()
-        >>> ctrl.step([1.0], history)
+        >>> ctrl.step(0.0, [1.0], history)
         array([-1.])
         >>> history.lag(1)
         array([-1.])
@@ -159,8 +166,8 @@ class PredictorFeedback(_LinearFeedback):
     >>> ctrl.history_length, len(ctrl.chain)
     (5, 3)
     >>> history = ctrl.new_history()
-    >>> u = ctrl.control([1.0, 0.0], history)
-    >>> np.allclose(u, np.einsum("ij,ij->i", K, ctrl.predict([1.0, 0.0], history)))
+    >>> u = ctrl.control(0.0, [1.0, 0.0], history)
+    >>> np.allclose(u, np.einsum("ij,ij->i", K, ctrl.predict(0.0, [1.0, 0.0], history)))
     True
     """
 
@@ -184,18 +191,20 @@ class PredictorFeedback(_LinearFeedback):
             F, G = flow(sys.A, sys.B, dt)
             kernels, chain = _kernels.discrete_kernel(F, G, K, whole, sys.order)
         else:
-            kernels, chain = _kernels.continuous_kernel(sys.A, sys.B, K, tau, dt, sys.order)
+            kernels, chain = _kernels.continuous_kernel(sys.A, sys.B, K, Schedule(sys.delays, dt), sys.order)
         length = (kernels.shape[2] - sys.n) // sys.m
         super().__init__(np.einsum("in,inw->iw", K, kernels), sys.n, sys.m, length, dt, kernels)
         self.system, self.gain, self.method = sys, read_only(K), method
         self.chain = tuple(read_only(M) for M in chain)
         self.transition = read_only(kernels[:, :, :sys.n].copy())
 
-    def predict(self, x, history):
+    def predict(self, t, x, history):
         """Predictions ``P_i(t_k)`` of the state ``D_i`` ahead, shape (m, n), user's channel order.
 
         Parameters
         ----------
+        t : float
+            Sample time ``t_k`` (unused by these time-invariant laws).
         x : array_like, shape (n,)
             Measured state ``x_k``.
         history : InputHistory
@@ -219,19 +228,25 @@ class NominalFeedback(_LinearFeedback):
     ----------
     K : array_like, shape (m, n)
         Gain, ``u = K x``.
+    dt : float, optional
+        Sample period. Optional: the law has no memory, so it runs at any
+        period; :func:`~linpred.simulate` then needs its `dt`.
 
     Examples
     --------
     >>> import linpred
     >>> ctrl = linpred.NominalFeedback([[-1.0, -2.0]])
-    >>> ctrl.control([1.0, 1.0], ctrl.new_history())
+    >>> ctrl.control(0.0, [1.0, 1.0], ctrl.new_history())
     array([-3.])
     """
 
-    def __init__(self, K):
+    def __init__(self, K, *, dt=None):
         K = real_array(K, "K", (None, None), fix="linpred uses u = K x with K of shape (m, n).")
-        super().__init__(K, K.shape[1], K.shape[0], 0, None)
+        if K.size == 0:
+            raise ValueError(f"`K` must have at least one row and one column; found shape {K.shape}.")
+        dt = None if dt is None else positive_scalar(dt, "dt")
+        super().__init__(K, K.shape[1], K.shape[0], 0, dt)
         self.gain = self.kernel
 
     def __repr__(self):
-        return f"NominalFeedback(m={self.m}, n={self.n})"
+        return f"NominalFeedback(m={self.m}, n={self.n}" + ("" if self.dt is None else f", dt={self.dt:g}") + ")"

@@ -1,23 +1,81 @@
-"""Ring buffer of held inputs, shared by the linear and nonlinear predictors."""
+"""The layout of the sampled data and the ring buffer of held inputs that holds it.
+
+Every sampled computation in linpred reads one vector,
+
+    [x_k; u_{k-1}; u_{k-2}; ...; u_{k-L}]        (lag-major, newest first),
+
+whose entry ``n + (l - 1) m + j`` is ``u_{k-l}[j]``: the linear kernels, the
+sampled plant, the replay of predictions, the nonlinear predictor's held
+inputs. :class:`Layout` owns that indexing. Arrays of held inputs are in
+**lag order** everywhere, shape ``(m, L)`` with column ``l - 1`` holding
+``u_{k-l}`` (channels first, as time series are ``(signal, time)``):
+:meth:`InputHistory.window`, :meth:`InputHistory.fill`,
+``SimulationResult.u_past`` and an array ``u_history`` given to
+:func:`~linpred.simulate`.
+"""
 
 import numpy as np
 
-__all__ = ["InputHistory", "initial_history"]
+__all__ = ["Layout", "InputHistory", "initial_history"]
+
+
+class Layout:
+    """Positions in the data vector ``[x_k; u_{k-1}; ...; u_{k-L}]``.
+
+    Parameters
+    ----------
+    n : int
+        Length of the state slot in front (0 for none).
+    m : int
+        Number of input channels.
+    length : int
+        Number of lags ``L``.
+
+    Attributes
+    ----------
+    n, m, length : int
+    width : int
+        ``n + L m``, the length of the data vector.
+
+    Examples
+    --------
+    >>> from linpred.sampled.history import Layout
+    >>> layout = Layout(n=2, m=3, length=4)
+    >>> layout.width, layout.column(1, 0), layout.column(2, 1)
+    (14, 2, 6)
+    """
+
+    def __init__(self, n, m, length):
+        self.n, self.m, self.length = int(n), int(m), int(length)
+        self.width = self.n + self.length * self.m
+
+    def column(self, lag, channel):
+        """Entry of ``u_{k-lag}[channel]`` (``1 <= lag <= L``); works elementwise on integer arrays."""
+        return self.n + (lag - 1) * self.m + channel
+
+    def history_block(self, matrix):
+        """The history columns of `matrix` (..., width) as a view of shape (..., m, L) in lag order."""
+        matrix = np.asarray(matrix)
+        block = matrix[..., self.n:self.width].reshape(matrix.shape[:-1] + (self.length, self.m))
+        return np.swapaxes(block, -1, -2)
+
+    def __repr__(self):
+        return f"Layout(n={self.n}, m={self.m}, length={self.length})"
 
 
 class InputHistory:
-    """The last `length` inputs ``u_{k-1}, ..., u_{k-length}``, newest first.
+    """The last `length` held inputs ``u_{k-1}, ..., u_{k-length}``, in the :class:`Layout` of the data vector.
 
     Each stored vector is an input computed at a sample and held for one
     sample period (zero-order hold), in the user's channel order. Storage is
-    doubled, so that the window is always one contiguous block and a push
-    writes two rows and moves no data; memory is fixed, ``O(length m)``.
+    doubled (every sample is written twice, ``length`` entries apart), so
+    that the window is always one contiguous block: a push writes two rows
+    and moves no data, and the memory is the data itself,
+    ``8 (state_size + 2 length m)`` bytes.
 
     The buffer keeps room for a state vector just before the window, so that
-    a linear controller evaluates ``K [x_k; u_{k-1}; ...; u_{k-L}]`` as one
-    matrix-vector product on :meth:`stacked` without copying the history.
-    Every view slices the first axis of one flat array, so a trailing batch
-    axis (many initial conditions at once) fits the same layout.
+    a linear controller evaluates ``kernel @ [x_k; u_{k-1}; ...; u_{k-L}]`` as
+    one matrix-vector product on :meth:`stacked` without copying the history.
 
     Parameters
     ----------
@@ -33,50 +91,50 @@ class InputHistory:
     >>> from linpred import InputHistory
     >>> h = InputHistory(m=2, length=3)
     >>> h.push([1.0, 10.0]); h.push([2.0, 20.0])
-    >>> h.window()
-    array([[ 2., 20.],
-           [ 1., 10.],
-           [ 0.,  0.]])
+    >>> h.window()                       # column l - 1 holds u_{k-l}
+    array([[ 2.,  1.,  0.],
+           [20., 10.,  0.]])
     >>> h.lag(2)
     array([ 1., 10.])
     """
 
     def __init__(self, m, length, *, state_size=0):
-        self.m, self.length, self.state_size = int(m), int(length), int(state_size)
+        self.layout = Layout(state_size, m, length)
+        self.m, self.length, self.state_size = self.layout.m, self.layout.length, self.layout.n
         m, L, s = self.m, self.length, self.state_size
         self._flat = np.zeros(s + 2 * L * m)
+        self._rows = self._flat[s:].reshape(2, L, m)  # row p and its mirror p + L
         self._position = 0
-        # Views made once: the hot loop only indexes lists.
-        self._stacked = [self._flat[p * m:s + (p + L) * m] for p in range(max(L, 1))]
-        # Row p and its mirror p + L as one (2, m) view: a push is one assignment.
-        self._pairs = [np.lib.stride_tricks.as_strided(self._flat[s + p * m:], shape=(2, m),
-                                                       strides=(L * m * self._flat.itemsize, self._flat.itemsize))
-                       for p in range(L)]
 
     def push(self, u):
         """Append the newest input ``u_k``; the oldest one drops out."""
         if self.length:
             p = self._position - 1 if self._position else self.length - 1
             self._position = p
-            self._pairs[p][:] = u
+            self._rows[:, p] = u
 
     def window(self):
-        """The stored inputs, shape ``(length, m)``, row ``l - 1`` holding ``u_{k-l}`` (a view)."""
-        s, p, L, m = self.state_size, self._position, self.length, self.m
-        return self._flat[s + p * m:s + (p + L) * m].reshape(L, m)
+        """The stored inputs, shape ``(m, length)`` in lag order: column ``l - 1`` is ``u_{k-l}`` (a view)."""
+        return self.vector().reshape(self.length, self.m).T
+
+    def vector(self):
+        """The stored inputs as one vector in the :class:`Layout` order ``[u_{k-1}; u_{k-2}; ...]`` (a view)."""
+        start = self.state_size + self._position * self.m
+        return self._flat[start:start + self.length * self.m]
 
     def lag(self, lag):
         """The input held ``lag`` samples ago, ``u_{k-lag}`` (``1 <= lag <= length``)."""
         if not 1 <= lag <= self.length:
             raise IndexError(f"`lag` must be in [1, {self.length}]; found {lag}.")
-        return self.window()[lag - 1].copy()
+        return self.window()[:, lag - 1].copy()
 
     def stacked(self, x):
         """The vector ``[x; u_{k-1}; ...; u_{k-L}]`` (a view, valid until the next push).
 
         `x` is written into the state slot; the history is not copied.
         """
-        view = self._stacked[self._position if self.length else 0]
+        start = self._position * self.m
+        view = self._flat[start:start + self.layout.width]
         view[:self.state_size] = x
         return view
 
@@ -86,25 +144,34 @@ class InputHistory:
         Parameters
         ----------
         past : array_like, shape (m, length)
-            Chronological: column ``-1`` is ``u_{-1}`` (held on ``[-dt, 0)``),
-            column 0 is ``u_{-length}``.
+            Lag order: column ``l - 1`` is ``u_{-l}``, held on ``[-l dt, -(l - 1) dt)``.
         """
         past = np.asarray(past, dtype=float)
         if past.shape != (self.m, self.length):
             raise ValueError(f"`past` must have shape ({self.m}, {self.length}); found {past.shape}.")
         self._position = 0
-        for u in past.T:
-            self.push(u)
+        self._rows[:] = past.T
 
     @classmethod
     def from_samples(cls, past, *, state_size=0):
-        """A buffer holding the chronological samples `past`, shape ``(m, length)`` (see :meth:`fill`).
+        """A buffer holding the samples `past`, shape ``(m, length)`` in lag order (see :meth:`fill`).
+
+        Parameters
+        ----------
+        past : array_like, shape (m, length)
+            Column ``l - 1`` is ``u_{-l}``.
+        state_size : int, optional
+            Length of the state slot (see the class documentation).
+
+        Returns
+        -------
+        InputHistory
 
         Examples
         --------
         >>> from linpred import InputHistory
-        >>> InputHistory.from_samples([[1.0, 2.0, 3.0]]).window()[:, 0]
-        array([3., 2., 1.])
+        >>> InputHistory.from_samples([[3.0, 2.0, 1.0]]).lag(1)
+        array([3.])
         """
         past = np.asarray(past, dtype=float)
         history = cls(past.shape[0], past.shape[1], state_size=state_size)
@@ -116,15 +183,16 @@ class InputHistory:
 
 
 def initial_history(u_history, m, dt, length):
-    """Held input samples before ``t = 0``, shape ``(m, length)``, chronological.
+    """Held input samples before ``t = 0``, shape ``(m, length)`` in lag order.
 
     Parameters
     ----------
-    u_history : None or sequence of length m
-        Per channel a constant, or a callable ``theta -> U_i(theta)``. A
-        callable is sampled at ``theta = -l dt`` (``l = 1..length``) and held
-        for one sample, as the controller would have produced it. None means
-        zero history.
+    u_history : None, array_like of shape (m, L) or sequence of length m
+        An array: the held samples, column ``l - 1`` is ``u_{-l}``; columns
+        beyond ``L`` (up to `length`) are zero. A sequence: per channel a
+        constant, or a callable ``theta -> U_i(theta)``, sampled at
+        ``theta = -l dt`` (``l = 1..length``) and held for one sample, as the
+        controller would have produced it. None means zero history.
     m : int
         Number of channels.
     dt : float
@@ -135,31 +203,70 @@ def initial_history(u_history, m, dt, length):
     Returns
     -------
     numpy.ndarray, shape (m, length)
-        Column ``-1`` is ``u_{-1}``, held on ``[-dt, 0)``.
+        Column ``l - 1`` is ``u_{-l}``, held on ``[-l dt, -(l - 1) dt)``.
     """
     past = np.zeros((m, length))
     if u_history is None:
         return past
+    if _is_array(u_history):
+        return _history_array(u_history, m, past)
     if callable(u_history) or np.ndim(u_history) != 1 or len(u_history) != m:
         found = "a callable" if callable(u_history) else f"shape {np.shape(u_history)}"
         raise ValueError(f"`u_history` must hold one entry per input channel, {m} in all; found {found}. "
-                         "Give a list with a constant or a callable theta -> U_i(theta) per channel.")
-    thetas = -dt * np.arange(length, 0, -1)
+                         "Give a list with a constant or a callable theta -> U_i(theta) per channel, "
+                         f"or an ({m}, L) array of held samples in lag order.")
+    lags = np.arange(1, length + 1)
     for i, entry in enumerate(u_history):
         if callable(entry):
-            for column, theta in enumerate(thetas):
-                value = np.asarray(entry(theta), dtype=float)
-                if value.size != 1:
-                    raise ValueError(f"`u_history[{i}]` must return one number U_{i}(theta); at theta={theta:g} "
-                                     f"it returned shape {value.shape}.")
-                past[i, column] = value.item()
+            for column, lag in enumerate(lags):
+                past[i, column] = _sample(entry, -lag * dt, i)
         else:
-            try:
-                past[i] = float(entry)
-            except (TypeError, ValueError):
-                raise TypeError(f"`u_history[{i}]` must be a number or a callable theta -> U_{i}(theta); "
-                                f"found {type(entry).__name__}.") from None
+            past[i] = _number(entry, f"u_history[{i}]", "a number or a callable theta -> U_{i}(theta)".format(i=i))
     if not np.all(np.isfinite(past)):
         i, column = np.argwhere(~np.isfinite(past))[0]
-        raise ValueError(f"`u_history[{i}]` must be finite; found {past[i, column]} at theta={thetas[column]:g}.")
+        raise ValueError(f"`u_history[{i}]` must be finite; found {past[i, column]} at theta={-lags[column] * dt:g}.")
     return past
+
+
+def _is_array(u_history):
+    """Whether `u_history` is a 2-D array of samples rather than a list of per-channel entries."""
+    if callable(u_history) or any(callable(entry) for entry in np.atleast_1d(np.asarray(u_history, dtype=object))):
+        return False
+    try:
+        return np.ndim(u_history) == 2
+    except ValueError:  # ragged nesting: reported by the array check
+        return True
+
+
+def _history_array(u_history, m, past):
+    from .._validation import real_array
+
+    samples = real_array(u_history, "u_history", (m, None),
+                         fix=f"An array history has one row per channel ({m}) and one column per lag.")
+    if samples.shape[1] > past.shape[1]:
+        raise ValueError(f"`u_history` holds {samples.shape[1]} lags; the loop reads at most {past.shape[1]}. "
+                         "Drop the older columns.")
+    past[:, :samples.shape[1]] = samples
+    return past
+
+
+def _sample(entry, theta, i):
+    value = entry(theta)
+    array = np.asarray(value)
+    if array.size != 1 or array.dtype.kind not in "biuf" or array.dtype == bool:
+        what = f"shape {array.shape}" if array.size != 1 else f"{type(value).__name__} {value!r}"
+        raise ValueError(f"`u_history[{i}]` must return one real number U_{i}(theta); at theta={theta:g} "
+                         f"it returned {what}.")
+    return float(array.item())
+
+
+def _number(entry, name, expected):
+    if isinstance(entry, (bool, np.bool_, str, bytes)) or np.ndim(entry) != 0:
+        raise TypeError(f"`{name}` must be {expected}; found {type(entry).__name__}.")
+    try:
+        value = complex(entry)
+    except (TypeError, ValueError):
+        raise TypeError(f"`{name}` must be {expected}; found {type(entry).__name__}.") from None
+    if value.imag != 0:
+        raise ValueError(f"`{name}` must be real; found {entry!r}.")
+    return value.real

@@ -6,7 +6,7 @@ Both predictor laws reduce to
 
 where ``u_{k-l}`` is the input vector (user's channel order) computed ``l``
 samples ago and held for one sample. Column ``n + (l - 1) m + j`` of ``H_i``
-weighs ``u_{k-l, j}``. The kernels are built once, segment by segment of the
+weighs ``u_{k-l, j}`` (:class:`~linpred.sampled.history.Layout`). The kernels are built once, segment by segment of the
 prediction horizon (DESIGN.md, recursive form), in ascending-delay order:
 
     P_c = T_c P_{c-1} + (weights of the channels j >= c still in the pipe)
@@ -18,12 +18,8 @@ segment flow and the weights differ between the two laws.
 import numpy as np
 from scipy.linalg import expm
 
-from ._sampling import flow
-
-
-def column(lag, channel, n, m):
-    """Column of the stacked data vector that holds ``u_{k-lag}[channel]``."""
-    return n + (lag - 1) * m + channel
+from ._sampling import SNAP, flow
+from .history import Layout
 
 
 def chain(base, inputs, K, order):
@@ -65,6 +61,7 @@ def discrete_kernel(F, G, K, steps, order):
     n, m = G.shape
     chain_matrices = chain(F, G, K, order)
     length = int(max(steps, default=0))
+    layout = Layout(n, m, length)
 
     def segment(c, start, stop, channels, kernel):
         Fc = chain_matrices[c]
@@ -72,22 +69,22 @@ def discrete_kernel(F, G, K, steps, order):
         powers = G[:, channels]  # Fc^q G_j, q = 0 for the last step of the segment
         for q in range(stop - start):
             lags = steps[channels] - stop + 1 + q
-            kernel[:, column(lags, channels, n, m)] += powers
+            kernel[:, layout.column(lags, channels)] += powers
             powers = Fc @ powers
 
     return _assemble(n, m, length, order, steps, segment), chain_matrices
 
 
-def continuous_kernel(A, B, K, tau, dt, order):
+def continuous_kernel(A, B, K, schedule, order):
     """The paper's continuous predictor evaluated exactly on zero-order-held history.
 
-    `tau` holds the delays in units of `dt` (not necessarily integers). The
-    sample ``u_{k-l, j}`` is the actuator state ``u_j(y, t_k)`` for ``y`` in
-    ``[tau_j - l, tau_j - l + 1)`` (units of `dt`); its weight on segment
-    ``[start, stop]`` is ``integral e^{A_c (stop - y) dt} b_j dt dy`` over the
-    part of that cell inside the segment, computed from block-matrix
-    exponentials: full cells by one step ``e^{A_c dt}`` each, the at most two
-    cut cells directly.
+    `schedule` (a :class:`~linpred.sampled.schedule.Schedule`) says where
+    each held sample acts: ``u_{k-l, j}`` is the actuator state
+    ``u_j(y, t_k)`` on its cell ``y in [tau_j - l, tau_j - l + 1)`` (units of
+    `dt`). Its weight on segment ``[start, stop]`` is
+    ``integral e^{A_c (stop - y) dt} b_j dt dy`` over the part of the cell
+    inside the segment, from block-matrix exponentials: full cells by one
+    step ``e^{A_c dt}`` each, the at most two cut cells directly.
 
     Returns
     -------
@@ -96,29 +93,22 @@ def continuous_kernel(A, B, K, tau, dt, order):
         ``A_0, ..., A_m`` in ascending-delay order.
     """
     n, m = B.shape
+    dt, tau = schedule.dt, schedule.tau
     chain_matrices = chain(A, B, K, order)
-    length = int(np.ceil(max(tau, default=0.0)))
+    layout = Layout(n, m, int(np.ceil(max(tau, default=0.0))))
 
     def segment(c, start, stop, channels, kernel):
         Ac = chain_matrices[c]
         kernel[:] = expm(Ac * (stop - start) * dt) @ kernel
         step, one_cell = flow(Ac, B[:, channels], dt)  # e^{A_c dt}, weights of a full cell at the top
         for position, j in enumerate(channels):
-            first, last = int(np.floor(tau[j] - stop)) + 1, int(np.ceil(tau[j] - start))
-            full_first = int(np.ceil(tau[j] + 1 - stop))
-            full_last = int(np.floor(tau[j] - start))
-            if full_last >= full_first:
-                offset = expm(Ac * (stop - (tau[j] - full_first + 1)) * dt)
-                weight = offset @ one_cell[:, position]
-                for lag in range(full_first, full_last + 1):
-                    kernel[:, column(lag, j, n, m)] += weight
-                    weight = step @ weight
-            for lag in sorted({first, last}):
-                if full_first <= lag <= full_last:
-                    continue
-                lo, hi = max(start, tau[j] - lag), min(stop, tau[j] - lag + 1)
-                if hi > lo:
+            weight = None
+            for lag, lo, hi in zip(*schedule.cells(j, start, stop)):
+                if abs(hi - lo - 1) <= SNAP:  # full cells are consecutive: carry the weight down one step
+                    weight = expm(Ac * (stop - hi) * dt) @ one_cell[:, position] if weight is None else step @ weight
+                    kernel[:, layout.column(lag, j)] += weight
+                else:
                     _, cut = flow(Ac, B[:, [j]], (hi - lo) * dt)
-                    kernel[:, column(lag, j, n, m)] += expm(Ac * (stop - hi) * dt) @ cut[:, 0]
+                    kernel[:, layout.column(lag, j)] += expm(Ac * (stop - hi) * dt) @ cut[:, 0]
 
-    return _assemble(n, m, length, order, tau, segment), chain_matrices
+    return _assemble(n, m, layout.length, order, tau, segment), chain_matrices

@@ -1,4 +1,4 @@
-"""The result of a closed-loop simulation, shared by the linear and nonlinear simulators."""
+"""The result of a closed-loop simulation: one immutable, self-describing type for every plant and controller."""
 
 import numpy as np
 
@@ -12,8 +12,10 @@ STATUSES = ("success", "diverged")
 class SimulationResult:
     """One closed-loop run; every array is read-only and indexed ``(signal, time)``.
 
-    Built by the simulators; each parameter is kept as an attribute of the
-    same name.
+    Built by :func:`~linpred.simulate`. The result knows what produced it
+    (`system`, `controller`), so analyses take the run alone
+    (``linpred.verify_decay(run)``). It unpacks like python-control's
+    responses: ``t, x, u = run``.
 
     Parameters
     ----------
@@ -25,65 +27,138 @@ class SimulationResult:
         ``u[:, k]`` is computed at ``t_k`` and held on ``[t_k, t_k + dt)``; it
         reaches the plant through channel ``i`` at ``t_k + D_i``.
     u_past : numpy.ndarray, shape (m, L)
-        Held inputs before ``t = 0``, chronological: column ``-1`` is held on
-        ``[-dt, 0)``. Enough columns to cover the plant's longest delay.
-    predictions : numpy.ndarray, shape (m, n, N + 1), callable or None
+        Held inputs before ``t = 0`` in lag order: column ``l - 1`` is
+        ``u_{-l}``, held on ``[-l dt, -(l - 1) dt)``. Enough columns for the
+        plant's longest delay and the controller's history.
+    dt : float
+        Sample period.
+    system : DelaySystem or NonlinearDelaySystem
+        The simulated plant (its delays are the run's delays).
+    controller : Controller
+        The controller that closed the loop.
+    predictions : numpy.ndarray of shape (m, n, N + 1), callable or None, optional
         ``predictions[i, :, k] = P_i(t_k)`` when the controller predicts, else
         None. A callable is evaluated on first access: the linear simulator
         recomputes the predictions from the recorded data with the same
         linear map the controller applied, so a run costs nothing extra
         unless they are read.
-    dt : float
-        Sample period.
+    disturbance : numpy.ndarray of shape (m, N + 1), optional
+        The load disturbance held over each step (None: no disturbance).
+    status : {"success", "diverged"}, optional
+        ``"diverged"`` when the run stopped early because the state or an
+        input left the floating-point range; the arrays then end at the last
+        finite sample.
+    message : str, optional
+        Human-readable account of `status`.
+    label : str, optional
+        A name for the run (plots and summaries use it).
+
+    Attributes
+    ----------
     delays : numpy.ndarray, shape (m,)
         Delays of the simulated plant.
-    status : str
-        ``"success"``, or ``"diverged"`` when the run stopped early because the
-        state or an input left the floating-point range; then the arrays end
-        at the last finite sample.
-    message : str
-        Human-readable account of `status`.
-    system : DelaySystem or NonlinearDelaySystem
-        The simulated plant.
-    controller : object
-        The controller that closed the loop.
+    state_labels, input_labels : tuple of str
+        Signal names, from the plant (``states=``, ``inputs=``).
+    success : bool
+        Whether the run reached the final time.
 
     Examples
     --------
     >>> import linpred
-    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
-    >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, [[-1.0]], 0.1), [1.0], T=0.3, dt=0.1)
-    >>> run.t
+    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2], states=["position"])
+    >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, [[-1.0]], 0.1), [1.0], T=0.3)
+    >>> t, x, u = run
+    >>> t
     array([0. , 0.1, 0.2, 0.3])
-    >>> bool(run.predictions[0, 0, 0] == run.x[0, 2])  # P(0) = x(D)
+    >>> bool(run.predictions[0, 0, 0] == x[0, 2])  # P(0) = x(D)
     True
-    >>> run.status
-    'success'
+    >>> run.status, run.state_labels
+    ('success', ('position',))
     """
 
-    def __init__(self, t, x, u, *, dt, delays, u_past, predictions=None, status="success", message="",
-                 system=None, controller=None):
+    __slots__ = ("t", "x", "u", "u_past", "dt", "system", "controller", "disturbance", "status", "message",
+                 "label", "_predictions")
+
+    def __init__(self, t, x, u, u_past, *, dt, system, controller, predictions=None, disturbance=None,
+                 status="success", message="", label=None):
         if status not in STATUSES:
             raise ValueError(f"`status` must be one of {STATUSES}; found {status!r}.")
-        self.t, self.x, self.u, self.u_past = (read_only(np.asarray(a, dtype=float)) for a in (t, x, u, u_past))
-        self.delays = read_only(np.asarray(delays, dtype=float))
-        self.dt, self.status, self.message = float(dt), status, message
-        self._predictions = predictions
-        self.system, self.controller = system, controller
+        arrays = (read_only(np.asarray(a, dtype=float)) for a in (t, x, u, u_past))
+        for name, value in zip(("t", "x", "u", "u_past"), arrays):
+            object.__setattr__(self, name, value)
+        if disturbance is not None:
+            disturbance = read_only(np.asarray(disturbance, dtype=float))
+        for name, value in (("dt", float(dt)), ("system", system), ("controller", controller),
+                            ("disturbance", disturbance), ("status", status), ("message", message),
+                            ("label", label), ("_predictions", predictions)):
+            object.__setattr__(self, name, value)
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"SimulationResult is immutable; `{name}` cannot be set. Simulate again instead.")
 
     @property
     def predictions(self):
+        """``predictions[i, :, k] = P_i(t_k)``, shape (m, n, N + 1), or None for a controller that does not predict."""
         if callable(self._predictions):
-            self._predictions = read_only(self._predictions())
+            object.__setattr__(self, "_predictions", read_only(self._predictions()))
         return self._predictions
+
+    @property
+    def delays(self):
+        """Delays of the simulated plant, shape (m,)."""
+        return self.system.delays
+
+    @property
+    def state_labels(self):
+        """Names of the states, from the plant."""
+        return self.system.state_labels
+
+    @property
+    def input_labels(self):
+        """Names of the inputs, from the plant."""
+        return self.system.input_labels
 
     @property
     def success(self):
         """Whether the run reached the final time."""
         return self.status == "success"
 
+    def __iter__(self):
+        return iter((self.t, self.x, self.u))
+
+    def __getitem__(self, index):
+        return (self.t, self.x, self.u)[index]
+
+    def __len__(self):
+        return 3
+
+    @property
+    def summary(self):
+        """A few lines on what was run and how it went.
+
+        Examples
+        --------
+        >>> import linpred
+        >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
+        >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, [[-2.0]], 0.05), [1.0], T=5.0)
+        >>> print(run.summary)  # doctest: +ELLIPSIS
+        PredictorFeedback(...) on DelaySystem(n=1, m=1, delays=[0.5]): 101 samples, t in [0, 5], dt = 0.05; success
+          |x| 1 at t = 0, 0.0145 at t = 5 (largest 1.65)
+          |u_i| largest: u[0] 3.3
+        """
+        name = f"{self.label}: " if self.label else ""
+        state = np.linalg.norm(self.x, axis=0)
+        lines = [f"{name}{self.controller!r} on {self.system!r}: {self.t.size} samples, t in [0, {self.t[-1]:g}], "
+                 f"dt = {self.dt:g}; {self.status}",
+                 f"  |x| {state[0]:.3g} at t = 0, {state[-1]:.3g} at t = {self.t[-1]:g} (largest {state.max():.3g})",
+                 "  |u_i| largest: " + ", ".join(f"{label} {peak:.3g}" for label, peak in
+                                                  zip(self.input_labels, np.abs(self.u).max(axis=1)))]
+        if self.message:
+            lines.append(f"  {self.message}")
+        return "\n".join(lines)
+
     def to_timeresponse(self):
-        """The run as a :class:`control.TimeResponseData` (outputs are the states).
+        """The run as a :class:`control.TimeResponseData`: outputs and states are ``x``, inputs are ``u``.
 
         Returns
         -------
@@ -92,18 +167,18 @@ class SimulationResult:
         Examples
         --------
         >>> import linpred
-        >>> sys = linpred.DelaySystem([[-1.0]], [[1.0]], [0.5])
+        >>> sys = linpred.DelaySystem([[-1.0]], [[1.0]], [0.5], inputs=["force"])
         >>> run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], T=1.0, dt=0.5)
-        >>> run.to_timeresponse().states.shape
-        (1, 3)
+        >>> response = run.to_timeresponse()
+        >>> response.states.shape, response.input_labels
+        ((1, 3), ['force'])
         """
         import control
 
-        n, m = self.x.shape[0], self.u.shape[0]
         return control.TimeResponseData(
             self.t, self.x, states=self.x, inputs=self.u, issiso=False,
-            output_labels=[f"x[{i}]" for i in range(n)], state_labels=[f"x[{i}]" for i in range(n)],
-            input_labels=[f"u[{i}]" for i in range(m)], title="linpred closed loop",
+            output_labels=list(self.state_labels), state_labels=list(self.state_labels),
+            input_labels=list(self.input_labels), title=self.label or "linpred closed loop",
             success=self.success, message=self.message or None,
         )
 

@@ -1,0 +1,72 @@
+"""The delayed linear plant over one sample period, exactly: ``x_{k+1} = F x_k + sum_l G_l u_{k-l} + G d_k``."""
+
+import numpy as np
+
+from ._sampling import flow
+from .history import Layout
+from .schedule import Schedule
+
+__all__ = ["SampledPlant"]
+
+
+class SampledPlant:
+    """One exact step of ``X' = A X + sum_i b_i (U_i(t - D_i) + d_i(t))`` with held inputs.
+
+    The step ``[t_k, t_{k+1}]`` is split where a delayed input switches
+    (:meth:`Schedule.step_pieces <linpred.sampled.schedule.Schedule.step_pieces>`);
+    on each piece every input is constant, and the piece is integrated
+    exactly by a block matrix exponential. The load disturbance ``d_k`` is
+    held over the whole step (it enters after the delay line).
+
+    Parameters
+    ----------
+    sys : DelaySystem
+        The plant.
+    dt : float
+        Sample period.
+
+    Attributes
+    ----------
+    F : numpy.ndarray, shape (n, n)
+        ``e^{A dt}``.
+    G : numpy.ndarray, shape (n, m)
+        ``integral_0^dt e^{A s} ds B``: the weight of ``d_k``.
+    lag_matrices : numpy.ndarray, shape (max_lag + 1, n, m)
+        ``x_{k+1} = F x_k + sum_l lag_matrices[l] u_{k-l} + G d_k`` (lag 0:
+        the input computed at ``t_k``).
+    max_lag : int
+        Oldest input sample the step reads.
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> from linpred.sampled.plant import SampledPlant
+    >>> plant = SampledPlant(linpred.DelaySystem([[0.0]], [[1.0]], [0.15]), dt=0.1)   # 1.5 samples
+    >>> plant.max_lag, plant.lag_matrices[:, 0, 0].round(12)         # half a step each of u_{k-1}, u_{k-2}
+    (2, array([0.  , 0.05, 0.05]))
+    """
+
+    def __init__(self, sys, dt):
+        n, m = sys.n, sys.m
+        schedule = Schedule(sys.delays, dt)
+        self.F, self.G = flow(sys.A, sys.B, dt)
+        pieces = schedule.step_pieces()
+        self.max_lag = max((index // m for _, _, take in pieces for index in take), default=0)
+        self.lag_matrices = np.zeros((self.max_lag + 1, n, m))
+        for offset, length, take in pieces:
+            carry, _ = flow(sys.A, sys.B, dt - offset - length)   # from the end of the piece to t_{k+1}
+            _, weight = flow(sys.A, sys.B, length)
+            for j, index in enumerate(take):
+                self.lag_matrices[index // m, :, j] += carry @ weight[:, j]
+        self._gather()
+
+    def _gather(self):
+        """The form the time loop uses: ``x_{k+1} = matrix @ [data[gather]; u_k]``."""
+        n, m = self.F.shape[0], self.lag_matrices.shape[2]
+        layout = Layout(n, m, self.max_lag)
+        lags, channels = np.nonzero(np.any(self.lag_matrices[1:] != 0, axis=1))
+        self.gather = np.concatenate([np.arange(n), layout.column(lags + 1, channels)]).astype(int)
+        self.matrix = np.hstack([self.F, self.lag_matrices[lags + 1, :, channels].T, self.lag_matrices[0]])
+
+    def __repr__(self):
+        return f"SampledPlant(n={self.F.shape[0]}, m={self.G.shape[1]}, max_lag={self.max_lag})"
