@@ -30,7 +30,7 @@ def test_gamma_is_exact_for_held_inputs_and_fractional_delays(rng):
         gamma = decay_norm(run, sys, norm)
         for k in (0, 1, 7, 23, 50):
             expected = np.linalg.norm(run.x[:, k]) ** power + sum(
-                held_energy(np.r_[run.u_past[i], run.u[i]], past, dt, run.t[k], d) for i, d in enumerate(delays))
+                held_energy(np.r_[run.u_past[i, ::-1], run.u[i]], past, dt, run.t[k], d) for i, d in enumerate(delays))
             assert gamma[k] == pytest.approx(expected, rel=1e-12)
 
 

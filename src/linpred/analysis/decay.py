@@ -24,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import check_gain, positive_scalar, read_only
-from ..sampled._sampling import delay_in_samples, history_lags
+from ..sampled._sampling import SNAP, history_lags
+from ..sampled.schedule import Schedule
 from ..sampled.result import SimulationResult
 from ..system import DelaySystem
 
@@ -135,25 +136,29 @@ def _check_run(result, sys):
 def input_energy(result, delays):
     """``sum_i integral_{t_k - D_i}^{t_k} U_i^2`` at every sample, exactly for held inputs.
 
-    The window of channel ``i`` holds ``whole_i`` full samples and a fraction
-    ``frac_i`` of the one before them (``D_i = (whole_i + frac_i) dt``). Each
-    window is summed directly (no difference of running sums), so the
-    energy keeps its relative accuracy however far it decays.
+    The window ``y in [0, tau_i]`` of channel ``i`` is covered by the cells of
+    its held samples (:meth:`Schedule.cells <linpred.sampled.schedule.Schedule.cells>`):
+    whole cells of ``u_{k-1}, ..., u_{k-d_i}`` and, for a fractional delay, the
+    part ``r_i`` of the cell of ``u_{k-d_i-1}``. Each window is summed
+    directly (no difference of running sums), so the energy keeps its
+    relative accuracy however far it decays.
     """
     dt, past = result.dt, result.u_past.shape[1]
+    schedule = Schedule(delays, dt)
     with np.errstate(over="ignore"):
-        cells = np.hstack([result.u_past, result.u]) ** 2 * dt  # cell j is held on [(j - past) dt, ...)
-    steps = result.t.size
-    ends = np.arange(steps) + past  # cell of u_k: the window stops before it
-    _, whole, frac = delay_in_samples(delays, dt)
-    energy = np.zeros(steps)
+        # Time order, the one conversion from lag order: cell c is held on [(c - past) dt, ...).
+        cells = np.hstack([result.u_past[:, ::-1], result.u]) ** 2 * dt
+    now = np.arange(result.t.size) + past  # cell of u_k
+    energy = np.zeros(result.t.size)
     for i in range(len(delays)):
-        starts = ends - whole[i]
-        if whole[i] > 0:
-            bounds = np.column_stack([starts, ends]).ravel()
-            energy += np.add.reduceat(cells[i], bounds)[::2]
-        if frac[i] > 0:
-            energy += frac[i] * cells[i, starts - 1]
+        lags, lo, hi = schedule.cells(i, 0.0, schedule.tau[i])
+        full = np.abs(hi - lo - 1) <= SNAP
+        if full.any():  # consecutive lags: one reduceat over [k - last, k - first]
+            first, last = lags[full].min(), lags[full].max()
+            bounds = np.column_stack([now - last, now - first + 1]).ravel()
+            energy += np.add.reduceat(np.append(cells[i], 0.0), bounds)[::2]
+        for lag, weight in zip(lags[~full], (hi - lo)[~full]):
+            energy += weight * cells[i, now - lag]
     return energy
 
 
