@@ -28,7 +28,7 @@ class PlainLoop:
         self.lags = [int(round(d / DT)) for d in DELAYS]
         self.starts = np.concatenate([[0], np.cumsum(self.lags)])
         self.Kx = ctrl.state_gain.copy()
-        self.Kz = np.hstack([ctrl.history_gain[:, :d, j] for j, d in enumerate(self.lags)])
+        self.Kz = np.hstack([ctrl.history_gain[:, j, :d] for j, d in enumerate(self.lags)])
         self.z = np.zeros(self.starts[-1])
         self.blocks = [self.z[a:b] for a, b in zip(self.starts[:-1], self.starts[1:])]
 

@@ -79,7 +79,7 @@ def rows(quick):
     t, x, history = samples[0]
     number = 20 if quick else 100
     ours = median_time(lambda: ctrl.predict(t, x, history), repeat=5, number=number)
-    past = history.window().copy()
+    past = history.window().T.copy()  # rows: lags
     plain = median_time(lambda: baseline_predict(t, x, past), repeat=5, number=max(number // 5, 4))
     yield Row("unicycle prediction, P1 and P2 (100 RK4 steps)", ours, plain, "s",
               "<= 0.5 ms (published 2-9 ms)", "RK4 on arrays")
@@ -88,7 +88,7 @@ def rows(quick):
     for t, x, history in samples:
         exact = reference.predict(t, x, history)
         ours_err.append(np.abs(ctrl.predict(t, x, history) - exact).max())
-        plain_err.append(np.abs(np.array(baseline_predict(t, x, history.window())[0]) - exact).max())
+        plain_err.append(np.abs(np.array(baseline_predict(t, x, history.window().T)[0]) - exact).max())
     yield Row(f"prediction error, max of {len(samples)} states (vs 256 substeps)", max(ours_err), max(plain_err),
               "", "<= 1e-6 (published ~3e-2 mean)", "RK4 on arrays")
 

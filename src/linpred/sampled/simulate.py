@@ -274,7 +274,6 @@ def replay_predictions(prediction_kernel, x, u, past, chunk=128):
         weights = flat[:, n:].T
         for start in range(0, samples, chunk):
             stop = min(samples, start + chunk)
-            # windows[samples - k] is [u_{k-1}; ...; u_{k-L}]; rows for k = start..stop-1, reversed
-            block = windows[samples - stop + 1:samples - start + 1][::-1]
-            out[start:stop] += block @ weights
+            # windows[samples - k] is [u_{k-1}; ...; u_{k-L}]: rows for k = stop - 1 down to start
+            out[start:stop] += (windows[samples - stop + 1:samples - start + 1] @ weights)[::-1]
     return out.reshape(samples, m, n).transpose(1, 2, 0)
