@@ -85,6 +85,10 @@ class InputHistory:
         Number of past samples kept.
     state_size : int, optional
         Length of the state slot used by :meth:`stacked` (0: no slot).
+    traces : int, optional
+        Number of trajectories held side by side (a trailing batch axis):
+        inputs are then ``(m, traces)``, states ``(n, traces)`` and windows
+        ``(m, traces, length)``. Default: one, without the axis.
 
     Examples
     --------
@@ -98,12 +102,14 @@ class InputHistory:
     array([ 1., 10.])
     """
 
-    def __init__(self, m, length, *, state_size=0):
+    def __init__(self, m, length, *, state_size=0, traces=None):
         self.layout = Layout(state_size, m, length)
         self.m, self.length, self.state_size = self.layout.m, self.layout.length, self.layout.n
+        self.traces = None if traces is None else int(traces)
         m, L, s = self.m, self.length, self.state_size
-        self._flat = np.zeros(s + 2 * L * m)
-        self._rows = self._flat[s:].reshape(2, L, m)  # row p and its mirror p + L
+        batch = () if traces is None else (self.traces,)
+        self._flat = np.zeros((s + 2 * L * m,) + batch)
+        self._rows = self._flat[s:].reshape((2, L, m) + batch)  # row p and its mirror p + L
         self._position = 0
 
     def push(self, u):
@@ -114,8 +120,8 @@ class InputHistory:
             self._rows[:, p] = u
 
     def window(self):
-        """The stored inputs, shape ``(m, length)`` in lag order: column ``l - 1`` is ``u_{k-l}`` (a view)."""
-        return self.vector().reshape(self.length, self.m).T
+        """The stored inputs, shape ``(m, length)`` (``(m, traces, length)``) in lag order: ``[..., l - 1]`` is ``u_{k-l}``."""
+        return np.moveaxis(self.vector().reshape((self.length, self.m) + self._flat.shape[1:]), 0, -1)
 
     def vector(self):
         """The stored inputs as one vector in the :class:`Layout` order ``[u_{k-1}; u_{k-2}; ...]`` (a view)."""
@@ -126,7 +132,7 @@ class InputHistory:
         """The input held ``lag`` samples ago, ``u_{k-lag}`` (``1 <= lag <= length``)."""
         if not 1 <= lag <= self.length:
             raise IndexError(f"`lag` must be in [1, {self.length}]; found {lag}.")
-        return self.window()[:, lag - 1].copy()
+        return self.window()[..., lag - 1].copy()
 
     def stacked(self, x):
         """The vector ``[x; u_{k-1}; ...; u_{k-L}]`` (a view, valid until the next push).
@@ -143,25 +149,32 @@ class InputHistory:
 
         Parameters
         ----------
-        past : array_like, shape (m, length)
-            Lag order: column ``l - 1`` is ``u_{-l}``, held on ``[-l dt, -(l - 1) dt)``.
+        past : array_like, shape (m, length) or (m, traces, length)
+            Lag order: ``[..., l - 1]`` is ``u_{-l}``, held on ``[-l dt, -(l - 1) dt)``.
+            With traces, an ``(m, length)`` array is shared by all of them.
         """
         past = np.asarray(past, dtype=float)
-        if past.shape != (self.m, self.length):
-            raise ValueError(f"`past` must have shape ({self.m}, {self.length}); found {past.shape}.")
+        shapes = [(self.m, self.length)] + ([] if self.traces is None else [(self.m, self.traces, self.length)])
+        if past.shape not in shapes:
+            raise ValueError(f"`past` must have shape {' or '.join(map(str, shapes))}; found {past.shape}.")
         self._position = 0
-        self._rows[:] = past.T
+        if past.ndim == 3:
+            self._rows[:] = np.moveaxis(past, -1, 0)
+        else:
+            self._rows[:] = past.T[(...,) + (None,) * (self._flat.ndim - 1)]
 
     @classmethod
-    def from_samples(cls, past, *, state_size=0):
-        """A buffer holding the samples `past`, shape ``(m, length)`` in lag order (see :meth:`fill`).
+    def from_samples(cls, past, *, state_size=0, traces=None):
+        """A buffer holding the samples `past` in lag order (see :meth:`fill`).
 
         Parameters
         ----------
-        past : array_like, shape (m, length)
-            Column ``l - 1`` is ``u_{-l}``.
+        past : array_like, shape (m, length) or (m, traces, length)
+            ``[..., l - 1]`` is ``u_{-l}``.
         state_size : int, optional
             Length of the state slot (see the class documentation).
+        traces : int, optional
+            Number of trajectories; default: that of `past` (none for 2-D).
 
         Returns
         -------
@@ -174,12 +187,15 @@ class InputHistory:
         array([3.])
         """
         past = np.asarray(past, dtype=float)
-        history = cls(past.shape[0], past.shape[1], state_size=state_size)
+        if traces is None and past.ndim == 3:
+            traces = past.shape[1]
+        history = cls(past.shape[0], past.shape[-1], state_size=state_size, traces=traces)
         history.fill(past)
         return history
 
     def __repr__(self):
-        return f"InputHistory(m={self.m}, length={self.length})"
+        traces = "" if self.traces is None else f", traces={self.traces}"
+        return f"InputHistory(m={self.m}, length={self.length}{traces})"
 
 
 def initial_history(u_history, m, dt, length):
@@ -187,9 +203,10 @@ def initial_history(u_history, m, dt, length):
 
     Parameters
     ----------
-    u_history : None, array_like of shape (m, L) or sequence of length m
-        An array: the held samples, column ``l - 1`` is ``u_{-l}``; columns
-        beyond ``L`` (up to `length`) are zero. A sequence: per channel a
+    u_history : None, array_like of shape (m, L) or (m, B, L), or sequence of length m
+        An array: the held samples, ``[..., l - 1]`` is ``u_{-l}`` (a 3-D
+        array holds one history per trace); lags beyond ``L`` (up to
+        `length`) are zero. A sequence: per channel a
         constant, or a callable ``theta -> U_i(theta)``, sampled at
         ``theta = -l dt`` (``l = 1..length``) and held for one sample, as the
         controller would have produced it. None means zero history.
@@ -202,8 +219,8 @@ def initial_history(u_history, m, dt, length):
 
     Returns
     -------
-    numpy.ndarray, shape (m, length)
-        Column ``l - 1`` is ``u_{-l}``, held on ``[-l dt, -(l - 1) dt)``.
+    numpy.ndarray, shape (m, length) or (m, B, length)
+        ``[..., l - 1]`` is ``u_{-l}``, held on ``[-l dt, -(l - 1) dt)``.
     """
     past = np.zeros((m, length))
     if u_history is None:
@@ -233,7 +250,7 @@ def _is_array(u_history):
     if callable(u_history) or any(callable(entry) for entry in np.atleast_1d(np.asarray(u_history, dtype=object))):
         return False
     try:
-        return np.ndim(u_history) == 2
+        return np.ndim(u_history) in (2, 3)
     except ValueError:  # ragged nesting: reported by the array check
         return True
 
@@ -241,12 +258,15 @@ def _is_array(u_history):
 def _history_array(u_history, m, past):
     from .._validation import real_array
 
-    samples = real_array(u_history, "u_history", (m, None),
-                         fix=f"An array history has one row per channel ({m}) and one column per lag.")
-    if samples.shape[1] > past.shape[1]:
-        raise ValueError(f"`u_history` holds {samples.shape[1]} lags; the loop reads at most {past.shape[1]}. "
-                         "Drop the older columns.")
-    past[:, :samples.shape[1]] = samples
+    shape = (m, None) if np.ndim(u_history) == 2 else (m, None, None)
+    samples = real_array(u_history, "u_history", shape,
+                         fix=f"An array history has one row per channel ({m}) and one column per lag "
+                             "(2-D), or a trace axis in the middle (3-D, one history per trace).")
+    lags, length = samples.shape[-1], past.shape[1]
+    if lags > length:
+        raise ValueError(f"`u_history` holds {lags} lags; the loop reads at most {length}. Drop the older columns.")
+    past = np.zeros(samples.shape[:-1] + (length,))
+    past[..., :lags] = samples
     return past
 
 
