@@ -2,6 +2,7 @@
 
 import argparse
 import math
+import os
 import pathlib
 import sys
 import time
@@ -21,12 +22,21 @@ def demo(args):
         "uncompensated": linpred.simulate(plant, linpred.NominalFeedback(K), x0, args.T, args.dt),
     }
     print(f"double integrator, delays {plant.delays.tolist()} s, eig(A + B K) = {np.linalg.eigvals(plant.A + plant.B @ K).real.tolist()}")
-    times = [t for t in (0.0, 2.0, 5.0, 10.0, args.T) if t <= args.T]
     print(f"{'t [s]':>7}  " + "  ".join(f"{name + ' |x|':>18}" for name in runs))
-    for t in times:
-        k = int(round(t / args.dt))
-        print(f"{t:7.1f}  " + "  ".join(f"{np.linalg.norm(run.x[:, k]):18.3e}" for run in runs.values()))
+    for k in table_samples((0.0, 2.0, 5.0, 10.0, args.T), args.T, args.dt):
+        row = [f"{np.linalg.norm(run.x[:, k]):18.3e}" if k < run.t.size else f"{run.status:>18}" for run in runs.values()]
+        print(f"{k * args.dt:7.2f}  " + "  ".join(row))
     return 0
+
+
+def table_samples(times, T, dt):
+    """Sample indices nearest to `times` that the run over ``[0, T]`` reaches, without repeats.
+
+    A time between samples (``--T 0.035`` with ``--dt 0.01``) is shown at the
+    last sample at or before it, so the table never reads past the run.
+    """
+    last = int(math.floor(T / dt * (1 + 1e-12)))
+    return sorted({min(int(round(t / dt)), last) for t in times if t <= T})
 
 
 def unicycle(args):
@@ -36,8 +46,7 @@ def unicycle(args):
     from linpred.examples import unicycle as example
 
     case = example()
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = args.out
     start = time.perf_counter()
     predictor = nl.simulate(case.plant, nl.PredictorFeedback(case.plant, case.kappas, args.dt), case.x0, args.T, args.dt)
     nominal = nl.simulate(case.plant, nl.NominalFeedback(case.kappas), case.x0, args.T, args.dt)
@@ -46,12 +55,9 @@ def unicycle(args):
     print(f"unicycle, D1 = {D1:g} s (turning rate), D2 = {D2:g} s (speed), X(0) = {case.x0.tolist()}, "
           f"dt = {args.dt:g} s; both loops simulated in {elapsed:.2f} s")
     print(f"{'t [s]':>7}  {'predictor |X|':>14}  {'uncompensated |X|':>18}")
-    for t in sorted({0.0, D2, 2.0, 5.0, 10.0, 15.0, 20.0, 40.0, args.T}):
-        if t > args.T:
-            continue
-        k = int(round(t / args.dt))
+    for k in table_samples((0.0, D2, 2.0, 5.0, 10.0, 15.0, 20.0, 40.0, args.T), args.T, args.dt):
         row = [f"{math.hypot(*run.x[:, k]):.3e}" if k < run.t.size else run.status for run in (predictor, nominal)]
-        print(f"{t:7.2f}  {row[0]:>14}  {row[1]:>18}")
+        print(f"{k * args.dt:7.2f}  {row[0]:>14}  {row[1]:>18}")
     for run, name in ((predictor, "predictor"), (nominal, "uncompensated")):
         if not run.success:
             print(f"{name}: {run.message}")
@@ -72,20 +78,58 @@ def unicycle(args):
     return 0
 
 
+#: Most samples a command line run may ask for (about a minute of the nonlinear simulator).
+MAX_SAMPLES = 10**7
+
+
+def _time(text):
+    """An argparse type: a finite number > 0 (a time in seconds)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a time in seconds, found {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a finite time > 0, found {text}")
+    return value
+
+
+def _check(parser, args):
+    """Checks that need several arguments or the file system; each failure is one line from `parser.error`."""
+    if args.T / args.dt > MAX_SAMPLES:
+        parser.error(f"--T {args.T:g} / --dt {args.dt:g} asks for {args.T / args.dt:.3g} samples; at most "
+                     f"{MAX_SAMPLES:.0e}: raise --dt or lower --T")
+    if args.command == "unicycle":
+        out = pathlib.Path(args.out)
+        if out.exists() and not out.is_dir():
+            parser.error(f"--out {out}: is a file, not a directory; give a directory for the PNG files")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            parser.error(f"--out {out}: cannot create the directory ({exc.strerror or exc})")
+        if not os.access(out, os.W_OK | os.X_OK):
+            parser.error(f"--out {out}: the directory is not writable; give another --out")
+        args.out = out
+
+
 def main(argv=None):
-    """Entry point of the ``linpred`` console script."""
+    """Entry point of the ``linpred`` console script.
+
+    Arguments are checked before any work: a bad value prints one line
+    (``linpred: error: ...``) and exits with status 2.
+    """
     parser = argparse.ArgumentParser(prog="linpred", description="Predictor feedback for multi-delay systems.")
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("demo", help="predictor vs uncompensated loop on a small plant")
-    run.add_argument("--T", type=float, default=20.0, help="final time [s] (default 20)")
-    run.add_argument("--dt", type=float, default=0.01, help="sample period [s] (default 0.01)")
+    run.add_argument("--T", type=_time, default=20.0, help="final time [s] (default 20)")
+    run.add_argument("--dt", type=_time, default=0.01, help="sample period [s] (default 0.01)")
     run.set_defaults(func=demo)
     run = commands.add_parser("unicycle", help="reproduce the paper's unicycle figures (predictor vs uncompensated)")
     run.add_argument("--out", default=".", help="directory for the PNG files (default: current directory)")
-    run.add_argument("--T", type=float, default=20.0, help="final time [s] (default 20)")
-    run.add_argument("--dt", type=float, default=0.01, help="sample period [s] (default 0.01)")
+    run.add_argument("--T", type=_time, default=20.0, help="final time [s] (default 20)")
+    run.add_argument("--dt", type=_time, default=0.01, help="sample period [s] (default 0.01)")
     run.set_defaults(func=unicycle)
     args = parser.parse_args(argv)
+    _check(parser, args)
     return args.func(args)
 
 

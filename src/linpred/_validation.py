@@ -16,8 +16,39 @@ def _shape_text(shape):
     return "(" + ", ".join("any" if s is None else str(s) for s in shape) + (",)" if len(shape) == 1 else ")")
 
 
+def _has_bool(value):
+    """Whether `value` is or holds a boolean (a Python list ``[True, 0.5]`` converts silently to floats)."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind == "b"
+    return isinstance(value, (list, tuple)) and any(_has_bool(v) for v in value)
+
+
+def _as_array(value, name, what):
+    """``np.array(value)``, with ragged nested sequences, booleans and non-numbers refused by name."""
+    if _has_bool(value):
+        raise TypeError(f"`{name}` must be {what}; found a boolean in {value!r}. "
+                        "Write the number itself (1.0 rather than True).")
+    try:
+        array = np.array(value)
+    except ValueError:  # ragged nested sequences
+        raise ValueError(f"`{name}` must be a rectangular array; found nested sequences of different "
+                         "lengths. Give every row the same number of entries.") from None
+    except TypeError as exc:
+        raise TypeError(f"`{name}` must be {what}; found {type(value).__name__} ({exc}).") from None
+    if array.dtype.kind == "c":
+        raise ValueError(f"`{name}` must be real; found complex entries. Pass the real part if it is real.")
+    if array.dtype.kind not in "iuf":
+        raise TypeError(f"`{name}` must be {what}; found {type(value).__name__} of dtype {array.dtype}.")
+    return array
+
+
 def real_array(value, name, shape, *, fix=""):
     """Return `value` as a finite float array of the given shape (a copy).
+
+    Booleans, strings, complex numbers and ragged nested sequences are
+    refused; integer arrays, NumPy scalars and 0-d arrays are accepted.
 
     Parameters
     ----------
@@ -30,14 +61,7 @@ def real_array(value, name, shape, *, fix=""):
     fix : str, optional
         A sentence appended to shape errors that says how to fix the call.
     """
-    try:
-        array = np.array(value)
-    except (TypeError, ValueError) as exc:  # ragged nested sequences
-        raise TypeError(f"`{name}` must be a numeric array; found {type(value).__name__} ({exc}).") from None
-    if array.dtype.kind == "c":
-        raise ValueError(f"`{name}` must be real; found complex entries. Pass the real part if it is real.")
-    if array.dtype.kind not in "biuf":
-        raise TypeError(f"`{name}` must be a numeric array; found {type(value).__name__} of dtype {array.dtype}.")
+    array = _as_array(value, name, "a numeric array")
     if array.ndim != len(shape) or any(s is not None and s != f for s, f in zip(shape, array.shape)):
         message = f"`{name}` must have shape {_shape_text(shape)}; found {array.shape}."
         raise ValueError(f"{message} {fix}".rstrip())
@@ -49,10 +73,22 @@ def real_array(value, name, shape, *, fix=""):
     return array
 
 
+def _scalar(value):
+    """A 0-d real or integer NumPy array as its Python number; anything else unchanged."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        return value.item()
+    return value
+
+
 def positive_scalar(value, name, *, allow_zero=False):
-    """Return `value` as a finite positive float (or nonnegative if `allow_zero`)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"`{name}` must be a real number; found {type(value).__name__}.")
+    """Return `value` as a finite positive float (or nonnegative if `allow_zero`).
+
+    Python and NumPy real numbers and 0-d arrays are accepted; booleans,
+    strings and complex numbers are refused with :class:`TypeError`.
+    """
+    value = _scalar(value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"`{name}` must be a real number; found {value!r} of type {type(value).__name__}.")
     value = float(value)
     if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
         expected = ">= 0" if allow_zero else "> 0"
@@ -62,7 +98,8 @@ def positive_scalar(value, name, *, allow_zero=False):
 
 def positive_integer(value, name):
     """Return `value` as a positive int; booleans and non-integral numbers are refused."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+    value = _scalar(value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise TypeError(f"`{name}` must be a positive integer; found {value!r} of type {type(value).__name__}.")
     if value < 1:
         raise ValueError(f"`{name}` must be a positive integer; found {value}.")
@@ -76,10 +113,11 @@ def read_only(array):
 
 
 def check_delays(delays, m, name="delays"):
-    """Return `delays` as a read-only float array of length `m`, each finite and >= 0."""
-    array = np.atleast_1d(np.asarray(delays))
-    if array.dtype.kind not in "biuf":
-        raise TypeError(f"`{name}` must be real numbers; found {delays!r}.")
+    """Return `delays` as a read-only float array of length `m`, each finite and >= 0.
+
+    A boolean is refused (``True`` is not a delay); a scalar is accepted for ``m = 1``.
+    """
+    array = np.atleast_1d(_as_array(delays, name, "real numbers (delays in seconds)"))
     if array.ndim != 1 or array.shape[0] != m:
         raise ValueError(
             f"`{name}` must hold one delay per input channel, {m} in all; found shape {array.shape}. "

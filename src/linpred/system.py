@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ._validation import check_delays, check_gain, check_plant_matrices, read_only
+from ._validation import check_delays, check_gain, check_plant_matrices, read_only, real_array
 
 __all__ = ["DelaySystem", "loop_terms"]
 
@@ -48,6 +48,11 @@ class DelaySystem:
     __slots__ = ("_A", "_B", "_delays", "_order")
 
     def __init__(self, A, B, delays):
+        # Converted first so that a ragged or non-numeric A is named before its shape is read.
+        A = real_array(A, "A", (None, None), fix="The state matrix must be square, n x n.")
+        if A.shape[0] == 0:
+            raise ValueError(f"`A` must have at least one state; found shape {A.shape}. A plant without states "
+                             "has nothing to predict: give its state-space matrices.")
         A, B = check_plant_matrices(A, B)
         self._A = read_only(A)
         self._B = read_only(B)
@@ -59,7 +64,8 @@ class DelaySystem:
         """Build from a continuous-time :class:`control.StateSpace`.
 
         Only ``sys.A`` and ``sys.B`` are used: predictor feedback is state
-        feedback.
+        feedback, so ``C`` and ``D`` (also a nonzero feedthrough ``D``) are
+        ignored.
 
         Parameters
         ----------
@@ -84,9 +90,11 @@ class DelaySystem:
         if not isinstance(sys, control.StateSpace):
             raise TypeError(f"`sys` must be a control.StateSpace; found {type(sys).__name__}. "
                             "Convert with control.ss(sys) or pass A and B to DelaySystem.")
-        if sys.dt not in (0, None):
-            raise ValueError(f"`sys` must be continuous-time; found a discrete-time system with dt={sys.dt}. "
-                             "linpred samples the continuous plant itself: pass the continuous model.")
+        if sys.dt is True or sys.dt not in (0, None):
+            found = "unspecified sampling period (dt=True)" if sys.dt is True else f"dt={sys.dt}"
+            raise ValueError(f"`sys` must be continuous-time; found a discrete-time system with {found}. "
+                             "linpred samples the continuous plant itself: pass the continuous model "
+                             "(for a discretized one, control.d2c may recover it).")
         return cls(sys.A, sys.B, delays)
 
     A = property(lambda self: self._A, doc="State matrix, shape (n, n).")
