@@ -1,10 +1,13 @@
 """Bad input gets a clear error naming the argument, the expectation, the finding and the fix."""
 
+import re
+
 import control
 import numpy as np
 import pytest
 
 import linpred
+from linpred.__main__ import main
 
 A2 = [[0.0, 1.0], [0.0, 0.0]]
 B2 = [[0.0], [1.0]]
@@ -119,3 +122,197 @@ def test_simulate_rejects(sys):
         linpred.simulate(sys, ctrl, [1.0, 0.0], 1.0, 0.1, u_history=[lambda th: np.nan if th > -0.15 else 0.0])
     with pytest.raises(TypeError, match=r"`u_history\[0\]` must be a number or a callable"):
         linpred.simulate(sys, ctrl, [1.0, 0.0], 1.0, 0.1, u_history=["zero"])
+
+
+# --- Hostile input (issue 10): every case below used to pass silently or fail inside numpy. ---
+
+@pytest.mark.parametrize("A, B, delays, error, match", [
+    (np.zeros((0, 0)), np.zeros((0, 1)), [0.1], ValueError,
+     r"`A` must have at least one state; found shape \(0, 0\)\. A plant without states has nothing to predict"),
+    ([[0.0, 1.0], [0.0]], B2, [0.1], ValueError,
+     r"`A` must be a rectangular array; found nested sequences of different lengths\. Give every row"),
+    (A2, [[0.0], [1.0, 2.0]], [0.1], ValueError, r"`B` must be a rectangular array"),
+    (A2, B2, [True], TypeError, r"`delays` must be real numbers \(delays in seconds\); found a boolean in \[True\]\. "
+                                r"Write the number itself \(1\.0 rather than True\)"),
+    (A2, B2, True, TypeError, r"`delays` must be real numbers .* found a boolean in True"),
+    (A2, B2, np.array([False]), TypeError, r"`delays` must be real numbers .* found a boolean"),
+    (A2, B2, [1j], ValueError, r"`delays` must be real; found complex entries"),
+    (A2, B2, "0.1", TypeError, r"`delays` must be real numbers .* found str of dtype <U3"),
+    (A2, B2, None, TypeError, r"`delays` must be real numbers .* found NoneType"),
+    (A2, B2, [0.1, [0.2]], ValueError, r"`delays` must be a rectangular array"),
+    ([[True, False], [False, True]], B2, [0.1], TypeError, r"`A` must be a numeric array; found a boolean"),
+    ([[0, 1], [0, 0.0]], [[0.0], [True]], [0.1], TypeError, r"`B` must be a numeric array; found a boolean"),
+])
+def test_delay_system_rejects_hostile_input(A, B, delays, error, match):
+    with pytest.raises(error, match=match):
+        linpred.DelaySystem(A, B, delays)
+
+
+def test_zero_state_statespace_is_refused():
+    with pytest.raises(ValueError, match=r"`A` must have at least one state; found shape \(0, 0\)"):
+        linpred.DelaySystem.from_statespace(control.ss([], [], [], [[1.0]]), [0.1])
+
+
+def test_from_statespace_names_an_unspecified_sampling_period():
+    discrete = control.ss(A2, B2, [[1.0, 0.0]], [[0.0]], True)
+    with pytest.raises(ValueError, match=r"discrete-time system with unspecified sampling period \(dt=True\)"):
+        linpred.DelaySystem.from_statespace(discrete, [0.2])
+
+
+@pytest.mark.parametrize("value", [np.float64(0.1), np.array(0.1), np.int64(1), np.array(1)])
+def test_numpy_scalars_and_0d_arrays_are_numbers(sys, value):
+    delays = linpred.DelaySystem(A2, B2, value).delays
+    np.testing.assert_array_equal(delays, [float(value)])
+    ctrl = linpred.PredictorFeedback(sys, K2, value, method="continuous")
+    assert ctrl.dt == float(value) and type(ctrl.dt) is float
+    run = linpred.simulate(sys, ctrl, np.array([1, 0]), np.array(2.0), value)
+    assert run.t[-1] == pytest.approx(2.0)
+
+
+def test_integer_arrays_are_converted():
+    sys = linpred.DelaySystem(np.array([[0, 1], [0, 0]]), np.array([[0], [1]]), np.array([1]))
+    assert sys.A.dtype == sys.B.dtype == sys.delays.dtype == np.float64
+    ctrl = linpred.PredictorFeedback(sys, np.array([[-1, -2]]), 1)
+    assert ctrl.gain.dtype == np.float64
+
+
+@pytest.mark.parametrize("value, error, match", [
+    (True, TypeError, r"`dt` must be a real number; found True of type bool"),
+    (np.bool_(True), TypeError, r"`dt` must be a real number; found .* of type bool"),
+    ("0.1", TypeError, r"`dt` must be a real number; found '0\.1' of type str"),
+    (0.1j, TypeError, r"`dt` must be a real number; found 0\.1j of type complex"),
+    (np.array([0.1]), TypeError, r"`dt` must be a real number; found array\(\[0\.1\]\) of type ndarray"),
+    (np.inf, ValueError, r"`dt` must be finite and > 0; found inf"),
+    (-1e300, ValueError, r"`dt` must be finite and > 0; found -1e\+300"),
+])
+def test_sample_period_rejects(sys, value, error, match):
+    with pytest.raises(error, match=match):
+        linpred.PredictorFeedback(sys, K2, value)
+    with pytest.raises(error, match=match):
+        linpred.simulate(sys, linpred.NominalFeedback(K2), [1.0, 0.0], 1.0, value)
+
+
+@pytest.mark.parametrize("T", [True, False, "1", np.bool_(False)])
+def test_final_time_rejects_non_numbers(sys, T):
+    with pytest.raises(TypeError, match=r"`T` must be a real number; found .* of type (bool|str)"):
+        linpred.simulate(sys, linpred.NominalFeedback(K2), [1.0, 0.0], T, 0.1)
+
+
+@pytest.mark.parametrize("K, error, match", [
+    ([[1j, 0.0]], ValueError, r"`K` must be real; found complex entries"),
+    ([[1.0, 2.0], [3.0]], ValueError, r"`K` must be a rectangular array; found nested sequences"),
+    ([[True, False]], TypeError, r"`K` must be a numeric array; found a boolean"),
+    ("K", TypeError, r"`K` must be a numeric array; found str"),
+    ([[1e400, 0.0]], ValueError, r"`K` must be finite; found inf at index \(0, 0\)"),
+])
+def test_gain_rejects_hostile_input(sys, K, error, match):
+    with pytest.raises(error, match=match):
+        linpred.PredictorFeedback(sys, K, 0.1)
+    with pytest.raises(error, match=match):
+        linpred.NominalFeedback(K)
+
+
+@pytest.mark.parametrize("x0, error, match", [
+    ([True, False], TypeError, r"`x0` must be a numeric array; found a boolean"),
+    ([1.0, [0.0]], ValueError, r"`x0` must be a rectangular array"),
+    ([1j, 0.0], ValueError, r"`x0` must be real"),
+])
+def test_initial_state_rejects_hostile_input(sys, x0, error, match):
+    with pytest.raises(error, match=match):
+        linpred.simulate(sys, linpred.PredictorFeedback(sys, K2, 0.1), x0, 1.0, 0.1)
+
+
+# Found in files other helpers rewrite (sampled/*): expected to pass once they land.
+
+@pytest.mark.xfail(strict=True, reason="sampled/history.initial_history: complex from a u_history callable leaks "
+                                       "float()'s TypeError without naming u_history")
+def test_complex_from_a_history_callable_is_named(sys):
+    with pytest.raises((TypeError, ValueError), match=r"`u_history\[0\]`"):
+        linpred.simulate(sys, linpred.PredictorFeedback(sys, K2, 0.1), [1.0, 0.0], 1.0, 0.1,
+                         u_history=[lambda theta: 1j])
+
+
+@pytest.mark.xfail(strict=True, reason="sampled/history.initial_history: None from a u_history callable becomes "
+                                       "nan and is reported as 'must be finite'")
+def test_none_from_a_history_callable_is_a_type_error(sys):
+    with pytest.raises(TypeError, match=r"`u_history\[0\]`.*NoneType"):
+        linpred.simulate(sys, linpred.PredictorFeedback(sys, K2, 0.1), [1.0, 0.0], 1.0, 0.1,
+                         u_history=[lambda theta: None])
+
+
+@pytest.mark.xfail(strict=True, reason="sampled/history.initial_history: a string from a u_history callable leaks "
+                                       "numpy's 'could not convert string to float'")
+def test_string_from_a_history_callable_is_named(sys):
+    with pytest.raises(TypeError, match=r"`u_history\[0\]`"):
+        linpred.simulate(sys, linpred.PredictorFeedback(sys, K2, 0.1), [1.0, 0.0], 1.0, 0.1,
+                         u_history=[lambda theta: "a"])
+
+
+@pytest.mark.xfail(strict=True, reason="sampled/history.initial_history: a boolean history entry counts as 1.0")
+def test_boolean_history_entry_is_refused(sys):
+    with pytest.raises(TypeError, match=r"`u_history\[0\]`"):
+        linpred.simulate(sys, linpred.PredictorFeedback(sys, K2, 0.1), [1.0, 0.0], 1.0, 0.1, u_history=[True])
+
+
+@pytest.mark.xfail(strict=True, reason="sampled/simulate: T / dt beyond memory leaks numpy's 'Maximum allowed "
+                                       "dimension exceeded' or MemoryError instead of naming T and dt")
+@pytest.mark.parametrize("T", [1e300, 1e12])
+def test_huge_horizon_is_refused_clearly(sys, T):
+    with pytest.raises(ValueError, match=r"`T`"):
+        linpred.simulate(sys, linpred.NominalFeedback(K2), [1.0, 0.0], T, 0.1)
+
+
+@pytest.mark.xfail(strict=True, reason="sampled/controllers: dt=1e-300 leaks a RuntimeWarning from an int cast "
+                                       "(delay / dt = 2e299 samples) instead of a clear error")
+def test_absurd_sample_period_is_refused_clearly(sys):
+    with pytest.raises(ValueError, match=r"`dt`"):
+        linpred.PredictorFeedback(sys, K2, 1e-300)
+
+
+@pytest.mark.xfail(strict=True, reason="sampled/controllers.NominalFeedback accepts K of shape (0, n): m = 0")
+def test_nominal_feedback_without_inputs_is_refused():
+    with pytest.raises(ValueError, match=r"`K`"):
+        linpred.NominalFeedback(np.zeros((0, 2)))
+
+
+# --- Command line: one line from argparse and exit status 2, never a traceback. ---
+
+@pytest.mark.parametrize("argv, match", [
+    (["demo", "--T", "0"], r"argument --T: expected a finite time > 0, found 0"),
+    (["demo", "--T", "-1"], r"argument --T: expected a finite time > 0, found -1"),
+    (["demo", "--dt", "0"], r"argument --dt: expected a finite time > 0, found 0"),
+    (["demo", "--dt", "nan"], r"argument --dt: expected a finite time > 0, found nan"),
+    (["demo", "--dt", "inf"], r"argument --dt: expected a finite time > 0, found inf"),
+    (["demo", "--dt", "fast"], r"argument --dt: expected a time in seconds, found 'fast'"),
+    (["demo", "--T", "1e9"], r"--T 1e\+09 / --dt 0\.01 asks for 1e\+11 samples; at most 1e\+07: raise --dt"),
+    (["unicycle", "--T", "-2"], r"argument --T: expected a finite time > 0"),
+])
+def test_cli_rejects_bad_times(argv, match, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert re.search(match, err.strip().splitlines()[-1])
+
+
+def test_cli_rejects_an_out_path_that_is_a_file_or_cannot_be_created(tmp_path, capsys, monkeypatch):
+    file = tmp_path / "figures"
+    file.write_text("")
+    for out, match in ((file, r"--out .*figures: is a file, not a directory"),
+                       (file / "sub", r"--out .*figures/sub: cannot create the directory \(Not a directory\)")):
+        with pytest.raises(SystemExit) as info:
+            main(["unicycle", "--out", str(out), "--T", "0.1"])
+        assert info.value.code == 2
+        assert re.search(match, capsys.readouterr().err)
+    monkeypatch.setattr("os.access", lambda path, mode: False)  # root ignores permission bits: simulate them
+    with pytest.raises(SystemExit) as info:
+        main(["unicycle", "--out", str(tmp_path), "--T", "0.1"])
+    assert info.value.code == 2
+    assert "the directory is not writable; give another --out" in capsys.readouterr().err
+
+
+def test_cli_table_stops_at_the_last_sample(capsys):
+    assert main(["demo", "--T", "0.035"]) == 0  # 0.035 is between the samples 0.03 and 0.04
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
+    assert [row[0] for row in rows] == ["0.00", "0.03"]

@@ -141,3 +141,82 @@ def test_real_time_calls_check_their_arguments():
 def test_rhs_checks_its_arguments():
     with pytest.raises(ValueError, match=r"`u` must have shape \(2,\); found \(1,\)"):
         PLANT.rhs(0.0, [1.0, 2.0], [0.0])
+
+
+def _simulate(plant, ctrl, x0, T, dt):
+    # nonlinear.simulate folds into linpred.simulate: use whichever this tree has.
+    return getattr(nl, "simulate", linpred.simulate)(plant, ctrl, x0, T, dt)
+
+
+@pytest.mark.parametrize("args, error, message", [
+    ((good_f, True, [0.1]), TypeError, r"`n` must be a positive integer; found True of type bool"),
+    ((good_f, np.array(0), [0.1]), ValueError, r"`n` must be a positive integer; found 0"),
+    ((good_f, "2", [0.1]), TypeError, r"`n` must be a positive integer; found '2' of type str"),
+    ((good_f, 2, [True, 0.1]), TypeError, r"`delays` must be real numbers .* found a boolean"),
+    ((good_f, 2, [[0.1], [0.2, 0.3]]), ValueError, r"`delays` must be a rectangular array"),
+    ((good_f, 2, [0.1j]), ValueError, r"`delays` must be real"),
+])
+def test_system_rejects_hostile_input(args, error, message):
+    with pytest.raises(error, match=message):
+        nl.NonlinearDelaySystem(*args)
+
+
+def test_numpy_state_count_is_accepted():
+    for n in (np.int64(2), np.array(2)):
+        plant = nl.NonlinearDelaySystem(good_f, n, np.array([0.1, 0.2]))
+        assert plant.n == 2 and type(plant.n) is int
+
+
+def _changes_after(calls, late):
+    """A vector field that is correct for its first `calls` calls, then returns `late(u)`."""
+    count = [0]
+
+    def f(t, x, u):
+        count[0] += 1
+        return [u[0], -x[1] + u[1]] if count[0] <= calls else late(x, u)
+    return f
+
+
+@pytest.mark.parametrize("late, error, message", [
+    (lambda x, u: [u[0]], ValueError,
+     r"`f` must return a sequence of 2 numbers at every call; a call near t = [\d.]+ returned 1 "
+     r"\(it returned 2 on first use\)"),
+    (lambda x, u: [u[0], -x[1], 0.0], ValueError, r"a call near t = [\d.]+ returned 3 \(it returned 2"),
+    (lambda x, u: None, TypeError, r"`f` must return a sequence of 2 numbers at every call; a call near "
+                                   r"t = [\d.]+ returned NoneType"),
+])
+@pytest.mark.parametrize("predict", [False, True], ids=["nominal", "predictor"])
+def test_output_length_change_after_first_use_is_caught(late, error, message, predict):
+    plant = nl.NonlinearDelaySystem(_changes_after(40, late), 2, [0.1, 0.2])
+    ctrl = nl.PredictorFeedback(plant, LAWS, 0.05) if predict else nl.NominalFeedback(LAWS)
+    with pytest.raises(error, match=message):
+        _simulate(plant, ctrl, [1.0, 2.0], 2.0, 0.05)
+
+
+def _law_changes_after(calls, late):
+    count = [0]
+
+    def law(t, x):
+        count[0] += 1
+        return -x[0] if count[0] <= calls else late
+    return law
+
+
+@pytest.mark.xfail(strict=True, reason="nonlinear/simulate + controllers check f and the laws on first use only: a "
+                                       "later complex or None leaks math.isfinite's TypeError without a name")
+@pytest.mark.parametrize("late", [1j, None], ids=["complex", "None"])
+@pytest.mark.parametrize("predict", [False, True], ids=["nominal", "predictor"])
+def test_later_non_real_law_output_is_named(late, predict):
+    plant = nl.NonlinearDelaySystem(lambda t, x, u: [u[0]], 1, [0.1])
+    laws = [_law_changes_after(40, late)]
+    ctrl = nl.PredictorFeedback(plant, laws, 0.05) if predict else nl.NominalFeedback(laws)
+    with pytest.raises(TypeError, match=r"`kappas\[0\]`"):
+        _simulate(plant, ctrl, [1.0], 2.0, 0.05)
+
+
+@pytest.mark.xfail(strict=True, reason="nonlinear/simulate: a later complex entry of f leaks math.isfinite's "
+                                       "TypeError without naming f")
+def test_later_complex_vector_field_output_is_named():
+    plant = nl.NonlinearDelaySystem(_changes_after(40, lambda x, u: [u[0], 1j]), 2, [0.1, 0.2])
+    with pytest.raises(TypeError, match=r"`f`"):
+        _simulate(plant, nl.NominalFeedback(LAWS), [1.0, 2.0], 2.0, 0.05)

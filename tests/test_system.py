@@ -39,3 +39,19 @@ def test_scalar_delay_for_a_single_input_and_with_delays():
     sys = linpred.DelaySystem([[1.0]], [[1.0]], 0.4)
     np.testing.assert_array_equal(sys.delays, [0.4])
     np.testing.assert_array_equal(sys.with_delays([0.8]).delays, [0.8])
+
+
+def test_from_statespace_ignores_output_matrices_and_feedthrough():
+    # Predictor feedback is state feedback: C and D (even D != 0) do not enter the plant model.
+    plant = control.ss([[0.0, 1.0], [-2.0, -3.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[2.5]])
+    sys = linpred.DelaySystem.from_statespace(plant, [0.3])
+    np.testing.assert_array_equal(sys.A, plant.A)
+    np.testing.assert_array_equal(sys.B, plant.B)
+
+
+def test_validated_copies_are_float_and_independent_of_the_input_type():
+    sys = linpred.DelaySystem(np.array([[0, 1], [0, 0]], dtype=np.int32), [[0], [1]], np.array(1))
+    same = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [1.0])
+    for a, b in ((sys.A, same.A), (sys.B, same.B), (sys.delays, same.delays)):
+        assert a.dtype == np.float64
+        np.testing.assert_array_equal(a, b)

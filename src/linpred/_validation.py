@@ -115,9 +115,15 @@ def read_only(array):
 def check_delays(delays, m, name="delays"):
     """Return `delays` as a read-only float array of length `m`, each finite and >= 0.
 
-    A boolean is refused (``True`` is not a delay); a scalar is accepted for ``m = 1``.
+    A boolean is refused (``True`` is not a delay); a scalar is accepted for
+    ``m = 1``. With ``m=None`` any number of delays, at least one, is accepted.
     """
     array = np.atleast_1d(_as_array(delays, name, "real numbers (delays in seconds)"))
+    if m is None and array.shape == (0,):
+        raise ValueError(f"`{name}` must hold one delay per input channel; found none. "
+                         "A plant needs at least one input.")
+    if m is None and array.ndim == 1:
+        m = array.shape[0]
     if array.ndim != 1 or array.shape[0] != m:
         raise ValueError(
             f"`{name}` must hold one delay per input channel, {m} in all; found shape {array.shape}. "

@@ -65,8 +65,14 @@ class NonlinearDelaySystem:
         NumPy arrays: write ``f`` with indexing and :mod:`math` or NumPy
         functions, and use ``np.asarray(x)`` before whole-vector arithmetic
         (``2 * x`` repeats a list). Return any sequence of n real numbers
-        (list, tuple or array); do not modify `x` or `u`. The output is
-        checked (shape, finiteness) on first use.
+        (list, tuple or array); do not modify `x` or `u`. What is checked:
+        the first call of a simulation or of :meth:`rhs` in full (a sequence
+        of n finite real numbers); every later call of the integrator for its
+        length (an output that changes length or becomes None raises, naming
+        the time); every sample's state for finiteness (a non-finite state
+        ends the run as "diverged"). Later calls are not checked for type:
+        a complex or None entry makes that finiteness check raise a
+        TypeError that does not name `f`.
     n : int
         Number of states.
     delays : sequence of float, length m
@@ -102,11 +108,7 @@ class NonlinearDelaySystem:
             raise TypeError(f"`f` must be a callable f(t, x, u) -> dx/dt; found {type(f).__name__}.")
         self._f = f
         self._n = positive_integer(n, "n")
-        count = np.size(delays)
-        if count == 0:
-            raise ValueError("`delays` must hold one delay per input channel; found none. "
-                             "A plant needs at least one input.")
-        self._delays = check_delays(delays, count)
+        self._delays = check_delays(delays, None)
         self._order = read_only(np.argsort(self._delays, kind="stable"))
 
     f = property(lambda self: self._f, doc="The vector field ``f(t, x, u)``.")
