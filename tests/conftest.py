@@ -6,8 +6,14 @@ os.environ.setdefault("MPLBACKEND", "Agg")  # headless plots everywhere in the s
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 import linpred
+
+# Property tests (tests/test_properties.py): bounded for CI; HYPOTHESIS_PROFILE=dev for a longer search.
+settings.register_profile("ci", max_examples=20, deadline=None, derandomize=True)
+settings.register_profile("dev", max_examples=300, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 # Delay patterns the issue asks for: unsorted, equal and zero delays, m = 1, 2, 3.
 DELAY_CASES = {
