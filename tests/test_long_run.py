@@ -1,0 +1,107 @@
+"""Long runs: 10^6 samples of a marginally stable predictor loop stay exact, and memory stays flat.
+
+The plant is the harmonic oscillator ``x1' = x2, x2' = -x1 + u(t - 0.5)``
+sampled every ``dt = 0.01`` (the delay is d = 50 samples). The gain places the
+eigenvalues of the sampled delay-free loop ``F + G K`` on the unit circle,
+``exp(+-2i dt)``: with the exact discrete predictor the loop is
+``x_{k+1} = (F + G K) x_k`` after d samples, so the state neither decays nor
+grows and stays O(1) over 10^6 samples (10^4 s, about 3200 turns). Nothing
+hides rounding growth behind a decaying state.
+"""
+
+import tracemalloc
+import warnings
+
+import control
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import linpred
+
+DT, DELAY, STEPS = 0.01, 0.5, 10**6
+A = np.array([[0.0, 1.0], [-1.0, 0.0]])
+B = np.array([[0.0], [1.0]])
+
+
+def _loop():
+    sys = linpred.DelaySystem(A, B, [DELAY])
+    E = expm(np.block([[A, B], [np.zeros((1, 3))]]) * DT)
+    F, G = E[:2, :2], E[:2, 2:]
+    K = -control.place(F, G, np.exp([2j * DT, -2j * DT]))  # python-control: u = -K x
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", linpred.UnstableGainWarning)  # marginal on purpose
+        ctrl = linpred.PredictorFeedback(sys, K, DT)
+    return sys, ctrl, F + G @ K
+
+
+def _relative_prediction_error(run, window):
+    d = int(round(DELAY / DT))
+    x, P = run.x, run.predictions[0]
+    return np.abs(P[:, window] - x[:, window + d]).max() / np.abs(x[:, window + d]).max()
+
+
+def test_a_million_samples_stay_exact():
+    """At the start and at the end of 10^6 samples: P(t_k) = x_{k+d} to 1e-8 relative, state O(1), and
+    the last state equals (F + G K)^(N - d) x_d computed independently by repeated squaring."""
+    sys, ctrl, M = _loop()
+    run = linpred.simulate(sys, ctrl, [1.0, 0.0], STEPS * DT, DT)
+    N, d = run.t.size - 1, int(round(DELAY / DT))
+    assert N == STEPS and run.success
+    start, end = np.arange(0, 2000), np.arange(N - d - 2000, N - d + 1)
+    assert _relative_prediction_error(run, start) < 1e-8
+    assert _relative_prediction_error(run, end) < 1e-8
+    assert 0.3 < np.abs(run.x[:, -2000:]).max() < 3.0  # neither decayed nor grown
+    expected = np.linalg.matrix_power(M, N - d) @ run.x[:, d]
+    np.testing.assert_allclose(run.x[:, -1], expected, rtol=0, atol=1e-8 * np.abs(expected).max())
+
+
+def _traced(sys, ctrl, steps):
+    """``(retained, peak, data)``: bytes one simulate allocated and still holds, its high-water mark, and the
+    bytes of its result arrays (x, u, t, u_past) and of the input record it keeps for the lazy predictions."""
+    tracemalloc.start()
+    run = linpred.simulate(sys, ctrl, [1.0, 0.0], steps * DT, DT)
+    retained, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    data = run.x.nbytes + run.u.nbytes + run.t.nbytes + run.u_past.nbytes
+    record = (run.t.size + run.u_past.shape[1]) * sys.m * 8
+    return retained, peak, data, record
+
+
+# tracemalloc slows the Python time loop about sixfold, so memory is measured on 1e4 and 5e4 samples (the same
+# 1:5 ratio as 2e5 : 1e6): 4e4 extra samples turn any per-sample leak of 0.1 byte or more into > 4 KB.
+SHORT, LONG = 10**4, 5 * 10**4
+
+
+@pytest.fixture(scope="module")
+def memory():
+    sys, ctrl, _ = _loop()
+    return [_traced(sys, ctrl, steps) for steps in (SHORT, LONG)]
+
+
+def test_memory_is_flat_beyond_the_recorded_data(memory):
+    """No per-sample leak: what one simulate keeps grows only by its arrays (x, u, t, u_past) and, for the lazy
+    predictions, the input record it holds (one more copy of u, m floats per sample)."""
+    (short, _, data_short, record_short), (long, _, data_long, record_long) = memory
+    growth = (long - data_long - record_long) - (short - data_short - record_short)
+    assert abs(growth) < 4096, growth
+
+
+@pytest.mark.xfail(strict=True, reason="sampled/simulate keeps np.vstack([past.T, u]) for the lazy predictions "
+                                       "(a second copy of u, 8 m bytes a sample); the result already holds u and "
+                                       "u_past, so the replay can read those")
+def test_memory_is_flat_beyond_the_result_arrays(memory):
+    """What one simulate keeps beyond its result arrays (x, u, t, u_past) does not grow with the run length."""
+    (short, _, data_short, _), (long, _, data_long, _) = memory
+    growth = (long - data_long) - (short - data_short)
+    assert abs(growth) < 4096, growth
+
+
+@pytest.mark.xfail(strict=True, reason="sampled/simulate: post-processing temporaries proportional to the run "
+                                       "(isfinite masks of x and u, the int arange behind t, the input record) "
+                                       "raise the peak by about 17 bytes a sample beyond the result arrays")
+def test_peak_memory_is_flat_beyond_the_result_arrays(memory):
+    """The high-water mark of one simulate beyond its result arrays does not grow with the run length."""
+    (_, short, data_short, _), (_, long, data_long, _) = memory
+    growth = (long - data_long) - (short - data_short)
+    assert abs(growth) < 4096, growth
