@@ -24,8 +24,8 @@ def demo(args):
     print(f"double integrator, delays {plant.delays.tolist()} s, eig(A + B K) = {np.linalg.eigvals(plant.A + plant.B @ K).real.tolist()}")
     print(f"{'t [s]':>7}  " + "  ".join(f"{name + ' |x|':>18}" for name in runs))
     for k in table_samples((0.0, 2.0, 5.0, 10.0, args.T), args.T, args.dt):
-        row = [f"{np.linalg.norm(run.x[:, k]):18.3e}" if k < run.t.size else f"{run.status:>18}" for run in runs.values()]
-        print(f"{k * args.dt:7.2f}  " + "  ".join(row))
+        row = [f"{np.linalg.norm(run.x[:, k]):.3e}" if k < run.t.size else run.status for run in runs.values()]
+        print(f"{k * args.dt:7.2f}  " + "  ".join(f"{cell:>18}" for cell in row))
     return 0
 
 
