@@ -221,7 +221,7 @@ def test_initial_state_rejects_hostile_input(sys, x0, error, match):
         linpred.simulate(sys, linpred.PredictorFeedback(sys, K2, 0.1), x0, 1.0, 0.1)
 
 
-# Found in files other helpers rewrite (sampled/*): expected to pass once they land.
+# Found by the audit in sampled/*: named errors, not numpy's or float()'s.
 
 def test_complex_from_a_history_callable_is_named(sys):
     with pytest.raises((TypeError, ValueError), match=r"`u_history\[0\]`"):
@@ -229,16 +229,12 @@ def test_complex_from_a_history_callable_is_named(sys):
                          u_history=[lambda theta: 1j])
 
 
-@pytest.mark.xfail(strict=True, reason="sampled/history.initial_history: None from a u_history callable becomes "
-                                       "nan and is reported as 'must be finite'")
 def test_none_from_a_history_callable_is_a_type_error(sys):
     with pytest.raises(TypeError, match=r"`u_history\[0\]`.*NoneType"):
         linpred.simulate(sys, linpred.PredictorFeedback(sys, K2, 0.1), [1.0, 0.0], 1.0, 0.1,
                          u_history=[lambda theta: None])
 
 
-@pytest.mark.xfail(strict=True, reason="sampled/history.initial_history: a string from a u_history callable leaks "
-                                       "numpy's 'could not convert string to float'")
 def test_string_from_a_history_callable_is_named(sys):
     with pytest.raises(TypeError, match=r"`u_history\[0\]`"):
         linpred.simulate(sys, linpred.PredictorFeedback(sys, K2, 0.1), [1.0, 0.0], 1.0, 0.1,
@@ -250,16 +246,12 @@ def test_boolean_history_entry_is_refused(sys):
         linpred.simulate(sys, linpred.PredictorFeedback(sys, K2, 0.1), [1.0, 0.0], 1.0, 0.1, u_history=[True])
 
 
-@pytest.mark.xfail(strict=True, reason="sampled/simulate: T / dt beyond memory leaks numpy's 'Maximum allowed "
-                                       "dimension exceeded' or MemoryError instead of naming T and dt")
 @pytest.mark.parametrize("T", [1e300, 1e12])
 def test_huge_horizon_is_refused_clearly(sys, T):
     with pytest.raises(ValueError, match=r"`T`"):
         linpred.simulate(sys, linpred.NominalFeedback(K2), [1.0, 0.0], T, 0.1)
 
 
-@pytest.mark.xfail(strict=True, reason="sampled/controllers: dt=1e-300 leaks a RuntimeWarning from an int cast "
-                                       "(delay / dt = 2e299 samples) instead of a clear error")
 def test_absurd_sample_period_is_refused_clearly(sys):
     with pytest.raises(ValueError, match=r"`dt`"):
         linpred.PredictorFeedback(sys, K2, 1e-300)

@@ -5,6 +5,8 @@ from scipy.linalg import expm
 
 #: Relative distance to an integer below which a ratio counts as that integer.
 SNAP = 1e-9
+#: Most samples a delay or a run may span (beyond it the buffers would not fit in memory).
+MAX_SAMPLES = 10 ** 8
 
 
 def snap(ratio):
@@ -21,6 +23,10 @@ def delay_in_samples(delays, dt):
     as exactly that many, so that ``0.3 / 1e-3`` counts as 300 samples.
     """
     tau = snap(np.asarray(delays, dtype=float) / dt)
+    if np.any(tau > MAX_SAMPLES):
+        i = int(np.argmax(tau))
+        raise ValueError(f"delay {i} ({float(np.asarray(delays)[i]):g}) spans {tau[i]:.3g} samples of dt={dt:g}, more "
+                         f"than {MAX_SAMPLES:.0e}: the input history would not fit in memory. Use a larger `dt`.")
     whole = np.floor(tau).astype(int)
     return tau, whole, tau - whole
 
@@ -32,7 +38,12 @@ def history_lags(delays, dt):
 
 def sample_count(T, dt):
     """Number of steps ``N`` of a run over ``[0, T]``: the last sample is at or before `T`."""
-    return int(np.floor(snap(T / dt)))
+    steps = snap(T / dt)
+    if steps > MAX_SAMPLES:
+        raise ValueError(f"`T` = {T:g} at `dt` = {dt:g} is {steps:.3g} samples, more than {MAX_SAMPLES:.0e}: the run "
+                         "would not fit in memory. Shorten `T` or use a larger `dt` (or simulate in pieces, passing "
+                         "the last inputs on as `u_history`).")
+    return int(np.floor(steps))
 
 
 def flow(M, B, tau):

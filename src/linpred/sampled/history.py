@@ -273,10 +273,11 @@ def _history_array(u_history, m, past):
 def _sample(entry, theta, i):
     value = entry(theta)
     array = np.asarray(value)
-    if array.size != 1 or array.dtype.kind not in "biuf" or array.dtype == bool:
-        what = f"shape {array.shape}" if array.size != 1 else f"{type(value).__name__} {value!r}"
-        raise ValueError(f"`u_history[{i}]` must return one real number U_{i}(theta); at theta={theta:g} "
-                         f"it returned {what}.")
+    expected = f"`u_history[{i}]` must return one real number U_{i}(theta); at theta={theta:g} it returned"
+    if array.dtype.kind not in "biufc" or array.dtype == bool:
+        raise TypeError(f"{expected} {type(value).__name__} {value!r:.40}.")
+    if array.size != 1 or array.dtype.kind == "c":
+        raise ValueError(f"{expected} " + (f"shape {array.shape}." if array.size != 1 else f"the complex {value!r}."))
     return float(array.item())
 
 
