@@ -50,9 +50,9 @@ def test_gain_functions_reject(sys):
         linpred.place_gain(sys, [-1, -2, -3])
     with pytest.raises(ValueError, match=r"`poles` must come in complex-conjugate pairs"):
         linpred.place_gain(sys, [-1 + 1j, -2])
-    with pytest.raises(TypeError, match=r"place_gain\(\) takes place_gain\(A, B, poles\) or place_gain\(sys, poles\); "
-                                        r"found 1 positional"):
-        linpred.place_gain(sys)
+    with pytest.raises(TypeError, match=r"`plant` must be a linpred.DelaySystem, a control.StateSpace or a pair "
+                                        r"\(A, B\); found a list of length 3"):
+        linpred.place_gain([sys.A, sys.B, sys.B], [-1, -2])
     with pytest.raises(ValueError, match=r"`Q` must have shape \(2, 2\); found \(1, 1\)\. Q weighs the states"):
         linpred.lqr_gain(sys, [[1.0]], [[1.0]])
     with pytest.raises(ValueError, match=r"`R` must be positive definite; found smallest eigenvalue 0"):
@@ -66,10 +66,10 @@ def test_unstabilizable_pair_lists_the_modes():
     B = [[1.0], [0.0]]
     with pytest.raises(linpred.NotStabilizableError, match=r"not stabilizable; no gain moves the eigenvalues "
                                                            r"\[2\.\+0\.j\]") as info:
-        linpred.lqr_gain(A, B, np.eye(2), [[1.0]])
+        linpred.lqr_gain((A, B), np.eye(2), [[1.0]])
     np.testing.assert_allclose(info.value.eigenvalues, [2.0])
     with pytest.raises(linpred.NotStabilizableError, match=r"eigenvalues \[2\.\+0\.j\] of A are uncontrollable"):
-        linpred.place_gain(A, B, [-1.0, -2.0])
+        linpred.place_gain((A, B), [-1.0, -2.0])
 
 
 def test_controllers_reject(sys):

@@ -19,7 +19,7 @@ def abscissa(M):
 def test_lmi_gain_achieves_the_decay(n, m, decay, rng):
     A = rng.standard_normal((n, n))
     B = rng.standard_normal((n, m))
-    K = linpred.lmi_gain(A, B, decay=decay)
+    K = linpred.lmi_gain((A, B), decay=decay)
     assert K.shape == (m, n)
     assert abscissa(A + B @ K) <= -decay
     assert abscissa(A + B @ K) < 0
@@ -28,7 +28,7 @@ def test_lmi_gain_achieves_the_decay(n, m, decay, rng):
 def test_scalar_lmi_gain_is_the_smallest_gain():
     """x' = a x + b u: the LMI's minimum-norm gain is exactly -(a + decay) / b (up to its safety margin)."""
     a, b, decay = 0.7, 2.0, 1.5
-    K = linpred.lmi_gain([[a]], [[b]], decay=decay)
+    K = linpred.lmi_gain(([[a]], [[b]]), decay=decay)
     assert K[0, 0] == pytest.approx(-(a + decay) / b, rel=1e-5)
     assert a + b * K[0, 0] <= -decay
 
@@ -36,19 +36,19 @@ def test_scalar_lmi_gain_is_the_smallest_gain():
 def test_lmi_gain_respects_the_norm_bound(rng):
     A = rng.standard_normal((4, 4))
     B = rng.standard_normal((4, 2))
-    free = linpred.lmi_gain(A, B, decay=1.0)
+    free = linpred.lmi_gain((A, B), decay=1.0)
     bound = 1.05 * np.linalg.norm(free, 2)
-    K = linpred.lmi_gain(A, B, decay=1.0, max_gain=bound)
+    K = linpred.lmi_gain((A, B), decay=1.0, max_gain=bound)
     assert np.linalg.norm(K, 2) <= bound and abscissa(A + B @ K) <= -1.0
-    with pytest.raises(linpred.DesignInfeasibleError, match=r"above max_gain=0.1\. Use a smaller `decay` or a "
-                                                            r"larger `max_gain`"):
-        linpred.lmi_gain(A, B, decay=1.0, max_gain=0.1)
+    with pytest.raises(linpred.DesignInfeasibleError, match=r"above max_gain=0.1; the LMI is sufficient, not "
+                                                            r"necessary.*Use a smaller `decay` or a larger `max_gain`"):
+        linpred.lmi_gain((A, B), decay=1.0, max_gain=0.1)
 
 
 def test_lmi_gain_accepts_systems(rng):
     sys, _ = random_plant(rng, 3, [0.2, 0.4])
     K = linpred.lmi_gain(sys, decay=1.0)
-    np.testing.assert_allclose(linpred.lmi_gain(sys.A, sys.B, decay=1.0), K, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(linpred.lmi_gain((sys.A, sys.B), decay=1.0), K, rtol=1e-8, atol=1e-10)
     plant = control.ss(sys.A, sys.B, np.eye(3), 0)
     np.testing.assert_allclose(linpred.lmi_gain(plant, decay=1.0), K, rtol=1e-8, atol=1e-10)
 
@@ -57,20 +57,20 @@ def test_unmovable_modes_make_the_lmi_infeasible():
     A = np.diag([1.0, -0.5])
     B = np.array([[1.0], [0.0]])
     with pytest.raises(linpred.DesignInfeasibleError, match=r"cannot be moved by any input.*Use decay < 0\.5"):
-        linpred.lmi_gain(A, B, decay=1.0)
-    K = linpred.lmi_gain(A, B, decay=0.3)
+        linpred.lmi_gain((A, B), decay=1.0)
+    K = linpred.lmi_gain((A, B), decay=0.3)
     assert abscissa(A + B @ K) <= -0.3
     with pytest.raises(linpred.DesignInfeasibleError, match=r"real part above -decay = -0"):
-        linpred.lmi_gain(np.diag([1.0, 2.0]), B, decay=0.0)  # not stabilizable
+        linpred.lmi_gain((np.diag([1.0, 2.0]), B), decay=0.0)  # not stabilizable
 
 
 def test_lmi_gain_bad_input():
     with pytest.raises(ValueError, match=r"`decay` must be finite and >= 0; found -1.0"):
-        linpred.lmi_gain([[1.0]], [[1.0]], decay=-1.0)
+        linpred.lmi_gain(([[1.0]], [[1.0]]), decay=-1.0)
     with pytest.raises(ValueError, match=r"`max_gain` must be finite and > 0; found 0.0"):
-        linpred.lmi_gain([[1.0]], [[1.0]], decay=1.0, max_gain=0.0)
+        linpred.lmi_gain(([[1.0]], [[1.0]]), decay=1.0, max_gain=0.0)
     with pytest.raises(ValueError, match=r"`B` must have shape \(1, any\)"):
-        linpred.lmi_gain([[1.0]], [[1.0], [2.0]], decay=1.0)
+        linpred.lmi_gain(([[1.0]], [[1.0], [2.0]]), decay=1.0)
 
 
 # --- the decay certificate -------------------------------------------------------------------------------------

@@ -103,6 +103,8 @@ def check_plant_matrices(A, B):
     B = real_array(B, "B", (A.shape[0], None),
                    fix="B needs one row per state and one column per input; "
                        "for a single input use B.reshape(-1, 1).")
+    if A.shape[0] == 0:
+        raise ValueError("`A` must have at least one state; found shape (0, 0). A plant needs n >= 1 states.")
     if B.shape[1] == 0:
         raise ValueError(f"`B` must have at least one column (one input channel); found shape {B.shape}.")
     return A, B
@@ -123,38 +125,35 @@ def warn_if_not_hurwitz(closed_loop, stacklevel=2):
                       "predictor will not stabilize this loop.", UnstableGainWarning, stacklevel=stacklevel + 1)
 
 
-def plant_matrices(args, rest, func):
-    """Split ``(A, B, *rest)`` or ``(sys, *rest)`` into checked ``A, B`` and the rest.
+def plant_matrices(plant, name="plant"):
+    """Return the checked ``A`` (n, n) and ``B`` (n, m) of a plant given in any of the accepted forms.
 
     Parameters
     ----------
-    args : tuple
-        Positional arguments of the public function.
-    rest : tuple of str
-        Names of the arguments that follow the plant, for the message.
-    func : str
-        Name of the public function, for the message.
+    plant : DelaySystem, control.StateSpace or (A, B)
+        A :class:`~linpred.DelaySystem`, a continuous-time
+        :class:`control.StateSpace`, or a tuple or list of two arrays.
+    name : str, optional
+        Argument name used in the messages.
 
     Returns
     -------
     A, B : numpy.ndarray
-    rest : tuple
     """
     import control
 
     from .system import DelaySystem
 
-    is_system = bool(args) and isinstance(args[0], (DelaySystem, control.StateSpace))
-    values = args[1:] if is_system else args[2:]
-    if len(args) < (1 if is_system else 2) or len(values) != len(rest):
-        names = "".join(", " + name for name in rest)
-        raise TypeError(f"{func}() takes {func}(A, B{names}) or {func}(sys{names}); "
-                        f"found {len(args)} positional argument(s).")
-    if not is_system:
-        A, B = check_plant_matrices(args[0], args[1])
-    else:
-        plant = args[0]
-        if isinstance(plant, control.StateSpace):
-            plant = DelaySystem.from_statespace(plant, np.zeros(plant.ninputs))
-        A, B = plant.A, plant.B
-    return A, B, tuple(values)
+    if isinstance(plant, DelaySystem):
+        return plant.A, plant.B
+    if isinstance(plant, control.StateSpace):
+        if plant.dt not in (0, None):
+            raise ValueError(f"`{name}` must be continuous-time; found a discrete-time StateSpace with "
+                             f"dt={plant.dt}. Pass the continuous model.")
+        return check_plant_matrices(plant.A, plant.B)
+    if isinstance(plant, (tuple, list)) and len(plant) == 2:
+        return check_plant_matrices(*plant)
+    found = f"a {type(plant).__name__} of length {len(plant)}" if isinstance(plant, (tuple, list)) else \
+        type(plant).__name__
+    raise TypeError(f"`{name}` must be a linpred.DelaySystem, a control.StateSpace or a pair (A, B); found "
+                    f"{found}. For matrices, pass them as one argument: f((A, B), ...).")

@@ -11,6 +11,7 @@ __all__ = [
     "DesignInfeasibleError",
     "UnstableGainWarning",
     "IncompleteAnalysisWarning",
+    "DesignAccuracyWarning",
 ]
 
 
@@ -46,4 +47,14 @@ class IncompleteAnalysisWarning(UserWarning):
     Its result still holds within the limits the message states (for
     example, roots to the right of a given real part, or delay scales up to
     a given bound); the message says which limit to raise.
+    """
+
+
+class DesignAccuracyWarning(UserWarning):
+    """A designed gain misses part of what was asked, by the amount the message states.
+
+    For example, poles placed with a relative error above the tolerance
+    (ill-conditioned placement), or an LMI gain whose norm could not be
+    minimized; the gain is still returned, and the message says what it
+    achieves and how to do better.
     """

@@ -2,42 +2,65 @@
 
 python-control's :func:`control.place` and :func:`control.lqr` return a gain
 for ``u = -K x``; the wrappers here flip the sign, so that the delay-free
-closed loop is always ``A + B K``. Every function takes either the matrices
-``(A, B, ...)`` or a system ``(sys, ...)`` (a :class:`~linpred.DelaySystem`
-or a continuous-time :class:`control.StateSpace`).
+closed loop is always ``A + B K``. Every function takes the plant as one
+argument: a :class:`~linpred.DelaySystem`, a continuous-time
+:class:`control.StateSpace`, or a pair ``(A, B)``.
+
+Each result is checked on the numbers: :func:`place_gain` compares the
+achieved ``eig(A + B K)`` with the request, :func:`lqr_gain` checks that the
+gain stabilizes. Rank and definiteness tests are relative to the scale of
+the data (after balancing ``A``), so a plant written in other units gets the
+same answer.
 """
+
+import warnings
 
 import numpy as np
 
-from .._validation import plant_matrices, real_array
-from ..errors import NotStabilizableError
+from .._validation import plant_matrices, positive_scalar, real_array
+from ..errors import DesignAccuracyWarning, NotStabilizableError
 
 __all__ = ["uncontrollable_modes", "is_stabilizable", "place_gain", "lqr_gain"]
 
-#: Default relative tolerance of the PBH rank test.
+#: Default relative tolerance of the PBH rank tests.
 PBH_TOL = 1e-9
+#: Relative error of the achieved poles above which :func:`place_gain` warns (for a simple pole).
+PLACE_RTOL = 1e-6
+#: Weights whose eigenvalues fall below this fraction of the largest are treated as singular.
+WEIGHT_RTOL = 100 * np.finfo(float).eps
 
 
-def _pbh_defect(A, B, eigenvalues):
-    """Smallest singular value of ``[lambda I - A, B]`` for each eigenvalue, relative to ``|[A, B]|``."""
+def balancing(M):
+    """Diagonal ``d`` with ``diag(d)^{-1} M diag(d)`` balanced (LAPACK gebal, scaling only, powers of 2)."""
+    from scipy.linalg import matrix_balance
+
+    _, (d, _) = matrix_balance(M, permute=False, separate=True)
+    return d
+
+
+def _unreachable(A, B, tol):
+    """Eigenvalues ``lambda`` of ``A`` with ``sigma_min([lambda I - A, B]) <= tol ||[A, B]||_2``, A balanced first."""
+    d = balancing(A)
+    A, B = A * d / d[:, None], B / d[:, None]
     n = A.shape[0]
-    scale = max(1.0, np.linalg.norm(np.hstack([A, B]), 2))
-    return np.array([
-        np.linalg.svd(np.hstack([lam * np.eye(n) - A, B]), compute_uv=False)[-1] / scale
-        for lam in eigenvalues
-    ])
+    scale = np.linalg.norm(np.hstack([A, B]), 2)
+    eigenvalues = np.linalg.eigvals(A).astype(complex)
+    defect = np.array([np.linalg.svd(np.hstack([lam * np.eye(n) - A, B]), compute_uv=False)[-1]
+                       for lam in eigenvalues])
+    return eigenvalues[defect <= tol * scale]
 
 
-def uncontrollable_modes(*args, tol=PBH_TOL):
+def uncontrollable_modes(plant, *, tol=PBH_TOL):
     """Eigenvalues of ``A`` that no input can move (PBH test).
 
-    An eigenvalue ``lambda`` of ``A`` is uncontrollable when
-    ``sigma_min([lambda I - A, B]) <= tol * max(1, ||[A, B]||_2)``.
+    After balancing ``A`` (a diagonal similarity, which changes no
+    eigenvalue and no controllability), an eigenvalue ``lambda`` is
+    uncontrollable when ``sigma_min([lambda I - A, B]) <= tol ||[A, B]||_2``.
 
     Parameters
     ----------
-    A, B : array_like
-        Plant matrices, or a single system `sys` in their place.
+    plant : DelaySystem, control.StateSpace or (A, B)
+        The plant.
     tol : float, optional
         Relative tolerance of the rank test (default 1e-9).
 
@@ -49,26 +72,29 @@ def uncontrollable_modes(*args, tol=PBH_TOL):
     Examples
     --------
     >>> import linpred
-    >>> linpred.uncontrollable_modes([[1, 0], [0, -2]], [[1], [0]])
+    >>> linpred.uncontrollable_modes(([[1, 0], [0, -2]], [[1], [0]]))
     array([-2.+0.j])
     """
-    A, B, _ = plant_matrices(args, (), "uncontrollable_modes")
-    eigenvalues = np.linalg.eigvals(A).astype(complex)
-    return eigenvalues[_pbh_defect(A, B, eigenvalues) <= tol]
+    A, B = plant_matrices(plant)
+    return _unreachable(A, B, positive_scalar(tol, "tol", allow_zero=True))
 
 
-def is_stabilizable(*args, tol=PBH_TOL):
+def _unstabilizable_modes(A, B, tol):
+    modes = _unreachable(A, B, tol)
+    return modes[modes.real >= -tol * np.linalg.norm(A, 2)]
+
+
+def is_stabilizable(plant, *, tol=PBH_TOL):
     """Whether some gain ``K`` makes ``A + B K`` Hurwitz.
 
-    PBH test on the eigenvalues of ``A`` with nonnegative real part (real
-    part ``>= -tol * max(1, ||A||_2)``, so that a marginal mode computed as
-    ``-1e-17`` counts as marginal); see :func:`uncontrollable_modes` for the
-    rank tolerance.
+    PBH test (:func:`uncontrollable_modes`) on the eigenvalues of ``A``
+    with real part ``>= -tol ||A||_2``, so that a marginal mode computed as
+    ``-1e-17`` counts as marginal.
 
     Parameters
     ----------
-    A, B : array_like
-        Plant matrices, or a single system `sys` in their place.
+    plant : DelaySystem, control.StateSpace or (A, B)
+        The plant.
     tol : float, optional
         Relative tolerance (default 1e-9).
 
@@ -79,18 +105,13 @@ def is_stabilizable(*args, tol=PBH_TOL):
     Examples
     --------
     >>> import linpred
-    >>> linpred.is_stabilizable([[1, 0], [0, -2]], [[1], [0]])
+    >>> linpred.is_stabilizable(([[1, 0], [0, -2]], [[1], [0]]))
     True
-    >>> linpred.is_stabilizable([[1, 0], [0, 2]], [[1], [0]])
+    >>> linpred.is_stabilizable(([[1, 0], [0, 2]], [[1], [0]]))
     False
     """
-    A, B, _ = plant_matrices(args, (), "is_stabilizable")
-    return _unstabilizable_modes(A, B, tol).size == 0
-
-
-def _unstabilizable_modes(A, B, tol):
-    modes = uncontrollable_modes(A, B, tol=tol)
-    return modes[modes.real >= -tol * max(1.0, np.linalg.norm(A, 2))]
+    A, B = plant_matrices(plant)
+    return _unstabilizable_modes(A, B, positive_scalar(tol, "tol", allow_zero=True)).size == 0
 
 
 def _require_stabilizable(A, B, func):
@@ -104,16 +125,48 @@ def _require_stabilizable(A, B, func):
         )
 
 
-def place_gain(*args):
+def _check_poles(poles, n):
+    array = np.atleast_1d(np.asarray(poles))
+    if array.dtype.kind not in "iufc":
+        raise TypeError(f"`poles` must be real or complex numbers; found {poles!r}.")
+    if array.ndim != 1 or array.size != n:
+        raise ValueError(f"`poles` must hold one eigenvalue per state, {n} in all; found shape {array.shape}.")
+    array = array.astype(complex)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"`poles` must be finite; found {poles}.")
+    scale = np.abs(array).max()
+    if _matching_error(array, array.conj(), scale).max() > 1e-12:
+        raise ValueError(f"`poles` must come in complex-conjugate pairs for a real gain; found {poles}.")
+    return array
+
+
+def _matching_error(achieved, requested, floor):
+    """Relative error of each requested value, matched one to one with `achieved` (assignment on distances)."""
+    from scipy.optimize import linear_sum_assignment
+
+    distance = np.abs(achieved[:, None] - requested[None, :])
+    rows, cols = linear_sum_assignment(distance)
+    error = np.empty(requested.size)
+    error[cols] = distance[rows, cols] / np.maximum(np.abs(requested[cols]), max(floor, np.finfo(float).tiny))
+    return error
+
+
+def place_gain(plant, poles):
     """Gain ``K`` (``u = K x``) that puts the eigenvalues of ``A + B K`` at `poles`.
 
     Calls :func:`control.place` (Tits-Yang) and flips its sign: python-control
-    returns ``K_ct`` for ``u = -K_ct x``, this returns ``K = -K_ct``.
+    returns ``K_ct`` for ``u = -K_ct x``, this returns ``K = -K_ct``. A pole
+    repeated more than ``rank(B)`` times, which Tits-Yang refuses, is placed
+    by Ackermann's formula through one combination of the inputs. The
+    achieved eigenvalues are then matched one to one with the request; a
+    relative error above ``1e-6`` (above ``(1000 eps)^(1/k)`` for a pole of
+    multiplicity ``k``, which no computed eigenvalue can beat) gives a
+    :class:`~linpred.errors.DesignAccuracyWarning` that states the error.
 
     Parameters
     ----------
-    A, B : array_like
-        Plant matrices, or a single system `sys` in their place.
+    plant : DelaySystem, control.StateSpace or (A, B)
+        The plant.
     poles : array_like, shape (n,)
         Desired closed-loop eigenvalues; complex ones in conjugate pairs.
 
@@ -126,54 +179,131 @@ def place_gain(*args):
     NotStabilizableError
         If ``A`` has uncontrollable eigenvalues, which no gain moves.
 
+    Warns
+    -----
+    DesignAccuracyWarning
+        If the achieved eigenvalues miss the request (ill-conditioned placement).
+
     Examples
     --------
     >>> import numpy as np, linpred
-    >>> A, B = [[0, 1], [0, 0]], [[0], [1]]
-    >>> K = linpred.place_gain(A, B, [-1, -2])
-    >>> np.sort(np.linalg.eigvals(np.array(A) + np.array(B) @ K).real).round(8)
+    >>> A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
+    >>> K = linpred.place_gain((A, B), [-1, -2])
+    >>> np.sort(np.linalg.eigvals(A + B @ K).real).round(8)
     array([-2., -1.])
+    >>> linpred.place_gain((A, B), [-1, -1]).round(8)  # a double pole: Ackermann
+    array([[-1., -2.]])
     """
     import control
 
-    A, B, (poles,) = plant_matrices(args, ("poles",), "place_gain")
-    n = A.shape[0]
-    poles = np.atleast_1d(np.asarray(poles))
-    if poles.ndim != 1 or poles.size != n:
-        raise ValueError(f"`poles` must hold one eigenvalue per state, {n} in all; found shape {poles.shape}.")
-    if not np.all(np.isfinite(poles)):
-        raise ValueError(f"`poles` must be finite; found {poles}.")
-    if np.iscomplexobj(poles) and not np.allclose(np.sort_complex(poles), np.sort_complex(poles.conj())):
-        raise ValueError(f"`poles` must come in complex-conjugate pairs for a real gain; found {poles}.")
-    modes = uncontrollable_modes(A, B)
+    A, B = plant_matrices(plant)
+    n, m = B.shape
+    poles = _check_poles(poles, n)
+    modes = _unreachable(A, B, PBH_TOL)
     if modes.size:
         raise NotStabilizableError(
             f"place_gain: the eigenvalues {np.array2string(modes, precision=6)} of A are uncontrollable "
             "and cannot be moved (PBH test). If they are stable, design with lqr_gain or lmi_gain instead.",
             modes,
         )
+    request = poles.real if np.all(poles.imag == 0) else poles
+    scale = max(np.abs(poles).max(), np.linalg.norm(A, 2))
+    multiplicity = (np.abs(poles[:, None] - poles[None, :]) <= 1e-12 * scale).sum(axis=1)
+    rank = np.linalg.matrix_rank(B)
+    if multiplicity.max() <= rank:
+        K = -control.place(A, B, request)
+    else:
+        # One input direction v with (A, B v) controllable carries the whole placement.
+        v = np.linalg.svd(B)[2][0]
+        if _unreachable(A, B @ v[:, None], PBH_TOL).size:
+            raise ValueError(f"place_gain: a pole of `poles` repeats {multiplicity.max()} times, more than rank(B) = "
+                             f"{rank}, and no single input direction reaches every mode. Move the repeated poles "
+                             "apart slightly (for example by 1e-3 relative).")
+        K = -np.outer(v, control.acker(A, B @ v[:, None], request))
+    error = _matching_error(np.linalg.eigvals(A + B @ K), poles, np.finfo(float).eps * scale)
+    allowed = np.maximum(PLACE_RTOL, (1e3 * np.finfo(float).eps) ** (1.0 / multiplicity))
+    if np.any(error > allowed):
+        j = int(np.argmax(error / allowed))
+        warnings.warn(
+            f"place_gain: the achieved eigenvalues of A + B K miss the requested poles by up to {error.max():.3g} "
+            f"relative (pole {poles[j]:.6g}: error {error[j]:.3g}); the placement is ill-conditioned "
+            f"(||K||_2 = {np.linalg.norm(K, 2):.3g}). Spread the poles less, bring them closer to the "
+            "eigenvalues of A, or use lqr_gain / lmi_gain.", DesignAccuracyWarning, stacklevel=2)
+    return K
+
+
+def _check_weights(Q, R, N, n, m):
+    Q = real_array(Q, "Q", (n, n), fix="Q weighs the states: n x n.")
+    R = real_array(R, "R", (m, m), fix="R weighs the inputs: m x m.")
+    N = np.zeros((n, m)) if N is None else real_array(N, "N", (n, m), fix="N weighs x'N u: n x m.")
+    for name, W in (("Q", Q), ("R", R)):
+        asymmetry = np.abs(W - W.T).max()
+        if asymmetry > 1e-10 * np.abs(W).max():
+            raise ValueError(f"`{name}` must be symmetric; found asymmetry {asymmetry:.3g} for entries up to "
+                             f"{np.abs(W).max():.3g}. Pass (W + W.T) / 2 if the asymmetry is rounding.")
+    eig_R = np.linalg.eigvalsh(R)
+    if eig_R.min() <= WEIGHT_RTOL * max(eig_R.max(), 0.0) or eig_R.max() <= 0:
+        raise ValueError(f"`R` must be positive definite; found smallest eigenvalue {eig_R.min():.3g} (largest "
+                         f"{eig_R.max():.3g}). Every input needs a positive weight.")
+    reduced = Q - N @ np.linalg.solve(R, N.T)  # Schur complement of R in [[Q, N], [N', R]]
+    reduced = (reduced + reduced.T) / 2
+    eig = np.linalg.eigvalsh(reduced)
+    if eig.min() < -WEIGHT_RTOL * max(np.abs(np.linalg.eigvalsh(Q)).max(), np.abs(eig).max()):
+        what = "Q - N R^-1 N'" if np.any(N) else "Q"
+        raise ValueError(f"`Q` must make {what} positive semidefinite; found smallest eigenvalue {eig.min():.3g}. "
+                         "The cost x'Qx + 2x'Nu + u'Ru must be nonnegative.")
+    return Q, R, N, reduced
+
+
+def _riccati_gain(A, B, Q, R, N, reduced, func):
+    """The stabilizing LQR gain ``u = K x`` by scipy's Schur method, checked; clear errors otherwise."""
+    from scipy.linalg import solve_continuous_are
+
+    At = A - B @ np.linalg.solve(R, N.T)
+    weight = np.linalg.norm(reduced, 2)
+    C = reduced * ((np.linalg.norm(At, 2) or 1.0) / weight) if weight > 0 else reduced  # detectability ignores Q's scale
+    unseen = _unreachable(At.T, C.T, PBH_TOL)
+    marginal = unseen[np.abs(unseen.real) <= PBH_TOL * max(np.linalg.norm(At, 2), np.abs(unseen).max(initial=0.0))]
+    fix = ("Weigh these modes in Q (for example Q + 1e-6 * ||Q|| * I makes (A, Q) detectable), or design with "
+           "place_gain or lmi_gain.")
+    if marginal.size:
+        raise ValueError(f"{func}: Q does not weigh the modes {np.array2string(marginal, precision=6)} of A on the "
+                         f"imaginary axis ((A, Q) is not detectable there), so the LQR cost leaves them where they are "
+                         f"and no stabilizing Riccati solution exists. {fix}")
     try:
-        return -control.place(A, B, poles)
-    except ValueError as exc:
-        raise ValueError(f"place_gain: python-control could not place {poles}: {exc}. Poles may repeat "
-                         f"at most rank(B) = {np.linalg.matrix_rank(B)} times; move them apart slightly.") from exc
+        with np.errstate(all="ignore"):
+            S = solve_continuous_are(A, B, Q, R, s=N)
+        K = -np.linalg.solve(R, B.T @ S + N.T)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ValueError(f"{func}: the Riccati equation has no stabilizing solution to working precision ({exc}); "
+                         f"modes of A that Q does not weigh: {np.array2string(unseen, precision=6)}. {fix}") from None
+    abscissa = np.linalg.eigvals(A + B @ K).real.max() if np.all(np.isfinite(K)) else np.inf
+    if not abscissa < 0:
+        raise ValueError(f"{func}: the Riccati solution does not stabilize (max Re eig(A + B K) = {abscissa:.3g}); "
+                         f"modes of A that Q does not weigh: {np.array2string(unseen, precision=6)}. {fix}")
+    return K
 
 
-def lqr_gain(*args):
+def lqr_gain(plant, Q, R, *, N=None):
     """Linear-quadratic regulator gain ``K`` (``u = K x``).
 
-    Minimizes ``integral x'Qx + u'Ru dt`` for the delay-free plant through
-    :func:`control.lqr` and flips its sign (python-control returns the gain
-    of ``u = -K_ct x``).
+    Minimizes ``integral x'Qx + 2 x'N u + u'Ru dt`` for the delay-free plant,
+    as :func:`control.lqr` does, and flips its sign (python-control returns
+    the gain of ``u = -K_ct x``). The Riccati equation is solved by scipy's
+    balanced Schur method; the result is checked to stabilize. Definiteness
+    and symmetry are tested relative to the weights' own scale, so
+    ``R = 1e-14 I`` is as valid as ``R = I``.
 
     Parameters
     ----------
-    A, B : array_like
-        Plant matrices, or a single system `sys` in their place.
+    plant : DelaySystem, control.StateSpace or (A, B)
+        The plant.
     Q : array_like, shape (n, n)
         Symmetric positive semidefinite state weight.
     R : array_like, shape (m, m)
         Symmetric positive definite input weight.
+    N : array_like, shape (n, m), optional
+        Cross weight; ``Q - N R^-1 N'`` must be positive semidefinite.
 
     Returns
     -------
@@ -183,28 +313,20 @@ def lqr_gain(*args):
     ------
     NotStabilizableError
         If ``(A, B)`` is not stabilizable.
+    ValueError
+        If ``Q`` leaves a mode on the imaginary axis unweighted (no
+        stabilizing solution exists), or a weight has the wrong shape, is not
+        symmetric or not definite.
 
     Examples
     --------
     >>> import numpy as np, linpred
-    >>> K = linpred.lqr_gain([[0.0]], [[1.0]], [[1.0]], [[1.0]])  # Riccati: S = 1, K = -R^-1 B' S
+    >>> K = linpred.lqr_gain(([[0.0]], [[1.0]]), [[1.0]], [[1.0]])  # Riccati: S = 1, K = -R^-1 B' S
     >>> K.round(8)
     array([[-1.]])
     """
-    import control
-
-    A, B, (Q, R) = plant_matrices(args, ("Q", "R"), "lqr_gain")
+    A, B = plant_matrices(plant)
     n, m = B.shape
-    Q = real_array(Q, "Q", (n, n), fix="Q weighs the states: n x n.")
-    R = real_array(R, "R", (m, m), fix="R weighs the inputs: m x m.")
-    for name, W, lowest in (("Q", Q, 0.0), ("R", R, None)):
-        if not np.allclose(W, W.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(W).max())):
-            raise ValueError(f"`{name}` must be symmetric; found asymmetry {np.abs(W - W.T).max():.3g}.")
-        smallest = np.linalg.eigvalsh(W).min()
-        scale = 1e-12 * max(1.0, np.abs(W).max())
-        if (lowest is None and smallest <= scale) or (lowest is not None and smallest < -scale):
-            kind = "positive definite" if lowest is None else "positive semidefinite"
-            raise ValueError(f"`{name}` must be {kind}; found smallest eigenvalue {smallest:.3g}.")
+    Q, R, N, reduced = _check_weights(Q, R, N, n, m)
     _require_stabilizable(A, B, "lqr_gain")
-    K, _, _ = control.lqr(A, B, Q, R)
-    return -np.asarray(K)
+    return _riccati_gain(A, B, Q, R, N, reduced, "lqr_gain")

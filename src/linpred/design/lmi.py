@@ -19,36 +19,107 @@ minimizes ``g``: the returned gain has the smallest norm bound this
 (sufficient) condition certifies. The condition is conservative: a gain
 with a smaller norm may exist when ``Q`` would need eigenvalues below 1 in
 some directions and large ones in others.
+
+Scaling. Interior-point solvers lose feasible problems that are badly
+scaled (states in mixed units, ``||A||`` of ``1e4``, inputs of ``1e-6``, a
+chain of integrators asked to decay fast). The LMI is therefore written in
+coordinates where a known good closed loop is balanced: a reference gain
+``K_0`` (LQR on ``A + (decay + delta) I``, which exists exactly when the
+decay is achievable) gives the diagonal scaling ``x = D x_hat`` that
+balances ``A + B K_0``; time is measured in units of
+``1 / max(||A_hat||, decay)`` and inputs in units that make
+``||B_hat|| = 1``. The constraint ``Q >= I`` and the norm bound are
+transformed exactly (``Q_hat >= D^{-2}``, up to the homogeneous scale), so
+the minimized bound is still that of ``||K||_2`` in the user's coordinates.
+Every answer is checked on ``eig(A + B K)``. If the solver still fails, the
+reference gain proves the decay achievable, so the function returns a gain
+anyway and says what was not minimized (``DesignAccuracyWarning``)
+instead of calling a feasible problem infeasible.
 """
+
+import warnings
 
 import numpy as np
 
 from .._cvx import solve_lmi, symmetric
 from .._validation import plant_matrices, positive_scalar
-from ..errors import DesignInfeasibleError
-from .gains import uncontrollable_modes
+from ..errors import DesignAccuracyWarning, DesignInfeasibleError
+from .gains import _riccati_gain, _unreachable, balancing
 
 __all__ = ["lmi_gain"]
 
-#: Safety margins on the decay tried in turn (relative to max(1, decay)): the solver satisfies constraints
+#: Safety margins on the decay tried in turn (relative to the time unit): the solver satisfies constraints
 #: only to its tolerance, so the LMI asks for a little more and the result is checked on the eigenvalues.
 MARGINS = (1e-6, 1e-4)
+#: Extra decay of the reference LQR gain, relative to the time unit.
+SHIFT = 1e-2
 
 
-def lmi_gain(*args, decay, max_gain=None):
+def _time_unit(M, decay):
+    """``max(||M||_2, decay)``, or 1 when both vanish (no time scale in the problem)."""
+    return max(np.linalg.norm(M, 2), decay) or 1.0
+
+
+def _abscissa(M):
+    return np.linalg.eigvals(M).real.max()
+
+
+def _reference_gain(A, B, decay):
+    """LQR gain of ``(A + (decay + delta) I, B)`` with unit weights in balanced coordinates: decay > `decay`."""
+    n, m = B.shape
+    d = balancing(A)
+    Ab, Bb = A * d / d[:, None], B / d[:, None]
+    unit = _time_unit(Ab, decay)
+    shifted = Ab + (decay + SHIFT * unit) * np.eye(n)
+    return _riccati_gain(shifted, Bb, np.eye(n), np.eye(m), np.zeros((n, m)), np.eye(n), "lmi_gain") / d
+
+
+def _solve(A, B, decay, d, exact):
+    """The LMI in scaled coordinates; the gain in the user's, with its certified norm bound (None if not exact)."""
+    import cvxpy as cp
+
+    n, m = B.shape
+    As, Bs = A * d / d[:, None], B / d[:, None]  # x = D x_hat
+    unit = _time_unit(As, decay)
+    c = np.linalg.norm(Bs, 2) / unit
+    Ah, Bh = As / unit, Bs / (unit * c)  # K_hat = c K D
+    floor = d ** -2.0 if exact else np.ones(n)  # Q >= I in the user's coordinates is Q_hat >= D^-2
+    floor = floor / floor.max()
+    for margin in MARGINS:
+        Q = cp.Variable((n, n), symmetric=True)
+        Y = cp.Variable((m, n))
+        h = cp.Variable()
+        target = decay / unit + margin
+        constraints = [
+            Q >> np.diag(floor),
+            symmetric(Ah @ Q + Q @ Ah.T + Bh @ Y + Y.T @ Bh.T + 2 * target * Q) << 0,
+            symmetric(cp.bmat([[Q, Y.T], [Y, h * np.eye(m)]])) >> 0,
+        ]
+        try:
+            solve_lmi(cp.Problem(cp.Minimize(h), constraints), "", "")
+        except DesignInfeasibleError:  # the reference gain proves feasibility: a numerical failure
+            continue
+        K = np.linalg.solve(Q.value, Y.value.T).T / c / d  # K_hat Q_hat^{-1}, back to u = K x
+        if np.all(np.isfinite(K)) and _abscissa(A + B @ K) <= -decay and _abscissa(A + B @ K) < 0:
+            bound = np.sqrt(max(h.value, 0.0) * (d ** -2.0).max()) / c if exact else None
+            return K, bound
+    return None, None
+
+
+def lmi_gain(plant, *, decay, max_gain=None):
     """Gain ``K`` (``u = K x``) with ``max Re eig(A + B K) <= -decay``, by an LMI.
 
     Solves ``Q >= I``, ``A Q + Q A^T + B Y + Y^T B^T + 2 decay Q < 0`` and
     ``[[Q, Y^T], [Y, g I]] >= 0`` for the smallest ``g``, and returns
     ``K = Y Q^{-1}``, whose 2-norm is at most ``sqrt(g)`` (module
-    documentation). The eigenvalues of the result are checked, and so is
+    documentation), in scaled coordinates (module documentation). The
+    eigenvalues of the result are checked, and so is
     ``||K||_2 <= max_gain``.
 
     Parameters
     ----------
-    A, B : array_like
-        Plant matrices, or a single system `sys` in their place
-        (a :class:`~linpred.DelaySystem` or a :class:`control.StateSpace`).
+    plant : DelaySystem, control.StateSpace or (A, B)
+        The plant.
     decay : float
         Required decay rate (>= 0): every eigenvalue of ``A + B K`` gets
         real part at most ``-decay`` (strictly below 0 when ``decay = 0``).
@@ -64,59 +135,57 @@ def lmi_gain(*args, decay, max_gain=None):
     ------
     DesignInfeasibleError
         If a mode of ``A`` that no input moves has real part above
-        ``-decay``, if the LMI is infeasible, or if its smallest-norm gain
-        exceeds `max_gain`; the message says what to relax (a smaller
-        `decay`, a larger `max_gain`).
+        ``-decay`` (then no gain exists), or if the smallest-norm gain the
+        LMI certifies exceeds `max_gain` (the LMI is sufficient, not
+        necessary); the message says what to relax.
+
+    Warns
+    -----
+    DesignAccuracyWarning
+        If the solver fails on a problem the reference gain proves
+        feasible: the returned gain has the decay, but its norm was not
+        minimized.
 
     Examples
     --------
     >>> import numpy as np, linpred
-    >>> A, B = [[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]]
-    >>> K = linpred.lmi_gain(A, B, decay=1.0)
-    >>> bool(np.linalg.eigvals(np.array(A) + np.array(B) @ K).real.max() <= -1.0)
+    >>> A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
+    >>> K = linpred.lmi_gain((A, B), decay=1.0)
+    >>> bool(np.linalg.eigvals(A + B @ K).real.max() <= -1.0)
     True
-    >>> linpred.lmi_gain(A, B, decay=1.0, max_gain=0.5)  # doctest: +ELLIPSIS
+    >>> linpred.lmi_gain((A, B), decay=1.0, max_gain=0.5)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     linpred.errors.DesignInfeasibleError: lmi_gain: ... ||K||_2 = 2.61 ... Use a smaller `decay` or a larger `max_gain`.
     """
-    import cvxpy as cp
-
-    A, B, _ = plant_matrices(args, (), "lmi_gain")
+    A, B = plant_matrices(plant)
     decay = positive_scalar(decay, "decay", allow_zero=True)
     if max_gain is not None:
         max_gain = positive_scalar(max_gain, "max_gain")
-    modes = uncontrollable_modes(A, B)
-    stuck = modes[modes.real > -decay - 1e-9 * max(1.0, decay)]
+    modes = _unreachable(A, B, 1e-9)
+    stuck = modes[modes.real > -decay - 1e-9 * max(np.linalg.norm(A, 2), decay)]
     if stuck.size:
         raise DesignInfeasibleError(
             f"lmi_gain: the eigenvalues {np.array2string(stuck, precision=6)} of A cannot be moved by any input "
             f"(PBH test) and have real part above -decay = {-decay:g}. Use decay < {-stuck.real.max():.6g}, or "
             "add an input that reaches these modes.")
-    n, m = B.shape
-    for margin in MARGINS:
-        Q = cp.Variable((n, n), symmetric=True)
-        Y = cp.Variable((m, n))
-        g = cp.Variable()
-        target = decay + margin * max(1.0, decay)
-        constraints = [
-            Q >> np.eye(n),
-            symmetric(A @ Q + Q @ A.T + B @ Y + Y.T @ B.T + 2 * target * Q) << 0,
-            symmetric(cp.bmat([[Q, Y.T], [Y, g * np.eye(m)]])) >> 0,
-        ]
-        solve_lmi(cp.Problem(cp.Minimize(g), constraints), f"a gain with spectral abscissa <= {-decay:g}",
-                  "Use a smaller `decay`.")
-        K = np.linalg.solve(Q.value, Y.value.T).T  # Y Q^{-1}, Q symmetric
-        if np.linalg.eigvals(A + B @ K).real.max() <= -decay:
-            break
-    else:
-        raise DesignInfeasibleError(
-            f"lmi_gain: the solver's answer misses the decay {decay:g} by more than its safety margin; the problem "
-            "is badly scaled or at the edge of feasibility. Use a smaller `decay` or rescale the states.")
+    reference = _reference_gain(A, B, decay)
+    d = balancing(A + B @ reference)
+    K, bound = _solve(A, B, decay, d, exact=True)
+    if K is None:
+        K, _ = _solve(A, B, decay, d, exact=False)
+        what = "in balanced coordinates (not in yours)"
+        if K is None:
+            K, what = reference, "at all: this is the LQR gain of A + (decay + delta) I"
+        warnings.warn(f"lmi_gain: the solver could not minimize the certified norm for decay {decay:g} (a badly "
+                      f"conditioned problem); the gain returned has max Re eig(A + B K) = {_abscissa(A + B @ K):.6g} "
+                      f"but its norm ||K||_2 = {np.linalg.norm(K, 2):.3g} was not minimized {what}.",
+                      DesignAccuracyWarning, stacklevel=2)
     norm = np.linalg.norm(K, 2)
     if max_gain is not None and norm > max_gain:
+        certified = f"certified bound {bound:.3g}" if bound is not None else "norm not minimized by the solver"
         raise DesignInfeasibleError(
             f"lmi_gain: the smallest-norm gain the LMI finds for decay {decay:g} has ||K||_2 = {norm:.3g} "
-            f"(certified bound {np.sqrt(max(g.value, 0.0)):.3g}), above max_gain={max_gain:g}. Use a smaller "
-            "`decay` or a larger `max_gain`.")
+            f"({certified}), above max_gain={max_gain:g}; the LMI is sufficient, not necessary, so a smaller gain "
+            "may exist. Use a smaller `decay` or a larger `max_gain`.")
     return K
