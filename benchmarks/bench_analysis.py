@@ -49,7 +49,7 @@ def rows(quick):
 
     ctrl = linpred.PredictorFeedback(sys, K, DT)
     run = linpred.simulate(sys, ctrl, x0, T, DT)
-    yield Row("verify_decay, 20 s run (20,000 samples)", median_time(lambda: linpred.verify_decay(run, sys, K),
+    yield Row("verify_decay, 20 s run (20,000 samples)", median_time(lambda: linpred.verify_decay(run),
                                                                      repeat=3 if quick else 7),
               median_time(lambda: linpred.simulate(sys, ctrl, x0, T, DT), repeat=3 if quick else 7), "s", "",
               "the simulation itself")

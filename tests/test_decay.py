@@ -27,7 +27,7 @@ def test_gamma_is_exact_for_held_inputs_and_fractional_delays(rng):
                            u_history=[lambda th: np.sin(9 * th), 2.0, -1.0, lambda th: th])
     past = run.u_past.shape[1]
     for norm, power in (("paper", 1), ("quadratic", 2)):
-        gamma = decay_norm(run, sys, norm)
+        gamma = decay_norm(run, sys.delays, norm)
         for k in (0, 1, 7, 23, 50):
             expected = np.linalg.norm(run.x[:, k]) ** power + sum(
                 held_energy(np.r_[run.u_past[i], run.u[i]], past, dt, run.t[k], d) for i, d in enumerate(delays))
@@ -38,7 +38,7 @@ def test_gamma_keeps_relative_accuracy_over_a_long_decay():
     """Window sums, not differences of running sums: Gamma far below its start is still exact."""
     sys = linpred.DelaySystem([[-1.0]], [[1.0]], [0.5])
     run = linpred.simulate(sys, linpred.PredictorFeedback(sys, [[-9.0]], 0.01), [1.0], 10.0, 0.01)
-    gamma = decay_norm(run, sys, "quadratic")
+    gamma = decay_norm(run, sys.delays, "quadratic")
     k = run.t.size - 1
     expected = run.x[0, k] ** 2 + 0.01 * np.sum(run.u[0, k - 50:k] ** 2)
     assert gamma[k] < 1e-30 * gamma[0]
@@ -77,11 +77,11 @@ def test_predictor_decay_rate_is_minus_the_spectral_abscissa(design, rng, method
     for dt in (0.04, 0.02, 0.01):
         run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, dt, method=method), x0, 16.0, dt,
                                u_history=[0.5, -0.3])
-        report = linpred.verify_decay(run, sys, K)
+        report = linpred.verify_decay(run)
         assert report.expected_rate == pytest.approx(1.0, rel=1e-9)
         assert abs(report.rate - 1.0) <= 1.5 * abs(c) * dt, (dt, report.rate, c)
         assert report.holds and "decays at rate" in report.summary
-        quadratic = linpred.verify_decay(run, sys, K, norm="quadratic")
+        quadratic = linpred.verify_decay(run, norm="quadratic")
         assert quadratic.expected_rate == pytest.approx(2.0, rel=1e-9)
         assert abs(quadratic.rate - 2.0) <= 3 * abs(c) * dt
         errors.append(report.rate - 1.0)
@@ -97,14 +97,14 @@ def test_discrete_loop_rate_is_that_of_F_plus_GK(design, rng):
     run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, dt), rng.standard_normal(3), 20.0, dt)
     F, G = flow(sys.A, sys.B, dt)
     sampled = -np.log(np.abs(np.linalg.eigvals(F + G @ K)).max()) / dt
-    assert linpred.verify_decay(run, sys, K).rate == pytest.approx(sampled, rel=1e-4)
+    assert linpred.verify_decay(run).rate == pytest.approx(sampled, rel=1e-4)
 
 
 def test_mu_is_the_smallest_constant_over_the_run(design, rng):
     sys, K = design
     run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01), rng.standard_normal(3), 8.0, 0.01,
                            u_history=[1.0, lambda th: np.cos(4 * th)])
-    report = linpred.verify_decay(run, sys, K)
+    report = linpred.verify_decay(run)
     ratio = report.gamma / (report.gamma[0] * np.exp(-report.rate * report.t))
     assert ratio.max() == pytest.approx(report.mu, rel=1e-12)
     assert report.mu >= 1.0
@@ -113,7 +113,7 @@ def test_mu_is_the_smallest_constant_over_the_run(design, rng):
 def test_history_counts_in_gamma_at_zero():
     sys = linpred.DelaySystem(np.zeros((2, 2)), np.eye(2), [0.3, 0.5])
     run = linpred.simulate(sys, linpred.NominalFeedback(-np.eye(2)), [3.0, 4.0], 2.0, 0.01, u_history=[2.0, -1.0])
-    report = linpred.verify_decay(run, sys, -np.eye(2))
+    report = linpred.verify_decay(run)
     assert report.gamma[0] == pytest.approx(5.0 + 4.0 * 0.3 + 1.0 * 0.5, rel=1e-12)
 
 
@@ -124,7 +124,7 @@ def test_growing_uncompensated_loop_is_reported_as_growing(design, rng):
     abscissa = linpred.uncompensated_roots(sys, K, count=1).abscissa
     assert abscissa > 0
     run = linpred.simulate(sys, linpred.NominalFeedback(K), rng.standard_normal(3), 10.0, 0.001)
-    report = linpred.verify_decay(run, sys, K)
+    report = linpred.verify_decay(run)
     assert not report.holds
     assert report.rate < 0 and report.rate == pytest.approx(-2 * abscissa, rel=0.02)
     assert "grows" in report.summary and "unstable" in report.summary
@@ -134,38 +134,52 @@ def test_stable_uncompensated_loop_decays_at_its_own_rate():
     """x' = x + u(t - 0.5), K = -2: roots -0.326 +- 1.94i; the envelope fit follows the oscillation's peaks."""
     sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
     run = linpred.simulate(sys, linpred.NominalFeedback([[-2.0]]), [1.0], 40.0, 0.001)
-    report = linpred.verify_decay(run, sys, [[-2.0]])
+    report = linpred.verify_decay(run)
     roots = linpred.uncompensated_roots(sys.with_delays([0.5 + 0.0005]), [[-2.0]], count=1)  # hold adds dt / 2
     assert report.rate == pytest.approx(-roots.abscissa, rel=0.02)
     assert not report.holds and "promises 1" in report.summary
 
 
-def test_mismatched_result_and_system_are_named(design):
+def test_bad_arguments_are_named(design):
     sys, K = design
     run = linpred.simulate(sys, linpred.NominalFeedback(K), [1.0, 0.0, 0.0], 1.0, 0.01)
-    other = linpred.DelaySystem(np.eye(2), np.ones((2, 2)), [0.4, 0.8])
-    with pytest.raises(ValueError, match=r"`result` has 3 states \(x of shape \(3, 101\)\) but `sys` has n=2"):
-        linpred.verify_decay(run, other, K[:, :2])
-    with pytest.raises(ValueError, match=r"`result` has 2 inputs .* but `sys` has m=1"):
-        linpred.verify_decay(run, linpred.DelaySystem(sys.A, sys.B[:, :1], [0.4]), K[:1])
-    with pytest.raises(ValueError, match=r"`result` was simulated with delays \[0.4, 0.8\] but `sys` has delays "
-                                         r"\[0.4, 0.9\]"):
-        linpred.verify_decay(run, sys.with_delays([0.4, 0.9]), K)
-    with pytest.raises(ValueError, match=r"`K` must have shape \(2, 3\)"):
-        linpred.verify_decay(run, sys, K.T)
-    with pytest.raises(TypeError, match=r"`result` must be a linpred.SimulationResult"):
-        linpred.verify_decay(run.x, sys, K)
+    with pytest.raises(TypeError, match=r"verify_decay: `run` must be a linpred.SimulationResult"):
+        linpred.verify_decay(run.x)
     with pytest.raises(ValueError, match=r"`norm` must be one of \('paper', 'quadratic'\); found 'l2'"):
-        linpred.verify_decay(run, sys, K, norm="l2")
+        linpred.verify_decay(run, norm="l2")
     with pytest.raises(ValueError, match=r"`tail` must be a fraction of the run in \(0, 1\]; found 2.0"):
-        linpred.verify_decay(run, sys, K, tail=2.0)
+        linpred.verify_decay(run, tail=2.0)
 
 
-def test_zero_data_and_short_runs_are_refused(design):
+def test_nonlinear_runs_are_refused_by_type():
+    from linpred.examples import unicycle
+    import linpred.nonlinear as nl
+
+    case = unicycle()
+    run = nl.simulate(case.plant, nl.PredictorFeedback(case.plant, case.kappas, dt=0.05), case.x0, 1.5, 0.05)
+    with pytest.raises(TypeError, match=r"verify_decay: `run` must be a run of a linear plant \(DelaySystem\) under "
+                                        r"a linear controller with a gain .*found a NonlinearDelaySystem"):
+        linpred.verify_decay(run)
+    with pytest.raises(TypeError, match=r"decay_certificate: `run` must be a run of a linear plant"):
+        linpred.decay_certificate(run)
+
+
+def test_zero_data_is_refused(design):
     sys, K = design
     zero = linpred.simulate(sys, linpred.NominalFeedback(K), np.zeros(3), 1.0, 0.01)
     with pytest.raises(ValueError, match=r"Gamma\(0\) = 0"):
-        linpred.verify_decay(zero, sys, K)
-    short = linpred.simulate(sys, linpred.NominalFeedback(K), np.ones(3), 0.02, 0.01)
-    with pytest.raises(ValueError, match=r"too short to fit a rate"):
-        linpred.verify_decay(short, sys, K, tail=0.5)
+        linpred.verify_decay(zero)
+
+
+@pytest.mark.parametrize("T", [0.02, 0.5, 1.6])
+def test_runs_too_short_to_decide_are_not_called_unstable(design, rng, T):
+    """Longest delay 0.8: before 2 D + a few samples there is no window on which the ideal loop is known."""
+    sys, K = design
+    run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01), rng.standard_normal(3), T, 0.01)
+    report = linpred.verify_decay(run)
+    assert not report.decided and not report.holds and np.isnan(report.rate)
+    assert "too early to decide" in report.summary and "unstable" not in report.summary
+    assert "grows" not in report.summary
+    longer = linpred.verify_decay(linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01),
+                                                   rng.standard_normal(3), 2.0, 0.01))
+    assert longer.decided and longer.holds

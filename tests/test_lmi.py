@@ -133,7 +133,7 @@ def test_certificate_bounds_simulations(n, delays, method, rng):
             history = [(lambda w, p: lambda th: np.sin(w * th + p))(*rng.uniform(0, 6, 2)) for _ in range(sys.m)]
             run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, dt, method=method),
                                    rng.standard_normal(n), 15.0, dt, u_history=history)
-            measured = linpred.verify_decay(run, sys, K, norm="quadratic")
+            measured = linpred.verify_decay(run, norm="quadratic")
             assert np.all(measured.gamma <= cert.bound(run.t, measured.gamma[0]))
             assert cert.rate <= measured.rate
 

@@ -180,7 +180,7 @@ def test_root_markers_are_the_roots(comparison, tmp_path):
 def test_decay_bounds_are_the_reported_constants(plant, tmp_path):
     sys, K = plant
     run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01, method="continuous"), [1.0, 0.0], 8.0, 0.01)
-    report = linpred.verify_decay(run, sys, K, norm="quadratic")
+    report = linpred.verify_decay(run, norm="quadratic")
     certificate = linpred.decay_certificate(sys, K)
     ax = plot.plot_decay(report, certificate)
     render(ax, tmp_path / "decay.png")
@@ -193,12 +193,12 @@ def test_decay_bounds_are_the_reported_constants(plant, tmp_path):
     assert np.all(gamma.get_ydata() <= certified.get_ydata())  # the certificate holds on this run
     assert ax.get_yscale() == "log" and ax.get_xlabel() == "time t [s]" and r"\Gamma_2" in ax.get_ylabel()
 
-    paper = linpred.verify_decay(run, sys, K)
+    paper = linpred.verify_decay(run)
     ax = plot.plot_decay(paper)
     render(ax, tmp_path / "decay_paper.png")
     assert len(ax.get_lines()) == 2 and r"|X(t)| +" in ax.get_title()
     with pytest.raises(ValueError, match=r"`certificate` bounds the quadratic norm .* but `report` measured "
-                                         r"norm='paper' .*verify_decay\(result, sys, K, norm='quadratic'\)"):
+                                         r"norm='paper' .*verify_decay\(run, norm='quadratic'\)"):
         plot.plot_decay(paper, certificate)
     with pytest.raises(TypeError, match=r"`certificate` must be a DecayCertificate; found float"):
         plot.plot_decay(report, 1.0)

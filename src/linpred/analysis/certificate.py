@@ -56,8 +56,9 @@ from scipy.linalg import expm
 from .._cvx import solve_lmi, symmetric
 from .._validation import check_gain, positive_scalar, read_only
 from ..errors import DesignInfeasibleError
+from ..sampled.result import SimulationResult
 from ..system import DelaySystem
-from .decay import NORMS
+from .decay import NORMS, linear_run
 
 __all__ = ["DecayCertificate", "decay_certificate"]
 
@@ -77,7 +78,7 @@ class DecayCertificate:
         The constants of the bound.
     norm : str
         The norm bounded: ``Gamma_2(t) = |X(t)|^2 + sum_i int_{t-D_i}^t U_i^2``
-        (measure it with ``verify_decay(..., norm="quadratic")``).
+        (measure it with ``verify_decay(run, norm="quadratic")``).
     P : numpy.ndarray, shape (n, n)
         Lyapunov matrix of the state.
     weights : numpy.ndarray, shape (m,)
@@ -192,7 +193,21 @@ def _segments(sys, K, forward):
     return segments
 
 
-def decay_certificate(sys, K, *, rate=None):
+def _plant_and_gain(source, K):
+    if isinstance(source, SimulationResult):
+        if K is not None:
+            raise TypeError("decay_certificate: pass `K` only with a DelaySystem; a run carries its own gain "
+                            "(run.controller.gain). Call decay_certificate(run) or decay_certificate(sys, K).")
+        return linear_run(source, "decay_certificate")
+    if not isinstance(source, DelaySystem):
+        raise TypeError(f"decay_certificate: `source` must be a linpred.SimulationResult or a linpred.DelaySystem; "
+                        f"found {type(source).__name__}.")
+    if K is None:
+        raise TypeError("decay_certificate: with a DelaySystem, pass the gain too: decay_certificate(sys, K).")
+    return source, check_gain(K, source.n, source.m)
+
+
+def decay_certificate(source, K=None, *, rate=None):
     """Guaranteed ``(mu, rate)`` with ``Gamma_2(t) <= mu Gamma_2(0) e^{-rate t}`` for the predictor loop.
 
     Solves a Lyapunov-Krasovskii LMI on the target system of the
@@ -203,10 +218,12 @@ def decay_certificate(sys, K, *, rate=None):
 
     Parameters
     ----------
-    sys : DelaySystem
-        The plant.
-    K : array_like, shape (m, n)
-        Nominal gain, ``u = K x``; ``A + B K`` must be Hurwitz.
+    source : SimulationResult or DelaySystem
+        A linear run (its plant and its controller's gain are used) or a
+        plant.
+    K : array_like, shape (m, n), optional
+        Nominal gain, ``u = K x``, with a plant (not with a run);
+        ``A + B K`` must be Hurwitz.
     rate : float, optional
         Decay rate to certify for ``Gamma_2``, below ``2 alpha`` where
         ``alpha = -max Re eig(A + B K)`` (``Gamma_2`` is quadratic, so it
@@ -219,6 +236,9 @@ def decay_certificate(sys, K, *, rate=None):
 
     Raises
     ------
+    TypeError
+        If `source` is neither a linear run nor a DelaySystem, or `K` is
+        missing with a plant or given with a run.
     DesignInfeasibleError
         If ``A + B K`` is not Hurwitz, `rate` is not below ``2 alpha``, or the
         LMI cannot be solved to a verified solution (ask for a smaller rate).
@@ -232,15 +252,15 @@ def decay_certificate(sys, K, *, rate=None):
     >>> cert.rate, bool(cert.mu > 1)
     (1.0, True)
     >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01, method="continuous"), [1, 0], 10.0, 0.01)
-    >>> gamma = linpred.verify_decay(run, sys, K, norm="quadratic").gamma
+    >>> gamma = linpred.verify_decay(run, norm="quadratic").gamma
     >>> bool(np.all(gamma <= cert.bound(run.t, gamma[0])))
+    True
+    >>> linpred.decay_certificate(run).mu == cert.mu     # the same plant and gain, read from the run
     True
     """
     import cvxpy as cp
 
-    if not isinstance(sys, DelaySystem):
-        raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}.")
-    K = check_gain(K, sys.n, sys.m)
+    sys, K = _plant_and_gain(source, K)
     closed = sys.A + sys.B @ K
     alpha = -float(np.linalg.eigvals(closed).real.max())
     if alpha <= 0:

@@ -14,17 +14,31 @@ measures. The quadratic norm is homogeneous (scaling the data by ``s``
 scales it by ``s^2``); it is the norm :func:`~linpred.decay_certificate`
 certifies, so compare a certificate with ``verify_decay(..., norm="quadratic")``.
 
+The verdict accounts for the finite window. After the longest delay
+``D = max D_i`` the predictor loop's state is exactly
+``X(t) = e^{(A + B K)(t - t_0)} X(t_0)`` (continuous-time ideal), and after
+one more delay its input windows hold only such inputs. So the estimator
+(a least-squares fit of ``log Gamma`` on the tail) is applied twice on the
+same window, starting at ``2 D`` or later: to the run, and to that
+reference trajectory started from the run's own state at ``t_0 = D``. Close
+eigenvalues, a slowly rotating pair or a short window bias both fits alike;
+``holds`` compares the two, and the report also gives the asymptotic rate
+``-max Re eig(A + B K)``. A run that ends before the window can hold a few
+samples is reported as undecided rather than as unstable.
+
 Inputs are held between samples, so the integrals are exact sums of held
 values, including the fraction of a sample cut by a delay that is not a
 whole number of samples, and including the input history before ``t = 0``.
 """
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
+from scipy.linalg import expm
 
-from .._validation import check_gain, positive_scalar, read_only
-from ..sampled._sampling import delay_in_samples, history_lags
+from .._validation import positive_scalar, read_only
+from ..sampled._sampling import delay_in_samples
 from ..sampled.result import SimulationResult
 from ..system import DelaySystem
 
@@ -35,6 +49,8 @@ NORMS = {
     "paper": "Gamma(t) = |X(t)| + sum_i int_{t-D_i}^t U_i^2",
     "quadratic": "Gamma_2(t) = |X(t)|^2 + sum_i int_{t-D_i}^t U_i^2",
 }
+#: Fewest samples in the fit window for a verdict.
+MIN_SAMPLES = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,21 +60,30 @@ class DecayReport:
     Attributes
     ----------
     rate : float
-        Decay rate fitted on the tail of the run: least squares on the
-        logarithm of the upper envelope of ``Gamma`` (its running maximum,
-        which follows the peaks when ``Gamma`` oscillates). Negative when
-        ``Gamma`` grows.
+        Decay rate fitted on the window: least squares on the logarithm of
+        the upper envelope of ``Gamma`` (its running maximum, which follows
+        the peaks when ``Gamma`` oscillates). Negative when ``Gamma`` grows;
+        NaN when the run is too short to decide.
     mu : float
         Smallest constant with ``Gamma(t_k) <= mu Gamma(0) e^{-rate t_k}``
-        at every sample of the run.
+        at every sample of the run (NaN when undecided).
     expected_rate : float
-        The rate the delay-free design promises: with
+        The asymptotic rate the delay-free design promises: with
         ``alpha = -max Re eig(A + B K)``, ``alpha`` for the paper's norm
         (``2 alpha`` when ``alpha < 0``, as the input energy then grows
         fastest) and ``2 alpha`` for the quadratic norm.
+    window_rate : float
+        The same estimator on the same window applied to the ideal loop
+        ``X' = (A + B K) X`` started from the run's state at the longest
+        delay: what `rate` should be on this window (module documentation).
     holds : bool
-        Whether ``Gamma`` decays at the expected rate: ``expected_rate > 0``,
-        ``rate > 0`` and ``|rate - expected_rate| <= rtol * expected_rate``.
+        Whether ``Gamma`` decays as promised: decided, ``expected_rate > 0``,
+        ``rate > 0`` and ``|rate - window_rate| <= rtol * window_rate``.
+    decided : bool
+        False when the run ends too early (before twice the longest delay
+        plus a few samples) to tell; then `holds` is False and says nothing.
+    window : tuple of float
+        ``(start, end)`` of the fit.
     norm : str
         ``"paper"`` or ``"quadratic"`` (module documentation).
     rtol : float
@@ -70,8 +95,8 @@ class DecayReport:
     --------
     >>> import linpred
     >>> sys = linpred.DelaySystem([[0.5]], [[1.0]], [0.5])
-    >>> ctrl = linpred.PredictorFeedback(sys, [[-1.5]], dt=0.01)
-    >>> report = linpred.verify_decay(linpred.simulate(sys, ctrl, [1.0], 8.0, 0.01), sys, [[-1.5]])
+    >>> report = linpred.verify_decay(linpred.simulate(sys, linpred.PredictorFeedback(sys, [[-1.5]], dt=0.01),
+    ...                                                [1.0], 8.0, 0.01))
     >>> report.holds, round(report.expected_rate, 6)
     (True, 1.0)
     """
@@ -79,7 +104,10 @@ class DecayReport:
     rate: float
     mu: float
     expected_rate: float
+    window_rate: float
     holds: bool
+    decided: bool
+    window: tuple
     norm: str
     rtol: float
     t: np.ndarray
@@ -89,47 +117,46 @@ class DecayReport:
     def summary(self):
         """One paragraph, in words, of what the run shows."""
         name = NORMS[self.norm]
-        T = self.t[-1]
-        bound = f"Gamma(t) <= {self.mu:.3g} Gamma(0) exp({-self.rate:+.4g} t) for t in [0, {T:g}]"
+        start, end = self.window
+        if not self.decided:
+            return (f"{name}: the run ends at t = {self.t[-1]:g}, too early to decide. After the longest delay the loop "
+                    f"is X' = (A + B K) X and one more delay clears the input windows, so the fit needs samples "
+                    f"from t = {start:g} on (A + B K promises rate {self.expected_rate:.4g}). Simulate longer.")
+        bound = f"Gamma(t) <= {self.mu:.3g} Gamma(0) exp({-self.rate:+.4g} t) for t in [0, {end:g}]"
+        window = (f"on [{start:g}, {end:g}] the ideal loop itself fits {self.window_rate:.4g}"
+                  if abs(self.window_rate - self.expected_rate) > self.rtol * abs(self.expected_rate) else "")
+        promise = f"A + B K promises {self.expected_rate:.4g}" + (f" ({window})" if window else "")
         if self.rate <= 0:
             growth = f"multiplies by e every {1 / -self.rate:.3g} time units" if self.rate < 0 else "does not decay"
-            return (f"{name} grows: fitted rate {self.rate:.4g} (Gamma {growth}) while A + B K promises decay at "
-                    f"rate {self.expected_rate:.4g}; the loop is unstable. {bound}.")
+            return (f"{name} grows: fitted rate {self.rate:.4g} (Gamma {growth}) while {promise}; the loop is "
+                    f"unstable. {bound}.")
         if self.holds:
-            return (f"{name} decays at rate {self.rate:.4g}, as A + B K promises ({self.expected_rate:.4g}, "
-                    f"rtol={self.rtol:g}): {bound}.")
-        return (f"{name} decays at rate {self.rate:.4g}, but A + B K promises {self.expected_rate:.4g} "
-                f"(off by {abs(self.rate / self.expected_rate - 1):.0%} with rtol={self.rtol:g}"
-                f"{'' if self.expected_rate > 0 else '; A + B K is not Hurwitz'}): {bound}.")
+            return f"{name} decays at rate {self.rate:.4g}, as {promise}, rtol={self.rtol:g}: {bound}."
+        if self.expected_rate <= 0:
+            return f"{name} decays at rate {self.rate:.4g}, but A + B K is not Hurwitz ({promise}): {bound}."
+        off = abs(self.rate - self.window_rate) / abs(self.window_rate)
+        return (f"{name} decays at rate {self.rate:.4g}, but {promise} (off by {off:.0%} with rtol={self.rtol:g}): "
+                f"{bound}.")
 
     def __str__(self):
         return self.summary
 
     def __repr__(self):
         return (f"DecayReport(rate={self.rate:.6g}, mu={self.mu:.6g}, expected_rate={self.expected_rate:.6g}, "
-                f"holds={self.holds}, norm={self.norm!r})")
+                f"window_rate={self.window_rate:.6g}, holds={self.holds}, decided={self.decided}, norm={self.norm!r})")
 
 
-def _check_run(result, sys):
-    if not isinstance(result, SimulationResult):
-        raise TypeError(f"`result` must be a linpred.SimulationResult (from linpred.simulate); "
-                        f"found {type(result).__name__}.")
-    if not isinstance(sys, DelaySystem):
-        raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}.")
-    fix = "Pass the plant the run was simulated with."
-    if result.x.shape[0] != sys.n:
-        raise ValueError(f"`result` has {result.x.shape[0]} states (x of shape {result.x.shape}) but `sys` has "
-                         f"n={sys.n}. {fix}")
-    if result.u.shape[0] != sys.m:
-        raise ValueError(f"`result` has {result.u.shape[0]} inputs (u of shape {result.u.shape}) but `sys` has "
-                         f"m={sys.m}. {fix}")
-    if not np.allclose(result.delays, sys.delays, rtol=1e-12, atol=0):
-        raise ValueError(f"`result` was simulated with delays {result.delays.tolist()} but `sys` has delays "
-                         f"{sys.delays.tolist()}. {fix}")
-    needed = int(history_lags(sys.delays, result.dt).max())
-    if result.u_past.ndim != 2 or result.u_past.shape[0] != sys.m or result.u_past.shape[1] < needed:
-        raise ValueError(f"`result.u_past` must hold at least {needed} past samples per channel to cover the longest "
-                         f"delay; found shape {result.u_past.shape}.")
+def linear_run(run, func):
+    """``(system, gain)`` of a linear run, or a TypeError that says what `run` is."""
+    if not isinstance(run, SimulationResult):
+        raise TypeError(f"{func}: `run` must be a linpred.SimulationResult (from linpred.simulate); "
+                        f"found {type(run).__name__}.")
+    if not isinstance(run.system, DelaySystem) or getattr(run.controller, "gain", None) is None:
+        raise TypeError(f"{func}: `run` must be a run of a linear plant (DelaySystem) under a linear controller "
+                        f"with a gain (PredictorFeedback or NominalFeedback); found a {type(run.system).__name__} "
+                        f"under {type(run.controller).__name__}. Exponential decay at the rate of A + B K is a "
+                        "statement about linear loops.")
+    return run.system, np.asarray(run.controller.gain, dtype=float)
 
 
 def input_energy(result, delays):
@@ -157,13 +184,13 @@ def input_energy(result, delays):
     return energy
 
 
-def decay_norm(result, sys, norm):
+def decay_norm(result, delays, norm):
     """``Gamma`` (``norm="paper"``) or ``Gamma_2`` (``"quadratic"``) at every sample of `result`."""
     if norm not in NORMS:
         raise ValueError(f"`norm` must be one of {tuple(NORMS)}; found {norm!r}. {NORMS}")
     state = np.linalg.norm(result.x, axis=0)
     with np.errstate(over="ignore"):
-        return (state if norm == "paper" else state ** 2) + input_energy(result, sys.delays)
+        return (state if norm == "paper" else state ** 2) + input_energy(result, delays)
 
 
 def _fitted_rate(t, gamma):
@@ -182,30 +209,49 @@ def _fitted_rate(t, gamma):
     return -float(np.polyfit(t, np.log(envelope), 1)[0])
 
 
-def verify_decay(result, sys, K, *, norm="paper", tail=0.5, rtol=0.05):
+def _reference_gamma(sys, K, run, k0, norm):
+    """``Gamma`` of the ideal loop ``X' = (A + B K) X`` from ``X(t_{k0})``, inputs ``U_i = k_i^T X(t + D_i)``.
+
+    Exact at the samples whose input windows start at or after ``t_{k0}``
+    (the zero "history" before it is never read there).
+    """
+    closed = sys.A + sys.B @ K
+    steps, power = run.t.size - k0, expm(closed * run.dt)
+    x = run.x[:, k0:k0 + 1]
+    with np.errstate(over="ignore", invalid="ignore"):
+        while x.shape[1] < steps:  # doubling: [x_0..x_{j-1}] then step^j times it
+            x = np.hstack([x, power @ x])
+            power = power @ power
+    x = x[:, :steps]
+    ahead = np.stack([K[i] @ expm(closed * d) for i, d in enumerate(sys.delays)])  # k_i^T e^{A_cl D_i}
+    lags = int(delay_in_samples(sys.delays, run.dt)[0].max()) + 1
+    reference = SimpleNamespace(t=run.t[k0:], x=x, u=ahead @ x, u_past=np.zeros((sys.m, lags)), dt=run.dt,
+                                delays=sys.delays, system=sys)
+    return decay_norm(reference, sys.delays, norm)
+
+
+def verify_decay(run, *, norm="paper", tail=0.5, rtol=0.05):
     """Measure the exponential decay of a simulated loop and compare it with the design.
 
     Computes ``Gamma`` at every sample (module documentation; the input
     history before ``t = 0`` counts), fits its decay rate on the tail of the
-    run, finds the smallest ``mu`` with ``Gamma(t) <= mu Gamma(0) e^{-rate t}``
-    over the whole run, and compares the rate with the one ``A + B K``
-    promises. For the predictor loop the state obeys ``X' = (A + B K) X``
-    after the longest delay, so the two agree up to the sampling error
-    ``O(dt)``; for a loop that grows, the report says so.
+    run (from twice the longest delay on at the earliest), finds the
+    smallest ``mu`` with ``Gamma(t) <= mu Gamma(0) e^{-rate t}`` over the
+    whole run, and compares the rate with what the ideal loop
+    ``X' = (A + B K) X`` gives on the same window (module documentation).
+    The plant and the gain are read from the run.
 
     Parameters
     ----------
-    result : SimulationResult
-        A run of :func:`linpred.simulate` on `sys`.
-    sys : DelaySystem
-        The simulated plant (its delays set the integration windows).
-    K : array_like, shape (m, n)
-        The nominal gain, ``u = K x``, that sets the expected rate.
+    run : SimulationResult
+        A run of :func:`linpred.simulate` of a :class:`~linpred.DelaySystem`
+        under a :class:`~linpred.PredictorFeedback` or
+        :class:`~linpred.NominalFeedback`.
     norm : {"paper", "quadratic"}, optional
         ``|X|`` (default, the paper's Theorem) or ``|X|^2`` as the state term.
     tail : float, optional
         Fraction of the run, at its end, on which the rate is fitted
-        (default 0.5). Make it start after the longest delay.
+        (default 0.5); the window never starts before twice the longest delay.
     rtol : float, optional
         Relative tolerance on the rate for `holds` (default 0.05).
 
@@ -215,10 +261,10 @@ def verify_decay(result, sys, K, *, norm="paper", tail=0.5, rtol=0.05):
 
     Raises
     ------
+    TypeError
+        If `run` is not a linear run with a gain (a nonlinear run, say).
     ValueError
-        If `result` does not match `sys` (states, inputs, delays, history),
-        `K` has the wrong shape, the run starts from zero data, or the tail
-        holds fewer than 3 samples with ``Gamma > 0``.
+        If `norm` or `tail` is invalid, or the run starts from zero data.
 
     Examples
     --------
@@ -226,7 +272,7 @@ def verify_decay(result, sys, K, *, norm="paper", tail=0.5, rtol=0.05):
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
     >>> K = [[-2.0]]                      # A + B K = -1
     >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, dt=0.01), [1.0], T=10.0, dt=0.01)
-    >>> report = linpred.verify_decay(run, sys, K)
+    >>> report = linpred.verify_decay(run)
     >>> report.holds, round(report.rate, 2), report.expected_rate
     (True, 1.01, 1.0)
 
@@ -234,32 +280,39 @@ def verify_decay(result, sys, K, *, norm="paper", tail=0.5, rtol=0.05):
 
     >>> slow = sys.with_delays([1.0])
     >>> nominal = linpred.simulate(slow, linpred.NominalFeedback(K), [1.0], T=10.0, dt=0.01)
-    >>> print(linpred.verify_decay(nominal, slow, K).summary[:60])
+    >>> print(linpred.verify_decay(nominal).summary[:60])
     Gamma(t) = |X(t)| + sum_i int_{t-D_i}^t U_i^2 grows: fitted
     """
-    _check_run(result, sys)
-    K = check_gain(K, sys.n, sys.m)
+    sys, K = linear_run(run, "verify_decay")
     tail = positive_scalar(tail, "tail")
     rtol = positive_scalar(rtol, "rtol")
     if tail > 1:
         raise ValueError(f"`tail` must be a fraction of the run in (0, 1]; found {tail}.")
-    gamma = decay_norm(result, sys, norm)
-    t = result.t
+    gamma = decay_norm(run, sys.delays, norm)
+    t = run.t
     finite = np.isfinite(gamma)
     if not finite.all():  # the input energy overflowed at the end of a diverging run
         last = int(np.argmin(finite))
         t, gamma = t[:last], gamma[:last]
     if gamma.size == 0 or gamma[0] <= 0:
-        raise ValueError("`result` starts from zero state and zero input history (Gamma(0) = 0): there is no decay "
+        raise ValueError("`run` starts from zero state and zero input history (Gamma(0) = 0): there is no decay "
                          "to measure. Simulate from a nonzero x0 or u_history.")
-    on_tail = (t >= t[-1] * (1 - tail)) & (gamma > 0)
-    if on_tail.sum() < 3:
-        raise ValueError(f"the tail of the run (last {tail:.0%}, {int(on_tail.sum())} samples with Gamma > 0) is too "
-                         "short to fit a rate; simulate longer or pass a larger `tail`.")
+    alpha = -float(np.linalg.eigvals(sys.A + sys.B @ K).real.max())
+    expected = 2 * alpha if norm == "quadratic" or alpha < 0 else alpha
+    k0 = int(np.searchsorted(run.t, sys.delays.max() - 1e-9 * run.dt))  # first sample at or after the longest delay
+    longest = sys.delays.max()
+    start = max(t[-1] * (1 - tail), 2 * longest + (run.dt if longest > 0 else 0.0))
+    on_tail = (t >= start - 1e-9 * run.dt) & (gamma > 0)
+    if on_tail.sum() < MIN_SAMPLES or k0 >= t.size:
+        nan = float("nan")
+        return DecayReport(nan, nan, expected, nan, False, False, (float(start), float(t[-1])), norm, rtol,
+                           read_only(t.copy()), read_only(gamma))
     rate = _fitted_rate(t[on_tail], gamma[on_tail])
     positive = gamma > 0
     mu = float(np.exp(np.max(np.log(gamma[positive]) + rate * t[positive]) - np.log(gamma[0])))
-    alpha = -float(np.linalg.eigvals(sys.A + sys.B @ K).real.max())
-    expected = 2 * alpha if norm == "quadratic" or alpha < 0 else alpha
-    holds = bool(expected > 0 and rate > 0 and abs(rate - expected) <= rtol * expected)
-    return DecayReport(rate, mu, expected, holds, norm, rtol, read_only(t.copy()), read_only(gamma))
+    reference = _reference_gamma(sys, K, run, k0, norm)[:t.size - k0][on_tail[k0:]]
+    usable = np.all(np.isfinite(reference) & (reference > 0))
+    window_rate = _fitted_rate(t[on_tail], reference) if usable else expected
+    holds = bool(expected > 0 and rate > 0 and window_rate > 0 and abs(rate - window_rate) <= rtol * window_rate)
+    return DecayReport(rate, mu, expected, window_rate, holds, True, (float(start), float(t[-1])), norm, rtol,
+                       read_only(t.copy()), read_only(gamma))

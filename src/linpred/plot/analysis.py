@@ -120,12 +120,12 @@ def plot_decay(report, certificate=None, ax=None, *, title=None):
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
     >>> K = [[-2.0]]
     >>> run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, dt=0.01), [1.0], T=5.0, dt=0.01)
-    >>> report = linpred.verify_decay(run, sys, K, norm="quadratic")
+    >>> report = linpred.verify_decay(run, norm="quadratic")
     >>> ax = plot_decay(report, linpred.decay_certificate(sys, K))
     >>> gamma, measured, certified = ax.get_lines()
     >>> bool(np.allclose(measured.get_ydata(), report.mu * report.gamma[0] * np.exp(-report.rate * report.t)))
     True
-    >>> plot_decay(linpred.verify_decay(run, sys, K), linpred.decay_certificate(sys, K))  # doctest: +ELLIPSIS
+    >>> plot_decay(linpred.verify_decay(run), linpred.decay_certificate(sys, K))  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     ValueError: `certificate` bounds the quadratic norm ... but `report` measured norm='paper' ...
@@ -136,7 +136,7 @@ def plot_decay(report, certificate=None, ax=None, *, title=None):
         if report.norm != "quadratic":
             raise ValueError(f"`certificate` bounds the quadratic norm {NORMS['quadratic']} but `report` measured "
                              f"norm={report.norm!r} ({NORMS[report.norm]}); compare like with like: "
-                             "verify_decay(result, sys, K, norm='quadratic').")
+                             "verify_decay(run, norm='quadratic').")
     name = r"\Gamma_2" if report.norm == "quadratic" else r"\Gamma"
     t, gamma = report.t, report.gamma
     ax = new_axes(ax)
