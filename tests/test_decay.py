@@ -183,3 +183,26 @@ def test_runs_too_short_to_decide_are_not_called_unstable(design, rng, T):
     longer = linpred.verify_decay(linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01),
                                                    rng.standard_normal(3), 2.0, 0.01))
     assert longer.decided and longer.holds
+
+
+def test_close_eigenvalues_are_a_window_effect_not_a_failure():
+    """A + B K = diag(-1, -1.3), the slow mode barely excited: on [1.2, 12] Gamma_2 still follows the fast mode, so
+    the fit misses 2 alpha = 2 by over 20%; the ideal loop fitted on the same window misses it alike, so it holds."""
+    sys = linpred.DelaySystem(np.zeros((2, 2)), np.eye(2), [0.3, 0.6])
+    K = np.diag([-1.0, -1.3])
+    run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.005, method="continuous"), [0.01, 1.0], 12.0,
+                           0.005)
+    report = linpred.verify_decay(run, norm="quadratic", tail=0.9)
+    assert abs(report.rate - report.expected_rate) > 0.2 * report.expected_rate  # the window effect is real
+    assert report.decided and report.holds
+    assert abs(report.rate - report.window_rate) <= 0.05 * report.window_rate
+    assert "the ideal loop itself fits" in report.summary
+
+
+def test_marginal_closed_loop_summary_does_not_divide_by_zero():
+    sys = linpred.DelaySystem([[0.0, 1.0], [-1.0, 0.0]], [[0.0], [1.0]], [0.2])
+    with pytest.warns(linpred.UnstableGainWarning):
+        run = linpred.simulate(sys, linpred.PredictorFeedback(sys, [[0.0, 0.0]], 0.01), [1.0, 0.0], 5.0, 0.01)
+    report = linpred.verify_decay(run)
+    assert report.expected_rate == pytest.approx(0.0, abs=1e-12) and not report.holds
+    assert "A + B K" in report.summary

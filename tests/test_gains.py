@@ -57,3 +57,57 @@ def test_pbh_tolerance_is_relative():
     assert linpred.is_stabilizable((A, [[1.0], [1e-6]]))
     assert not linpred.is_stabilizable((A, [[1.0], [1e-12]]))
     assert linpred.is_stabilizable((A, [[1.0], [1e-12]]), tol=1e-13)
+
+
+def test_repeated_poles_beyond_rank_b_are_placed():
+    """Double integrator, double pole at -1: the closed form K = [-1, -2] ((s + 1)^2 = s^2 + 2 s + 1)."""
+    K = linpred.place_gain(([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]]), [-1.0, -1.0])
+    np.testing.assert_allclose(K, [[-1.0, -2.0]], rtol=1e-12)
+    A, B = np.zeros((2, 2)), np.array([[1.0, 1.0], [0.0, 1.0]])  # rank 2: Tits-Yang handles a double pole
+    np.testing.assert_allclose(np.linalg.eigvals(A + B @ linpred.place_gain((A, B), [-2.0, -2.0])), [-2.0, -2.0],
+                               atol=1e-7)
+
+
+def test_ill_conditioned_placement_warns_with_the_achieved_error():
+    n = 12  # chain of integrators, poles -1 .. -12: coefficients up to 12! and a badly conditioned eigenproblem
+    A, B = np.diag(np.ones(n - 1), 1), np.eye(n)[:, -1:]
+    poles = -np.arange(1.0, n + 1)
+    with pytest.warns(linpred.errors.DesignAccuracyWarning, match=r"miss the requested poles by up to .* relative"):
+        K = linpred.place_gain((A, B), poles)
+    achieved = np.sort(np.linalg.eigvals(A + B @ K).real)
+    assert np.abs(achieved - np.sort(poles)).max() / 12 > linpred.design.gains.PLACE_RTOL  # the warning is true
+
+
+def test_lqr_weights_are_tested_relative_to_their_scale():
+    """x' = x + u, R = r: S = r (1 + sqrt(1 + 1/r)), K = -S / r, for r from 1e-14 to 1e14."""
+    for r in (1e-14, 1.0, 1e14):
+        K = linpred.lqr_gain(([[1.0]], [[1.0]]), [[1.0]], [[r]])
+        assert K[0, 0] == pytest.approx(-(1 + np.sqrt(1 + 1 / r)), rel=1e-8)
+
+
+def test_lqr_cross_weight_matches_python_control(rng):
+    A, B = rng.standard_normal((3, 3)), rng.standard_normal((3, 2))
+    Q, R, N = np.eye(3) * 2, np.eye(2), 0.3 * rng.standard_normal((3, 2))
+    K_ct, _, _ = control.lqr(A, B, Q, R, N)
+    np.testing.assert_allclose(linpred.lqr_gain((A, B), Q, R, N=N), -K_ct, rtol=1e-8, atol=1e-10)
+    with pytest.raises(ValueError, match=r"`Q` must make Q - N R\^-1 N' positive semidefinite"):
+        linpred.lqr_gain((A, B), Q, R, N=10 * np.ones((3, 2)))
+
+
+@pytest.mark.parametrize("A, modes", [([[0.0]], r"\[0\.\+0\.j\]"), ([[0.0, 1.0], [-1.0, 0.0]], r"0\.\+1\.j")])
+def test_lqr_refuses_undetectable_marginal_modes(A, modes):
+    n = len(A)
+    with pytest.raises(ValueError, match=rf"lqr_gain: Q does not weigh the modes .*{modes}.* on the imaginary axis"):
+        linpred.lqr_gain((A, np.eye(n)[:, -1:]), np.zeros((n, n)), [[1.0]])
+    K = linpred.lqr_gain((A, np.eye(n)[:, -1:]), np.eye(n), [[1.0]])  # weighted: stabilizes
+    assert np.linalg.eigvals(np.array(A) + np.eye(n)[:, -1:] @ K).real.max() < 0
+
+
+def test_plant_forms_are_checked():
+    with pytest.raises(TypeError, match=r"`plant` must be a linpred.DelaySystem, a control.StateSpace or a pair "
+                                        r"\(A, B\); found str"):
+        linpred.is_stabilizable("plant")
+    with pytest.raises(ValueError, match=r"`plant` must be continuous-time; found a discrete-time StateSpace"):
+        linpred.place_gain(control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.1), [0.1])
+    with pytest.raises(ValueError, match=r"`A` must have at least one state"):
+        linpred.is_stabilizable((np.zeros((0, 0)), np.zeros((0, 1))))

@@ -158,3 +158,36 @@ def test_certificate_refuses_what_cannot_hold():
         linpred.decay_certificate(sys, [[-2.0, 1.0]])
     with pytest.raises(ValueError, match=r"`rate` must be finite and > 0"):
         linpred.decay_certificate(sys, [[-2.0]], rate=-1.0)
+
+
+@pytest.mark.parametrize("case", ["A*1e4", "B*1e-6", "units", "chain12", "chain4-fast", "m>n"])
+def test_lmi_gain_survives_hostile_scaling(case, rng):
+    """Feasible problems the unscaled LMI called infeasible: the decay must be met, whatever the scaling."""
+    A, B, decay = rng.standard_normal((3, 3)), rng.standard_normal((3, 1)), 1.0
+    T = np.diag([1.0, 1e5, 1e-5])
+    A, B, decay = {"A*1e4": (A * 1e4, B, 1e4), "B*1e-6": (A, B * 1e-6, 1.0), "units": (T @ A @ np.linalg.inv(T), T @ B, 1.0),
+                   "chain12": (np.diag(np.ones(11), 1), np.eye(12)[:, -1:], 1.0),
+                   "chain4-fast": (np.diag(np.ones(3), 1), np.eye(4)[:, -1:], 10.0),
+                   "m>n": (np.array([[1.0]]), np.array([[1.0, 2.0, 3.0]]), 1.0)}[case]
+    K = linpred.lmi_gain((A, B), decay=decay)
+    assert abscissa(A + B @ K) <= -decay
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1.0, 1e6])
+def test_scalar_lmi_gain_is_scale_covariant(scale):
+    """x' = a x + b u in any time unit: K = -(a + decay) / b exactly (within the safety margin)."""
+    a, b, decay = 0.7 * scale, 2.0, 1.5 * scale
+    K = linpred.lmi_gain(([[a]], [[b]]), decay=decay)
+    assert K[0, 0] == pytest.approx(-(a + decay) / b, rel=1e-4)
+
+
+def test_certificate_reads_plant_and_gain_from_a_run(rng):
+    sys, K = random_plant(rng, 2, [0.2, 0.4])
+    run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01), rng.standard_normal(2), 1.0, 0.01)
+    assert linpred.decay_certificate(run).mu == pytest.approx(linpred.decay_certificate(sys, K).mu, rel=1e-9)
+    with pytest.raises(TypeError, match=r"pass `K` only with a DelaySystem"):
+        linpred.decay_certificate(run, K)
+    with pytest.raises(TypeError, match=r"with a DelaySystem, pass the gain too"):
+        linpred.decay_certificate(sys)
+    with pytest.raises(TypeError, match=r"`source` must be a linpred.SimulationResult or a linpred.DelaySystem"):
+        linpred.decay_certificate((sys.A, sys.B), K)

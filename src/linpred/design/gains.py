@@ -271,9 +271,10 @@ def _riccati_gain(A, B, Q, R, N, reduced, func):
                          f"imaginary axis ((A, Q) is not detectable there), so the LQR cost leaves them where they are "
                          f"and no stabilizing Riccati solution exists. {fix}")
     try:
+        r = np.linalg.norm(R, 2)  # the gain is invariant under (Q, N, R) / r; scipy is accurate for ||R|| = 1
         with np.errstate(all="ignore"):
-            S = solve_continuous_are(A, B, Q, R, s=N)
-        K = -np.linalg.solve(R, B.T @ S + N.T)
+            S = solve_continuous_are(A, B, Q / r, R / r, s=N / r)
+        K = -np.linalg.solve(R / r, B.T @ S + N.T / r)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ValueError(f"{func}: the Riccati equation has no stabilizing solution to working precision ({exc}); "
                          f"modes of A that Q does not weigh: {np.array2string(unseen, precision=6)}. {fix}") from None
