@@ -16,7 +16,7 @@ from .analysis.margin import abscissa_sweep, delay_margin
 from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
-from .errors import (DesignInfeasibleError, DivergenceWarning, IncompleteAnalysisWarning, NotStabilizableError,
+from .errors import (DesignAccuracyWarning, DesignInfeasibleError, DivergenceWarning, IncompleteAnalysisWarning, NotStabilizableError,
                      SimulationDivergedError, UnstableGainWarning)
 from .sampled.controllers import NominalFeedback, PredictorFeedback
 from .sampled.history import InputHistory
@@ -43,6 +43,7 @@ __all__ = [
     "NotStabilizableError",
     "DesignInfeasibleError",
     "UnstableGainWarning",
+    "DesignAccuracyWarning",
     "characteristic_roots",
     "uncompensated_roots",
     "spectral_abscissa",

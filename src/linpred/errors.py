@@ -13,6 +13,7 @@ __all__ = [
     "IncompleteAnalysisWarning",
     "SimulationDivergedError",
     "DivergenceWarning",
+    "DesignAccuracyWarning",
 ]
 
 
@@ -67,3 +68,13 @@ class SimulationDivergedError(ArithmeticError):
 
 class DivergenceWarning(UserWarning):
     """A simulation left the floating-point range and stopped early (the default of ``simulate``)."""
+
+
+class DesignAccuracyWarning(UserWarning):
+    """A designed gain misses part of what was asked, by the amount the message states.
+
+    For example, poles placed with a relative error above the tolerance
+    (ill-conditioned placement), or an LMI gain whose norm could not be
+    minimized; the gain is still returned, and the message says what it
+    achieves and how to do better.
+    """
