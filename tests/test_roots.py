@@ -134,7 +134,7 @@ def test_uncompensated_roots_are_those_of_the_delayed_loop(rng):
 
 def test_cap_on_the_discretization_warns(monkeypatch):
     monkeypatch.setattr(roots_module, "MAX_ORDER", 40)
-    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"needs N = \d+, above the cap N = 39"):
+    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"needed, N = \d+, is above the cap N = 39"):
         found = linpred.characteristic_roots([[0.5]], [([[-2.0]], 1.0)], count=30)
     assert found.discretization == 39
 
@@ -147,9 +147,13 @@ def test_cap_on_the_discretization_warns(monkeypatch):
     ((np.eye(2), [np.eye(2)]), {}, ValueError, r"`terms\[0\]` must be a pair \(A_k, tau_k\)"),
     ((np.ones((2, 3)), []), {}, ValueError, r"`A0` must have shape"),
     (([[1.0]], [([[np.nan]], 1.0)]), {}, ValueError, r"`terms\[0\]\[0\]` must be finite"),
-    (([[1.0]], [([[1.0]], 1.0)]), {"count": 0}, ValueError, r"`count` must be an integer >= 1.*found 0"),
-    (([[1.0]], [([[1.0]], 1.0)]), {"count": 2.5}, ValueError, r"`count` must be an integer >= 1"),
+    (([[1.0]], [([[1.0]], 1.0)]), {"count": 0}, ValueError, r"`count` must be a positive integer; found 0"),
+    (([[1.0]], [([[1.0]], 1.0)]), {"count": 2.5}, TypeError, r"`count` must be a positive integer; found 2.5"),
+    (([[1.0]], [([[1.0]], 1.0)]), {"count": True}, TypeError, r"`count` must be a positive integer; found True"),
     (([[1.0]], [([[1.0]], 1.0)]), {"N": 1}, ValueError, r"`N` must be None \(automatic\) or an integer >= 2"),
+    (([[1.0]], [([[1.0]], 1.0)]), {"N": 20.0}, TypeError, r"`N` must be None \(automatic\) or an integer >= 2"),
+    ((np.eye(500), [(np.eye(500), 1.0)]), {}, ValueError, r"order n \(N \+ 1\) = 500 x 13 = 6500, above 5000"),
+    ((np.eye(2), [(np.eye(2), 1.0)]), {"N": 3000}, ValueError, r"above 5000.*Pass a smaller `N`"),
     (([[1.0]], 5), {}, TypeError, r"`terms` must be a sequence of pairs"),
 ])
 def test_bad_input_names_the_argument(args, kwargs, error, match):
@@ -166,6 +170,65 @@ def test_uncompensated_roots_checks_the_gain():
 
 
 def test_a_fixed_small_size_returns_only_the_roots_it_resolves():
-    found = linpred.characteristic_roots([[0.5]], [([[-2.0]], 1.0)], count=10, N=3)
+    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"only \d of the 10 roots asked for were found"):
+        found = linpred.characteristic_roots([[0.5]], [([[-2.0]], 1.0)], count=10, N=3)
     assert 0 < found.roots.size < 10 and found.discretization == 3
     np.testing.assert_allclose(found.roots, lambert_roots(0.5, -2.0, 1.0, found.roots.size), atol=1e-10)
+
+
+@pytest.mark.parametrize("a, b, tau, count", [
+    (0.0, -1.0, 1.0, 3),     # used to repeat the first pair (a far start converging to its conjugate)
+    (0.0, -1e-4, 1.0, 4),    # used to skip the third root (spurious far eigenvalues crowded out the starts)
+    (-1.0, -1.0, 1e-6, 6),   # tiny delay: roots near -1.7e7, found in units of the delay
+    (-0.1, -0.05, 50.0, 6),  # long delay
+])
+def test_reported_cases_are_the_rightmost_roots_each_once(a, b, tau, count):
+    found = linpred.characteristic_roots([[a]], [([[b]], tau)], count=count)
+    expected = lambert_roots(a, b, tau, count)
+    np.testing.assert_allclose(found.roots, expected, rtol=1e-10)
+    assert found.complete_right_of < found.roots[-1].real
+
+
+def test_a_zero_delayed_term_is_dropped(rng):
+    """uncompensated_roots with K = 0 is the open loop: the n eigenvalues of A, at once."""
+    sys, K = random_plant(rng, 3, [0.5, 1.0])
+    found = linpred.uncompensated_roots(sys, np.zeros_like(K), count=5)
+    assert found.discretization == 0 and found.complete_right_of == -np.inf
+    np.testing.assert_allclose(np.sort_complex(found.roots), np.sort_complex(np.linalg.eigvals(sys.A)), rtol=1e-12)
+
+
+def test_double_root_is_listed_twice_and_verified():
+    """x' = a x + b x(t - 1) with the real roots merged: b = -e^{a - 1} gives a double root at a - 1."""
+    a = 0.3
+    found = linpred.characteristic_roots([[a]], [([[-np.exp(a - 1)]], 1.0)], count=4)
+    np.testing.assert_allclose(found.roots[:2].real, a - 1, rtol=1e-6)
+    assert abs(found.roots[0] - found.roots[1]) < 1e-6 < abs(found.roots[2] - found.roots[0])
+    s = found.roots[2:]  # Lambert W is on its branch cut here: check the equation itself
+    np.testing.assert_allclose(s - a + np.exp(a - 1) * np.exp(-s), 0, atol=1e-12)
+    assert s[0] == s[1].conjugate() and s[0].imag > 0
+    assert np.isfinite(found.complete_right_of)
+
+
+def test_roots_behave_as_an_array():
+    found = linpred.characteristic_roots([[0.0]], [([[-1.0]], 1.0)], count=4)
+    array = np.asarray(found)
+    assert array.dtype == complex and array.shape == (4,)
+    np.testing.assert_array_equal(array, found.roots)
+    assert found[0] == found.roots[0] and len(found) == 4 and list(found) == list(found.roots)
+    np.testing.assert_array_equal(np.array(found, dtype=complex, copy=True), found.roots)
+    assert np.asarray(found, dtype=np.complex64).dtype == np.complex64
+    assert "4 rightmost characteristic roots" in found.summary and "Verified" in found.summary
+
+
+def test_a_skipped_root_is_reported(monkeypatch):
+    """Make the multiplicity check drop a root: the argument principle notices the gap and warns."""
+    real = roots_module._distinct
+
+    def lossy(eq, values):
+        distinct, confirmed = real(eq, values)
+        return distinct[:1] + distinct[2:], confirmed
+
+    monkeypatch.setattr(roots_module, "_distinct", lossy)
+    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"argument principle counts \d+ roots"):
+        found = linpred.characteristic_roots([[0.0]], [([[-1.0]], 1.0)], count=3)
+    assert np.isnan(found.complete_right_of)

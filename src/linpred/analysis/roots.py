@@ -1,33 +1,33 @@
 """Characteristic roots of linear delay equations ``x' = A0 x + sum_k A_k x(t - tau_k)``.
 
-The roots are the zeros of ``det M(s)`` with the characteristic matrix
+The roots are the zeros of ``det M(s)``, ``M(s) = s I - A0 - sum_k A_k e^{-s tau_k}``,
+computed in units of the longest delay (see :mod:`._characteristic`) in
+three stages:
 
-    M(s) = s I - A0 - sum_k A_k e^{-s tau_k}.
-
-They are computed in two stages (Breda, Maset & Vermiglio 2005; Wu &
-Michiels 2012 for the choice of size):
-
-1. the infinitesimal generator of the delay equation, acting on functions
-   on ``[-tau_max, 0]``, is discretized by Chebyshev collocation on ``N + 1``
-   points; the eigenvalues of the ``n (N + 1)`` square matrix approximate the
+1. Chebyshev collocation of the infinitesimal generator on ``N + 1`` points
+   (Breda, Maset & Vermiglio 2005); its eigenvalues approximate the
    rightmost roots with spectral accuracy;
-2. each approximation is refined by Newton's method on ``det M(s)``
-   (step ``1 / trace(M(s)^{-1} M'(s))``), so that the returned roots are
-   roots of the delay equation itself, not of its discretization.
+2. each approximation in the upper half-plane is refined by Newton's method
+   on ``det M``; a value that converges into the lower half-plane is the
+   conjugate of a root and is folded back, values within ``GROUP`` of each
+   other are one candidate, and the argument principle on a small circle
+   around it gives the number of roots there (its multiplicity, or two
+   close simple roots told apart by smaller circles);
+3. the result is checked: the winding number of ``det M`` along a rectangle
+   whose left edge lies between the ``count``-th root and the next one to
+   its left must equal the number of roots found to the right of that edge.
+   When it does not (or cannot be decided) an
+   :class:`~linpred.IncompleteAnalysisWarning` says so.
 
 Choice of ``N``. Every root with ``Re s >= r`` lies in the disc
 ``|s| <= R(r) = ||A0||_2 + sum_k ||A_k||_2 e^{-r tau_k}`` (take norms in
-``s v = A0 v + sum_k A_k e^{-s tau_k} v``). Collocation on ``N + 1``
-Chebyshev points resolves ``e^{s theta}`` on ``[-tau_max, 0]`` once
-``N >~ |s| tau_max`` (the interpolation error then falls like ``(e/4)^N``),
-so with ``N(r) = ceil(tau_max R(r)) + 10`` every root to the right of ``r``
-has an approximation close enough for Newton to converge to it (a
-heuristic rule, checked against Lambert W and independent searches in the
-tests; the roots returned are verified by their residuals). The
-abscissa ``r`` of the ``count``-th root is not known in advance: a first
-pass with a small ``N`` estimates it, and a second pass with ``N(r)`` is
-made when the first was too small. Roots found by a pass are roots, so the
-passes only add to the set, ``r`` only moves right and two passes suffice.
+``s v = A0 v + sum_k A_k e^{-s tau_k} v``). With the longest delay 1,
+collocation resolves ``e^{s theta}`` on ``[-1, 0]`` once ``N >~ |s|``, so
+``N(r) = ceil(R(r)) + 10`` approximates every root right of ``r`` well
+enough for Newton. ``r`` is the real part of the first root left of the
+``count``-th one, unknown in advance: a first pass with a small ``N``
+estimates it, and further passes are made while ``N(r)`` asks for more (the
+set of roots only grows, so ``r`` only moves right).
 """
 
 import math
@@ -36,9 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import positive_scalar, read_only, real_array
+from .._validation import positive_integer, positive_scalar, read_only, real_array
 from ..errors import IncompleteAnalysisWarning
 from ..system import loop_terms
+from ._characteristic import Equation
 
 __all__ = ["CharacteristicRoots", "characteristic_roots", "uncompensated_roots", "spectral_abscissa"]
 
@@ -46,19 +47,23 @@ __all__ = ["CharacteristicRoots", "characteristic_roots", "uncompensated_roots",
 MIN_SIZE = 12
 #: Largest matrix order ``n (N + 1)`` the automatic rule builds (about 2 s for one eigenvalue solve).
 MAX_ORDER = 1600
-#: Newton iterations per root; multiple roots converge linearly (halving the error per step).
-NEWTON_STEPS = 60
+#: Largest matrix order accepted at all, also with an explicit `N` (an error beyond: minutes of work).
+HARD_ORDER = 5000
 #: Relative backward error above which a refined value is not taken for a root.
 ACCEPT = 1e-9
-#: Relative distance below which two refined values are the same root.
+#: Relative distance below which refined values are the same simple root.
 MERGE = 1e-7
-#: Relative distance within which a discretized eigenvalue counts as an approximation of a root.
-NEAR = 1e-3
+#: Relative distance below which refined values may approximate one multiple root (a k-fold root is
+#: only accurate to eps^(1/k)); the argument principle decides.
+GROUP = 1e-4
 
 
 @dataclass(frozen=True, eq=False)
 class CharacteristicRoots:
-    """Rightmost characteristic roots of a delay equation, with their accuracy.
+    """Rightmost characteristic roots of a delay equation, with their accuracy; behaves as an array of roots.
+
+    ``np.asarray(found)``, ``found[k]``, ``len(found)`` and iteration give
+    the complex roots.
 
     Attributes
     ----------
@@ -70,67 +75,100 @@ class CharacteristicRoots:
         Relative backward error of each root,
         ``sigma_min(M(s)) / (|s| + ||A0||_2 + sum_k ||A_k||_2 |e^{-s tau_k}|)``:
         the smallest relative perturbation of the coefficient matrices that
-        makes ``s`` an exact root. Of the order of machine precision for
-        simple roots.
+        makes ``s`` an exact root.
     discretization : int
-        Collocation size ``N`` of the last discretization (``n (N + 1)``
-        eigenvalues); 0 when there is no delay.
+        Collocation size ``N`` of the last discretization; 0 without delay.
+    complete_right_of : float
+        The argument principle confirmed that every root with a larger real
+        part is in `roots` (``-inf`` without delay: all ``n`` roots are
+        listed); ``nan`` when that could not be confirmed (a warning said why).
 
     Examples
     --------
-    >>> import linpred
+    >>> import numpy as np, linpred
     >>> found = linpred.characteristic_roots([[-1.0]], [([[-1.0]], 1.0)], count=3)
-    >>> found.roots.round(4)
+    >>> np.asarray(found).round(4)
     array([-0.605 +1.7882j, -0.605 -1.7882j, -2.0528+7.7184j])
-    >>> bool(found.residuals.max() < 1e-12)
-    True
+    >>> len(found), bool(found.residuals.max() < 1e-12), bool(found.complete_right_of < found[2].real)
+    (3, True, True)
+    >>> print(found.summary)
+    3 rightmost characteristic roots (collocation N = 22), rightmost -0.605+1.788j: stable (abscissa -0.605).
+    Verified by the argument principle: no other root has real part > -3.1.
+    Largest relative backward error 1.4e-16.
     """
 
     roots: np.ndarray
     residuals: np.ndarray
     discretization: int
+    complete_right_of: float
 
     @property
     def abscissa(self):
-        """Largest real part among the roots (the spectral abscissa when ``count >= 1``)."""
+        """Largest real part among the roots (the spectral abscissa)."""
         return float(self.roots[0].real)
+
+    def __array__(self, dtype=None, copy=None):
+        if copy:
+            return np.array(self.roots, dtype=dtype, copy=True)
+        return np.asarray(self.roots, dtype=dtype)
 
     def __len__(self):
         return self.roots.size
 
+    def __getitem__(self, index):
+        return self.roots[index]
+
+    def __iter__(self):
+        return iter(self.roots)
+
+    @property
+    def summary(self):
+        """A few lines: how many roots, stability, what was verified."""
+        verdict = "stable" if self.abscissa < 0 else "not exponentially stable"
+        lines = [f"{len(self)} rightmost characteristic roots (collocation N = {self.discretization}), rightmost "
+                 f"{self.roots[0]:.4g}: {verdict} (abscissa {self.abscissa:.4g})."]
+        if self.complete_right_of == -np.inf:
+            lines.append("No delay: these are all the roots (the eigenvalues of A0).")
+        elif np.isnan(self.complete_right_of):
+            lines.append("NOT verified that no root is missing (see the warning issued with this result).")
+        else:
+            lines.append(f"Verified by the argument principle: no other root has real part > "
+                         f"{self.complete_right_of:.4g}.")
+        lines.append(f"Largest relative backward error {self.residuals.max():.2g}.")
+        return "\n".join(lines)
+
     def __repr__(self):
         return (f"CharacteristicRoots(count={self.roots.size}, abscissa={self.abscissa:.6g}, "
-                f"max residual={self.residuals.max():.2g}, N={self.discretization})")
-
-
-def _check_count(count):
-    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
-        raise ValueError(f"`count` must be an integer >= 1 (how many rightmost roots); found {count!r}.")
-    return int(count)
+                f"max residual={self.residuals.max():.2g}, N={self.discretization}, "
+                f"complete_right_of={self.complete_right_of:.4g})")
 
 
 def _check_size(N):
     if N is None:
         return None
-    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 2:
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)):
+        raise TypeError(f"`N` must be None (automatic) or an integer >= 2 (collocation intervals); found {N!r}.")
+    if N < 2:
         raise ValueError(f"`N` must be None (automatic) or an integer >= 2 (collocation intervals); found {N!r}.")
     return int(N)
 
 
 def check_terms(A0, terms):
-    """Validate ``(A0, terms)``; fold zero delays into ``A0`` and merge equal delays.
+    """Validate ``(A0, terms)``; fold zero delays into ``A0``, merge equal delays, drop zero matrices.
 
     Returns
     -------
     A0 : numpy.ndarray, shape (n, n)
     matrices : numpy.ndarray, shape (q, n, n)
-        One matrix per distinct positive delay.
+        One nonzero matrix per distinct positive delay.
     delays : numpy.ndarray, shape (q,)
         The distinct positive delays, ascending.
     """
     n = np.shape(A0)[0] if np.ndim(A0) == 2 else None
     A0 = real_array(A0, "A0", (n, n), fix="The undelayed matrix must be square, n x n.")
     n = A0.shape[0]
+    if n == 0:
+        raise ValueError("`A0` must have at least one row and column (one state); found shape (0, 0).")
     if isinstance(terms, (str, bytes)) or not hasattr(terms, "__iter__"):
         raise TypeError(f"`terms` must be a sequence of pairs (A_k, tau_k); found {type(terms).__name__}.")
     merged = {}
@@ -144,172 +182,127 @@ def check_terms(A0, terms):
             A0 = A0 + matrix
         else:
             merged[tau] = merged.get(tau, 0.0) + matrix
-    delays = np.array(sorted(merged))
+    delays = np.array([tau for tau in sorted(merged) if np.any(merged[tau] != 0)])  # a zero term has no effect
     matrices = np.array([merged[tau] for tau in delays]).reshape(-1, n, n)
     return A0, matrices, delays
 
 
-def _characteristic_matrix(A0, matrices, delays, s):
-    """``M(s)`` and ``M'(s)`` for an array of points `s`, shapes ``s.shape + (n, n)``."""
-    s = np.asarray(s, dtype=complex)
-    n = A0.shape[0]
-    with np.errstate(over="ignore", invalid="ignore"):  # far-left Newton iterates overflow; they are dropped
-        exps = np.exp(-s[..., None] * delays)  # (..., q)
-        M = s[..., None, None] * np.eye(n) - A0 - np.einsum("...k,kij->...ij", exps, matrices)
-        dM = np.eye(n) + np.einsum("...k,kij->...ij", exps * delays, matrices)
-    return M, dM
+def _circle_count(eq, center, radius):
+    """Roots of det M in the disc ``|s - center| < radius`` (argument principle), or None."""
+    return eq.winding(center + radius * np.exp(2j * np.pi * np.arange(16) / 16), 4)
 
 
-def _scale(A0, matrices, delays, s):
-    """Denominator of the backward error: ``|s| + ||A0|| + sum_k ||A_k|| |e^{-s tau_k}|``."""
-    norms = np.array([np.linalg.norm(Ak, 2) for Ak in matrices])
-    return np.abs(s) + np.linalg.norm(A0, 2) + np.abs(np.exp(-np.multiply.outer(s, delays))) @ norms
+def _distinct(eq, values):
+    """Distinct roots ``(z, multiplicity)`` (upper half-plane, z real for a real root) from refined values.
 
-
-def _backward_errors(A0, matrices, delays, s):
-    """Relative backward error of each point of `s` as a root (see :class:`CharacteristicRoots`)."""
-    s = np.asarray(s, dtype=complex)
-    if s.size == 0:
-        return np.zeros(0)
-    M, _ = _characteristic_matrix(A0, matrices, delays, s)
-    return np.linalg.svd(M, compute_uv=False)[..., -1] / _scale(A0, matrices, delays, s)
-
-
-def _chebyshev(N):
-    """Chebyshev points ``x_j = cos(j pi / N)`` and the differentiation matrix on them (Trefethen)."""
-    x = np.cos(np.pi * np.arange(N + 1) / N)
-    c = np.r_[2.0, np.ones(N - 1), 2.0] * (-1.0) ** np.arange(N + 1)
-    D = np.outer(c, 1 / c) / (x[:, None] - x[None, :] + np.eye(N + 1))
-    return x, D - np.diag(D.sum(axis=1))
-
-
-def _interpolation_rows(x, points):
-    """Lagrange basis on the nodes `x` evaluated at `points` (barycentric formula)."""
-    w = (-1.0) ** np.arange(x.size)
-    w[[0, -1]] *= 0.5
-    rows = np.zeros((len(points), x.size))
-    for r, p in enumerate(points):
-        d = p - x
-        hit = np.flatnonzero(d == 0)
-        if hit.size:
-            rows[r, hit[0]] = 1.0
-        else:
-            rows[r] = (w / d) / np.sum(w / d)
-    return rows
-
-
-def _generator_matrix(A0, matrices, delays, N):
-    """Chebyshev collocation of the infinitesimal generator on ``[-tau_max, 0]``, order ``n (N + 1)``.
-
-    Block row 0 is the equation at ``theta = 0``
-    (``A0 phi(0) + sum_k A_k phi(-tau_k)``, with ``phi(-tau_k)``
-    interpolated); rows ``1..N`` differentiate ``phi`` at the other nodes.
+    Returns the list and whether every multiplicity was confirmed by the argument principle.
     """
-    n, tau_max = A0.shape[0], delays.max()
-    x, D = _chebyshev(N)  # theta_j = tau_max (x_j - 1) / 2, theta_0 = 0
-    rows = _interpolation_rows(x, 1.0 - 2.0 * delays / tau_max)
-    big = np.empty((n * (N + 1), n * (N + 1)))
-    big[n:] = np.kron(D[1:] * (2.0 / tau_max), np.eye(n))
-    top = np.einsum("kj,kab->ajb", rows, matrices).reshape(n, n * (N + 1))
-    top[:, :n] += A0
-    big[:n] = top
-    return big
-
-
-def _newton(A0, matrices, delays, s):
-    """Refine the approximate roots `s` by Newton's method on ``det M(s)``; returns the refined values."""
-    s = np.array(s, dtype=complex)
-    active = np.ones(s.size, dtype=bool)
-    for _ in range(NEWTON_STEPS):
-        if not active.any():
-            break
-        M, dM = _characteristic_matrix(A0, matrices, delays, s[active])
-        ok = np.all(np.isfinite(M), axis=(1, 2))
-        trace = np.zeros(M.shape[0], dtype=complex)
-        try:
-            trace[ok] = np.einsum("cii->c", np.linalg.solve(M[ok], dM[ok]))
-        except np.linalg.LinAlgError:  # an exactly singular M(s): s is a root already
-            for c in np.flatnonzero(ok):
-                try:
-                    trace[c] = np.trace(np.linalg.solve(M[c], dM[c]))
-                except np.linalg.LinAlgError:
-                    trace[c] = np.inf
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(ok & (trace != 0), 1.0 / trace, np.nan)
-        index = np.flatnonzero(active)
-        s[index] -= np.where(np.isfinite(step), step, 0.0)
-        finished = ~np.isfinite(step) | (np.abs(step) <= 1e-14 * np.maximum(1.0, np.abs(s[index])))
-        s[index[~ok]] = np.nan
-        active[index[finished]] = False
-    return s
-
-
-def _collect(refined, starts, passes):
-    """Distinct roots (upper half plane) with multiplicities, from refined values and their starting points.
-
-    Within one pass, the multiplicity of a root is the number of discretized
-    eigenvalues near it; over passes the largest count is kept.
-    """
-    order = np.argsort(-refined.real, kind="stable")
-    clusters, weights = [], []
-    for z, z0, p in zip(refined[order], starts[order], passes[order]):
-        scale = max(1.0, abs(z))
-        if abs(z.imag) <= MERGE * scale:
-            z = complex(z.real, 0.0)
-        # A start near the root approximates it; a complex start near a real root stands for its conjugate too.
-        weight = 0 if abs(z0 - z) > NEAR * scale else (2 if z.imag == 0 and z0.imag > 0 else 1)
-        for c, root in enumerate(clusters):
-            if abs(root - z) <= MERGE * scale:
-                weights[c][p] = weights[c].get(p, 0) + weight
+    values = np.where(values.imag < 0, values.conj(), values)  # a conjugate of a root is a root
+    values = values[np.argsort(-values.real, kind="stable")]
+    groups = []
+    for z in values:
+        for group in groups:
+            if abs(group[0] - z) <= GROUP * max(eq.floor, abs(z)):
+                group.append(z)
                 break
         else:
-            clusters.append(z)
-            weights.append({p: weight})
-    return clusters, [max(1, *w.values()) for w in weights]
+            groups.append([z])
+    centers = np.array([np.mean(g) for g in groups])
+    out, confirmed = [], True
+    for g, (group, c) in enumerate(zip(groups, centers)):
+        others = np.delete(centers, g)
+        others = np.abs(np.concatenate([others, others.conj()]) - c)
+        radius = min(0.4 * others.min() if others.size else np.inf, 1e-3 * max(eq.floor, abs(c)))
+        real = abs(c.imag) < radius  # the disc holds the root and its conjugate: a real root
+        radius = radius if real else min(radius, 0.9 * abs(c.imag))
+        center = complex(c.real, 0.0) if real else c
+        count = _circle_count(eq, center, radius)
+        tight = []  # simple-root clusters inside the group
+        for z in group:
+            if all(abs(t - z) > MERGE * max(eq.floor, abs(z)) for t in tight):
+                tight.append(z)
+        if count is None:
+            confirmed = False
+            out += [(complex(t.real, 0.0) if real else t, 1) for t in tight]
+        elif count == 0:
+            confirmed = False  # values that passed the residual test near, not at, a root
+        elif count == len(tight) == 1:
+            out.append((center if real else tight[0], 1))
+        else:
+            if count == len(tight) and not real:  # close simple roots, or stalled iterates of one multiple root?
+                gap = min(abs(a - b) for i, a in enumerate(tight) for b in tight[i + 1:])
+                if all(_circle_count(eq, t, 0.4 * gap) == 1 for t in tight):
+                    out += [(t, 1) for t in tight]
+                    continue
+            out.append((center, count))
+    return out, confirmed
 
 
-def _expand(clusters, multiplicities):
+def _expand(distinct):
     """All roots with multiplicity, conjugates added, sorted by decreasing real part."""
     roots = []
-    for z, k in zip(clusters, multiplicities):
+    for z, k in distinct:
         roots += [z] * k + ([z.conjugate()] * k if z.imag != 0 else [])
     roots = np.array(roots, dtype=complex)
     return roots[np.lexsort((-roots.imag, -roots.real))]
 
 
-def _envelope_size(A0, matrices, delays, r):
-    """``N(r) = ceil(tau_max R(r)) + 10`` with the root bound ``R(r)`` (module docstring)."""
-    norms = np.array([np.linalg.norm(Ak, 2) for Ak in matrices])
-    with np.errstate(over="ignore"):
-        bound = np.linalg.norm(A0, 2) + float(norms @ np.exp(-r * delays))
-    return max(MIN_SIZE, int(min(math.ceil(delays.max() * bound), 10 ** 9)) + 10)
+def _next_real_part(eq, roots, count):
+    """Real part of the count-th root and of the first root strictly left of it (None if none found)."""
+    r = roots[min(count, roots.size) - 1].real
+    left = roots.real[roots.real < r - GROUP * max(eq.floor, abs(r))]
+    return r, (left.max() if left.size else None)
 
 
-def _pass(A0, matrices, delays, N, count, found):
-    """One discretization of size N; new roots are merged into `found` (list of (refined, start, N))."""
-    n = A0.shape[0]
-    eigenvalues = np.linalg.eigvals(_generator_matrix(A0, matrices, delays, N))
+def _size_for(eq, r):
+    """``N(r) = ceil(R(r)) + 10``, without overflow (a huge value stands for "more than any cap")."""
+    bound = eq.bound(r)
+    return MIN_SIZE if bound < 0 else max(MIN_SIZE, int(min(bound, 1e9)) + 11)
+
+
+def _pass(eq, N, count, values):
+    """One discretization of size N; returns the refined roots (added to `values`) and the starting points."""
+    eigenvalues = np.linalg.eigvals(eq.generator(N))
     upper = eigenvalues[eigenvalues.imag >= 0]
-    starts = upper[np.argsort(-upper.real, kind="stable")][:count + n + 2]
-    refined = _newton(A0, matrices, delays, starts)
-    good = np.isfinite(refined)
-    good[good] = _backward_errors(A0, matrices, delays, refined[good]) <= ACCEPT
-    found += [(z, z0, N) for z, z0 in zip(refined[good], starts[good])]
-    if len(found) == 0:
-        return np.zeros(0, dtype=complex), starts
-    clusters, multiplicities = _collect(*(np.array(column) for column in zip(*found)))
-    return _expand(clusters, multiplicities), starts
+    upper = upper[np.argsort(-upper.real, kind="stable")]
+    # Collocation resolves |s| <~ N - 10; eigenvalues beyond are spurious and can lie right of true roots,
+    # so they must not crowd out the resolved ones (a few are kept: Newton may still reach a root from them).
+    resolved = np.abs(upper) <= max(N - 10, N / 2)
+    starts = np.concatenate([upper[resolved][:count + eq.n + 2], upper[~resolved][:eq.n + 2]])
+    refined = eq.newton(starts)
+    refined = refined[np.isfinite(refined)]
+    return np.concatenate([values, refined[eq.backward_errors(refined) <= ACCEPT]]), starts
+
+
+def _verify(eq, roots, count):
+    """Left edge ``x`` of a region checked by the argument principle to hold exactly the roots found, or a reason."""
+    r, next_left = _next_real_part(eq, roots, count)
+    gap = (r - next_left) / 2 if next_left is not None else 1e-3 * max(eq.floor, abs(r))
+    x = r - gap
+    right = 1.05 * max(eq.bound(0.0), 0.0) + eq.floor  # no root has Re s > R(0)
+    height = 1.05 * eq.bound(x) + eq.floor  # nor |Im s| > R(x) when Re s >= x
+    if not np.isfinite(height) or 20 * height > 1e6:
+        return None, f"the region to check (|Im s| <= {height / eq.unit:.3g}) is too large"
+    vertices = np.array([x - 1j * height, right - 1j * height, right + 1j * height, x + 1j * height])
+    inside = eq.winding(vertices, max(64, int(20 * height)))
+    expected = int(np.sum(roots.real > x))
+    if inside is None:
+        return None, "the argument principle could not be evaluated (a root lies very near the contour)"
+    if inside != expected:
+        return None, (f"the argument principle counts {inside} roots with real part > {x / eq.unit:.6g}, "
+                      f"but {expected} were found")
+    return x, ""
 
 
 def characteristic_roots(A0, terms=(), *, count=10, N=None):
-    """Rightmost roots of ``det(s I - A0 - sum_k A_k e^{-s tau_k}) = 0``.
+    """Rightmost roots of ``det(s I - A0 - sum_k A_k e^{-s tau_k}) = 0``, each once (or with its multiplicity).
 
     These are the exponents ``s`` of the solutions ``x(t) = e^{s t} v`` of
     ``x'(t) = A0 x(t) + sum_k A_k x(t - tau_k)``; the equation is
     exponentially stable when every root has negative real part. Chebyshev
-    collocation of the infinitesimal generator gives approximations that
-    Newton's method on the characteristic matrix refines; see the module
-    documentation for how the collocation size is chosen.
+    collocation gives approximations that Newton's method refines; the
+    argument principle confirms the multiplicities and that no root is
+    skipped (see the module documentation).
 
     Parameters
     ----------
@@ -317,95 +310,122 @@ def characteristic_roots(A0, terms=(), *, count=10, N=None):
         Matrix of the undelayed term.
     terms : sequence of (array_like, float)
         Pairs ``(A_k, tau_k)`` with ``A_k`` of shape (n, n) and
-        ``tau_k >= 0`` finite. Zero delays are added to ``A0`` and equal
-        delays are merged.
+        ``tau_k >= 0`` finite. Zero delays are added to ``A0``, equal
+        delays are merged, zero matrices are dropped.
     count : int, optional
         Number of rightmost roots to return (default 10). Without a delay
         there are only ``n`` roots, the eigenvalues of ``A0``.
     N : int, optional
         Collocation size (``N + 1`` Chebyshev points). Default: automatic,
-        a first pass with ``N = max(12, ceil(2 count / n) + 10)`` and, if the
-        root bound of the module documentation asks for more, a second one
-        with ``N(r) = ceil(tau_max R(r)) + 10`` (``r``: real part of the
-        ``count``-th root), capped at a matrix order ``n (N + 1) <= 1600``
-        with an :class:`IncompleteAnalysisWarning`. With a fixed `N` one
-        pass is made, and fewer than `count` roots come back if `N` is too
-        small to resolve them.
+        from the root bound of the module documentation, capped at a matrix
+        order ``n (N + 1) <= 1600`` (then with a warning). With a fixed `N`
+        one pass is made, and fewer than `count` roots come back if `N` is
+        too small to resolve them.
 
     Returns
     -------
     CharacteristicRoots
-        ``roots`` (decreasing real part), ``residuals`` (relative backward
-        errors) and ``discretization`` (the ``N`` used).
+        Array-like: ``roots`` (decreasing real part), ``residuals``
+        (relative backward errors), ``discretization`` (the ``N`` used) and
+        ``complete_right_of`` (the real part right of which the list is
+        verified complete).
 
     Raises
     ------
+    TypeError
+        If `count` or `N` is not an integer (``1.5``, ``True``).
     ValueError
         If a matrix has the wrong shape or non-finite entries, a delay is
-        negative or not finite, or `count` is not an integer >= 1.
-
-    Notes
-    -----
-    The size rule is the envelope bound plus the resolution of Chebyshev
-    interpolation (``N >~ |s| tau_max``): a heuristic for which
-    approximations are accurate enough to start Newton's method, not a
-    proof; the refined values themselves are verified roots (see
-    `residuals`). A root of multiplicity ``k`` is computed to about
-    ``eps^(1/k)`` relative accuracy, which is all its conditioning allows.
+        negative or not finite, `count` is below 1, or the collocation matrix
+        would exceed order 5000 (too many states, or too large an `N`).
 
     Warns
     -----
     IncompleteAnalysisWarning
-        If the automatic size hits its cap: roots left of the reported
-        abscissa bound may be missing.
+        If fewer than `count` roots were found, or the argument principle
+        did not confirm that no root is missing (the message gives the
+        count it found); the roots returned are roots all the same.
+
+    Notes
+    -----
+    A root of multiplicity ``k`` is computed to about ``eps^(1/k)``
+    relative accuracy, which is all its conditioning allows.
 
     Examples
     --------
-    ``x' = -x(t - 1)``: the rightmost roots are Lambert W values
-    ``W_k(-1)``.
+    ``x' = -x(t - 1)``: the rightmost roots are Lambert W values ``W_k(-1)``.
 
     >>> import numpy as np, linpred
     >>> from scipy.special import lambertw
-    >>> found = linpred.characteristic_roots([[0.0]], [([[-1.0]], 1.0)], count=2)
-    >>> bool(np.allclose(found.roots, [lambertw(-1, 0), lambertw(-1, -1)], rtol=1e-12))
+    >>> found = linpred.characteristic_roots([[0.0]], [([[-1.0]], 1.0)], count=3)
+    >>> expected = [lambertw(-1, 0), lambertw(-1, -1), lambertw(-1, 1)]
+    >>> bool(np.allclose(found, expected, rtol=1e-12))
     True
-    >>> found.discretization
-    14
     """
-    count = _check_count(count)
+    count = positive_integer(count, "count")
     N = _check_size(N)
     A0, matrices, delays = check_terms(A0, terms)
     n = A0.shape[0]
     if delays.size == 0:
         roots = np.linalg.eigvals(A0).astype(complex)
         roots = roots[np.lexsort((-roots.imag, -roots.real))][:count]
-        return CharacteristicRoots(read_only(roots), read_only(_backward_errors(A0, matrices, delays, roots)), 0)
-    found = []
+        errors = [np.linalg.svd(s * np.eye(n) - A0, compute_uv=False)[-1] / (abs(s) + np.linalg.norm(A0, 2) or 1.0)
+                  for s in roots]
+        return CharacteristicRoots(read_only(roots), read_only(np.array(errors)), 0, -math.inf)
+    cap = max(MIN_SIZE, MAX_ORDER // n - 1)
+    largest = cap if N is None else N
+    if n * (largest + 1) > HARD_ORDER:
+        raise ValueError(f"characteristic_roots: the collocation matrix would have order n (N + 1) = {n} x "
+                         f"{largest + 1} = {n * (largest + 1)}, above {HARD_ORDER} (minutes of work). "
+                         + ("Pass a smaller `N`." if N is not None else
+                            "Reduce the model (n states) first, e.g. by balanced truncation."))
+    eq = Equation(A0, matrices, delays)
+    values = np.zeros(0, dtype=complex)
+    problems = []
     if N is not None:
-        roots, _ = _pass(A0, matrices, delays, N, count, found)
+        values, starts = _pass(eq, N, count, values)
+        distinct, confirmed = _distinct(eq, values)
     else:
-        cap = MAX_ORDER // n - 1
-        N = min(cap, max(MIN_SIZE, math.ceil(2 * count / n) + 10))
+        # Delay-branch roots come about 2 pi apart on each of n branches: the count-th has |s| ~ pi count / n.
+        N = min(cap, max(MIN_SIZE, math.ceil(np.pi * count / n) + 10))
         while True:
-            roots, starts = _pass(A0, matrices, delays, N, count, found)
-            # Abscissa of the count-th root; while too few are found, of the count-th approximation.
-            r = roots[count - 1].real if roots.size >= count else starts[-1].real
-            needed = _envelope_size(A0, matrices, delays, r)
+            values, starts = _pass(eq, N, count, values)
+            distinct, confirmed = _distinct(eq, values)
+            roots = _expand(distinct) if distinct else np.zeros(0, dtype=complex)
+            if roots.size >= count:
+                r, next_left = _next_real_part(eq, roots, count)
+                # The check needs a root left of the count-th one, to put the edge of its region between them.
+                needed = max(_size_for(eq, r), math.ceil(1.5 * N)) if next_left is None else _size_for(eq, next_left)
+            else:  # too few roots yet: the leftmost starts may be spurious, so just refine
+                needed = math.ceil(1.5 * N)
             if needed <= N and roots.size >= count:
                 break
             if N == cap:
-                warnings.warn(
-                    f"characteristic_roots: capturing every root with real part >= {r:.4g} needs N = {needed}, "
-                    f"above the cap N = {cap} (matrix order {MAX_ORDER}); roots to the left of the first ones "
-                    "may be missing. Ask for fewer roots (`count`) or pass `N` explicitly.",
-                    IncompleteAnalysisWarning, stacklevel=2)
+                problems.append(f"the collocation size needed, N = {needed}, is above the cap N = {cap} "
+                                f"(matrix order {MAX_ORDER}); ask for fewer roots (`count`) or pass `N`")
                 break
-            N = min(cap, max(needed, math.ceil(1.5 * N)))
-    if roots.size == 0:
+            N = min(cap, max(needed, math.ceil(1.2 * N)))
+    if not distinct:
         raise ValueError(f"characteristic_roots: no approximation of the discretization with N={N} converged to a "
                          "root. Pass a larger `N`, or leave it to the automatic rule (N=None).")
+    roots = _expand(distinct)
+    if roots.size < count:
+        problems.append(f"only {roots.size} of the {count} roots asked for were found")
+    if not confirmed:
+        problems.append("the multiplicity of a root could not be confirmed")
+    left, reason = _verify(eq, roots, count)
+    if left is None:
+        problems.append(reason)
+    if problems:
+        warnings.warn("characteristic_roots: " + "; ".join(problems) + ". The roots returned are roots, but "
+                      "roots to the right of the last one may be missing or repeated.",
+                      IncompleteAnalysisWarning, stacklevel=2)
     roots = roots[:count]
-    return CharacteristicRoots(read_only(roots), read_only(_backward_errors(A0, matrices, delays, roots)), N)
+    roots = roots / eq.unit
+    residuals = Equation(A0, matrices, delays, rescale=False).backward_errors(roots)
+    return CharacteristicRoots(read_only(roots), read_only(residuals), N,
+                               math.nan if left is None else float(left / eq.unit))
+
 
 
 def uncompensated_roots(sys, K, *, count=10, N=None):

@@ -1,0 +1,179 @@
+"""The characteristic matrix of a delay equation, in units of its longest delay.
+
+``M(s) = s I - A0 - sum_k A_k e^{-s tau_k}``. With ``s = s' / tau_max`` the
+equation becomes ``M'(s') = s' I - A0 tau_max - sum_k A_k tau_max e^{-s' tau_k / tau_max}``
+(``M = M' / tau_max``): the longest delay is 1, so the collocation, Newton's
+stopping rule and the contours below do not depend on the time unit (a delay
+of ``1e-6`` is no harder than a delay of 1). Everything here works in these
+units; :mod:`linpred.analysis.roots` converts at the boundary.
+
+Counting roots. ``det M`` is entire, so the number of its zeros inside a
+closed polygon is the winding number of ``det M(s)`` along it (argument
+principle). The phase is read from ``slogdet`` at points along the edges;
+where it turns by more than ``MAX_TURN`` between neighbours, midpoints are
+inserted until it does not. A zero on or very near an edge makes the
+refinement fail, and the count is then reported as unknown.
+"""
+
+import numpy as np
+
+#: Newton iterations per root; multiple roots converge linearly (halving the error per step).
+NEWTON_STEPS = 60
+#: Largest phase change of det M between neighbouring contour points [rad].
+MAX_TURN = np.pi / 4
+#: Rounds of midpoint insertion, and the largest number of points, of one winding count.
+MAX_ROUNDS, MAX_POINTS = 40, 2_000_000
+
+
+class Equation:
+    """``x' = A0 x + sum_k A_k x(t - tau_k)`` rescaled so that the longest delay is 1.
+
+    Parameters
+    ----------
+    A0 : numpy.ndarray, shape (n, n)
+    matrices : numpy.ndarray, shape (q, n, n)
+        Nonzero, q >= 1.
+    delays : numpy.ndarray, shape (q,)
+        Distinct, positive, ascending.
+    rescale : bool, optional
+        False keeps the user's time unit (for residuals reported in it).
+    """
+
+    def __init__(self, A0, matrices, delays, rescale=True):
+        self.unit = float(delays[-1]) if rescale else 1.0  # the longest delay: s = s' / unit
+        self.n = A0.shape[0]
+        with np.errstate(over="ignore"):
+            self.A0, self.matrices = A0 * self.unit, matrices * self.unit
+        self.delays = delays / self.unit
+        if not (np.all(np.isfinite(self.A0)) and np.all(np.isfinite(self.matrices))):
+            raise ValueError(f"characteristic_roots: the coefficients times the longest delay ({self.unit:.3g}) "
+                             "overflow; rescale time so that delays and matrix entries are of moderate size.")
+        self.norm0 = np.linalg.norm(self.A0, 2)
+        self.norms = np.array([np.linalg.norm(Ak, 2) for Ak in self.matrices])
+        #: Size of the problem: distances are relative to max(|s|, floor).
+        self.floor = min(1.0, self.norm0 + self.norms.sum())
+
+    def bound(self, r):
+        """``R(r) = ||A0|| + sum_k ||A_k|| e^{-r tau_k}``: every root with ``Re s >= r`` has ``|s| <= R(r)``."""
+        with np.errstate(over="ignore"):
+            return float(self.norm0 + self.norms @ np.exp(-r * self.delays))
+
+    def matrix(self, s):
+        """``M(s)`` and ``M'(s)`` for an array of points `s`, shapes ``s.shape + (n, n)``."""
+        s = np.asarray(s, dtype=complex)
+        with np.errstate(over="ignore", invalid="ignore"):  # far-left iterates overflow; callers drop them
+            exps = np.exp(-s[..., None] * self.delays)
+            M = s[..., None, None] * np.eye(self.n) - self.A0 - np.einsum("...k,kij->...ij", exps, self.matrices)
+            dM = np.eye(self.n) + np.einsum("...k,kij->...ij", exps * self.delays, self.matrices)
+        return M, dM
+
+    def backward_errors(self, s):
+        """``sigma_min(M(s)) / (|s| + ||A0|| + sum_k ||A_k|| |e^{-s tau_k}|)`` for each point of `s`."""
+        s = np.asarray(s, dtype=complex)
+        if s.size == 0:
+            return np.zeros(0)
+        M, _ = self.matrix(s)
+        with np.errstate(over="ignore", invalid="ignore"):
+            scale = np.abs(s) + self.norm0 + np.abs(np.exp(-np.multiply.outer(s, self.delays))) @ self.norms
+        ok = np.all(np.isfinite(M), axis=(-2, -1)) & np.isfinite(scale)
+        out = np.full(s.shape, np.inf)
+        out[ok] = np.linalg.svd(M[ok], compute_uv=False)[..., -1] / scale[ok]
+        return out
+
+    def generator(self, N):
+        """Chebyshev collocation of the infinitesimal generator on ``[-1, 0]``, order ``n (N + 1)``.
+
+        Block row 0 is the equation at ``theta = 0``
+        (``A0 phi(0) + sum_k A_k phi(-tau_k)``, with ``phi(-tau_k)``
+        interpolated); rows ``1..N`` differentiate ``phi`` at the other nodes.
+        """
+        n = self.n
+        x, D = _chebyshev(N)  # theta_j = (x_j - 1) / 2, theta_0 = 0
+        rows = _interpolation_rows(x, 1.0 - 2.0 * self.delays)
+        big = np.empty((n * (N + 1), n * (N + 1)))
+        big[n:] = np.kron(2.0 * D[1:], np.eye(n))
+        top = np.einsum("kj,kab->ajb", rows, self.matrices).reshape(n, n * (N + 1))
+        top[:, :n] += self.A0
+        big[:n] = top
+        return big
+
+    def newton(self, s):
+        """Refine the approximate roots `s` by Newton's method on ``det M``, step ``1 / trace(M^{-1} M')``."""
+        s = np.array(s, dtype=complex)
+        active = np.ones(s.size, dtype=bool)
+        for _ in range(NEWTON_STEPS):
+            if not active.any():
+                break
+            index = np.flatnonzero(active)
+            M, dM = self.matrix(s[index])
+            ok = np.all(np.isfinite(M), axis=(1, 2))
+            trace = np.full(index.size, np.inf, dtype=complex)
+            try:
+                trace[ok] = np.einsum("cii->c", np.linalg.solve(M[ok], dM[ok]))
+            except np.linalg.LinAlgError:  # an exactly singular M(s): that s is a root already
+                for c in np.flatnonzero(ok):
+                    try:
+                        trace[c] = np.trace(np.linalg.solve(M[c], dM[c]))
+                    except np.linalg.LinAlgError:
+                        pass
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = np.where(np.isfinite(trace) & (trace != 0), 1.0 / trace, 0.0)
+            s[index] -= step
+            finished = (step == 0) | (np.abs(step) <= 1e-14 * np.maximum(self.floor, np.abs(s[index])))
+            s[index[~ok]] = np.nan
+            active[index[finished]] = False
+        return s
+
+    def winding(self, vertices, points_per_edge):
+        """Number of roots inside the closed polygon `vertices` (counterclockwise), or None if undecided."""
+        edges = []
+        for a, b in zip(vertices, np.roll(vertices, -1)):
+            edges.append(a + (b - a) * np.linspace(0.0, 1.0, points_per_edge, endpoint=False))
+        path = np.concatenate(edges + [vertices[:1]])
+        phase = self._phase(path)
+        for _ in range(MAX_ROUNDS):
+            if phase is None:
+                return None
+            turn = np.angle(phase[1:] * np.conj(phase[:-1]))
+            wide = np.flatnonzero(np.abs(turn) > MAX_TURN)
+            if wide.size == 0:
+                return int(round(turn.sum() / (2 * np.pi)))
+            if path.size + wide.size > MAX_POINTS:
+                return None
+            middle = (path[wide] + path[wide + 1]) / 2
+            new = self._phase(middle)
+            if new is None:
+                return None
+            path, phase = np.insert(path, wide + 1, middle), np.insert(phase, wide + 1, new)
+        return None
+
+    def _phase(self, s):
+        """``det M(s) / |det M(s)|``, or None where it is not finite or zero."""
+        M, _ = self.matrix(s)
+        if not np.all(np.isfinite(M)):
+            return None
+        sign, _ = np.linalg.slogdet(M)
+        return None if np.any(sign == 0) else sign
+
+
+def _chebyshev(N):
+    """Chebyshev points ``x_j = cos(j pi / N)`` and the differentiation matrix on them (Trefethen)."""
+    x = np.cos(np.pi * np.arange(N + 1) / N)
+    c = np.r_[2.0, np.ones(N - 1), 2.0] * (-1.0) ** np.arange(N + 1)
+    D = np.outer(c, 1 / c) / (x[:, None] - x[None, :] + np.eye(N + 1))
+    return x, D - np.diag(D.sum(axis=1))
+
+
+def _interpolation_rows(x, points):
+    """Lagrange basis on the nodes `x` evaluated at `points` (barycentric formula)."""
+    w = (-1.0) ** np.arange(x.size)
+    w[[0, -1]] *= 0.5
+    rows = np.zeros((len(points), x.size))
+    for r, p in enumerate(points):
+        d = p - x
+        hit = np.flatnonzero(d == 0)
+        if hit.size:
+            rows[r, hit[0]] = 1.0
+        else:
+            rows[r] = (w / d) / np.sum(w / d)
+    return rows
