@@ -18,7 +18,7 @@ def scalar_margin(a, k, tau):
                                        (-0.99, 1.0, 0.3), (-1.0, 5.0, 0.1)])
 def test_scalar_margin_is_the_closed_form(a, k, tau):
     sys = linpred.DelaySystem([[a]], [[1.0]], [tau])
-    assert linpred.delay_margin(sys, [[-k]]) == pytest.approx(scalar_margin(a, k, tau), rel=1e-12)
+    assert float(linpred.delay_margin(sys, [[-k]])) == pytest.approx(scalar_margin(a, k, tau), rel=1e-12)
 
 
 def test_decoupled_loops_take_the_smaller_margin():
@@ -26,18 +26,18 @@ def test_decoupled_loops_take_the_smaller_margin():
     (a1, k1, D1), (a2, k2, D2) = (0.5, 1.0, 0.4), (-0.9, 4.0, 1.3)
     sys = linpred.DelaySystem(np.diag([a1, a2]), np.eye(2), [D1, D2])
     expected = min(scalar_margin(a1, k1, D1), scalar_margin(a2, k2, D2))
-    assert linpred.delay_margin(sys, np.diag([-k1, -k2])) == pytest.approx(expected, rel=1e-12)
-    # Incommensurate delays: the crossing is found below max_scale, so the answer is exact and silent.
+    assert float(linpred.delay_margin(sys, np.diag([-k1, -k2]))) == pytest.approx(expected, rel=1e-12)
+    # Incommensurate delays: the scan passes Omega times the crossing's scale, so the answer is exact and silent.
     sys = linpred.DelaySystem(np.diag([a1, a2]), np.eye(2), [D1, np.sqrt(2.0)])
     expected = min(scalar_margin(a1, k1, D1), scalar_margin(a2, k2, np.sqrt(2.0)))
-    assert linpred.delay_margin(sys, np.diag([-k1, -k2])) == pytest.approx(expected, rel=1e-12)
+    assert float(linpred.delay_margin(sys, np.diag([-k1, -k2]))) == pytest.approx(expected, rel=1e-12)
 
 
 def test_brief_excursion_between_grid_points_is_found(monkeypatch):
     """a = -0.99, k = 1: the root visits the right half plane for 0.28 rad of phase; a coarse grid steps over it."""
     monkeypatch.setattr(margin_module, "POINTS_PER_RADIAN", 1 / 0.7)
     sys = linpred.DelaySystem([[-0.99]], [[1.0]], [1.0])
-    assert linpred.delay_margin(sys, [[-1.0]]) == pytest.approx(scalar_margin(-0.99, 1.0, 1.0), rel=1e-12)
+    assert float(linpred.delay_margin(sys, [[-1.0]])) == pytest.approx(scalar_margin(-0.99, 1.0, 1.0), rel=1e-12)
 
 
 @pytest.mark.parametrize("delays", [[0.3, 0.7], [0.5, 0.2, 0.9], [0.25, 0.0, 0.25]],
@@ -45,7 +45,7 @@ def test_brief_excursion_between_grid_points_is_found(monkeypatch):
 def test_margin_agrees_with_a_sweep_of_the_spectral_abscissa(delays, rng):
     """Stable at every sampled scale below the margin, a root on the imaginary axis at it, unstable just above."""
     sys, K = random_plant(rng, 3, delays)
-    c = linpred.delay_margin(sys, K)
+    c = float(linpred.delay_margin(sys, K))
     assert 0 < c < np.inf
 
     assert np.all(linpred.abscissa_sweep(sys, K, np.linspace(0.01, 0.999, 40) * c) < 0)
@@ -74,26 +74,83 @@ def test_abscissa_sweep_bad_input():
 
 def test_unstable_without_delay_has_margin_zero():
     sys = linpred.DelaySystem([[1.0, 0.0], [0.0, -1.0]], [[1.0], [0.0]], [0.5])
-    assert linpred.delay_margin(sys, [[-0.5, 0.0]]) == 0.0
+    assert float(linpred.delay_margin(sys, [[-0.5, 0.0]])) == 0.0
 
 
 def test_delay_independent_stability_is_infinite(recwarn):
     # Commensurate delays: one period of the phases covers every scale, so inf is exact and silent.
     sys = linpred.DelaySystem(-3 * np.eye(2), np.eye(2), [0.4, 1.0])
-    assert linpred.delay_margin(sys, [[-1.0, 0.5], [0.2, -1.0]]) == np.inf
+    assert float(linpred.delay_margin(sys, [[-1.0, 0.5], [0.2, -1.0]])) == np.inf
     assert not recwarn.list
-    assert linpred.delay_margin(sys.with_delays([0.0, 0.0]), [[-1.0, 0.5], [0.2, -1.0]]) == np.inf
+    assert float(linpred.delay_margin(sys.with_delays([0.0, 0.0]), [[-1.0, 0.5], [0.2, -1.0]])) == np.inf
 
 
 def test_incommensurate_delays_without_crossing_warn():
     sys = linpred.DelaySystem(-3 * np.eye(2), np.eye(2), [1.0, np.sqrt(2.0)])
-    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"only scales up to max_scale=5 were examined"):
-        assert linpred.delay_margin(sys, [[-1.0, 0.5], [0.2, -1.0]], max_scale=5.0) == np.inf
+    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"not commensurate; the scan stopped at .*scale 5, "
+                                                               r"and no crossing was found"):
+        result = linpred.delay_margin(sys, [[-1.0, 0.5], [0.2, -1.0]], max_scale=5.0)
+    assert float(result) == np.inf and not result.complete and result.examined_scale == pytest.approx(5.0)
+    assert "INCOMPLETE: scales above 5 were not all examined" in result.summary
 
 
 def test_bad_input_names_the_argument():
     sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
     with pytest.raises(ValueError, match=r"`max_scale` must be finite and > 0; found -1.0"):
         linpred.delay_margin(sys, [[-1.0]], max_scale=-1.0)
+    with pytest.raises(TypeError, match=r"`max_scale` must be a real number; found str"):
+        linpred.delay_margin(sys, [[-1.0]], max_scale="10")
     with pytest.raises(ValueError, match=r"`K` must have shape \(1, 1\); found \(1, 2\)"):
         linpred.delay_margin(sys, [[-1.0, 0.0]])
+
+
+@pytest.mark.parametrize("a, k, tau", [(0.0, 1.0, 0.001), (0.5, 1.0, 1e-4), (-0.5, 2.0, 1e3)])
+def test_a_single_delay_of_any_size_is_commensurate(a, k, tau, recwarn):
+    """x' = u(t - 0.001), u = -x used to give inf with a warning: the true margin is 1000 pi / 2."""
+    result = linpred.delay_margin(linpred.DelaySystem([[a]], [[1.0]], [tau]), [[-k]])
+    assert float(result) == pytest.approx(scalar_margin(a, k, tau), rel=1e-12)
+    assert result.frequency == pytest.approx(np.sqrt(k ** 2 - a ** 2), rel=1e-10)
+    np.testing.assert_allclose(result.critical_delays, [float(result) * tau], rtol=1e-15)
+    assert result.complete and not recwarn.list
+
+
+@pytest.mark.parametrize("D", [[0.1, 0.3], [1e-4, 1.0], [1e-3, 0.7, 2.9, 0.05], [0.2, np.sqrt(2.0), np.pi]],
+                         ids=["float-thirds", "magnitudes", "four", "incommensurate"])
+def test_decoupled_scalar_loops_any_delays(D, recwarn):
+    """n = m decoupled loops: the margin is the smallest closed-form margin, silently and completely."""
+    m = len(D)
+    rng = np.random.default_rng(len(D))
+    a = rng.uniform(-0.9, 0.9, m)
+    k = rng.uniform(1.0, 3.0, m)
+    result = linpred.delay_margin(linpred.DelaySystem(np.diag(a), np.eye(m), D), -np.diag(k))
+    expected = min(scalar_margin(a_i, k_i, d) for a_i, k_i, d in zip(a, k, D))
+    assert float(result) == pytest.approx(expected, rel=1e-10)
+    assert result.complete and not recwarn.list
+
+
+def test_ten_states_agree_with_the_abscissa_sweep(rng):
+    sys, K = random_plant(rng, 10, [0.05, 0.12])
+    result = linpred.delay_margin(sys, K)
+    c = float(result)
+    assert result.complete and 0 < c < np.inf
+    below, at, above = linpred.abscissa_sweep(sys, K, [0.99 * c, c, 1.01 * c])
+    assert below < 0 < above and abs(at) < 1e-8
+    roots = linpred.uncompensated_roots(sys.with_delays(c * sys.delays), K, count=4)
+    assert np.min(np.abs(roots.roots - 1j * result.frequency)) < 1e-8
+
+
+def test_marginal_gain_has_margin_zero():
+    """A + B K with eigenvalues +-i: not exponentially stable at c = 0, so no scale is safe."""
+    sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.5])
+    result = linpred.delay_margin(sys, [[-1.0, 0.0]])
+    assert float(result) == 0.0 and result.complete and "not Hurwitz" in result.summary
+
+
+def test_result_converts_and_describes_itself():
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [2.0])
+    result = linpred.delay_margin(sys, [[-1.0]])
+    assert f"{result:.4f}" == f"{np.pi / 4:.4f}" and float(result) == pytest.approx(np.pi / 4, rel=1e-12)
+    assert result.critical_delays == pytest.approx([np.pi / 2], rel=1e-12)
+    assert result.phase_range[0] == 0 and result.phase_range[1] >= result.margin * result.frequency
+    assert "delay margin 0.7854" in result.summary and "omega = 1 rad/s" in result.summary
+    assert "DelayMargin(margin=0.785398" in repr(result)

@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from scipy.special import lambertw
 
 import linpred
 import linpred.nonlinear as nl
@@ -205,15 +206,17 @@ def test_decay_bounds_are_the_reported_constants(plant, tmp_path):
 
 
 def test_margin_sweep_draws_the_abscissa_and_the_margin(tmp_path):
-    """x' = -k x(t - c): margin pi / (2 k) for A = 0; two gains on one axes share the reference lines."""
+    """x' = -k x(t - c): margin pi / (2 k); the rightmost root W_0(-k c) / c; two gains share the reference lines."""
     sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
-    ax = plot.plot_margin_sweep(sys, [[-1.0]], label="k = 1")
-    plot.plot_margin_sweep(sys, [[-2.0]], ax, scales=np.linspace(0, 1.5, 7), label="k = 2")
+    scales = np.linspace(0.05, 2.0, 9)
+    closed_form = {k: (lambertw(-k * scales, 0) / scales).real for k in (1.0, 2.0)}
+    ax = plot.plot_margin_sweep(scales, closed_form[1.0], margin=linpred.delay_margin(sys, [[-1.0]]), label="k = 1")
+    plot.plot_margin_sweep(scales, closed_form[2.0], ax, margin=np.pi / 4, label="k = 2")
     render(ax, tmp_path / "sweep.png")
     lines = {line.get_label(): line for line in ax.get_lines()}
     curve = lines["k = 1, delay margin c = 1.57"]
-    np.testing.assert_allclose(curve.get_xdata(), np.linspace(0, 1.5 * np.pi / 2, 61))
-    np.testing.assert_allclose(curve.get_ydata(), linpred.abscissa_sweep(sys, [[-1.0]], curve.get_xdata()), atol=1e-12)
+    np.testing.assert_array_equal(curve.get_xdata(), scales)
+    np.testing.assert_array_equal(curve.get_ydata(), closed_form[1.0])
     assert "k = 2, delay margin c = 0.785" in lines
     margins = [line for line in ax.get_lines() if line.get_gid() == "linpred-margin"]
     np.testing.assert_allclose([line.get_xdata()[0] for line in margins], [np.pi / 2, np.pi / 4], rtol=1e-12)
@@ -225,14 +228,18 @@ def test_margin_sweep_draws_the_abscissa_and_the_margin(tmp_path):
     assert ax.get_xlabel().endswith("[-]") and ax.get_ylabel() == "spectral abscissa [1/s]"
 
 
-def test_margin_sweep_without_finite_margin_marks_none():
+def test_margin_sweep_only_draws_and_checks_its_data():
     sys = linpred.DelaySystem([[-2.0]], [[1.0]], [1.0])
     with pytest.raises(ValueError, match=r"`scales` must be >= 0"):
-        plot.plot_margin_sweep(sys, [[-1.0]], scales=[-1.0, 0.0])
-    ax = plot.plot_margin_sweep(sys, [[-1.0]])
+        plot.plot_margin_sweep([-1.0, 0.0], [-1.0, -1.0])
+    with pytest.raises(ValueError, match=r"`abscissae` must have shape \(2,\); found \(3,\)"):
+        plot.plot_margin_sweep([0.0, 1.0], [-1.0, -1.0, -1.0])
+    with pytest.raises(TypeError, match=r"`margin` must be a DelayMargin or int or float; found str"):
+        plot.plot_margin_sweep([0.0, 1.0], [-1.0, -1.0], margin="1.5")
+    margin = linpred.delay_margin(sys, [[-1.0]])
+    ax = plot.plot_margin_sweep([0.0, 2.0], [-3.0, -1.5], margin=margin)
     assert not any(line.get_gid() == "linpred-margin" for line in ax.get_lines())
     assert ax.get_lines()[0].get_label() == "spectral abscissa, delay margin c = inf"
-    assert ax.get_lines()[0].get_xdata()[-1] == 2.0 and np.all(ax.get_lines()[0].get_ydata() < 0)
 
 
 @pytest.mark.parametrize("name", plot.__all__)

@@ -12,7 +12,7 @@ from ._version import __version__
 from .analysis.certificate import DecayCertificate, decay_certificate
 from .analysis.compare import Comparison, compare
 from .analysis.decay import DecayReport, verify_decay
-from .analysis.margin import abscissa_sweep, delay_margin
+from .analysis.margin import DelayMargin, abscissa_sweep, delay_margin
 from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
@@ -45,6 +45,7 @@ __all__ = [
     "spectral_abscissa",
     "CharacteristicRoots",
     "delay_margin",
+    "DelayMargin",
     "abscissa_sweep",
     "verify_decay",
     "DecayReport",

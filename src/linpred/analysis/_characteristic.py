@@ -10,8 +10,9 @@ units; :mod:`linpred.analysis.roots` converts at the boundary.
 Counting roots. ``det M`` is entire, so the number of its zeros inside a
 closed polygon is the winding number of ``det M(s)`` along it (argument
 principle). The phase is read from ``slogdet`` at points along the edges;
-where it turns by more than ``MAX_TURN`` between neighbours, midpoints are
-inserted until it does not. A zero on or very near an edge makes the
+where it turns by more than ``MAX_TURN`` between neighbours, or the
+derivative ``trace(M^{-1} M')`` of ``log det M`` at either end says that
+it could, midpoints are inserted until neither holds. A zero on or very near an edge makes the
 refinement fail, and the count is then reported as unknown.
 """
 
@@ -130,30 +131,41 @@ class Equation:
         for a, b in zip(vertices, np.roll(vertices, -1)):
             edges.append(a + (b - a) * np.linspace(0.0, 1.0, points_per_edge, endpoint=False))
         path = np.concatenate(edges + [vertices[:1]])
-        phase = self._phase(path)
+        phase, slope = self._log_det(path)
         for _ in range(MAX_ROUNDS):
             if phase is None:
                 return None
             turn = np.angle(phase[1:] * np.conj(phase[:-1]))
-            wide = np.flatnonzero(np.abs(turn) > MAX_TURN)
+            # Refine where the phase turns too far, or where d log det / ds (from either end) says it could:
+            # a step that turns by a full 2 pi looks small to the phase alone.
+            step = np.diff(path)
+            wide = np.flatnonzero((np.abs(turn) > MAX_TURN) | (np.abs(slope[:-1] * step) > MAX_TURN)
+                                  | (np.abs(slope[1:] * step) > MAX_TURN))
             if wide.size == 0:
                 return int(round(turn.sum() / (2 * np.pi)))
             if path.size + wide.size > MAX_POINTS:
                 return None
             middle = (path[wide] + path[wide + 1]) / 2
-            new = self._phase(middle)
-            if new is None:
+            new_phase, new_slope = self._log_det(middle)
+            if new_phase is None:
                 return None
-            path, phase = np.insert(path, wide + 1, middle), np.insert(phase, wide + 1, new)
+            path = np.insert(path, wide + 1, middle)
+            phase, slope = np.insert(phase, wide + 1, new_phase), np.insert(slope, wide + 1, new_slope)
         return None
 
-    def _phase(self, s):
-        """``det M(s) / |det M(s)|``, or None where it is not finite or zero."""
-        M, _ = self.matrix(s)
+    def _log_det(self, s):
+        """``det M(s) / |det M(s)|`` and ``d log det M / ds = trace(M^{-1} M')``, or (None, None)."""
+        M, dM = self.matrix(s)
         if not np.all(np.isfinite(M)):
-            return None
+            return None, None
         sign, _ = np.linalg.slogdet(M)
-        return None if np.any(sign == 0) else sign
+        if np.any(sign == 0):
+            return None, None
+        try:
+            slope = np.einsum("kii->k", np.linalg.solve(M, dM))
+        except np.linalg.LinAlgError:
+            return None, None
+        return sign, slope
 
 
 def _chebyshev(N):

@@ -9,7 +9,7 @@ from ..sampled.controllers import NominalFeedback, PredictorFeedback
 from ..sampled.result import SimulationResult
 from ..sampled.simulate import simulate
 from ..system import DelaySystem
-from .margin import delay_margin
+from .margin import DelayMargin, delay_margin
 from .roots import CharacteristicRoots, uncompensated_roots
 
 __all__ = ["Comparison", "compare"]
@@ -28,9 +28,10 @@ class Comparison:
     roots : CharacteristicRoots
         Rightmost roots of the uncompensated loop
         ``X' = A X + sum_i b_i k_i^T X(t - D_i)``.
-    delay_margin : float
+    delay_margin : DelayMargin
         Common delay scale at which the uncompensated loop loses stability
-        (:func:`~linpred.delay_margin`; above 1 means stable as is).
+        (:func:`~linpred.delay_margin`; above 1 means stable as is; ``float()``
+        gives the number).
     closed_loop_eigenvalues : numpy.ndarray
         ``eig(A + B K)``, decreasing real part: the spectrum of the
         predictor loop after the longest delay.
@@ -40,7 +41,7 @@ class Comparison:
     >>> import linpred
     >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
     >>> both = linpred.compare(sys, [[-2.0]], [1.0], T=5.0, dt=0.01, count=2)
-    >>> round(both.delay_margin, 4)  # x' = -2 x(t - c): stable while c < pi / 4
+    >>> round(float(both.delay_margin), 4)  # x' = -2 x(t - c): stable while c < pi / 4
     0.7854
     >>> both.predictor.success and both.uncompensated.success
     True
@@ -49,7 +50,7 @@ class Comparison:
     predictor: SimulationResult
     uncompensated: SimulationResult
     roots: CharacteristicRoots
-    delay_margin: float
+    delay_margin: DelayMargin
     closed_loop_eigenvalues: np.ndarray
 
     @property
@@ -69,7 +70,8 @@ class Comparison:
             f"predictor:     spectral abscissa {compensated:.4g} of A + B K ({verdict(compensated)}); "
             f"{final(self.predictor)}",
             f"uncompensated: rightmost root {self.roots.roots[0]:.4g} ({verdict(uncompensated)}), delay margin "
-            f"{self.delay_margin:.4g}; {final(self.uncompensated)}",
+            f"{self.delay_margin:.4g}" + ("" if self.delay_margin.complete else " (incomplete scan)")
+            + f"; {final(self.uncompensated)}",
         ])
 
     def __str__(self):
@@ -80,7 +82,7 @@ class Comparison:
                 f"uncompensated abscissa={self.roots.abscissa:.4g}, delay_margin={self.delay_margin:.4g})")
 
 
-def compare(sys, K, x0, T, dt, *, method="discrete", u_history=None, count=10, N=None, max_scale=100.0):
+def compare(sys, K, x0, T, dt, *, method="discrete", u_history=None, count=10, N=None, max_scale=None):
     """Simulate and analyze one gain with the predictor and without compensation.
 
     Parameters

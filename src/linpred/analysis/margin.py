@@ -21,12 +21,16 @@ crossing, and the margin is the smallest ``theta / omega``.
 Why the scan is finite. Every crossing frequency obeys
 ``omega <= Omega = ||A||_2 + sum_i ||b_i k_i^T||_2``, so a crossing at a
 scale below ``c`` has ``theta < Omega c``: once a crossing is known, the
-scan stops at ``Omega`` times its scale. When the delays are commensurate
-(all multiples of some ``g``; ratios with denominators up to 1000),
+scan stops at ``Omega`` times its scale, and a scan up to ``theta`` covers
+every scale up to ``theta / Omega``. When the delays are commensurate
+(all multiples of some ``g``, found from their ratios; one delay always is),
 ``M(theta)`` has period ``2 pi / g`` and a crossing at ``theta`` repeats at
 ``theta + 2 pi / g`` with a larger scale: one period suffices, and no
-crossing in it means that no scale destabilizes the loop. Otherwise the
-scan covers the scales up to `max_scale`.
+crossing in it means that no scale destabilizes the loop. The scan is
+capped at ``MAX_TURNS`` turns of the longest delay's phase ``theta D_max``
+(its cost is the number of grid points, 64 per turn); a period longer than
+that, or incommensurate delays, leave the scales above the cap over
+``Omega`` unexamined, and the result says so.
 
 Why no crossing is missed. The grid moves every phase ``theta D_i`` by at
 most ``pi / 32`` per step; branches are matched between grid points by
@@ -45,6 +49,7 @@ scale, but it is stable on both sides of it.
 
 import math
 import warnings
+from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
@@ -55,10 +60,12 @@ from ..errors import IncompleteAnalysisWarning
 from ..system import DelaySystem, loop_terms
 from .roots import check_terms, uncompensated_roots
 
-__all__ = ["delay_margin", "abscissa_sweep"]
+__all__ = ["DelayMargin", "delay_margin", "abscissa_sweep"]
 
-#: Largest denominator of the delay ratios that counts as commensurate.
-MAX_DENOMINATOR = 1000
+#: Largest denominator of the delay ratios that counts as commensurate (the period's cost is capped anyway).
+MAX_DENOMINATOR = 10 ** 6
+#: Largest scan, in turns of the longest delay's phase ``theta D_max``.
+MAX_TURNS = 2000
 #: Grid points per radian of the fastest phase ``theta * max(D_i)``: a step of pi / 32 there.
 POINTS_PER_RADIAN = 32 / np.pi
 #: Grid points per block of the scan (the scan can stop after any block).
@@ -71,7 +78,7 @@ def _period(delays):
     denominator = 1
     for d in delays:
         ratio = Fraction(d / longest).limit_denominator(MAX_DENOMINATOR)
-        if abs(float(ratio) - d / longest) > 1e-12:
+        if ratio == 0 or abs(float(ratio) - d / longest) > 1e-12 * d / longest:  # 0.1 / 0.3 in floats is 1/3
             return math.inf
         denominator = math.lcm(denominator, ratio.denominator)
     return 2 * math.pi * denominator / longest
@@ -146,16 +153,105 @@ def _crossings_in(branches, thetas, values):
     return crossings
 
 
-def delay_margin(sys, K, *, max_scale=100.0):
+@dataclass(frozen=True, eq=False)
+class DelayMargin:
+    """Delay margin of the uncompensated loop, with the crossing that sets it and what the scan covered.
+
+    ``float(result)`` is the margin; ``format(result, ".3g")`` formats it.
+
+    Attributes
+    ----------
+    margin : float
+        Largest ``c`` such that the loop with delays ``c D_i`` is stable for
+        every scale in ``[0, c)``: 0 if ``A + B K`` is not Hurwitz, ``inf`` if
+        no scale destabilizes the loop.
+    frequency : float
+        Critical frequency ``omega`` [rad/s]: at scale `margin` the loop has
+        the roots ``+-i omega``; ``nan`` without a crossing.
+    delays : numpy.ndarray, shape (m,)
+        The nominal delays ``D_i`` (user's channel order).
+    phase_range : tuple of float
+        The phases ``theta`` scanned, ``(0, theta_end)``.
+    examined_scale : float
+        Every scale up to this one was examined (``inf``: all of them, one
+        period of commensurate delays).
+    complete : bool
+        True when `margin` is certain: the scan covered every scale below it.
+    note : str
+        How the answer was reached, in words.
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.001])
+    >>> result = linpred.delay_margin(sys, [[-1.0]])  # x' = -x(t - 0.001 c): stable for c < 1000 pi / 2
+    >>> bool(np.isclose(float(result), 500 * np.pi, rtol=1e-12)), round(result.frequency, 12), result.complete
+    (True, 1.0, True)
+    >>> result.critical_delays.round(6)
+    array([1.570796])
+    >>> print(result.summary)
+    delay margin 1571: the loop without prediction is stable for delays c D_i with c < 1571 (critical delays 1.571).
+    At that scale a root crosses the imaginary axis at s = +-1j (omega = 1 rad/s).
+    Complete: every scale up to the margin was examined (phases theta in [0, 1571]).
+    """
+
+    margin: float
+    frequency: float
+    delays: np.ndarray
+    phase_range: tuple
+    examined_scale: float
+    complete: bool
+    note: str
+
+    @property
+    def critical_delays(self):
+        """``margin * D_i``: the delays at which the loop loses stability (inf without a crossing)."""
+        with np.errstate(invalid="ignore"):
+            return read_only(np.where(self.delays == 0, 0.0, self.margin * self.delays))
+
+    def __float__(self):
+        return float(self.margin)
+
+    def __format__(self, spec):
+        return format(self.margin, spec)
+
+    @property
+    def summary(self):
+        """A few lines: the margin, the crossing, what was examined."""
+        c = self.margin
+        if c == 0:
+            first = f"delay margin 0: {self.note}."
+        elif math.isinf(c):
+            first = f"delay margin inf: no delay scale destabilizes the loop without prediction ({self.note})."
+        else:
+            delays = ", ".join(f"{d:.4g}" for d in self.critical_delays)
+            first = (f"delay margin {c:.4g}: the loop without prediction is stable for delays c D_i with c < {c:.4g} "
+                     f"(critical delays {delays}).")
+        lines = [first]
+        if math.isfinite(self.frequency):
+            lines.append(f"At that scale a root crosses the imaginary axis at s = +-{self.frequency:.4g}j "
+                         f"(omega = {self.frequency:.4g} rad/s).")
+        lo, hi = self.phase_range
+        if self.complete:
+            lines.append(f"Complete: every scale up to the margin was examined (phases theta in [{lo:g}, {hi:.4g}]).")
+        else:
+            lines.append(f"INCOMPLETE: scales above {self.examined_scale:.4g} were not all examined ({self.note}).")
+        return "\n".join(lines)
+
+    def __repr__(self):
+        return (f"DelayMargin(margin={self.margin:.6g}, frequency={self.frequency:.6g}, complete={self.complete}, "
+                f"examined_scale={self.examined_scale:.4g})")
+
+
+def delay_margin(sys, K, *, max_scale=None):
     """Largest common scale ``c`` of the delays for which the uncompensated loop stays stable.
 
     The loop ``U_i(t) = k_i^T X(t)`` with delays ``c D_i`` is
     ``X'(t) = A X(t) + sum_i b_i k_i^T X(t - c D_i)``. The margin is the
     largest ``c`` such that the loop is exponentially stable for every scale
     in ``[0, c)``: the first scale at which a characteristic root reaches the
-    imaginary axis. Multiply it by a delay to get that channel's critical
-    delay. See the module documentation for the method and why it does not
-    miss crossings (several crossings are handled: the smallest scale wins).
+    imaginary axis. See the module documentation for the method, why it does
+    not miss crossings and how far it looks.
 
     Parameters
     ----------
@@ -164,23 +260,28 @@ def delay_margin(sys, K, *, max_scale=100.0):
     K : array_like, shape (m, n)
         Gain, ``u = K x``.
     max_scale : float, optional
-        Largest scale examined when the delays are not commensurate
-        (default 100). Commensurate delays are examined for every scale.
+        Examine every scale up to this one (a scan up to ``theta = Omega max_scale``)
+        instead of the automatic range: one period of the phases when the delays
+        are commensurate, at most ``MAX_TURNS`` turns of the longest delay's phase.
 
     Returns
     -------
-    float
-        The margin ``c``: 0 if ``A + B K`` is not Hurwitz, ``inf`` if no
-        scale destabilizes the loop. ``c > 1`` means the loop is stable with
-        the nominal delays.
+    DelayMargin
+        Converts with ``float()``; holds the critical frequency and delays, the
+        scanned range and whether it covered every scale below the margin.
+
+    Raises
+    ------
+    TypeError
+        If `sys` is not a DelaySystem or `max_scale` is not a number.
+    ValueError
+        If `K` has the wrong shape or `max_scale` is not positive and finite.
 
     Warns
     -----
     IncompleteAnalysisWarning
-        If the delays are not commensurate and no crossing was found at
-        scales up to `max_scale` (then ``inf`` is returned, valid up to
-        `max_scale`), or the first crossing found lies beyond it (then the
-        margin is between `max_scale` and the returned value).
+        If the scan stopped before covering every scale below the margin it
+        returns (then the margin lies between ``examined_scale`` and the value).
 
     Examples
     --------
@@ -188,26 +289,33 @@ def delay_margin(sys, K, *, max_scale=100.0):
 
     >>> import numpy as np, linpred
     >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
-    >>> bool(np.isclose(linpred.delay_margin(sys, [[-1.0]]), np.pi / 2, rtol=1e-12))
+    >>> bool(np.isclose(float(linpred.delay_margin(sys, [[-1.0]])), np.pi / 2, rtol=1e-12))
     True
-    >>> linpred.delay_margin(sys, [[1.0]])  # A + B K = 1: unstable without delay
+    >>> float(linpred.delay_margin(sys, [[1.0]]))  # A + B K = 1: unstable without delay
     0.0
-    >>> linpred.delay_margin(linpred.DelaySystem([[-2.0]], [[1.0]], [1.0]), [[-1.0]])  # stable for any delay
+    >>> float(linpred.delay_margin(linpred.DelaySystem([[-2.0]], [[1.0]], [1.0]), [[-1.0]]))  # any delay
     inf
     """
-    max_scale = positive_scalar(max_scale, "max_scale")
+    if max_scale is not None:
+        max_scale = positive_scalar(max_scale, "max_scale")
     A, terms = loop_terms(sys, K)
     A0, matrices, delays = check_terms(A, terms)
-    if np.linalg.eigvals(A0 + matrices.sum(axis=0)).real.max() >= 0:
-        return 0.0
+    nominal = read_only(np.array(sys.delays, dtype=float))
+    closed = A0 + matrices.sum(axis=0)
+    abscissa = np.linalg.eigvals(closed).real.max()
+    if abscissa >= -1e-12 * max(1.0, np.linalg.norm(closed, 2)):
+        return DelayMargin(0.0, math.nan, nominal, (0.0, 0.0), math.inf, True,
+                           f"A + B K is not Hurwitz (spectral abscissa {abscissa:.3g}), unstable at every scale")
     if delays.size == 0:
-        return math.inf
+        return DelayMargin(math.inf, math.nan, nominal, (0.0, 0.0), math.inf, True,
+                           "no delayed term acts: the loop is A + B K at every scale")
     branches = _Branches(A0, matrices, delays)
     Omega = np.linalg.norm(A0, 2) + sum(np.linalg.norm(Ak, 2) for Ak in matrices)
     period = _period(delays)
-    end = min(period, Omega * max_scale)
+    cap = Omega * max_scale if max_scale is not None else 2 * np.pi * MAX_TURNS / delays.max()
+    end = min(period, cap)
     step = 1.0 / (POINTS_PER_RADIAN * delays.max())
-    margin, start = math.inf, 0.0
+    margin, omega, start = math.inf, math.nan, 0.0
     tracked = branches.eigenvalues(0.0)  # last two rows of the grid, tracked
     thetas = np.array([0.0])
     while start < end and start < Omega * margin:
@@ -216,16 +324,24 @@ def delay_margin(sys, K, *, max_scale=100.0):
         rows = _track(tracked[-1], branches.eigenvalues(grid))[1:]
         values = np.vstack([tracked, rows])
         thetas = np.concatenate([thetas[-len(tracked):], grid])
-        for theta, omega in _crossings_in(branches, thetas, values):
-            margin = min(margin, theta / omega)
+        for theta, w in _crossings_in(branches, thetas, values):
+            if theta / w < margin:
+                margin, omega = theta / w, w
         tracked, start = values[-2:], stop
-    if period > Omega * max_scale and margin > max_scale:
-        found = f"the first crossing found is at scale {margin:.6g}" if np.isfinite(margin) else "no crossing was found"
-        warnings.warn(
-            f"delay_margin: the delays are not commensurate (ratios with denominators <= {MAX_DENOMINATOR}), so only "
-            f"scales up to max_scale={max_scale:g} were examined and {found}. Pass a larger `max_scale` to look "
-            "further.", IncompleteAnalysisWarning, stacklevel=2)
-    return float(margin)
+    full_period = period <= cap
+    complete = start >= Omega * margin or full_period
+    examined = math.inf if full_period else start / Omega
+    if full_period:
+        note = f"one period of the commensurate delays, theta up to {period:.4g}"
+    else:
+        why = "not commensurate" if math.isinf(period) else f"commensurate with a period theta = {period:.4g}"
+        note = f"the delays are {why}; the scan stopped at theta = {start:.4g}, scale {start / Omega:.4g}"
+    if not complete:
+        found = f"the first crossing found is at scale {margin:.6g}" if math.isfinite(margin) else "no crossing was found"
+        warnings.warn(f"delay_margin: {note}, and {found}: the margin may be smaller, between {examined:.6g} and "
+                      f"{margin:.6g}. Pass a larger `max_scale` to examine more.", IncompleteAnalysisWarning,
+                      stacklevel=2)
+    return DelayMargin(float(margin), float(omega), nominal, (0.0, float(start)), examined, bool(complete), note)
 
 
 def abscissa_sweep(sys, K, scales, *, N=None):

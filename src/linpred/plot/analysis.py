@@ -4,10 +4,11 @@ import math
 
 import numpy as np
 
+from .._validation import real_array
 from ..analysis.certificate import DecayCertificate
 from ..analysis.compare import Comparison
 from ..analysis.decay import NORMS, DecayReport
-from ..analysis.margin import abscissa_sweep, delay_margin
+from ..analysis.margin import DelayMargin
 from ..analysis.roots import CharacteristicRoots
 from ._axes import check_type, finish, new_axes
 
@@ -152,28 +153,26 @@ def plot_decay(report, certificate=None, ax=None, *, title=None):
     return finish(ax, "time t [s]", f"${name}(t)$ (log scale)", f"Decay of {formula}" if title is None else title)
 
 
-def plot_margin_sweep(sys, K, ax=None, *, scales=None, margin=None, label=None, title=None):
-    """Plot the spectral abscissa of the uncompensated loop against a common scale ``c`` of the delays.
+def plot_margin_sweep(scales, abscissae, ax=None, *, margin=None, label=None, title=None):
+    """Plot precomputed spectral abscissae of the uncompensated loop against a common scale ``c`` of the delays.
 
-    The loop with delays ``c D_i`` (:func:`~linpred.abscissa_sweep`) is
-    stable where the curve is below zero; the :func:`~linpred.delay_margin`
-    is marked where it first crosses (a dashed line of the curve's color,
-    its value in the legend), and ``c = 1`` (the nominal delays) is marked
-    too. Several gains can share one axes (pass `ax` and `label`).
+    Draws only: compute the curve with :func:`~linpred.abscissa_sweep` and
+    the margin with :func:`~linpred.delay_margin`. The loop with delays
+    ``c D_i`` is stable where the curve is below zero; the margin, if given,
+    is marked by a dashed line of the curve's color (its value in the
+    legend), and ``c = 1`` (the nominal delays) is marked too. Several gains
+    can share one axes (pass `ax` and `label`).
 
     Parameters
     ----------
-    sys : DelaySystem
-        The plant, with the nominal delays.
-    K : array_like, shape (m, n)
-        Gain, ``u = K x``.
+    scales : array_like, shape (k,)
+        The delay scales ``c >= 0``.
+    abscissae : array_like, shape (k,)
+        The spectral abscissa [1/s] at each scale.
     ax : matplotlib.axes.Axes, optional
         Where to draw (default: a new figure).
-    scales : array_like, optional
-        The scales ``c >= 0`` (default: 61 points on ``[0, max(2, 1.5 margin)]``,
-        or ``[0, 2]`` without a finite margin).
-    margin : float, optional
-        The delay margin, if already computed (default: computed).
+    margin : DelayMargin or float, optional
+        The delay margin, to mark (default: none marked).
     label : str, optional
         Name of the gain in the legend (default ``"spectral abscissa"``),
         followed by its margin.
@@ -184,25 +183,38 @@ def plot_margin_sweep(sys, K, ax=None, *, scales=None, margin=None, label=None, 
     -------
     matplotlib.axes.Axes
 
+    Raises
+    ------
+    ValueError
+        If `scales` and `abscissae` are not 1-D arrays of one length, or a
+        scale is negative.
+
     Examples
     --------
     >>> import numpy as np, linpred
     >>> from linpred.plot import plot_margin_sweep
     >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
-    >>> ax = plot_margin_sweep(sys, [[-1.0]], scales=[0.0, 1.0, 2.0])
+    >>> scales = [0.0, 1.0, 2.0]
+    >>> curve = linpred.abscissa_sweep(sys, [[-1.0]], scales)
+    >>> ax = plot_margin_sweep(scales, curve, margin=linpred.delay_margin(sys, [[-1.0]]))
     >>> ax.get_lines()[0].get_ydata().round(4)
     array([-1.    , -0.3181,  0.0864])
     >>> bool(np.isclose(ax.get_lines()[1].get_xdata()[0], np.pi / 2))  # the margin
     True
     """
-    margin = delay_margin(sys, K) if margin is None else float(margin)
-    if scales is None:
-        scales = np.linspace(0.0, max(2.0, 1.5 * margin) if math.isfinite(margin) else 2.0, 61)
-    abscissa = abscissa_sweep(sys, K, scales)  # checks `scales`
+    scales = real_array(scales, "scales", (None,), fix="Give a 1-D sequence of delay scales c >= 0.")
+    abscissae = real_array(abscissae, "abscissae", (scales.size,),
+                           fix="Give one spectral abscissa per scale, e.g. linpred.abscissa_sweep(sys, K, scales).")
+    if np.any(scales < 0):
+        raise ValueError(f"`scales` must be >= 0 (they multiply the delays); found {scales[scales < 0][0]:g}.")
+    if margin is not None:
+        check_type(margin, (DelayMargin, int, float), "margin", "Pass linpred.delay_margin(sys, K) or a number.")
+        margin = float(margin)
     ax = new_axes(ax)
     name = label or "spectral abscissa"
-    line, = ax.plot(scales, abscissa, label=f"{name}, delay margin c = {margin:.3g}")
-    if math.isfinite(margin):
+    legend = name if margin is None else f"{name}, delay margin c = {margin:.3g}"
+    line, = ax.plot(scales, abscissae, label=legend)
+    if margin is not None and math.isfinite(margin):
         ax.axvline(margin, color=line.get_color(), linestyle="--", label="_margin", gid=_MARGIN)
     if not any(artist.get_gid() == _REFERENCE for artist in ax.get_lines()):
         ax.axhline(0, color="black", linewidth=0.8, label="stability boundary", gid=_REFERENCE)
