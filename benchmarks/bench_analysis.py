@@ -40,7 +40,7 @@ def rows(quick):
     yield Row("  max residual (relative backward error)", found.residuals.max(), dense.residuals.max(), "",
               "<= 1e-10", f"fixed N={DENSE_N}")
 
-    margin = linpred.delay_margin(sys, K)
+    margin = float(linpred.delay_margin(sys, K))
     scales = np.linspace(0.0, 2.0, 41)[1:]
     assert abs(sweep_margin(sys, K, scales) - margin) < 1e-6 * margin
     yield Row("delay margin (phase scan)", median_time(lambda: linpred.delay_margin(sys, K), repeat=repeat // 2 + 1),

@@ -2,30 +2,32 @@
 
 import numpy as np
 import pytest
+from scipy.special import lambertw
 
 import linpred
 from conftest import random_plant
 
 
-def test_compare_runs_both_loops_and_analyses(rng):
-    sys, K = random_plant(rng, 3, [0.3, 0.6])
-    x0 = rng.standard_normal(3)
-    history = [0.5, lambda th: np.cos(3 * th)]
-    both = linpred.compare(sys, K, x0, 4.0, 0.01, method="continuous", u_history=history, count=5)
-    predictor = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01, method="continuous"), x0, 4.0, 0.01,
-                                 u_history=history)
-    nominal = linpred.simulate(sys, linpred.NominalFeedback(K), x0, 4.0, 0.01, u_history=history)
-    np.testing.assert_array_equal(both.predictor.x, predictor.x)
-    np.testing.assert_array_equal(both.uncompensated.x, nominal.x)
-    np.testing.assert_array_equal(both.uncompensated.u_past, nominal.u_past)
-    np.testing.assert_allclose(both.roots.roots, linpred.uncompensated_roots(sys, K, count=5).roots, rtol=1e-12)
-    assert both.delay_margin == linpred.delay_margin(sys, K)
-    np.testing.assert_allclose(np.sort_complex(both.closed_loop_eigenvalues),
-                               np.sort_complex(np.linalg.eigvals(sys.A + sys.B @ K)), rtol=1e-12)
-    assert both.closed_loop_eigenvalues[0].real == np.linalg.eigvals(sys.A + sys.B @ K).real.max()
-    # A margin above 1 means stable at the nominal delays (scale 1).
-    assert both.delay_margin <= 1 or both.roots.abscissa < 0
-    assert "predictor:" in both.summary and f"delay margin {both.delay_margin:.4g}" in both.summary
+def test_compare_against_closed_forms():
+    """x' = u(t - 1), K = -2: eig(A + B K) = -2, roots W_k(-2), margin pi / 4; the (discrete) predictor run is
+    x = 1 until t = 1 (zero history), then exactly x_{k+1} = (F + G K) x_k = (1 - 2 dt) x_k; the uncompensated run is x = 1 - 2 (t - 1)
+    on [1, 2] (method of steps)."""
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [1.0])
+    both = linpred.compare(sys, [[-2.0]], [1.0], 4.0, 0.01, count=5)
+    np.testing.assert_allclose(both.closed_loop_eigenvalues, [-2.0], rtol=1e-15)
+    expected = np.array([lambertw(-2.0, k) for k in range(-5, 6)])
+    expected = expected[np.lexsort((-expected.imag, -expected.real))][:5]
+    np.testing.assert_allclose(both.roots.roots, expected, rtol=1e-10)
+    assert float(both.delay_margin) == pytest.approx(np.pi / 4, rel=1e-12) and both.delay_margin.complete
+    t, x = both.predictor.t, both.predictor.x[0]
+    np.testing.assert_allclose(x[t <= 1.0], 1.0, rtol=1e-14)
+    np.testing.assert_allclose(x[t >= 1.0], 0.98 ** np.arange(np.sum(t >= 1.0)), rtol=1e-12)
+    t, x = both.uncompensated.t, both.uncompensated.x[0]
+    segment = (t >= 1.0) & (t <= 2.0)
+    # Sampled nominal law: u_k = -2 x_k held, so on [1, 2] x grows by -2 dt x_{k-100} per step: the held
+    # samples of x = 1 give exactly 1 - 2 (t - 1).
+    np.testing.assert_allclose(x[segment], 1.0 - 2.0 * (t[segment] - 1.0), atol=1e-12)
+    assert "delay margin 0.7854" in both.summary and "unstable" in both.summary
 
 
 def test_compare_checks_its_arguments(rng):
@@ -34,5 +36,5 @@ def test_compare_checks_its_arguments(rng):
         linpred.compare(sys, K.T, [1.0, 0.0], 1.0, 0.1)
     with pytest.raises(ValueError, match=r"`method` must be one of"):
         linpred.compare(sys, K, [1.0, 0.0], 1.0, 0.1, method="euler")
-    with pytest.raises(ValueError, match=r"`count` must be an integer >= 1"):
+    with pytest.raises(ValueError, match=r"`count` must be a positive integer; found 0"):
         linpred.compare(sys, K, [1.0, 0.0], 1.0, 0.1, count=0)

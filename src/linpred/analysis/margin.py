@@ -192,7 +192,7 @@ class DelayMargin:
     >>> print(result.summary)
     delay margin 1571: the loop without prediction is stable for delays c D_i with c < 1571 (critical delays 1.571).
     At that scale a root crosses the imaginary axis at s = +-1j (omega = 1 rad/s).
-    Complete: every scale up to the margin was examined (phases theta in [0, 1571]).
+    Complete: every scale up to the margin was examined (phases theta in [0, 6283]).
     """
 
     margin: float

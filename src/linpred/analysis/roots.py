@@ -92,9 +92,9 @@ class CharacteristicRoots:
     >>> len(found), bool(found.residuals.max() < 1e-12), bool(found.complete_right_of < found[2].real)
     (3, True, True)
     >>> print(found.summary)
-    3 rightmost characteristic roots (collocation N = 22), rightmost -0.605+1.788j: stable (abscissa -0.605).
-    Verified by the argument principle: no other root has real part > -3.1.
-    Largest relative backward error 1.4e-16.
+    3 rightmost characteristic roots (collocation N = 26), rightmost -0.605+1.788j: stable (abscissa -0.605).
+    Verified by the argument principle: no other root has real part > -2.35.
+    Largest relative backward error ...
     """
 
     roots: np.ndarray
