@@ -21,8 +21,12 @@ def test_scalar_roots_are_the_rightmost_lambert_values_each_once(a, b, tau, coun
     if abs(x + 1 / np.e) < 1e-3:  # a near-double real root: Lambert W sits on its branch point
         return
     found = linpred.characteristic_roots([[a]], [([[b]], tau)], count=count)
-    expected = lambert_roots(a, b, tau, count + 1)
-    np.testing.assert_allclose(found.roots, expected[:count], rtol=1e-9, atol=1e-9 / tau)
+    expected = lambert_roots(a, b, tau, count + 4)
+    # Equal real parts (a pair) may differ in the last bit: order both by rounded real part, then imaginary part.
+    def canonical(z):
+        return z[np.lexsort((-z.imag, -np.round(z.real * tau, 8)))]
+
+    np.testing.assert_allclose(canonical(found.roots), canonical(expected)[:count], rtol=1e-9, atol=1e-9 / tau)
     assert found.complete_right_of < found.roots[-1].real
 
 
