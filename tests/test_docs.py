@@ -1,17 +1,45 @@
-"""Every public docstring is numpydoc with a runnable example, and every example runs."""
+"""Every public docstring is numpydoc, matches its signature, and its examples run.
 
+Public means: a name in ``__all__`` of ``linpred``, ``linpred.nonlinear`` and
+``linpred.plot`` (and of any module listed there that has an ``__all__``,
+such as ``linpred.examples``), and every method and property of a public class
+whose name does not start with ``_`` (inherited from a linpred base class
+included, inherited from outside linpred not). As in python-control's
+``control/tests/docstrings_test.py``, the ``name : type`` lines of the
+Parameters section are matched against the signature, but in both directions
+and with numpydoc's own parser rather than a regular expression:
+
+* functions and methods: every parameter of the signature is documented
+  under Parameters (or Other Parameters), ``a, b : type`` documents both
+  ``a`` and ``b``, and nothing documented there is missing from the
+  signature; Returns (or Yields) when the body returns a value; Examples
+  with a ``>>>`` line for public functions;
+* classes: the class docstring documents ``__init__``'s parameters the same
+  way and has Examples; dataclasses (the result types) document their fields
+  under Attributes, and every Attributes entry of a dataclass names a field
+  or a public member;
+* properties: a docstring.
+"""
+
+import ast
 import dataclasses
 import doctest
 import importlib
 import inspect
+import linecache
 import pkgutil
+import textwrap
+import types
+import warnings
 
 import pytest
+from numpydoc.docscrape import ClassDoc, FunctionDoc
 
 import linpred
 
 MODULES = sorted(name for _, name, _ in pkgutil.walk_packages(linpred.__path__, "linpred.")
                  if not name.endswith("__main__"))
+PUBLIC_MODULES = ("linpred", "linpred.nonlinear", "linpred.plot")
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -21,23 +49,254 @@ def test_doctests_pass(name):
     assert result.failed == 0, f"{result.failed} of {result.attempted} examples failed in {name}"
 
 
-def public_objects():
-    for name in linpred.__all__:
-        obj = getattr(linpred, name)
-        if inspect.isfunction(obj) or (inspect.isclass(obj) and not issubclass(obj, (Exception, Warning))):
-            yield name, obj
+# --- what is public -------------------------------------------------------------------------------
+
+def _is_linpred(obj):
+    module = getattr(obj, "__module__", None) or ""
+    return module == "linpred" or module.startswith("linpred.")
 
 
-@pytest.mark.parametrize("name, obj", list(public_objects()), ids=[n for n, _ in public_objects()])
-def test_public_docstrings_are_numpydoc_with_examples(name, obj):
-    doc = inspect.getdoc(obj) or ""
-    assert "Examples\n--------" in doc, f"{name} has no Examples section"
-    parameters = [p for p in inspect.signature(obj).parameters if p not in ("self", "args", "kwargs")]
-    if parameters:
-        # Result types (frozen dataclasses) document their fields as Attributes.
-        section = "Attributes\n----------" if dataclasses.is_dataclass(obj) else "Parameters\n----------"
-        assert section in doc, f"{name} has no {section.splitlines()[0]} section"
-        missing = [p for p in parameters if p not in doc]
-        assert not missing, f"{name} does not document {missing}"
-    if inspect.isfunction(obj):
-        assert "Returns\n-------" in doc, f"{name} documents no return value"
+def _public_names():
+    """``(qualified name, object)`` for every public function and class, each once."""
+    seen, found = set(), []
+    modules = [importlib.import_module(name) for name in PUBLIC_MODULES]
+    while modules:
+        module = modules.pop(0)
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if isinstance(obj, types.ModuleType):
+                if hasattr(obj, "__all__") and obj.__name__ not in PUBLIC_MODULES:
+                    modules.append(obj)
+                continue
+            if id(obj) in seen or not (inspect.isfunction(obj) or inspect.isclass(obj)):
+                continue
+            seen.add(id(obj))
+            found.append((f"{module.__name__}.{name}", obj))
+    return found
+
+
+def _members(cls):
+    """``(name, kind, function)`` for the public methods and properties of `cls` defined in linpred."""
+    members = {}
+    for base in reversed(cls.__mro__):
+        if not _is_linpred(base):
+            continue
+        for name, attr in vars(base).items():
+            if not name.startswith("_"):
+                members[name] = attr
+    for name, attr in sorted(members.items()):
+        if isinstance(attr, property):
+            yield name, "property", attr.fget
+        elif isinstance(attr, staticmethod):
+            yield name, "staticmethod", attr.__func__
+        elif isinstance(attr, classmethod):
+            yield name, "method", attr.__func__
+        elif inspect.isfunction(attr):
+            yield name, "method", attr
+
+
+def _targets():
+    """``(id, kind, object, owner class or None)`` for everything the docstring test checks.
+
+    A method inherited by several public classes is checked once, under the first of them.
+    """
+    seen = set()
+    for qualname, obj in _public_names():
+        if inspect.isclass(obj):
+            yield qualname, "class", obj, None
+            for name, kind, func in _members(obj):
+                if (name, id(func)) not in seen:
+                    seen.add((name, id(func)))
+                    yield f"{qualname}.{name}", kind, func, obj
+        else:
+            yield qualname, "function", obj, None
+
+
+TARGETS = list(_targets())
+
+
+# --- the checks -------------------------------------------------------------------------------------
+
+def _parse(kind, obj):
+    """The numpydoc sections of `obj`, and the parser's complaints (as problems)."""
+    problems = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            doc = ClassDoc(obj, config={"show_class_members": False}) if kind == "class" else FunctionDoc(obj)
+        except ValueError as error:  # e.g. a section given twice
+            return None, [f"numpydoc cannot parse the docstring: {error}"]
+    problems += [f"numpydoc: {w.message}" for w in caught]
+    return doc, problems
+
+
+def _documented(doc, *sections):
+    """Names documented in `sections`; ``a, b : type`` counts as ``a`` and ``b``; ``**kw`` as ``kw``."""
+    names = {}
+    for section in sections:
+        for entry in doc[section]:
+            for name in entry.name.split(","):
+                names[name.strip().lstrip("*")] = entry
+    return names
+
+
+def _signature_names(obj, *, drop_first):
+    parameters = list(inspect.signature(obj).parameters.values())
+    if drop_first:
+        parameters = parameters[1:]
+    return [p.name for p in parameters if not p.name.startswith("_")]
+
+
+def _returns_value(func):
+    """True if the body of `func` (not of functions nested in it) returns a value or yields."""
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(func)))
+    except (OSError, TypeError):
+        return False
+    body = tree.body[0]
+    stack = list(body.body)
+    while stack:
+        node = stack.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef)):
+            continue
+        if isinstance(node, (ast.Yield, ast.YieldFrom)):
+            return True
+        if isinstance(node, ast.Return) and node.value is not None and not (
+                isinstance(node.value, ast.Constant) and node.value.value is None):
+            return True
+        stack.extend(ast.iter_child_nodes(node))
+    return False
+
+
+def _match(signature, documented, where):
+    """Both directions: signature names not documented, documented names not in the signature."""
+    problems = []
+    for name in signature:
+        if name not in documented:
+            problems.append(f"parameter {name!r} is not documented under {where}")
+    for name, entry in documented.items():
+        if name in signature:
+            continue
+        if ":" in name:
+            problems.append(f"{where} entry {entry.name!r} is not numpydoc: write 'name : type' "
+                            "with a space on each side of the colon")
+        else:
+            problems.append(f"{where} documents {name!r}, which is not in the signature {tuple(signature)}")
+    return problems
+
+
+def _has_examples(doc):
+    return any(line.lstrip().startswith(">>>") for line in doc["Examples"])
+
+
+def _check_function(func, doc, *, method, require_examples):
+    """`method`: the first parameter (``self`` or ``cls``) is not documented."""
+    problems = []
+    signature = _signature_names(func, drop_first=method)
+    documented = _documented(doc, "Parameters", "Other Parameters")
+    problems += _match(signature, documented, "Parameters")
+    if _returns_value(func) and not (doc["Returns"] or doc["Yields"]):
+        problems.append("returns a value but has no Returns section")
+    if require_examples and not _has_examples(doc):
+        problems.append("has no Examples section with a '>>>' line")
+    return problems
+
+
+def _check_class(cls, doc):
+    problems = []
+    if not _has_examples(doc):
+        problems.append("has no Examples section with a '>>>' line")
+    init = cls.__init__
+    if init is object.__init__ or not _is_linpred(init):
+        signature = []  # the constructor comes from outside linpred (object, Exception, ...)
+    else:
+        signature = _signature_names(init, drop_first=True)
+    if dataclasses.is_dataclass(cls):
+        fields = [f.name for f in dataclasses.fields(cls)]
+        attributes = _documented(doc, "Attributes")
+        for field in fields:
+            if field not in attributes:
+                problems.append(f"dataclass field {field!r} is not documented under Attributes")
+        for name, entry in attributes.items():
+            if name not in fields and not hasattr(cls, name):
+                problems.append(f"Attributes documents {entry.name!r}, which is neither a field nor a member")
+        parameters = _documented(doc, "Parameters", "Other Parameters")
+        # A field is a constructor parameter: documenting it under Attributes documents both.
+        problems += [f"parameter {name!r} is not documented under Parameters or Attributes"
+                     for name in signature if name not in parameters and name not in attributes]
+        problems += [p for p in _match(signature, parameters, "Parameters") if "not in the signature" in p]
+    else:
+        problems += _match(signature, _documented(doc, "Parameters", "Other Parameters"), "Parameters")
+    return problems
+
+
+def _listed_as_attribute(owner, name):
+    """True if `name` is an entry of the Attributes section of `owner` or of a linpred base class."""
+    for base in owner.__mro__:
+        if _is_linpred(base) and base.__dict__.get("__doc__"):
+            doc, _ = _parse("class", base)
+            if doc is not None and name in _documented(doc, "Attributes"):
+                return True
+    return False
+
+
+def _problems(kind, obj, owner, name):
+    own = obj.__dict__.get("__doc__") if kind == "class" else obj.__doc__
+    if kind == "property":
+        # numpydoc lets a class document its properties under Attributes (rendered there by Sphinx).
+        if own and own.strip() or _listed_as_attribute(owner, name):
+            return []
+        return [f"has no docstring and is not listed under Attributes of {owner.__name__}"]
+    if not (own and own.strip()):
+        return ["has no docstring"]
+    doc, problems = _parse(kind, obj)
+    if doc is None:
+        return problems
+    if kind == "class":
+        return problems + _check_class(obj, doc)
+    return problems + _check_function(obj, doc, method=kind == "method", require_examples=kind == "function")
+
+
+@pytest.mark.parametrize("name, kind, obj, owner", TARGETS, ids=[t[0] for t in TARGETS])
+def test_public_docstring_matches_signature(name, kind, obj, owner):
+    problems = _problems(kind, obj, owner, name.rsplit(".", 1)[-1])
+    where = f"{obj.__module__}.{obj.__qualname__}" if kind != "property" else f"{owner.__module__}.{owner.__qualname__}"
+    assert not problems, f"{kind} {name} (defined in {where}):\n  " + "\n  ".join(problems)
+
+
+def test_public_api_is_walked():
+    """The walk reaches every layer, methods and properties included (a guard against an empty walk)."""
+    ids = {t[0] for t in TARGETS}
+    for expected in ("linpred.DelaySystem", "linpred.DelaySystem.from_statespace", "linpred.simulate",
+                     "linpred.nonlinear.NonlinearDelaySystem", "linpred.plot.plot_states",
+                     "linpred.examples.unicycle", "linpred.examples.Example.delays"):
+        assert expected in ids, f"{expected} is not among the checked objects"
+
+
+def _doc_of(source, name):
+    """Function ``f`` defined by `source`, with its source findable by :mod:`inspect`."""
+    filename = f"<docstring checker case {name}>"
+    linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
+    namespace = {}
+    exec(compile(source, filename, "exec"), namespace)
+    return namespace["f"]
+
+
+@pytest.mark.parametrize("source, expected", [
+    ('def f(a, b):\n    """X.\n\n    Parameters\n    ----------\n    a : int\n    """\n',
+     ["parameter 'b' is not documented under Parameters"]),
+    ('def f(a):\n    """X.\n\n    Parameters\n    ----------\n    a, c : int\n    """\n',
+     ["Parameters documents 'c', which is not in the signature ('a',)"]),
+    ('def f(a):\n    """X.\n\n    Parameters\n    ----------\n    a: int\n    """\n',
+     ["parameter 'a' is not documented under Parameters",
+      "Parameters entry 'a: int' is not numpydoc: write 'name : type' with a space on each side of the colon"]),
+    ('def f(a, b, **kw):\n    """X.\n\n    Parameters\n    ----------\n    a, b : int\n    **kw : dict\n'
+     '\n    Returns\n    -------\n    int\n    """\n    return a\n', []),
+    ('def f():\n    """X."""\n    return 1\n', ["returns a value but has no Returns section"]),
+    ('def f():\n    """X."""\n    def g():\n        return 1\n    return None\n', []),
+])
+def test_checker_finds_what_it_should(request, source, expected):
+    """The checker itself: a missing name, an extra name, a colon without spaces, returns, nesting."""
+    func = _doc_of(source, request.node.name)
+    doc, problems = _parse("function", func)
+    assert problems + _check_function(func, doc, method=False, require_examples=False) == expected

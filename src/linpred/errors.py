@@ -17,10 +17,31 @@ __all__ = [
 class NotStabilizableError(ValueError):
     """The pair ``(A, B)`` has modes that no gain can move.
 
+    Parameters
+    ----------
+    message : str
+        What failed, and how to fix it.
+    eigenvalues : numpy.ndarray
+        The eigenvalues of ``A`` that fail the PBH rank test.
+
     Attributes
     ----------
     eigenvalues : numpy.ndarray
-        The eigenvalues of ``A`` that fail the PBH rank test.
+        As given.
+
+    Examples
+    --------
+    The second state of this plant is unstable and no input reaches it:
+
+    >>> import linpred
+    >>> plant = linpred.DelaySystem([[-1.0, 0.0], [0.0, 1.0]], [[1.0], [0.0]], [0.5])
+    >>> try:
+    ...     linpred.place_gain(plant, [-1.0, -2.0])
+    ... except linpred.NotStabilizableError as error:
+    ...     print(error.eigenvalues.real)
+    [1.]
+    >>> issubclass(linpred.NotStabilizableError, ValueError)
+    True
     """
 
     def __init__(self, message, eigenvalues):
@@ -29,7 +50,22 @@ class NotStabilizableError(ValueError):
 
 
 class DesignInfeasibleError(ValueError):
-    """A convex gain-design or certificate problem has no solution."""
+    """A convex gain-design or certificate problem has no solution.
+
+    Examples
+    --------
+    A decay rate of 2 needs a gain larger than the bound allows:
+
+    >>> import linpred
+    >>> plant = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.5])
+    >>> try:
+    ...     linpred.lmi_gain(plant, decay=2.0, max_gain=0.1)
+    ... except linpred.DesignInfeasibleError:
+    ...     print("infeasible")
+    infeasible
+    >>> issubclass(linpred.DesignInfeasibleError, ValueError)
+    True
+    """
 
 
 class UnstableGainWarning(UserWarning):
@@ -37,6 +73,18 @@ class UnstableGainWarning(UserWarning):
 
     A warning rather than an error: comparing unstable designs is a
     legitimate study.
+
+    Examples
+    --------
+    A predictor built on a gain that leaves ``A + B K`` unstable warns:
+
+    >>> import warnings, linpred
+    >>> plant = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     ctrl = linpred.PredictorFeedback(plant, [[1.0]], 0.1)
+    >>> [w.category.__name__ for w in caught]
+    ['UnstableGainWarning']
     """
 
 
@@ -46,4 +94,17 @@ class IncompleteAnalysisWarning(UserWarning):
     Its result still holds within the limits the message states (for
     example, roots to the right of a given real part, or delay scales up to
     a given bound); the message says which limit to raise.
+
+    Examples
+    --------
+    With incommensurate delays, :func:`~linpred.delay_margin` examines delay
+    scales up to `max_scale` only, and says so:
+
+    >>> import warnings, numpy as np, linpred
+    >>> plant = linpred.DelaySystem(-2 * np.eye(2), np.eye(2), [1.0, np.sqrt(2)])
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     margin = linpred.delay_margin(plant, -np.eye(2), max_scale=5.0)
+    >>> [w.category.__name__ for w in caught]
+    ['IncompleteAnalysisWarning']
     """

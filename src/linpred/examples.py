@@ -21,7 +21,9 @@ class Example:
     Attributes
     ----------
     name : str
+        Short name, such as ``"unicycle"``.
     plant : linpred.nonlinear.NonlinearDelaySystem
+        The delayed plant.
     kappas : tuple of callable
         Nominal laws ``kappa_i(t, x)``, in the plant's channel order.
     x0 : numpy.ndarray, shape (n,)
@@ -29,6 +31,18 @@ class Example:
     state_labels, input_labels : tuple of str
         Names with units, for plots and tables.
     description : str
+        One sentence: the system and its source.
+    delays : numpy.ndarray, shape (m,)
+        The plant's input delays.
+
+    Examples
+    --------
+    >>> from linpred.examples import unicycle
+    >>> case = unicycle()
+    >>> case.name, case.plant.n, len(case.kappas)
+    ('unicycle', 3, 2)
+    >>> case.input_labels[1]
+    '$U_2$ speed [m/s]'
     """
 
     name: str
