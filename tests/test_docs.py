@@ -26,11 +26,15 @@ import dataclasses
 import doctest
 import importlib
 import inspect
+import json
 import linecache
 import pkgutil
 import textwrap
 import types
 import warnings
+from importlib import metadata
+from pathlib import Path
+from urllib.parse import unquote, urlparse
 
 import pytest
 from numpydoc.docscrape import ClassDoc, FunctionDoc
@@ -300,3 +304,43 @@ def test_checker_finds_what_it_should(request, source, expected):
     func = _doc_of(source, request.node.name)
     doc, problems = _parse("function", func)
     assert problems + _check_function(func, doc, method=False, require_examples=False) == expected
+
+
+# --- one version string -----------------------------------------------------------------------------
+
+def _installed_from_this_tree(dist):
+    """True if the installed distribution `dist` is the package imported here (regular or editable)."""
+    here = Path(linpred.__file__).resolve()
+    if any(Path(dist.locate_file(f)).resolve() == here for f in dist.files or ()):
+        return True
+    url = json.loads(dist.read_text("direct_url.json") or "{}")
+    if url.get("dir_info", {}).get("editable") and url.get("url", "").startswith("file://"):
+        return here.is_relative_to(Path(unquote(urlparse(url["url"]).path)).resolve())
+    return False
+
+
+def test_version_is_the_installed_metadata_version():
+    try:
+        dist = metadata.distribution("linpred")
+    except metadata.PackageNotFoundError:
+        pytest.skip("linpred is not installed, so there is no metadata version to compare")
+    if not _installed_from_this_tree(dist):
+        pytest.skip(f"the installed linpred ({dist.read_text('direct_url.json')}) is another tree than "
+                    f"the imported {linpred.__file__}")
+    assert linpred.__version__ == metadata.version("linpred") == dist.version
+
+
+def test_version_is_written_once():
+    """pyproject.toml reads the version from _version.py (hatch); no second literal anywhere."""
+    tomllib = pytest.importorskip("tomllib")
+    root = Path(__file__).resolve().parents[1]
+    project = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
+    assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
+    assert project["tool"]["hatch"]["version"]["path"] == "src/linpred/_version.py"
+    namespace = {}
+    exec((root / "src" / "linpred" / "_version.py").read_text(encoding="utf-8"), namespace)
+    assert namespace["__version__"] == linpred.__version__
+    literal = f'"{linpred.__version__}"'
+    elsewhere = [str(path.relative_to(root)) for folder in ("src", "docs") for path in (root / folder).rglob("*.py")
+                 if path.name != "_version.py" and literal in path.read_text(encoding="utf-8")]
+    assert not elsewhere, f"the version {literal} is also written in {elsewhere}"

@@ -1,0 +1,183 @@
+"""Pages generated at build time, so that nothing is written twice.
+
+* ``guide/``: one page per ``##`` section of the README (the text before the
+  first section is the overview), headings promoted one level. The README
+  stays the single source of the user guide; a new section becomes a page.
+* ``notebooks/``: the notebooks of the repository's ``notebooks/``, as
+  committed (myst-nb renders them without executing them). They are placed
+  inside the source tree rather than linked: Sphinx resolves symbolic links,
+  and a linked notebook's relative links to its neighbours would then point
+  outside the documentation.
+* ``api/generated/``: one page per layer of the package, listing every
+  public name (``__all__`` of ``linpred`` and of the public modules listed in
+  it) by the module that defines it. A name added to ``__all__`` appears
+  without an edit here; a name whose module matches no layer lands on
+  "Other", so nothing public is ever left out.
+
+Files are rewritten only when their text changes, so incremental builds stay
+incremental. The three directories are build products (see ``docs/.gitignore``).
+"""
+
+import importlib
+import inspect
+import re
+import types
+from pathlib import Path
+
+# (file stem, title, module prefixes, introduction). Order: the page order; first match wins.
+LAYERS = [
+    ("01-system-design", "System and design", ("linpred.system", "linpred.design"),
+     "The plant :math:`X'(t) = A X(t) + \\sum_i b_i U_i(t - D_i)` and delay-free gain design in "
+     "``u = K x``."),
+    ("02-sampled", "Sampled data: controllers, simulation, results, history", ("linpred.sampled",),
+     "The predictor and nominal controllers, the exact zero-order-hold simulation, its result, and "
+     "the buffer of held inputs the controllers read."),
+    ("03-sweep", "Sweeps", ("linpred.sweep", "linpred.analysis.sweep", "linpred.batch"),
+     "Many runs or analyses over a grid of parameters."),
+    ("04-analysis", "Analysis", ("linpred.analysis",),
+     "Characteristic roots and delay margins of the uncompensated loop, measured and certified decay, "
+     "and the side-by-side comparison."),
+    ("05-nonlinear", "Nonlinear plants", ("linpred.nonlinear",), None),
+    ("06-examples", "Worked examples", ("linpred.examples",), None),
+    ("07-plot", "Plots", ("linpred.plot",), None),
+    ("08-errors", "Errors and warnings", ("linpred.errors",), None),
+]
+OTHER = ("99-other", "Other", (), "Public names whose module belongs to none of the layers above.")
+PUBLIC_MODULES = ("linpred", "linpred.nonlinear", "linpred.plot")
+
+
+def _write(path, text):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = text.encode("utf-8") if isinstance(text, str) else text
+    if not path.exists() or path.read_bytes() != data:
+        path.write_bytes(data)
+
+
+def _remove_stale(directory, pattern, wanted):
+    for stale in directory.glob(pattern):
+        if stale.name not in wanted:
+            stale.unlink()
+
+
+def _slug(title):
+    return re.sub(r"[^a-z0-9]+", "-", title.lower()).strip("-")
+
+
+def readme_sections(text):
+    """``[(title, markdown)]``: the overview, then each ``##`` section with headings promoted a level.
+
+    Headings inside fenced code blocks are left alone.
+    """
+    sections, title, lines, fence = [], None, [], None
+    for line in text.splitlines():
+        stripped = line.lstrip()
+        opening = re.match(r"(`{3,}|~{3,})", stripped)
+        if opening:
+            if fence is None:
+                fence = opening.group(1)
+            elif stripped.startswith(fence[0] * len(fence)) and not stripped[len(fence):].strip(fence[0]).strip():
+                fence = None
+        heading = fence is None and re.match(r"(#{1,6}) (.*)", line)
+        if heading and len(heading.group(1)) <= 2:
+            if title is not None or any(l.strip() for l in lines):
+                sections.append((title or "Overview", lines))
+            title, lines = heading.group(2).strip(), []
+            if len(heading.group(1)) == 1:  # the README's own title: the overview page is named after it
+                title = None
+            continue
+        if heading:
+            line = line[1:]  # ### -> ##
+        lines.append(line)
+    sections.append((title or "Overview", lines))
+    return [(name, f"# {name}\n\n" + "\n".join(body).strip() + "\n") for name, body in sections]
+
+
+def generate_guide(srcdir, readme):
+    sections = readme_sections(readme.read_text(encoding="utf-8"))
+    wanted = set()
+    for number, (title, text) in enumerate(sections):
+        path = srcdir / "guide" / f"{number:02d}-{_slug(title)}.md"
+        note = ("<!-- Generated from README.md by docs/_ext/linpred_pages.py: edit the README, not this "
+                "file. -->\n\n")
+        _write(path, note + text)
+        wanted.add(path.name)
+    _remove_stale(srcdir / "guide", "*.md", wanted)
+
+
+def place_notebooks(srcdir, notebooks):
+    wanted = set()
+    for notebook in sorted(notebooks.glob("*.ipynb")):
+        _write(srcdir / "notebooks" / notebook.name, notebook.read_bytes())
+        wanted.add(notebook.name)
+    _remove_stale(srcdir / "notebooks", "*.ipynb", wanted)
+
+
+def public_objects():
+    """``(public path, object)`` of every public function and class, in ``__all__`` order, each once."""
+    seen, found = set(), []
+    modules = [importlib.import_module(name) for name in PUBLIC_MODULES]
+    while modules:
+        module = modules.pop(0)
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if isinstance(obj, types.ModuleType):
+                if hasattr(obj, "__all__") and obj.__name__ not in PUBLIC_MODULES:
+                    modules.append(obj)
+                continue
+            if id(obj) not in seen and (inspect.isclass(obj) or callable(obj)):
+                seen.add(id(obj))
+                found.append((f"{module.__name__}.{name}", obj))
+    return found
+
+
+def _layer(obj):
+    module = getattr(obj, "__module__", "") or ""
+    for layer in LAYERS:
+        if any(module == prefix or module.startswith(prefix + ".") for prefix in layer[2]):
+            return layer
+    return OTHER
+
+
+def _directive(path, obj):
+    if inspect.isclass(obj) and issubclass(obj, BaseException):
+        return f".. autoexception:: {path}\n"
+    if inspect.isclass(obj):
+        return f".. autoclass:: {path}\n   :members:\n   :inherited-members:\n"
+    return f".. autofunction:: {path}\n"
+
+
+def generate_api(srcdir):
+    pages = {}
+    for path, obj in public_objects():
+        pages.setdefault(_layer(obj), []).append((path, obj))
+    wanted = set()
+    for layer in LAYERS + [OTHER]:
+        entries = pages.get(layer)
+        if not entries:
+            continue
+        stem, title, prefixes, intro = layer
+        if intro is None:  # a public module: its own docstring introduces the page
+            intro = f".. automodule:: {prefixes[0]}\n   :no-members:\n   :no-index:"
+        # Below an automodule, autosummary wants names relative to that module.
+        module = prefixes[0] + "." if layer[3] is None else None
+        rows = "\n".join(f"   {path.removeprefix(module)}" if module and path.startswith(module) else f"   ~{path}"
+                         for path, _ in entries)
+        body = "\n".join(_directive(path, obj) for path, obj in entries)
+        text = (f".. Generated by docs/_ext/linpred_pages.py from __all__: do not edit.\n\n"
+                f"{title}\n{'=' * len(title)}\n\n{intro}\n\n"
+                f".. autosummary::\n   :nosignatures:\n\n{rows}\n\n{body}")
+        _write(srcdir / "api" / "generated" / f"{stem}.rst", text)
+        wanted.add(f"{stem}.rst")
+    _remove_stale(srcdir / "api" / "generated", "*.rst", wanted)
+
+
+def _generate(app):
+    srcdir = Path(app.srcdir)
+    generate_guide(srcdir, srcdir.parent / "README.md")
+    place_notebooks(srcdir, srcdir.parent / "notebooks")
+    generate_api(srcdir)
+
+
+def setup(app):
+    app.connect("builder-inited", _generate)
+    return {"parallel_read_safe": True, "parallel_write_safe": True}
