@@ -41,8 +41,7 @@ from numpydoc.docscrape import ClassDoc, FunctionDoc
 
 import linpred
 
-MODULES = sorted(name for _, name, _ in pkgutil.walk_packages(linpred.__path__, "linpred.")
-                 if not name.endswith("__main__"))
+MODULES = sorted(name for _, name, _ in pkgutil.walk_packages(linpred.__path__, "linpred."))
 PUBLIC_MODULES = ("linpred", "linpred.nonlinear", "linpred.plot")
 
 

@@ -73,7 +73,26 @@ def unicycle(args):
 
 
 def main(argv=None):
-    """Entry point of the ``linpred`` console script."""
+    """Entry point of the ``linpred`` console script (and of ``python -m linpred``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments without the program name; default
+        ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status, 0 on success.
+
+    Examples
+    --------
+    >>> from linpred.__main__ import main
+    >>> main(["demo", "--T", "2"])  # doctest: +ELLIPSIS
+    double integrator, delays [0.4, 0.9] s, ...
+    0
+    """
     parser = argparse.ArgumentParser(prog="linpred", description="Predictor feedback for multi-delay systems.")
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("demo", help="predictor vs uncompensated loop on a small plant")
