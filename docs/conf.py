@@ -32,7 +32,7 @@ extensions = [
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}
-exclude_patterns = ["_build", "**/.ipynb_checkpoints", "notebooks/README*"]
+exclude_patterns = ["_build", "**/.ipynb_checkpoints"]
 templates_path = []
 
 # Notebooks are shown as committed: no kernel runs during the build.
