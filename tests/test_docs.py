@@ -171,12 +171,13 @@ def _returns_value(func):
     return False
 
 
-def _match(signature, documented, where):
-    """Both directions: signature names not documented, documented names not in the signature."""
+def _undocumented(signature, documented, where):
+    return [f"parameter {name!r} is not documented under {where}" for name in signature if name not in documented]
+
+
+def _unknown(signature, documented, where):
+    """Documented names that are not in the signature (with a hint for ``name: type``)."""
     problems = []
-    for name in signature:
-        if name not in documented:
-            problems.append(f"parameter {name!r} is not documented under {where}")
     for name, entry in documented.items():
         if name in signature:
             continue
@@ -186,6 +187,11 @@ def _match(signature, documented, where):
         else:
             problems.append(f"{where} documents {name!r}, which is not in the signature {tuple(signature)}")
     return problems
+
+
+def _match(signature, documented, where):
+    """Both directions: signature names not documented, documented names not in the signature."""
+    return _undocumented(signature, documented, where) + _unknown(signature, documented, where)
 
 
 def _has_examples(doc):
@@ -225,9 +231,8 @@ def _check_class(cls, doc):
                 problems.append(f"Attributes documents {entry.name!r}, which is neither a field nor a member")
         parameters = _documented(doc, "Parameters", "Other Parameters")
         # A field is a constructor parameter: documenting it under Attributes documents both.
-        problems += [f"parameter {name!r} is not documented under Parameters or Attributes"
-                     for name in signature if name not in parameters and name not in attributes]
-        problems += [p for p in _match(signature, parameters, "Parameters") if "not in the signature" in p]
+        problems += _undocumented(signature, {**attributes, **parameters}, "Parameters or Attributes")
+        problems += _unknown(signature, parameters, "Parameters")
     else:
         problems += _match(signature, _documented(doc, "Parameters", "Other Parameters"), "Parameters")
     return problems
