@@ -116,10 +116,22 @@ class IncompleteAnalysisWarning(UserWarning):
 class SimulationDivergedError(ArithmeticError):
     """A simulation left the floating-point range (raised by ``simulate(..., on_divergence="raise")``).
 
-    Attributes
+    Parameters
     ----------
+    message : str
+        What diverged, and when.
     result : SimulationResult
-        The run up to the last finite sample.
+        The run up to the last finite sample (kept as ``result``).
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[400.0]], [[1.0]], [0.1])
+    >>> try:
+    ...     linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], 5.0, 0.01, on_divergence="raise")
+    ... except linpred.SimulationDivergedError as error:
+    ...     print(error.result.status, error.result.t[-1] < 5.0)
+    diverged True
     """
 
     def __init__(self, message, result):
@@ -128,7 +140,18 @@ class SimulationDivergedError(ArithmeticError):
 
 
 class DivergenceWarning(UserWarning):
-    """A simulation left the floating-point range and stopped early (the default of ``simulate``)."""
+    """A simulation left the floating-point range and stopped early (the default of ``simulate``).
+
+    Examples
+    --------
+    >>> import warnings, linpred
+    >>> sys = linpred.DelaySystem([[400.0]], [[1.0]], [0.1])
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], 5.0, 0.01)
+    >>> caught[0].category.__name__, run.status
+    ('DivergenceWarning', 'diverged')
+    """
 
 
 class DesignAccuracyWarning(UserWarning):
@@ -138,4 +161,14 @@ class DesignAccuracyWarning(UserWarning):
     (ill-conditioned placement), or an LMI gain whose norm could not be
     minimized; the gain is still returned, and the message says what it
     achieves and how to do better.
+
+    Examples
+    --------
+    >>> import warnings, numpy as np, linpred
+    >>> A, B = np.diag(np.ones(11), 1), np.eye(12)[:, -1:]          # a 12-state integrator chain
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     K = linpred.place_gain((A, B), -np.arange(1.0, 13.0))
+    >>> [w.category.__name__ for w in caught]
+    ['DesignAccuracyWarning']
     """

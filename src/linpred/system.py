@@ -118,6 +118,16 @@ class DelaySystem:
     def with_delays(self, delays):
         """Return the same plant with other delays.
 
+        Parameters
+        ----------
+        delays : sequence of float, length m
+            The new delays, user's channel order.
+
+        Returns
+        -------
+        DelaySystem
+            Same matrices and signal names.
+
         Examples
         --------
         >>> import linpred

@@ -111,7 +111,20 @@ class DecayCertificate:
     inverse: float
 
     def bound(self, t, gamma0):
-        """``mu * gamma0 * exp(-rate t)``: the certified bound on ``Gamma_2(t)``."""
+        """``mu * gamma0 * exp(-rate t)``: the certified bound on ``Gamma_2(t)``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times.
+        gamma0 : float
+            ``Gamma_2(0)`` of the initial data.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            The bound at each time.
+        """
         return self.mu * gamma0 * np.exp(-self.rate * np.asarray(t, dtype=float))
 
     @property

@@ -8,7 +8,8 @@ buffer type the linear controllers use), in the user's channel order.
 import numpy as np
 
 from .._validation import positive_integer, positive_scalar
-from ..sampled.history import InputHistory, initial_history
+from ..sampled.history import InputHistory
+from ..sampled.protocol import HistoryMixin
 from ..sampled.schedule import Schedule
 from . import _rk4
 from .system import NonlinearDelaySystem, format_values, check_returned, float_list
@@ -43,7 +44,7 @@ def evaluate_laws(kappas, t, x):
             for i, kappa in enumerate(kappas)]
 
 
-class _Feedback:
+class _Feedback(HistoryMixin):
     """What both controllers share: laws, sampling, the history buffer and the public per-sample calls."""
 
     predicts = False
@@ -52,14 +53,6 @@ class _Feedback:
         self.kappas, self.m, self.dt, self.n = kappas, len(kappas), dt, n
         self.history_length = history_length
         self._checked = False
-
-    def new_history(self, u_history=None):
-        """An :class:`~linpred.InputHistory` sized for this controller, loaded with `u_history`.
-
-        See :func:`linpred.sampled.history.initial_history` for the accepted forms
-        of `u_history`.
-        """
-        return InputHistory.from_samples(initial_history(u_history, self.m, self.dt, self.history_length))
 
     def _inputs(self, t, x, history):
         """Checked arguments of the public calls, as ``(t, x list, src list)``."""

@@ -151,6 +151,16 @@ class NonlinearDelaySystem:
     def with_delays(self, delays):
         """The same vector field with other delays (for robustness studies).
 
+        Parameters
+        ----------
+        delays : sequence of float, length m
+            The new delays, user's channel order.
+
+        Returns
+        -------
+        NonlinearDelaySystem
+            Same vector field and signal names.
+
         Examples
         --------
         >>> from linpred.nonlinear import NonlinearDelaySystem

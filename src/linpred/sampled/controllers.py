@@ -13,7 +13,8 @@ from .._validation import check_gain, positive_scalar, read_only, real_array, wa
 from ..system import DelaySystem
 from . import kernels as _kernels
 from ._sampling import delay_in_samples, flow
-from .history import InputHistory, Layout, initial_history
+from .history import InputHistory, Layout
+from .protocol import HistoryMixin
 from .schedule import Schedule
 
 __all__ = ["PredictorFeedback", "NominalFeedback"]
@@ -21,8 +22,10 @@ __all__ = ["PredictorFeedback", "NominalFeedback"]
 METHODS = ("discrete", "continuous")
 
 
-class _LinearFeedback:
+class _LinearFeedback(HistoryMixin):
     """Shared machinery of controllers of the form ``u_k = kernel @ [x_k; u_{k-1}; ...]``."""
+
+    state_slot = True
 
     def __init__(self, kernel, n, m, length, dt, prediction_kernel=None):
         self.n, self.m, self.history_length, self.dt = n, m, length, dt
@@ -44,14 +47,6 @@ class _LinearFeedback:
     def history_gain(self):
         """``Kz``, shape (m, m, L) in lag order: ``history_gain[i, j, l - 1]`` weighs ``u_{k-l, j}`` in ``u_{k, i}``."""
         return self.layout.history_block(self.kernel)
-
-    def new_history(self, u_history=None):
-        """An :class:`InputHistory` sized for this controller, loaded with `u_history`.
-
-        See :func:`~linpred.sampled.history.initial_history` for the accepted forms of `u_history`.
-        """
-        past = initial_history(u_history, self.m, self.dt, self.history_length)
-        return InputHistory.from_samples(past, state_size=self.n)
 
     def _data(self, x, history):
         # Light checks only: this runs once per sample in a real-time loop.

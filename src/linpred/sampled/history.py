@@ -113,31 +113,68 @@ class InputHistory:
         self._position = 0
 
     def push(self, u):
-        """Append the newest input ``u_k``; the oldest one drops out."""
+        """Append the newest input ``u_k``; the oldest one drops out.
+
+        Parameters
+        ----------
+        u : array_like, shape (m,) or (m, traces)
+            The input just computed.
+        """
         if self.length:
             p = self._position - 1 if self._position else self.length - 1
             self._position = p
             self._rows[:, p] = u
 
     def window(self):
-        """The stored inputs, shape ``(m, length)`` (``(m, traces, length)``) in lag order: ``[..., l - 1]`` is ``u_{k-l}``."""
+        """The stored inputs in lag order: ``[..., l - 1]`` is ``u_{k-l}``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m, length) or (m, traces, length)
+            A view of the buffer (valid until the next push).
+        """
         return np.moveaxis(self.vector().reshape((self.length, self.m) + self._flat.shape[1:]), 0, -1)
 
     def vector(self):
-        """The stored inputs as one vector in the :class:`Layout` order ``[u_{k-1}; u_{k-2}; ...]`` (a view)."""
+        """The stored inputs as one vector in the :class:`Layout` order ``[u_{k-1}; u_{k-2}; ...]``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (length m,) or (length m, traces)
+            A view of the buffer (valid until the next push).
+        """
         start = self.state_size + self._position * self.m
         return self._flat[start:start + self.length * self.m]
 
     def lag(self, lag):
-        """The input held ``lag`` samples ago, ``u_{k-lag}`` (``1 <= lag <= length``)."""
+        """The input held ``lag`` samples ago, ``u_{k-lag}``.
+
+        Parameters
+        ----------
+        lag : int
+            ``1 <= lag <= length``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m,) or (m, traces)
+            A copy.
+        """
         if not 1 <= lag <= self.length:
             raise IndexError(f"`lag` must be in [1, {self.length}]; found {lag}.")
         return self.window()[..., lag - 1].copy()
 
     def stacked(self, x):
-        """The vector ``[x; u_{k-1}; ...; u_{k-L}]`` (a view, valid until the next push).
+        """The vector ``[x; u_{k-1}; ...; u_{k-L}]``: `x` is written into the state slot, the history is not copied.
 
-        `x` is written into the state slot; the history is not copied.
+        Parameters
+        ----------
+        x : array_like, shape (state_size,) or (state_size, traces)
+            The state.
+
+        Returns
+        -------
+        numpy.ndarray, shape (state_size + length m,) or (..., traces)
+            A view of the buffer, valid until the next push.
         """
         start = self._position * self.m
         view = self._flat[start:start + self.layout.width]

@@ -2,6 +2,8 @@
 
 from typing import Optional, Protocol, runtime_checkable
 
+from .history import InputHistory, initial_history
+
 __all__ = ["Controller"]
 
 
@@ -49,7 +51,7 @@ class Controller(Protocol):
     history_length: int
     predicts: bool
 
-    def new_history(self, u_history=None):
+    def new_history(self, u_history=None):  # pragma: no cover - protocol
         """An :class:`~linpred.InputHistory` sized for this controller, loaded with `u_history`.
 
         Parameters
@@ -62,7 +64,7 @@ class Controller(Protocol):
         InputHistory
         """
 
-    def control(self, t, x, history):
+    def control(self, t, x, history):  # pragma: no cover - protocol
         """The input ``u_k`` at time `t` for the state `x` and the held inputs in `history`.
 
         Parameters
@@ -79,7 +81,7 @@ class Controller(Protocol):
         numpy.ndarray, shape (m,)
         """
 
-    def step(self, t, x, history):
+    def step(self, t, x, history):  # pragma: no cover - protocol
         """:meth:`control`, then push ``u_k`` into `history`; returns ``u_k``.
 
         Parameters
@@ -95,3 +97,41 @@ class Controller(Protocol):
         -------
         numpy.ndarray, shape (m,)
         """
+
+
+class HistoryMixin:
+    """The one implementation of ``new_history`` that every linpred controller shares.
+
+    A subclass sets ``m``, ``dt``, ``history_length`` and ``n``; linear
+    controllers set ``state_slot = True`` to keep room for the state in front
+    of the window (:meth:`InputHistory.stacked`).
+    """
+
+    state_slot = False
+
+    def new_history(self, u_history=None):
+        """An :class:`~linpred.InputHistory` sized for this controller, loaded with `u_history`.
+
+        Parameters
+        ----------
+        u_history : None, array_like or sequence, optional
+            Inputs before ``t = 0``: an ``(m, L)`` array in lag order, or per
+            channel a constant or a callable ``theta -> U_i(theta)`` (see
+            :func:`~linpred.simulate`). Default: zeros.
+
+        Returns
+        -------
+        InputHistory
+            ``history_length`` past samples; for a linear controller with a
+            state slot of ``n``.
+
+        Examples
+        --------
+        >>> import linpred
+        >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.3])
+        >>> ctrl = linpred.PredictorFeedback(sys, [[-1.0]], dt=0.1)
+        >>> ctrl.new_history([2.0]).window()
+        array([[2., 2., 2.]])
+        """
+        past = initial_history(u_history, self.m, self.dt, self.history_length)
+        return InputHistory.from_samples(past, state_size=self.n if self.state_slot else 0)
