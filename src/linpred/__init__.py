@@ -22,6 +22,7 @@ from .sampled.history import InputHistory
 from .sampled.result import SimulationResult
 from .sampled.simulate import simulate
 from .system import DelaySystem
+from .sweep import SweepError, SweepFailure, SweepResult, grid, sweep
 
 from . import examples, nonlinear, plot  # plot imports matplotlib on first use
 
@@ -53,6 +54,11 @@ __all__ = [
     "compare",
     "Comparison",
     "IncompleteAnalysisWarning",
+    "sweep",
+    "grid",
+    "SweepResult",
+    "SweepFailure",
+    "SweepError",
     "nonlinear",
     "examples",
     "plot",
