@@ -4,6 +4,10 @@ import functools
 import logging
 import multiprocessing
 import operator
+import os
+import pathlib
+import subprocess
+import sys
 import threading
 import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
@@ -18,6 +22,7 @@ import linpred.nonlinear as nl
 from linpred.examples import unicycle
 
 DT = 0.01
+SRC = str(pathlib.Path(linpred.__file__).parents[1])  # the linpred under test, for the subprocess
 
 
 def unicycle_sweep():
@@ -230,3 +235,9 @@ def test_sweep_bad_input(kwargs, error, match):
 def test_grid_bad_input(kwargs, error, match):
     with pytest.raises(error, match=match):
         linpred.grid(**kwargs)
+
+
+def test_linpred_imports_and_sweeps_without_dask_or_tqdm():
+    code = ("import sys; sys.modules.update(dask=None, distributed=None, tqdm=None); import linpred; "
+            "assert linpred.sweep(abs, [-1, 2]).results == (1, 2)")
+    subprocess.run([sys.executable, "-c", code], check=True, env=os.environ | {"PYTHONPATH": SRC})

@@ -1,0 +1,47 @@
+"""linpred.sweep of unicycle runs (nonlinear predictor, dt = 0.01, T = 4 s) on 2 worker processes vs serially.
+
+Both figures come from the same run and the same grid: initial headings
+spread over [-1, 1] rad. The pool is started (and its workers have imported
+linpred) before the clock starts, as in a session that sweeps more than once;
+the pool's start-up is reported in its own row. The machine may be shared, so
+pooled and serial sweeps alternate and each figure is the fastest of its
+rounds: both then meet about the same background load, and the minimum is the
+least disturbed by it.
+"""
+
+import functools
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+import linpred
+import linpred.nonlinear as nl
+from linpred.examples import unicycle
+from run import Row
+
+DT, T, WORKERS = 0.01, 4.0, 2
+
+
+def seconds(func):
+    start = time.perf_counter()
+    func()
+    return time.perf_counter() - start
+
+
+def rows(quick):
+    case = unicycle()
+    run = functools.partial(nl.simulate, case.plant, nl.PredictorFeedback(case.plant, case.kappas, DT), T=T, dt=DT)
+    count = 16 if quick else 64
+    points = linpred.grid(x0=[[0.5, 0.5, heading] for heading in np.linspace(-1.0, 1.0, count)])
+    start = time.perf_counter()
+    with ProcessPoolExecutor(WORKERS) as pool:
+        linpred.sweep(abs, [0] * WORKERS, executor=pool)  # the workers exist and have imported linpred
+        startup = time.perf_counter() - start
+        times = np.array([[seconds(lambda: linpred.sweep(run, points, executor=pool)),
+                           seconds(lambda: linpred.sweep(run, points))] for _ in range(2 if quick else 3)])
+    pooled, serial = times.min(axis=0)
+    yield Row(f"sweep of {count} unicycle runs (T = 4 s), {WORKERS} worker processes", pooled, serial, "s",
+              "<= 0.6x serial", "the same sweep, serial")
+    yield Row(f"  process pool start-up ({WORKERS} workers), once per session", startup, serial, "s",
+              "", "the same sweep, serial")
