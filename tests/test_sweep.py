@@ -241,3 +241,9 @@ def test_linpred_imports_and_sweeps_without_dask_or_tqdm():
     code = ("import sys; sys.modules.update(dask=None, distributed=None, tqdm=None); import linpred; "
             "assert linpred.sweep(abs, [-1, 2]).results == (1, 2)")
     subprocess.run([sys.executable, "-c", code], check=True, env=os.environ | {"PYTHONPATH": SRC})
+
+
+def test_the_pickling_hint_is_only_for_pickling_errors():
+    with pytest.raises(linpred.SweepError) as info:
+        linpred.sweep(functools.partial(operator.truediv, 1), [0])
+    assert "pickling" not in str(info.value)

@@ -21,6 +21,7 @@ and each result is collected as soon as it completes, so a long grid does
 not queue all its pickled points at once.
 """
 
+import pickle
 import reprlib
 import sys
 import traceback
@@ -159,8 +160,9 @@ class SweepError(RuntimeError):
 
 
 def _is_pickling_error(exc):
-    import pickle
-    return isinstance(exc, pickle.PicklingError) or "pickle" in str(exc).lower()
+    # What pickle raises for lambdas, local functions and locks, by Python version.
+    return isinstance(exc, pickle.PicklingError) or (isinstance(exc, (AttributeError, TypeError))
+                                                     and "pickle" in str(exc))
 
 
 def grid(**parameters):
