@@ -1,6 +1,7 @@
 """linpred.sweep: grid order, the mapping rule, failures, executors (threads, processes, Dask), progress, bad input."""
 
 import functools
+import io
 import logging
 import multiprocessing
 import operator
@@ -197,6 +198,17 @@ def test_progress_bar_on_request_and_none_by_default_off_a_terminal(capsys):
     linpred.sweep(abs, [-1, 2, -3])  # captured stderr is not a terminal
     linpred.sweep(abs, [-1, 2, -3], progress=False)
     assert capsys.readouterr().err == ""
+
+
+class Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_progress_bar_by_default_on_a_terminal(monkeypatch):
+    monkeypatch.setattr(sys, "stderr", Terminal())
+    linpred.sweep(abs, [-1, 2, -3])
+    assert "3/3" in sys.stderr.getvalue()
 
 
 class FakeClient:

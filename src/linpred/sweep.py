@@ -145,6 +145,15 @@ class SweepError(RuntimeError):
     failures : tuple of SweepFailure
         The failed points with their exceptions and tracebacks (also
         ``result.failures``).
+
+    Examples
+    --------
+    >>> import linpred
+    >>> try:
+    ...     linpred.sweep(int, ["1", "two", "3"])
+    ... except linpred.SweepError as error:
+    ...     print(error.result.results[::2], [failure.index for failure in error.failures])
+    (1, 3) [1]
     """
 
     def __init__(self, result):
