@@ -176,3 +176,17 @@ def test_dt_defaults_to_the_controller_and_a_memoryless_law_needs_one():
     with pytest.raises(ValueError, match=r"`dt` is needed: the controller NominalFeedback\(m=1, n=1\) has no sample "
                                          r"period of its own"):
         linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], 1.0)
+
+
+def test_results_survive_pickling_read_only(rng):
+    """Sweeps send results between processes: a pickled run is the same run, still immutable."""
+    import pickle
+
+    sys, K = random_plant(rng, 2, [0.1, 0.25])
+    run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.05), [1.0, -1.0], 1.0)
+    copy = pickle.loads(pickle.dumps(run))
+    np.testing.assert_array_equal(copy.x, run.x)
+    np.testing.assert_array_equal(copy.predictions, run.predictions)
+    assert copy.system.delays.tolist() == [0.1, 0.25] and not copy.u_past.flags.writeable
+    with pytest.raises(AttributeError, match="immutable"):
+        copy.u = run.u

@@ -24,6 +24,7 @@ from .sampled.protocol import Controller
 from .sampled.result import SimulationResult
 from .sampled.simulate import simulate
 from .system import DelaySystem
+from .sweep import SweepError, SweepFailure, SweepResult, grid, sweep
 
 from . import examples, nonlinear, plot  # plot imports matplotlib on first use
 
@@ -60,6 +61,11 @@ __all__ = [
     "IncompleteAnalysisWarning",
     "SimulationDivergedError",
     "DivergenceWarning",
+    "sweep",
+    "grid",
+    "SweepResult",
+    "SweepFailure",
+    "SweepError",
     "nonlinear",
     "examples",
     "plot",

@@ -96,6 +96,15 @@ class SimulationResult:
     def __setattr__(self, name, value):
         raise AttributeError(f"SimulationResult is immutable; `{name}` cannot be set. Simulate again instead.")
 
+    def __getstate__(self):
+        return {name: getattr(self, name) for name in self.__slots__}
+
+    def __setstate__(self, state):  # results cross process boundaries in sweeps
+        for name, value in state.items():
+            if isinstance(value, np.ndarray):
+                value = read_only(value)
+            object.__setattr__(self, name, value)
+
     @property
     def predictions(self):
         """``predictions[i, :, k] = P_i(t_k)``, shape (m, n, N + 1), or None for a controller that does not predict."""

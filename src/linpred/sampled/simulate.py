@@ -8,6 +8,7 @@ here: the argument checks, the input history before ``t = 0``, the
 disturbance, what a divergence does, and the result.
 """
 
+import functools
 import warnings
 
 import numpy as np
@@ -129,7 +130,7 @@ def simulate(plant, controller, x0, T, dt=None, *, u_history=None, disturbance=N
         x, u = x[:, :last + 1], u[:, :last + 1]
         predictions = None
         if controller.predicts:
-            predictions = lambda: replay_predictions(controller.prediction_kernel, x, u, past)  # noqa: E731
+            predictions = functools.partial(replay_predictions, controller.prediction_kernel, x, u, past)
     else:
         from ..nonlinear._loop import run
 
