@@ -16,8 +16,8 @@ from .analysis.margin import abscissa_sweep, delay_margin
 from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
-from .errors import (DesignInfeasibleError, DivergenceWarning, IncompleteAnalysisWarning, NotStabilizableError,
-                     SimulationDivergedError, UnstableGainWarning)
+from .errors import (DesignInfeasibleError, DivergenceWarning, IncompleteAnalysisWarning, IntegrationAccuracyWarning,
+                     NotStabilizableError, SimulationDivergedError, UnstableGainWarning, VectorizationWarning)
 from .sampled.controllers import NominalFeedback, PredictorFeedback
 from .sampled.history import InputHistory
 from .sampled.protocol import Controller
@@ -58,6 +58,8 @@ __all__ = [
     "IncompleteAnalysisWarning",
     "SimulationDivergedError",
     "DivergenceWarning",
+    "VectorizationWarning",
+    "IntegrationAccuracyWarning",
     "nonlinear",
     "examples",
     "plot",

@@ -13,6 +13,8 @@ __all__ = [
     "IncompleteAnalysisWarning",
     "SimulationDivergedError",
     "DivergenceWarning",
+    "VectorizationWarning",
+    "IntegrationAccuracyWarning",
 ]
 
 
@@ -67,3 +69,19 @@ class SimulationDivergedError(ArithmeticError):
 
 class DivergenceWarning(UserWarning):
     """A simulation left the floating-point range and stopped early (the default of ``simulate``)."""
+
+
+class VectorizationWarning(UserWarning):
+    """A batch simulation runs its traces one by one: ``f`` or a law does not accept a trailing batch axis.
+
+    The results are the same as for vectorized functions; only the speed
+    differs. The message names the function and what it did with a batch.
+    """
+
+
+class IntegrationAccuracyWarning(UserWarning):
+    """The estimated error of the fixed-step nonlinear integrator exceeds the tolerance.
+
+    The message gives the estimated error relative to the state's size and
+    the ``substeps`` that would bring it below the tolerance.
+    """

@@ -46,21 +46,34 @@ class Example:
 
 
 def _unicycle_f(t, x, u):
-    """Unicycle kinematics: ``u[0]`` turning rate, ``u[1]`` speed."""
-    return [u[1] * cos(x[2]), u[1] * sin(x[2]), u[0]]
+    """Unicycle kinematics: ``u[0]`` turning rate, ``u[1]`` speed; lists of floats, or arrays with a batch axis."""
+    if x.__class__ is list:
+        return [u[1] * cos(x[2]), u[1] * sin(x[2]), u[0]]
+    return [u[1] * np.cos(x[2]), u[1] * np.sin(x[2]), u[0]]
 
 
 def turning_rate(t, x):
-    """``kappa_1(t, X) = -M^2 cos t - M Q (1 + cos^2 t) - X_3`` (Pomet's time-varying law)."""
-    c3, s3, ct = cos(x[2]), sin(x[2]), cos(t)
+    """``kappa_1(t, X) = -M^2 cos t - M Q (1 + cos^2 t) - X_3`` (Pomet's time-varying law).
+
+    `x` is a list of floats (:mod:`math`) or an array of shape (3, B) (NumPy, a batch).
+    """
+    if x.__class__ is list:
+        c3, s3 = cos(x[2]), sin(x[2])
+    else:
+        c3, s3 = np.cos(x[2]), np.sin(x[2])
+    ct = cos(t)
     M = x[0] * c3 + x[1] * s3
     Q = x[0] * s3 - x[1] * c3
     return -M * M * ct - M * Q * (1.0 + ct * ct) - x[2]
 
 
 def speed(t, x):
-    """``kappa_2(t, X) = -M + Q (sin t - cos t) + Q kappa_1(t, X)``."""
-    c3, s3, ct = cos(x[2]), sin(x[2]), cos(t)
+    """``kappa_2(t, X) = -M + Q (sin t - cos t) + Q kappa_1(t, X)``; `x` as for :func:`turning_rate`."""
+    if x.__class__ is list:
+        c3, s3 = cos(x[2]), sin(x[2])
+    else:
+        c3, s3 = np.cos(x[2]), np.sin(x[2])
+    ct = cos(t)
     M = x[0] * c3 + x[1] * s3
     Q = x[0] * s3 - x[1] * c3
     return -M + Q * (sin(t) - ct) + Q * (-M * M * ct - M * Q * (1.0 + ct * ct) - x[2])
@@ -82,6 +95,11 @@ def unicycle(delays=(0.5, 1.0)):
     with zero input histories. The paper reports that predictor feedback
     converges and that the laws applied without prediction do not.
 
+    The vector field and the laws take one state (lists of floats, with
+    :mod:`math`) or a batch (``x`` of shape (3, B), ``u`` of shape (2, B),
+    with NumPy), so ``simulate`` runs an ``(3, B)`` array of initial states
+    at once.
+
     Parameters
     ----------
     delays : pair of float, optional
@@ -99,6 +117,8 @@ def unicycle(delays=(0.5, 1.0)):
     (array([0.5, 1. ]), array([0.5, 0.5, 0.5]))
     >>> round(case.kappas[0](0.0, [0.5, 0.5, 0.5]), 6)
     -0.690217
+    >>> case.kappas[0](0.0, np.full((3, 2), 0.5)).round(6)   # a batch of two states
+    array([-0.690217, -0.690217])
     """
     return Example(
         name="unicycle",

@@ -1,13 +1,16 @@
 """The time loop of a nonlinear plant: RK4 on Python floats between the instants where a delayed input switches.
 
 :func:`linpred.simulate` checks the arguments, loads the history and builds
-the result; this module only runs the loop.
+the result; this module runs the loop (one trace here, a batch in
+:mod:`._batch`) and checks the integration error (:class:`._rk4.ErrorEstimate`).
 """
 
 import math
+import warnings
 
 import numpy as np
 
+from ..errors import IntegrationAccuracyWarning
 from ..sampled.history import InputHistory
 from . import _rk4
 
@@ -19,12 +22,32 @@ def _finite(values):
 
 
 def run(plant, controller, x0, past, disturbance, schedule, steps, dt, substeps):
-    """Run the loop; returns ``x`` (n, N'+1), ``u`` (m, N'+1), predictions or None, the last sample, the reason.
+    """Run the loop; returns ``x``, ``u``, predictions or None, the last sample, the reason it stopped.
 
-    `reason` is empty on success; on divergence the arrays end at the last
-    sample with a finite state, finite inputs and finite predictions.
+    One trace (`x0` of shape (n,)): ``x`` (n, N'+1), ``u`` (m, N'+1), `reason`
+    empty on success; on divergence the arrays end at the last sample with a
+    finite state, finite inputs and finite predictions. A batch (`x0` of
+    shape (n, B)): see :func:`._batch.run_batch`. Warns with
+    :class:`~linpred.errors.IntegrationAccuracyWarning` when the estimated
+    integration error exceeds :data:`._rk4.TOLERANCE`.
     """
+    if x0.ndim == 2:
+        from ._batch import run_batch
+
+        x, u, ps, last, reason, estimate, taken = run_batch(plant, controller, x0, past, disturbance, schedule,
+                                                            steps, dt, substeps, single)
+    else:
+        x, u, ps, last, reason, estimate = single(plant, controller, x0, past, disturbance, schedule, steps, dt,
+                                                  substeps)
+        taken = last
+    check_accuracy(estimate, taken, dt, substeps, controller)
+    return x, u, ps, last, reason
+
+
+def single(plant, controller, x0, past, disturbance, schedule, steps, dt, substeps):
+    """One trace: ``x``, ``u``, predictions, the last sample, the reason, the error estimate."""
     m, f, held = plant.m, plant.f, _rk4.held
+    advance, estimate = _rk4.advance, _rk4.ErrorEstimate()
     pieces = schedule.step_pieces()
     history = InputHistory.from_samples(past)
     evaluate, push, vector = controller._evaluate, history.push, history.vector
@@ -58,16 +81,19 @@ def run(plant, controller, x0, past, disturbance, schedule, steps, dt, substeps)
                 d = disturbance[:, k].tolist()
             if k == 0:
                 plant.rhs(t, x, [src[index] + d[j] for j, index in enumerate(pieces[0][2])])
+            step = [(t + offset, h, [src[index] + dj for index, dj in zip(take, d)]) for offset, h, take in pieces]
             try:
-                for offset, h, take in pieces:
-                    x = held(f, t + offset, x, [src[index] + dj for index, dj in zip(take, d)], h, substeps)
+                new = advance(held, f, step, x, substeps)
             except _rk4.Diverged as exc:
                 reason = f"the plant step from t = {t:g} failed: {exc}"
                 break
-            if not _finite(x):
+            if not _finite(new):
                 reason = f"the state at t = {t + dt:g} is not finite"
                 break
-            xs.append(x)
+            if k % _rk4.STRIDE == 0:
+                estimate.add(x, new, _replay(f, step, x, 2 * substeps), lambda s, step=step, x=x: _replay(f, step, x, s))
+            xs.append(new)
+            x = new
             push(u)
     last = len(us) - 1
     n = plant.n
@@ -75,4 +101,45 @@ def run(plant, controller, x0, past, disturbance, schedule, steps, dt, substeps)
     u = np.array(us, dtype=float).reshape(last + 1, m).T
     if ps is not None:
         ps = np.array(ps[:last + 1], dtype=float).reshape(last + 1, m, n).transpose(1, 2, 0)
-    return x, u, ps, last, reason
+    return x, u, ps, last, reason, estimate
+
+
+def _replay(f, step, x, substeps):
+    """The plant step again with other substeps (the error estimate); a blow-up reads as an infinite state."""
+    try:
+        return _rk4.advance(_rk4.held, f, step, x, substeps)
+    except _rk4.Diverged:
+        return [math.inf] * len(x)
+
+
+def check_accuracy(estimate, taken, dt, substeps, controller):
+    """Warn when the estimated error of the plant integration exceeds :data:`._rk4.TOLERANCE`.
+
+    Parameters
+    ----------
+    estimate : ErrorEstimate
+    taken : int or numpy.ndarray of int
+        Plant steps each trace took.
+    dt : float
+    substeps : int
+    controller : Controller
+    """
+    figures = estimate.figures(taken)
+    worst = int(np.argmax(figures)) if figures.ndim else None
+    figure = float(np.max(figures))
+    if not figure > _rk4.TOLERANCE:
+        return
+    trace = "" if worst is None else f" in trace {worst}"
+    message = (f"The RK4 integration of the plant{trace} is estimated to be off by {figure:.2g} relative to the "
+               f"state (tolerance {_rk4.TOLERANCE:g}; step doubling on one plant step in {_rk4.STRIDE}, "
+               f"step h = dt / substeps = {dt / substeps:g}). ")
+    better, after = estimate.recommend(figure, substeps)
+    if better is None:
+        message += (f"Even substeps={_rk4.MAX_REFINEMENT * substeps} leaves an estimated {after:.2g}: f is very "
+                    "stiff or not smooth on this scale. Use a smaller dt or a model without the fast dynamics.")
+    else:
+        message += f"Pass substeps={better} to simulate (estimated error {after:.1g})"
+        if controller.predicts and controller.substeps < better:
+            message += f", and build the PredictorFeedback with substeps={better}: it integrates with the same step"
+        message += "."
+    warnings.warn(message, IntegrationAccuracyWarning, stacklevel=4)

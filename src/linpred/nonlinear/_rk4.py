@@ -14,7 +14,18 @@ and let any other error through.
 
 import math
 
-__all__ = ["Diverged", "held", "with_laws"]
+import numpy as np
+
+__all__ = ["Diverged", "held", "with_laws", "advance", "ErrorEstimate", "STRIDE", "TOLERANCE", "FLOOR"]
+
+#: Every STRIDE-th plant step is also integrated with twice the substeps (the error estimate).
+STRIDE = 32
+#: Estimated plant integration error, relative to the largest state of the run, above which simulate warns.
+TOLERANCE = 1e-6
+#: States below FLOOR times the largest checked state count as that size in the relative error.
+FLOOR = 1e-6
+#: Largest factor by which the recommended substeps may exceed the current ones.
+MAX_REFINEMENT = 1024
 
 
 class Diverged(ArithmeticError):
@@ -129,3 +140,99 @@ def with_laws(f, t, x, u, laws, h, steps):
             raise Diverged(f"{type(exc).__name__} ({exc})") from exc
         raise
     return x
+
+
+def advance(stepper, f, pieces, x, steps):
+    """The state after consecutive pieces ``(t, h, u)`` of constant inputs, `steps` RK4 steps on each.
+
+    `stepper` is :func:`held` (lists) or its batch twin (arrays).
+    """
+    for t, h, u in pieces:
+        x = stepper(f, t, x, u, h, steps)
+    return x
+
+
+class ErrorEstimate:
+    """Step-doubling (Richardson) estimate of the plant integration error, per trace.
+
+    On every :data:`STRIDE`-th plant step the loop integrates the step again
+    with twice the substeps; for RK4 the local error of the step is then
+    ``16/15 |x_h - x_{h/2}|`` (step doubling for order 4), taken relative to
+    the state's size on the step, ``max(|x_k|, |x_{k+1}|, FLOOR |x|_peak)``
+    (infinity norms; ``|x|_peak`` the largest checked state so far, so that
+    a state decaying to zero does not count rounding as error).
+    The run's figure is the mean relative local error of the checked steps
+    times the number of steps: the relative error accumulated when the loop
+    neither damps nor amplifies it. A contracting loop forgets early errors
+    (the figure then overestimates); an error concentrated in a few steps is
+    over- or underestimated by up to a factor STRIDE.
+
+    Parameters
+    ----------
+    size : tuple of int
+        ``()`` for one run, ``(B,)`` for a batch.
+    """
+
+    def __init__(self, size=()):
+        self.total, self.checked, self.peak = np.zeros(size), np.zeros(size, dtype=int), np.zeros(size)
+        self.worst, self.replay = 0.0, None
+
+    def add(self, x, coarse, fine, replay, alive=True):
+        """Record one checked step from `x`: the state with the run's substeps and with twice as many.
+
+        `replay(steps)` integrates the step again (for the recommendation);
+        `alive` masks traces that already diverged.
+        """
+        with np.errstate(invalid="ignore"):
+            self.peak = np.where(alive, np.maximum(self.peak, np.abs(x).max(axis=0)), self.peak)
+        local = np.where(alive, local_error(x, coarse, fine, FLOOR * self.peak), 0.0)
+        self.total += local
+        self.checked += alive
+        top = float(local.max())
+        if top > self.worst:
+            column = int(np.argmax(local)) if local.ndim else None
+            self.worst, self.replay = top, (replay, column, x, FLOOR * self.peak)
+
+    @classmethod
+    def stack(cls, estimates):
+        """One batch estimate from the estimates of single runs."""
+        out = cls((len(estimates),))
+        for b, one in enumerate(estimates):
+            out.total[b], out.checked[b] = one.total, one.checked
+            if one.worst > out.worst:
+                out.worst, out.replay = one.worst, one.replay
+        return out
+
+    def figures(self, taken):
+        """The estimated relative error of each trace after `taken` plant steps (int or array of int)."""
+        return self.total / np.maximum(self.checked, 1) * taken
+
+    def recommend(self, figure, substeps):
+        """Smallest ``substeps * 2**j`` whose estimated error is below :data:`TOLERANCE`, and that estimate.
+
+        Replays the checked step with the largest local error at finer
+        substeps and scales `figure` by the ratio of its local errors;
+        ``(None, estimate at the finest tried)`` when even
+        ``MAX_REFINEMENT * substeps`` does not reach the tolerance.
+        """
+        replay, column, x, floor = self.replay
+        estimate, steps = figure, substeps
+        while steps < MAX_REFINEMENT * substeps:
+            steps *= 2
+            local = local_error(x, replay(steps), replay(2 * steps), floor)
+            estimate = figure * float(local if column is None else local[column]) / self.worst
+            if estimate <= TOLERANCE:
+                return steps, estimate
+        return None, estimate
+
+
+def local_error(x, coarse, fine, floor):
+    """Richardson's local error of an RK4 step from `x` (the step, and the step halved), relative, per trace.
+
+    States smaller than `floor` count as `floor`.
+    """
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        change = np.abs(np.subtract(coarse, fine)).max(axis=0) * (16.0 / 15.0)
+        size = np.maximum(np.maximum(np.abs(x).max(axis=0), np.abs(fine).max(axis=0)), floor)
+        local = np.where(change == 0, 0.0, change / size)
+    return np.where(np.isnan(local), np.inf, local)

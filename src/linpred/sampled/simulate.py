@@ -14,6 +14,7 @@ import numpy as np
 
 from .._validation import positive_integer, positive_scalar, real_array
 from ..errors import DivergenceWarning, SimulationDivergedError
+from ..nonlinear._batch import batch_history
 from ..nonlinear.system import NonlinearDelaySystem
 from ..system import DelaySystem
 from ._sampling import sample_count
@@ -118,11 +119,14 @@ def simulate(plant, controller, x0, T, dt=None, *, u_history=None, disturbance=N
     if on_divergence not in POLICIES:
         raise ValueError(f"`on_divergence` must be one of {POLICIES}; found {on_divergence!r}.")
     n, m = plant.n, plant.m
-    x0 = real_array(x0, "x0", (n,), fix=f"Give one initial value per state ({n}).")
+    batch = np.ndim(np.asarray(x0, dtype=object)) == 2
+    x0 = real_array(x0, "x0", (n, None) if batch else (n,),
+                    fix=f"Give one initial value per state ({n}), or an ({n}, B) array for B runs at once.")
     steps = sample_count(T, dt)
     d = _disturbance(disturbance, m, steps, dt)
     schedule = Schedule(plant.delays, dt)
-    past = initial_history(u_history, m, dt, max(controller.history_length, schedule.history_length))
+    length = max(controller.history_length, schedule.history_length)
+    past = batch_history(u_history, m, dt, length, x0.shape[1]) if batch else initial_history(u_history, m, dt, length)
 
     if linear:
         x, u, last, reason = _linear_loop(SampledPlant(plant, dt), controller, x0, past, d, steps)
@@ -137,8 +141,9 @@ def simulate(plant, controller, x0, T, dt=None, *, u_history=None, disturbance=N
     status, message = "success", ""
     if reason:
         status = "diverged"
-        message = (f"The loop diverged after t = {last * dt:g} ({reason}); the arrays stop at the last sample where "
-                   "the state and the inputs are finite. Shorten T, or check the gain, the laws and the delays.")
+        message = reason if batch else (
+            f"The loop diverged after t = {last * dt:g} ({reason}); the arrays stop at the last sample where "
+            "the state and the inputs are finite. Shorten T, or check the gain, the laws and the delays.")
     result = SimulationResult(dt * np.arange(last + 1), x, u, past, dt=dt, system=plant,
                               controller=controller, predictions=predictions, label=label, status=status,
                               message=message, disturbance=None if d is None else d[:, :last + 1])

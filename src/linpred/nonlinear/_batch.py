@@ -1,0 +1,277 @@
+"""B trajectories of a nonlinear loop at once: RK4 on arrays with a trailing batch axis.
+
+The user's ``f(t, x, u)`` receives ``x`` of shape (n, B) and ``u`` of shape
+(m, B) and returns (n, B); a law ``kappa(t, x)`` returns (B,). The loop is
+the one of :mod:`._loop` with every list of floats replaced by an array over
+the batch, in the same order of floating-point operations, so trace ``b``
+reproduces the single run from ``x0[:, b]`` up to the last bits of the
+elementary functions (NumPy's ``cos`` against :mod:`math`'s). Functions that
+do not take a batch are detected on the first call (wrong shape, an error,
+or other values than for one state) and the traces then run one by one.
+
+The inputs live in one array ``record`` of shape (L + N + 1, m, B), oldest
+first: rows ``L + k`` hold ``u_k`` and rows ``0..L-1`` the history before
+``t = 0``. At sample ``k`` the window ``record[k:k + L + 1]`` holds
+``u_{k-L}..u_k``, so every held input a piece reads is a fixed row of the
+window: one fancy index per piece, no copy of the history per step.
+"""
+
+import warnings
+
+import numpy as np
+
+from .._validation import real_array
+from ..errors import VectorizationWarning
+from ..sampled.history import initial_history
+from . import _rk4
+
+__all__ = ["run_batch", "batch_history", "held", "with_laws"]
+
+#: Traces listed by name in a divergence message.
+LISTED = 5
+
+
+def held(f, t, x, u, h, steps):
+    """:func:`._rk4.held` on arrays: `x` (n, B), `u` (m, B) held over ``[t, t + h]``."""
+    h = h / steps
+    h2, h6 = 0.5 * h, h / 6.0
+    asarray = np.asarray
+    for _ in range(steps):
+        a = asarray(f(t, x, u))
+        b = asarray(f(t + h2, x + h2 * a, u))
+        c = asarray(f(t + h2, x + h2 * b, u))
+        t = t + h
+        d = asarray(f(t, x + h * c, u))
+        x = x + h6 * (a + 2.0 * (b + c) + d)
+    return x
+
+
+def with_laws(f, t, x, u, laws, h, steps):
+    """:func:`._rk4.with_laws` on arrays: channel ``j`` of each ``(j, law)`` is ``law(t_s, x_s)`` at every stage."""
+    h = h / steps
+    h2, h6 = 0.5 * h, h / 6.0
+    asarray = np.asarray
+
+    def inputs(t, s):
+        v = u.copy()  # a fresh array per stage: f may keep or return the one it is given
+        for j, law in laws:
+            v[j] = law(t, s)
+        return v
+
+    for _ in range(steps):
+        a = asarray(f(t, x, inputs(t, x)))
+        tm = t + h2
+        s = x + h2 * a
+        b = asarray(f(tm, s, inputs(tm, s)))
+        s = x + h2 * b
+        c = asarray(f(tm, s, inputs(tm, s)))
+        t = t + h
+        s = x + h * c
+        d = asarray(f(t, s, inputs(t, s)))
+        x = x + h6 * (a + 2.0 * (b + c) + d)
+    return x
+
+
+def batch_history(u_history, m, dt, length, size):
+    """The inputs before ``t = 0`` of a batch: (m, length) when shared, (m, size, length) per trace.
+
+    Parameters
+    ----------
+    u_history : None, array_like or sequence
+        Any form :func:`~linpred.sampled.history.initial_history` accepts (one
+        history for all traces), or an array of shape (m, B, L) in lag order
+        (``u_history[:, b, l - 1]`` is ``u_{-l}`` of trace ``b``).
+    m, length : int
+        Channels and the number of past samples the loop reads.
+    dt : float
+    size : int
+        The batch size B.
+    """
+    if u_history is None or callable(u_history) or np.ndim(np.asarray(u_history, dtype=object)) != 3:
+        return initial_history(u_history, m, dt, length)
+    samples = real_array(u_history, "u_history", (m, size, None),
+                         fix=f"A history per trace is an (m, B, L) array: {m} channels, B = {size} traces as in "
+                             "x0, one column per lag.")
+    return np.stack([initial_history(samples[:, b], m, dt, length) for b in range(size)], axis=1)
+
+
+def run_batch(plant, controller, x0, past, disturbance, schedule, steps, dt, substeps, single):
+    """Run B traces; returns ``x`` (n, B, N+1), ``u`` (m, B, N+1), predictions (m, n, B, N+1) or None,
+    ``N``, the reason (empty when every trace succeeded), the error estimate and the plant steps per trace.
+
+    A trace that diverges is NaN from its first non-finite sample on (state,
+    input or prediction: the samples the single run would drop); the others
+    run to the end. `single` is the one-trace loop, used when a user
+    function does not take a batch.
+    """
+    n, m, size = plant.n, plant.m, x0.shape[1]
+    length = past.shape[-1]
+    record = np.zeros((length + steps + 1, m, size))
+    # Lag order to oldest first: column l - 1 of `past` is u_{-l}, row length - l of `record`.
+    record[:length] = (past[:, ::-1].T[:, :, None] if past.ndim == 2 else past[:, :, ::-1].transpose(2, 0, 1))
+    flat = record.reshape(-1, size)
+
+    def rows(take):
+        """Window rows of the src indices ``l m + j`` (``u_{k-l}[j]``) of the schedule."""
+        return np.array([(length - s // m) * m + s % m for s in take])
+
+    pieces = [(offset, h, rows(take)) for offset, h, take in schedule.step_pieces()]
+    window = flat[:(length + 1) * m]
+    controller._validate(0.0, x0[:, 0].tolist(), _src(past, m, 0))  # clear errors for wrong shapes, as one run
+    problem = _vectorization_problem(plant, controller, x0, _first_inputs(pieces[0][2], window, disturbance))
+    if problem:
+        warnings.warn(f"Running the {size} traces one by one: {problem}. Write f(t, x, u) and the laws for x of "
+                      "shape (n, B) and u of shape (m, B) (NumPy functions, indexing x[i]) to run them at once.",
+                      VectorizationWarning, stacklevel=4)
+        return _one_by_one(plant, controller, x0, past, disturbance, schedule, steps, dt, substeps, single)
+    evaluate = _evaluator(controller, rows)
+    f = plant.f
+    X = np.empty((steps + 1, n, size))
+    X[0] = x = x0
+    P = np.empty((steps + 1, m, n, size)) if controller.predicts else None
+    alive, last, why = np.ones(size, dtype=bool), np.full(size, steps), {}
+    estimate = _rk4.ErrorEstimate((size,))
+    isfinite = np.isfinite
+    with np.errstate(all="ignore"):  # diverged traces carry inf and NaN until they are blanked below
+        for k in range(steps + 1):
+            t = k * dt
+            window = flat[k * m:(k + length + 1) * m]
+            u, p = evaluate(t, x, window)
+            record[length + k] = u
+            ok = isfinite(u).all(axis=0)
+            if P is not None:
+                P[k] = p
+                ok &= isfinite(P[k]).all(axis=(0, 1))
+            if not ok.all():
+                _stop(alive, ok, last, why, k - 1, f"the inputs or predictions at t = {t:g} are not finite")
+                if not alive.any():
+                    break
+            if k == steps:
+                break
+            d = 0.0 if disturbance is None else disturbance[:, k, None]
+            step = [(t + offset, h, window[r] + d) for offset, h, r in pieces]
+            new = _rk4.advance(held, f, step, x, substeps)
+            ok = isfinite(new).all(axis=0)
+            if not ok.all():
+                _stop(alive, ok, last, why, k, f"the state at t = {t + dt:g} is not finite")
+            if k % _rk4.STRIDE == 0:
+                estimate.add(x, new, _rk4.advance(held, f, step, x, 2 * substeps),
+                             _replay(f, step, x), alive)
+            X[k + 1] = x = new
+            if not alive.any():
+                break
+    for b in np.flatnonzero(~alive):
+        X[last[b] + 1:, :, b] = np.nan
+        record[length + last[b] + 1:, :, b] = np.nan
+        if P is not None:
+            P[last[b] + 1:, :, :, b] = np.nan
+    predictions = None if P is None else P.transpose(1, 2, 3, 0)
+    return (X.transpose(1, 2, 0), record[length:].transpose(1, 2, 0), predictions, steps,
+            _divergence(why, size), estimate, last)
+
+
+def _src(past, m, b):
+    """The flat held inputs ``[0 (u_k); u_{-1}; u_{-2}; ...]`` of trace `b` at ``t = 0`` (the controller's check)."""
+    window = past if past.ndim == 2 else past[:, b]
+    return [0.0] * m + window.T.ravel().tolist()
+
+
+def _first_inputs(rows, window, disturbance):
+    """Plant inputs on the first piece of the first step, (m, B), with ``u_0 = 0`` (a point to try ``f`` at)."""
+    return window[rows] + (0.0 if disturbance is None else disturbance[:, 0, None])
+
+
+def _vectorization_problem(plant, controller, x0, u0):
+    """None when ``f`` (and the predictor's model) and the laws take a batch; else what went wrong, in words.
+
+    Each function is called once on the batch at ``t = 0`` and its output
+    compared, in shape and on a few traces in value, with calls on one state.
+    """
+    size = x0.shape[1]
+    calls = [("f", plant.f, (x0, u0), (plant.n, size))]
+    model = getattr(controller, "plant", None)
+    if model is not None and model.f is not plant.f:
+        calls.append(("the predictor model's f", model.f, (x0, u0), (model.n, size)))
+    calls += [(f"kappas[{i}]", kappa, (x0,), (size,)) for i, kappa in enumerate(controller.kappas)]
+    probes = sorted({0, size // 2, size - 1})
+    for name, function, args, shape in calls:
+        try:
+            out = np.asarray(function(0.0, *args), dtype=float)
+        except Exception as exc:  # any failure on arrays means: run the traces one by one
+            return f"`{name}` raised {type(exc).__name__} ({exc}) for x of shape {x0.shape}"
+        if out.shape != shape:
+            return f"`{name}` returned shape {out.shape} for x of shape {x0.shape}, not {shape}"
+        for b in probes:
+            try:
+                one = np.asarray(function(0.0, *(a[:, b].tolist() for a in args)), dtype=float)
+            except Exception:  # the single runs will raise it with the usual message
+                one = None
+            if one is None or not np.allclose(out[..., b], one, rtol=1e-12, atol=1e-12 * np.abs(one).max(initial=1.0),
+                                               equal_nan=True):
+                return f"`{name}` gives other values for trace {b} of a batch than for that state alone"
+    return None
+
+
+def _evaluator(controller, rows):
+    """``evaluate(t, x, window) -> (u (m, B), predictions or None)``: the controller's per-sample call on arrays."""
+    kappas = controller.kappas
+    if not controller.predicts:
+        return lambda t, x, window: (np.array([kappa(t, x) for kappa in kappas]), None)
+    f, steps, m = controller.plant.f, controller.substeps, controller.m
+    pieces = [(y, h, rows(take), laws, marks) for y, h, take, laws, marks in controller._pieces]
+    final, ahead = controller._final, controller._ahead
+
+    def evaluate(t, x, window):
+        predictions, p = [None] * m, x
+        for y, h, r, laws, marks in pieces:
+            for j in marks:
+                predictions[j] = p
+            u = window[r]
+            p = with_laws(f, t + y, p, u, laws, h, steps) if laws else held(f, t + y, p, u, h, steps)
+        for j in final:
+            predictions[j] = p
+        return np.array([kappa(t + D, P) for (kappa, D), P in zip(ahead, predictions)]), predictions
+
+    return evaluate
+
+
+def _replay(f, step, x):
+    """``replay(substeps)``: the plant step again, all traces (only for the recommendation of a warning)."""
+    return lambda substeps: _rk4.advance(held, f, step, x, substeps)
+
+
+def _stop(alive, ok, last, why, sample, reason):
+    """Mark the live traces that are not `ok` as diverged after `sample`."""
+    for b in np.flatnonzero(alive & ~ok):
+        last[b], why[int(b)] = sample, reason
+    alive &= ok
+
+
+def _divergence(why, size):
+    """The result's message for the traces that diverged ("" when none did)."""
+    if not why:
+        return ""
+    listed = "; ".join(f"trace {b}: {reason}" for b, reason in sorted(why.items())[:LISTED])
+    more = f"; and {len(why) - LISTED} more" if len(why) > LISTED else ""
+    traces = sorted(why)
+    return (f"{len(why)} of {size} traces diverged ({listed}{more}). Their states, inputs and predictions are NaN "
+            f"from that sample on; the other traces ran to the end. Diverged traces: {traces}.")
+
+
+def _one_by_one(plant, controller, x0, past, disturbance, schedule, steps, dt, substeps, single):
+    """The batch as B single runs, padded with NaN after a trace diverged: the same return values as run_batch."""
+    n, m, size = plant.n, plant.m, x0.shape[1]
+    x = np.full((n, size, steps + 1), np.nan)
+    u = np.full((m, size, steps + 1), np.nan)
+    predictions = np.full((m, n, size, steps + 1), np.nan) if controller.predicts else None
+    last, why, estimates = np.empty(size, dtype=int), {}, []
+    for b in range(size):
+        xb, ub, pb, last[b], reason, estimate = single(plant, controller, x0[:, b], past if past.ndim == 2
+                                                       else past[:, b], disturbance, schedule, steps, dt, substeps)
+        x[:, b, :xb.shape[1]], u[:, b, :ub.shape[1]] = xb, ub
+        if predictions is not None:
+            predictions[:, :, b, :pb.shape[2]] = pb
+        if reason:
+            why[b] = reason
+        estimates.append(estimate)
+    return x, u, predictions, steps, _divergence(why, size), _rk4.ErrorEstimate.stack(estimates), last
