@@ -1,4 +1,5 @@
-"""Nonlinear predictor on the paper's unicycle (D = 0.5, 1; dt = 0.01): one prediction, its error, the 20 s loops.
+"""Nonlinear predictor on the paper's unicycle (D = 0.5, 1; dt = 0.01): one prediction, its error, the 20 s loops,
+batches of runs (x0 of shape (3, B)) against one run.
 
 The baseline is the straightforward implementation: RK4 on NumPy arrays,
 re-integrating the predictor ODE at every sample, with the vector field
@@ -99,3 +100,24 @@ def rows(quick):
     whole = median_time(reproduction, repeat=1 if quick else 3)
     plain_whole = median_time(lambda: baseline_loop(int(round(T / DT))), repeat=1)
     yield Row("unicycle reproduction, both loops, T = 20 s", whole, plain_whole, "s", "<= 2 s", "RK4 on arrays")
+    yield from batch_rows(quick)
+
+
+def batch_rows(quick):
+    """1024 predictor runs of the unicycle at once against one run; throughput over batch sizes (same process)."""
+    ctrl = nl.PredictorFeedback(CASE.plant, CASE.kappas, DT)
+    rng = np.random.default_rng(11)
+    horizon = 1.0 if quick else 4.0
+    one = median_time(lambda: linpred.simulate(CASE.plant, ctrl, CASE.x0, horizon, DT), repeat=3 if quick else 5)
+    x0 = rng.uniform(-0.6, 0.6, (3, 1024))
+    batch = median_time(lambda: linpred.simulate(CASE.plant, ctrl, x0, horizon, DT), repeat=1)
+    yield Row(f"unicycle predictor, 1024 runs batched, T = {horizon:g} s (vs one run)", batch, one, "s",
+              "<= 130x one run (>= 8x throughput)", "one run")
+    # Throughput in runs per second of simulated time: shorter T for the large sizes keeps this row quick.
+    for size in (1, 4, 16, 64, 256, 1024, 4096):
+        T = horizon if size <= 1024 else horizon / 4
+        elapsed = median_time(lambda: linpred.simulate(CASE.plant, ctrl, x0[:, :1].repeat(size, 1) if size > 1024
+                                                       else x0[:, :size], T, DT), repeat=1)
+        rate = size * T / elapsed / (horizon / one)  # runs per second, in units of the single run's rate
+        yield Row(f"  throughput, B = {size} (T = {T:g} s), runs / s over one run's", rate, 1.0, "",
+                  "", "one run")

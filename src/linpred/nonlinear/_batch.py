@@ -29,6 +29,8 @@ __all__ = ["run_batch", "batch_history", "held", "with_laws"]
 
 #: Traces listed by name in a divergence message.
 LISTED = 5
+#: Smaller batches run one by one: below about 8 traces the per-call cost of NumPy outweighs the batch.
+SMALL = 8
 
 
 def held(f, t, x, u, h, steps):
@@ -118,6 +120,8 @@ def run_batch(plant, controller, x0, past, disturbance, schedule, steps, dt, sub
     pieces = [(offset, h, rows(take)) for offset, h, take in schedule.step_pieces()]
     window = flat[:(length + 1) * m]
     controller._validate(0.0, x0[:, 0].tolist(), _src(past, m, 0))  # clear errors for wrong shapes, as one run
+    if size < SMALL:
+        return _one_by_one(plant, controller, x0, past, disturbance, schedule, steps, dt, substeps, single)
     problem = _vectorization_problem(plant, controller, x0, _first_inputs(pieces[0][2], window, disturbance))
     if problem:
         warnings.warn(f"Running the {size} traces one by one: {problem}. Write f(t, x, u) and the laws for x of "

@@ -121,7 +121,7 @@ def simulate(plant, controller, x0, T, dt=None, *, u_history=None, disturbance=N
     n, m = plant.n, plant.m
     batch = np.ndim(np.asarray(x0, dtype=object)) == 2
     x0 = real_array(x0, "x0", (n, None) if batch else (n,),
-                    fix=f"Give one initial value per state ({n}), or an ({n}, B) array for B runs at once.")
+                    fix=f"Give one initial value per state ({n}), or x0 of shape ({n}, B) for B runs at once.")
     steps = sample_count(T, dt)
     d = _disturbance(disturbance, m, steps, dt)
     schedule = Schedule(plant.delays, dt)
