@@ -140,7 +140,7 @@ def test_bad_batch_input_is_refused():
         linpred.simulate(CASE.plant, ctrl, np.zeros((2, 4)), T, DT)
     with pytest.raises(ValueError, match=r"`x0` must have shape \(3,\); found \(2,\)"):
         linpred.simulate(CASE.plant, ctrl, np.zeros(2), T, DT)
-    with pytest.raises(ValueError, match=r"`u_history` must have shape \(2, 4, L\); found \(2, 3, 5\)"
+    with pytest.raises(ValueError, match=r"`u_history` must have shape \(2, 4, any\); found \(2, 3, 5\)"
                                          r".*B = 4 traces as in x0"):
         linpred.simulate(CASE.plant, ctrl, np.zeros((3, 4)), T, DT, u_history=np.zeros((2, 3, 5)))
 

@@ -141,7 +141,9 @@ class PredictorFeedback(_Feedback):
         The model the predictor integrates.
     kappas : sequence of callable, length m
         Nominal laws ``kappa_i(t, x) -> float``, user's channel order; they
-        may depend on time. ``x`` is passed as a list of floats, as to ``f``.
+        may depend on time. ``x`` is passed as a list of floats, as to ``f``;
+        in a batch simulation as an array (n, B), and the law returns (B,)
+        (see :class:`NonlinearDelaySystem` for the fallback).
     dt : float
         Sample period; the inputs are held between samples.
     substeps : int, optional
@@ -241,7 +243,8 @@ class NominalFeedback(_Feedback):
     Parameters
     ----------
     kappas : sequence of callable
-        Nominal laws ``kappa_i(t, x) -> float``, one per input channel.
+        Nominal laws ``kappa_i(t, x) -> float``, one per input channel; in a
+        batch simulation ``x`` is an array (n, B) and a law returns (B,).
     dt : float, optional
         Sample period; :func:`~linpred.simulate` needs it when this is None.
 

@@ -67,6 +67,15 @@ class NonlinearDelaySystem:
         (``2 * x`` repeats a list). Return any sequence of n real numbers
         (list, tuple or array); do not modify `x` or `u`. The output is
         checked (shape, finiteness) on first use.
+
+        Batches: when ``simulate`` gets ``x0`` of shape (n, B), `f` is called
+        with ``x`` an array (n, B) and ``u`` an array (m, B) (``t`` a float)
+        and must return (n, B), e.g. a list of n arrays of length B: index
+        ``x[i]`` and use NumPy functions. A function that cannot (it raises,
+        returns another shape, or other values than for one state at a time,
+        checked on the first call) makes the batch run trace by trace with a
+        :class:`~linpred.errors.VectorizationWarning`. To serve both, branch
+        on ``x.__class__ is list`` (see :func:`linpred.examples.unicycle`).
     n : int
         Number of states.
     delays : sequence of float, length m
