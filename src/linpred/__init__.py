@@ -16,8 +16,9 @@ from .analysis.margin import DelayMargin, abscissa_sweep, delay_margin
 from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
-from .errors import (DesignAccuracyWarning, DesignInfeasibleError, DivergenceWarning, IncompleteAnalysisWarning, NotStabilizableError,
-                     SimulationDivergedError, UnstableGainWarning)
+from .errors import (DesignAccuracyWarning, DesignInfeasibleError, DivergenceWarning, IncompleteAnalysisWarning,
+                     IntegrationAccuracyWarning, NotStabilizableError, SimulationDivergedError, UnstableGainWarning,
+                     VectorizationWarning)
 from .sampled.controllers import NominalFeedback, PredictorFeedback
 from .sampled.history import InputHistory
 from .sampled.protocol import Controller
@@ -66,6 +67,8 @@ __all__ = [
     "SweepResult",
     "SweepFailure",
     "SweepError",
+    "VectorizationWarning",
+    "IntegrationAccuracyWarning",
     "nonlinear",
     "examples",
     "plot",

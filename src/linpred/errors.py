@@ -14,6 +14,8 @@ __all__ = [
     "SimulationDivergedError",
     "DivergenceWarning",
     "DesignAccuracyWarning",
+    "VectorizationWarning",
+    "IntegrationAccuracyWarning",
 ]
 
 
@@ -171,4 +173,43 @@ class DesignAccuracyWarning(UserWarning):
     ...     K = linpred.place_gain((A, B), -np.arange(1.0, 13.0))
     >>> [w.category.__name__ for w in caught]
     ['DesignAccuracyWarning']
+    """
+
+
+class VectorizationWarning(UserWarning):
+    """A batch simulation runs its traces one by one: ``f`` or a law does not accept a trailing batch axis.
+
+    The results are the same as for vectorized functions; only the speed
+    differs. The message names the function and what it did with a batch.
+
+    Examples
+    --------
+    >>> import math, warnings, numpy as np, linpred
+    >>> from linpred import nonlinear as nl
+    >>> plant = nl.NonlinearDelaySystem(lambda t, x, u: [math.sin(x[0]) + u[0]], 1, [0.1])
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     run = linpred.simulate(plant, nl.NominalFeedback([lambda t, x: -2 * x[0]]), np.ones((1, 8)), 0.5, 0.05)
+    >>> [w.category.__name__ for w in caught], run.x.shape
+    (['VectorizationWarning'], (1, 8, 11))
+    """
+
+
+class IntegrationAccuracyWarning(UserWarning):
+    """The estimated error of the fixed-step nonlinear integrator exceeds the tolerance.
+
+    The message gives the estimated error relative to the state's size and
+    the ``substeps`` that would bring it below the tolerance.
+
+    Examples
+    --------
+    >>> import warnings, linpred
+    >>> from linpred import nonlinear as nl
+    >>> stiff = nl.NonlinearDelaySystem(lambda t, x, u: [-2000.0 * x[0] + u[0]], 1, [0.0])
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     run = linpred.simulate(stiff, nl.NominalFeedback([lambda t, x: 0.0]), [1.0], 0.05, 0.01,
+    ...                            on_divergence="ignore")
+    >>> "IntegrationAccuracyWarning" in [w.category.__name__ for w in caught]
+    True
     """

@@ -137,6 +137,11 @@ class SweepResult(Sequence):
 class SweepError(RuntimeError):
     """Some points of a :func:`sweep` raised; every other point still ran.
 
+    Parameters
+    ----------
+    result : SweepResult
+        The finished sweep with its failures (kept as ``result``).
+
     Attributes
     ----------
     result : SweepResult

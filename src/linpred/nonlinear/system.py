@@ -73,6 +73,15 @@ class NonlinearDelaySystem:
         ends the run as "diverged"). Later calls are not checked for type:
         a complex or None entry makes that finiteness check raise a
         TypeError that does not name `f`.
+
+        Batches: when ``simulate`` gets ``x0`` of shape (n, B), `f` is called
+        with ``x`` an array (n, B) and ``u`` an array (m, B) (``t`` a float)
+        and must return (n, B), e.g. a list of n arrays of length B: index
+        ``x[i]`` and use NumPy functions. A function that cannot (it raises,
+        returns another shape, or other values than for one state at a time,
+        checked on the first call) makes the batch run trace by trace with a
+        :class:`~linpred.errors.VectorizationWarning`. To serve both, branch
+        on ``x.__class__ is list`` (see :func:`linpred.examples.unicycle`).
     n : int
         Number of states.
     delays : sequence of float, length m
