@@ -12,6 +12,7 @@ from ._version import __version__
 from .analysis.certificate import DecayCertificate, decay_certificate
 from .analysis.compare import Comparison, compare
 from .analysis.decay import DecayReport, verify_decay
+from .analysis.loop import LiftedLoop, LoopStability, closed_loop, controller_statespace, lifted_loop, loop_stability
 from .analysis.margin import abscissa_sweep, delay_margin
 from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
@@ -53,6 +54,12 @@ __all__ = [
     "compare",
     "Comparison",
     "IncompleteAnalysisWarning",
+    "lifted_loop",
+    "LiftedLoop",
+    "closed_loop",
+    "controller_statespace",
+    "loop_stability",
+    "LoopStability",
     "nonlinear",
     "examples",
     "plot",

@@ -1,0 +1,384 @@
+"""The sampled predictor loop as one finite-dimensional linear system, exact under any mismatch.
+
+A linear controller ``u_k = kernel @ [x_k; u_{k-1}; ...; u_{k-L}]`` built on
+a model drives a plant integrated exactly over each step,
+``x_{k+1} = F x_k + sum_l lag_matrices[l] u_{k-l} + G d_k`` (fractional plant
+delays split over two lags, ``d_k`` a load disturbance held per sample).
+Both are linear, so with the lifted state
+
+    z_k = [x_k; u_{k-1}[0], ..., u_{k-N_0}[0]; u_{k-1}[1], ..., u_{k-N_1}[1]; ...]
+
+(channel-major: first ``x_k``, then for each channel in the user's order its
+held inputs, newest first) the loop is ``z_{k+1} = M z_k + E d_k``. Channel
+``i`` keeps ``N_i = max(ceil(D_i / dt), L_i)`` past inputs, ``D_i`` the
+plant's delay and ``L_i`` the deepest lag the controller reads for that
+channel: exactly the cells of its delay window plus what the controller
+needs, and no more (DESIGN.md, "The sampled loop under mismatch").
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import positive_integer, positive_scalar
+from ..sampled._sampling import delay_in_samples, flow
+from ..sampled.controllers import _LinearFeedback
+from ..sampled.simulate import SampledPlant  # moving to linpred.sampled.plant
+from ..system import DelaySystem
+
+__all__ = ["LiftedLoop", "lifted_loop", "closed_loop", "controller_statespace", "LoopStability", "loop_stability"]
+
+
+def _check(plant, controller, dt):
+    """Validated ``(plant, controller, dt)``; `dt` defaults to the controller's."""
+    if not isinstance(plant, DelaySystem):
+        raise TypeError(f"`plant` must be a linpred.DelaySystem; found {type(plant).__name__}. The exact loop "
+                        "analysis is for linear plants X' = A X + sum_i b_i U_i(t - D_i).")
+    if not isinstance(controller, _LinearFeedback):
+        raise TypeError(f"`controller` must be a linpred.PredictorFeedback or linpred.NominalFeedback; found "
+                        f"{type(controller).__name__}. The exact loop analysis is for linear plants and linear "
+                        "controllers; study a nonlinear loop by simulation.")
+    if (controller.n, controller.m) != (plant.n, plant.m):
+        raise ValueError(f"`controller` was built for n={controller.n} states and m={controller.m} inputs; "
+                         f"`plant` has n={plant.n}, m={plant.m}. Build the controller for a model of this plant.")
+    if dt is None:
+        if controller.dt is None:
+            raise ValueError("`dt` is required: the controller has no sample period of its own "
+                             "(a NominalFeedback). Pass the sample period, e.g. dt=0.01.")
+        return controller.dt
+    dt = positive_scalar(dt, "dt")
+    if controller.dt is not None and not np.isclose(controller.dt, dt, rtol=1e-12, atol=0):
+        raise ValueError(f"`dt`={dt:g} differs from the controller's sample period {controller.dt:g}. "
+                         "Analyse the loop at the controller's own sample period (omit `dt`).")
+    return dt
+
+
+class LiftedLoop:
+    """The sampled loop ``z_{k+1} = M z_k + E d_k``, ``[x_k; u_k] = C z_k``, on the minimal lifted state.
+
+    Build it with :func:`lifted_loop`.
+
+    Attributes
+    ----------
+    M : numpy.ndarray, shape (N, N)
+        Lifted loop matrix, ``N = n + sum(lags)``.
+    E : numpy.ndarray, shape (N, m)
+        Disturbance input: ``G = integral_0^dt e^{A s} ds B`` on the ``x`` rows.
+    C : numpy.ndarray, shape (n + m, N)
+        Outputs ``x_k`` then ``u_k`` (the controller's row is ``C[n:]``).
+    lags : numpy.ndarray of int, shape (m,)
+        ``N_i``, the held inputs kept per channel.
+    offsets : numpy.ndarray of int, shape (m,)
+        Index in ``z`` of ``u_{k-1}[i]``; ``u_{k-l}[i]`` sits at ``offsets[i] + l - 1``.
+    window : numpy.ndarray, shape (N,)
+        Weight of each entry of ``z`` in ``Gamma_2``: 1 on ``x``; ``dt`` on the
+        inputs fully inside channel ``i``'s delay window, ``r_i dt`` on the
+        one it holds a fraction ``r_i`` of, 0 on older ones.
+    dt : float
+    n, m : int
+    """
+
+    def __init__(self, plant, controller, dt):
+        n, m = plant.n, plant.m
+        sampled = SampledPlant(plant, dt)
+        _, whole, frac = delay_in_samples(plant.delays, dt)
+        cells = whole + (frac > 0)
+        read = controller.kernel[:, n:].reshape(m, controller.history_length, m)  # [out, lag - 1, channel]
+        used = np.any(read != 0, axis=0)
+        deepest = np.array([np.flatnonzero(used[:, j]).max() + 1 if used[:, j].any() else 0 for j in range(m)])
+        lags = np.maximum(cells, deepest)
+        offsets = n + np.concatenate([[0], np.cumsum(lags)[:-1]]).astype(int)
+        size = n + int(lags.sum())
+        c = np.zeros((m, size))
+        c[:, :n] = controller.kernel[:, :n]
+        plant_rows = np.zeros((n, size))
+        plant_rows[:, :n] = sampled.F
+        window = np.zeros(size)
+        window[:n] = 1.0
+        for j in range(m):
+            block = slice(offsets[j], offsets[j] + lags[j])
+            c[:, offsets[j]:offsets[j] + deepest[j]] = read[:, :deepest[j], j]
+            reach = min(sampled.max_lag, lags[j])
+            plant_rows[:, offsets[j]:offsets[j] + reach] = sampled.lag_matrices[1:reach + 1, :, j].T
+            window[block][:whole[j]] = dt
+            if frac[j] > 0:
+                window[offsets[j] + whole[j]] = frac[j] * dt
+        M = np.zeros((size, size))
+        M[:n] = plant_rows + sampled.lag_matrices[0] @ c  # lag 0: the input computed this sample
+        for j in range(m):
+            if lags[j]:
+                M[offsets[j]] = c[j]
+                rows = np.arange(offsets[j] + 1, offsets[j] + lags[j])
+                M[rows, rows - 1] = 1.0  # the register shifts by one sample
+        E = np.zeros((size, m))
+        E[:n] = flow(plant.A, plant.B, dt)[1]
+        self.M, self.E, self.C = M, E, np.vstack([np.eye(n, size), c])
+        self.lags, self.offsets, self.window = lags, offsets, window
+        self.dt, self.n, self.m = dt, n, m
+
+    def state(self, x0, u_history=None):
+        """The lifted state ``z_0`` for the state `x0` and the inputs held before ``t = 0``.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (n,)
+        u_history : array_like, shape (m, L), optional
+            Lag order: ``u_history[:, l - 1] = u_{-l}``; lags beyond
+            ``lags[i]`` are not read by the loop. Default: zeros.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N,)
+        """
+        z = np.zeros(self.M.shape[0])
+        z[:self.n] = x0
+        if u_history is not None:
+            u_history = np.asarray(u_history, dtype=float)
+            for j in range(self.m):
+                keep = min(self.lags[j], u_history.shape[1])
+                z[self.offsets[j]:self.offsets[j] + keep] = u_history[j, :keep]
+        return z
+
+    def split(self, z):
+        """``(x0, u_history)`` of a lifted state, the history in lag order, shape (m, max(lags))."""
+        history = np.zeros((self.m, int(self.lags.max(initial=0))))
+        for j in range(self.m):
+            history[j, :self.lags[j]] = z[self.offsets[j]:self.offsets[j] + self.lags[j]]
+        return z[:self.n].copy(), history
+
+
+def lifted_loop(plant, controller, dt=None):
+    """The sampled loop of `controller` on `plant` as matrices on the minimal lifted state.
+
+    Parameters
+    ----------
+    plant : DelaySystem
+        The plant, which may differ from the controller's model (matrices
+        and delays, fractional in samples included).
+    controller : PredictorFeedback or NominalFeedback
+        A linear sampled controller with the plant's dimensions.
+    dt : float, optional
+        Sample period; default the controller's. Required for a
+        :class:`~linpred.NominalFeedback`, which has none.
+
+    Returns
+    -------
+    LiftedLoop
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
+    >>> loop = linpred.lifted_loop(sys, ctrl)
+    >>> loop.M.shape, loop.lags
+    ((4, 4), array([3]))
+    """
+    dt = _check(plant, controller, dt)
+    return LiftedLoop(plant, controller, dt)
+
+
+def _signals(system, n, m):
+    states = list(getattr(system, "state_labels", None) or [f"x[{i}]" for i in range(n)])
+    inputs = list(getattr(system, "input_labels", None) or [f"u[{i}]" for i in range(m)])
+    return states, inputs
+
+
+def closed_loop(plant, controller, dt=None):
+    """The sampled loop as a discrete-time :class:`control.StateSpace`, exact under any mismatch.
+
+    ``z_{k+1} = M z_k + E d_k``, outputs ``[x_k; u_k]``. The state is the
+    minimal lifted state of :class:`LiftedLoop`: ``x_k`` first, then per
+    channel (user's order) its held inputs ``u_{k-1}, ..., u_{k-N_i}``. The
+    input ``d_k`` is a load disturbance at the plant input after the delay
+    line, ``X' = A X + sum_i b_i (U_i(t - D_i) + d_i(t))``, held over each
+    step; the controller does not see it.
+
+    Parameters
+    ----------
+    plant : DelaySystem
+        The plant (may differ from the model the controller was built on).
+    controller : PredictorFeedback or NominalFeedback
+        Linear sampled controller.
+    dt : float, optional
+        Sample period; default the controller's (required for a
+        :class:`~linpred.NominalFeedback`).
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete time (``dt``), inputs ``d[i]``, outputs the states then the
+        inputs ``u[i]``, states ``x[i]`` then ``u[i](k-l)``.
+
+    Examples
+    --------
+    >>> import numpy as np, control, linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
+    >>> loop = linpred.closed_loop(sys, ctrl)
+    >>> loop.nstates, loop.ninputs, loop.noutputs, loop.dt
+    (4, 1, 2, 0.1)
+    >>> F, G = np.exp(0.1), np.expm1(0.1)
+    >>> bool(np.isclose(np.abs(control.poles(loop)).max(), F - 2 * G))  # matched: eig(F + G K)
+    True
+    """
+    import control
+
+    loop = lifted_loop(plant, controller, dt)
+    states, inputs = _signals(plant, loop.n, loop.m)
+    held = [f"{inputs[j]}(k-{l})" for j in range(loop.m) for l in range(1, loop.lags[j] + 1)]
+    return control.ss(loop.M, loop.E, loop.C, np.zeros((loop.n + loop.m, loop.m)), loop.dt,
+                      inputs=[f"d[{j}]" for j in range(loop.m)], outputs=states + inputs,
+                      states=states + held)
+
+
+def controller_statespace(controller):
+    """The controller alone, ``x_k -> u_k``, as a discrete-time :class:`control.StateSpace`.
+
+    Its state is the input history ``[u_{k-1}; ...; u_{k-L}]`` (lag-major, as
+    in the kernel). Its poles are the controller's internal dynamics: the
+    recursion ``u_k = Kx x_k + sum_l Kz_l u_{k-l}`` run with the state held
+    at zero. A pole outside the unit circle means the implementation is
+    internally unstable: its input history can grow however well the plant
+    is modelled (the pitfall of DESIGN.md, an inexact predictor integral);
+    in closed loop it is cancelled only while plant and model match exactly.
+    For the scalar example of DESIGN.md (``a = b = D = 1``, ``K = -2``,
+    continuous method) they approach ``e^{s dt}`` with
+    ``s = 0.0751 +- 4.927i``: exact cell integrals do not remove the
+    internal modes of the continuous law, they only compute them exactly.
+
+    Parameters
+    ----------
+    controller : PredictorFeedback or NominalFeedback
+        A linear controller with a sample period.
+
+    Returns
+    -------
+    control.StateSpace
+        ``L m`` states, ``n`` inputs ``x[i]``, ``m`` outputs ``u[i]``.
+
+    Examples
+    --------
+    >>> import numpy as np, control, linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
+    >>> inner = linpred.controller_statespace(ctrl)
+    >>> inner.nstates, inner.ninputs, inner.noutputs
+    (3, 1, 1)
+    """
+    import control
+
+    if not isinstance(controller, _LinearFeedback):
+        raise TypeError(f"`controller` must be a linpred.PredictorFeedback or linpred.NominalFeedback; found "
+                        f"{type(controller).__name__}.")
+    if controller.dt is None:
+        raise ValueError("`controller` has no sample period (a NominalFeedback): it is a static gain, "
+                         "control.ss(controller.gain) without states.")
+    n, m, L = controller.n, controller.m, controller.history_length
+    Kx, Kz = controller.kernel[:, :n], controller.kernel[:, n:]
+    A = np.zeros((L * m, L * m))
+    B = np.zeros((L * m, n))
+    if L:
+        A[:m] = Kz
+        A[m:, :-m] = np.eye((L - 1) * m)
+        B[:m] = Kx
+    return control.ss(A, B, Kz, Kx, controller.dt, inputs=[f"x[{i}]" for i in range(n)],
+                      outputs=[f"u[{j}]" for j in range(m)])
+
+
+@dataclass(frozen=True, repr=False)
+class LoopStability:
+    """Exact stability of a sampled loop: the spectrum of its lifted matrix.
+
+    Attributes
+    ----------
+    spectral_radius : float
+        ``rho(M)``; the loop is stable iff ``rho < 1``.
+    rate : float
+        ``ln(rho) / dt``: the continuous-equivalent growth rate of ``|x|``
+        (negative: decay).
+    stable : bool
+    modes : numpy.ndarray of complex
+        The eigenvalues of ``M`` of largest modulus, largest first
+        (conjugate pairs together, positive imaginary part first).
+    dt : float
+    order : int
+        Size of the lifted state.
+    """
+
+    spectral_radius: float
+    rate: float
+    stable: bool
+    modes: np.ndarray
+    dt: float
+    order: int
+
+    def __float__(self):
+        return self.spectral_radius
+
+    @property
+    def summary(self):
+        """The verdict in words."""
+        verdict = "stable" if self.stable else "UNSTABLE"
+        speed = (f"|x| decays like exp({self.rate:.4g} t)" if self.rate < 0
+                 else f"|x| grows like exp({self.rate:.4g} t)")
+        return (f"Sampled loop {verdict}: spectral radius {self.spectral_radius:.10g} of the lifted matrix "
+                f"(order {self.order}, dt={self.dt:g}); {speed}. Dominant mode z = {self.modes[0]:.6g} "
+                f"(s = ln(z)/dt = {np.log(self.modes[0]) / self.dt:.4g}).")
+
+    def __repr__(self):
+        return (f"LoopStability(spectral_radius={self.spectral_radius:.10g}, rate={self.rate:.6g}, "
+                f"stable={self.stable}, order={self.order})")
+
+
+def _sorted_modes(eigenvalues):
+    """Eigenvalues by decreasing modulus, each conjugate pair with the positive imaginary part first."""
+    return eigenvalues[np.lexsort((-eigenvalues.imag, -np.round(np.abs(eigenvalues), 13)))]
+
+
+def loop_stability(plant, controller, dt=None, *, count=10):
+    """Exact stability of the sampled loop of `controller` on `plant`, for any mismatch.
+
+    The loop is ``z_{k+1} = M z_k`` on the minimal lifted state of
+    :func:`lifted_loop`; it is stable iff the spectral radius of ``M`` is
+    below 1. Every eigenvalue is computed (LAPACK, dense): as ``dt -> 0``
+    the eigenvalues that matter crowd near ``z = 1``, where Krylov methods
+    stall or return wrong radii. The structure is used to keep the matrix
+    small: channel ``i`` holds only the ``max(ceil(D_i / dt), L_i)`` inputs
+    it needs instead of the controller's ``L`` for every channel, so the
+    order is ``n + sum_i N_i`` (about ``n + sum_i D_i / dt``) and the cost
+    grows as ``(sum_i D_i / dt)^3``.
+
+    Parameters
+    ----------
+    plant : DelaySystem
+        The plant, possibly different from the controller's model.
+    controller : PredictorFeedback or NominalFeedback
+        Linear sampled controller.
+    dt : float, optional
+        Sample period; default the controller's (required for a
+        :class:`~linpred.NominalFeedback`).
+    count : int, optional
+        Number of dominant modes kept in the result.
+
+    Returns
+    -------
+    LoopStability
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
+    >>> result = linpred.loop_stability(sys, ctrl)
+    >>> bool(np.isclose(result.spectral_radius, np.exp(0.1) - 2 * np.expm1(0.1)))  # matched: F + G K
+    True
+    >>> linpred.loop_stability(sys.with_delays([1.0]), ctrl).stable  # the plant is 0.7 s slower
+    False
+    """
+    count = positive_integer(count, "count")
+    loop = lifted_loop(plant, controller, dt)
+    modes = _sorted_modes(np.linalg.eigvals(loop.M))
+    radius = float(np.abs(modes[0]))
+    rate = float(np.log(radius) / loop.dt) if radius > 0 else -np.inf
+    return LoopStability(radius, rate, radius < 1, modes[:count], loop.dt, loop.M.shape[0])
