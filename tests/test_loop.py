@@ -1,0 +1,211 @@
+"""The lifted sampled loop: realization, spectrum and errors, against simulation and independent constructions."""
+
+import inspect
+
+import control
+import numpy as np
+import pytest
+
+import linpred
+from conftest import random_plant
+from linpred.sampled._sampling import flow
+from linpred.sampled.simulate import SampledPlant
+
+
+def history_callables(history, dt):
+    """`u_history` for `simulate` from a lag-order array: theta = -l dt reads column l - 1 (0 beyond)."""
+    def channel(i):
+        return lambda theta: history[i, l - 1] if (l := int(round(-theta / dt))) <= history.shape[1] else 0.0
+    return [channel(i) for i in range(history.shape[0])]
+
+
+def padded_matrix(plant, ctrl, dt):
+    """Reference: the loop on ``[x_k; u_{k-1}; ...; u_{k-L}]`` with every channel padded to one length."""
+    n, m = plant.n, plant.m
+    sampled = SampledPlant(plant, dt)
+    L = max(ctrl.history_length, sampled.max_lag, 1)
+    size = n + L * m
+    W = np.zeros((m, size))
+    W[:, :ctrl.kernel.shape[1]] = ctrl.kernel
+    M = np.zeros((size, size))
+    M[:n, :n] = sampled.F
+    for lag in range(1, sampled.max_lag + 1):
+        M[:n, n + (lag - 1) * m:n + lag * m] += sampled.lag_matrices[lag]
+    M[:n] += sampled.lag_matrices[0] @ W
+    M[n:n + m] = W
+    M[n + m:, n:size - m] = np.eye((L - 1) * m)
+    return M
+
+
+def loops(rng):
+    """(plant, controller) pairs: matched and mismatched, both methods and the nominal law, fractional delays."""
+    model, K = random_plant(rng, 3, [0.2, 0.4])
+    A_error = model.A + 0.05 * rng.standard_normal((3, 3))
+    slower = linpred.DelaySystem(A_error, model.B, [0.23, 0.37])  # fractional in samples of 0.1
+    return {
+        "discrete-matched": (model, linpred.PredictorFeedback(model, K, 0.1)),
+        "discrete-mismatched": (slower, linpred.PredictorFeedback(model, K, 0.1)),
+        "continuous-mismatched": (slower, linpred.PredictorFeedback(model, K, 0.1, method="continuous")),
+        "continuous-fractional-model": (model.with_delays([0.3, 0.0]),
+                                        linpred.PredictorFeedback(model.with_delays([0.25, 0.15]), K, 0.1,
+                                                                  method="continuous")),
+        "nominal": (slower, linpred.NominalFeedback(K)),
+    }
+
+
+CASES = list(loops(np.random.default_rng(0)))
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_forced_response_equals_simulate(name, rng):
+    plant, ctrl = loops(np.random.default_rng(0))[name]
+    dt = 0.1
+    loop = linpred.lifted_loop(plant, ctrl, dt)
+    x0 = rng.standard_normal(plant.n)
+    history = rng.standard_normal((plant.m, int(loop.lags.max()) + 2))  # extra lags are never read
+    run = linpred.simulate(plant, ctrl, x0, 4.0, dt, u_history=history_callables(history, dt))
+    ss = linpred.closed_loop(plant, ctrl, dt)
+    steps = run.t.size
+    response = control.forced_response(ss, np.arange(steps) * dt, np.zeros((plant.m, steps)),
+                                       X0=loop.state(x0, history))
+    scale = np.abs(run.x).max()
+    assert np.allclose(response.outputs[:plant.n], run.x, rtol=0, atol=1e-10 * scale)
+    assert np.allclose(response.outputs[plant.n:], run.u, rtol=0, atol=1e-10 * scale)
+
+
+@pytest.mark.skipif("disturbance" not in inspect.signature(linpred.simulate).parameters,
+                    reason="simulate(disturbance=) is not merged yet")
+@pytest.mark.parametrize("name", ["discrete-mismatched", "nominal"])
+def test_disturbance_response_equals_simulate(name, rng):
+    plant, ctrl = loops(np.random.default_rng(0))[name]
+    dt, steps = 0.1, 41
+    d = rng.standard_normal((plant.m, steps))
+    x0 = rng.standard_normal(plant.n)
+    run = linpred.simulate(plant, ctrl, x0, (steps - 1) * dt, dt, disturbance=d)
+    response = control.forced_response(linpred.closed_loop(plant, ctrl, dt), run.t, d,
+                                       X0=linpred.lifted_loop(plant, ctrl, dt).state(x0))
+    scale = np.abs(run.x).max()
+    assert np.allclose(response.outputs[:plant.n], run.x, rtol=0, atol=1e-10 * scale)
+
+
+def test_disturbance_without_delays_is_the_delay_free_sampled_loop(rng):
+    sys, K = random_plant(rng, 3, [0.0, 0.0])
+    dt, steps = 0.1, 30
+    F, G = flow(sys.A, sys.B, dt)
+    d = rng.standard_normal((2, steps))
+    x0 = rng.standard_normal(3)
+    reference = control.forced_response(control.ss(F + G @ K, G, np.eye(3), 0, dt), np.arange(steps) * dt, d, X0=x0)
+    for ctrl in (linpred.NominalFeedback(K), linpred.PredictorFeedback(sys, K, dt)):
+        loop = linpred.closed_loop(sys, ctrl, dt)
+        assert loop.nstates == 3  # no delay, no memory
+        response = control.forced_response(loop, np.arange(steps) * dt, d, X0=x0)
+        assert np.allclose(response.outputs[:3], reference.outputs, atol=1e-12)
+        assert np.allclose(response.outputs[3:], K @ reference.outputs, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_spectrum_equals_padded_lifted_matrix(name):
+    plant, ctrl = loops(np.random.default_rng(0))[name]
+    result = linpred.loop_stability(plant, ctrl, 0.1, count=5)
+    dense = np.linalg.eigvals(padded_matrix(plant, ctrl, 0.1))
+    radius = np.abs(dense).max()
+    assert abs(result.spectral_radius - radius) <= 1e-10 * radius
+    assert result.rate == pytest.approx(np.log(radius) / 0.1, rel=1e-10)
+    top = dense[np.argsort(-np.abs(dense))][:4]
+    for mode in result.modes[np.abs(result.modes) > 0.1 * radius][:4]:  # not the nilpotent cluster of a match
+        assert np.abs(top - mode).min() <= 1e-9 * radius
+
+
+def test_minimal_state_sizes():
+    model = linpred.DelaySystem(np.zeros((2, 2)), np.eye(2), [0.2, 0.5])
+    ctrl = linpred.PredictorFeedback(model, -np.eye(2), 0.1)
+    assert list(linpred.lifted_loop(model, ctrl).lags) == [2, 5]  # not L = 5 for both
+    plant = model.with_delays([0.35, 0.3])  # channel 0 reaches 4 lags (3.5 cells); channel 1: the controller's 5
+    loop = linpred.lifted_loop(plant, ctrl)
+    assert list(loop.lags) == [4, 5]
+    assert np.allclose(loop.window[loop.offsets[0]:loop.offsets[0] + 4], [0.1, 0.1, 0.1, 0.05])
+    assert np.allclose(loop.window[loop.offsets[1]:], [0.1, 0.1, 0.1, 0, 0])
+
+
+def test_matched_discrete_spectrum_is_that_of_F_plus_GK(rng):
+    sys, K = random_plant(rng, 3, [0.2, 0.1, 0.3])
+    dt = 0.1
+    ctrl = linpred.PredictorFeedback(sys, K, dt)
+    loop = linpred.lifted_loop(sys, ctrl)
+    F, G = flow(sys.A, sys.B, dt)
+    target = np.linalg.eigvals(F + G @ K)
+    found = np.linalg.eigvals(loop.M)
+    big = found[np.argsort(-np.abs(found))][:3]
+    assert np.allclose(np.sort_complex(big), np.sort_complex(target), atol=1e-9)
+    # The rest is nilpotent: after d_m steps the state obeys x_{k+1} = (F + G K) x_k exactly.
+    Cx = loop.C[:sys.n]
+    power = np.linalg.matrix_power(loop.M, 3)
+    assert np.allclose(Cx @ loop.M @ power, (F + G @ K) @ Cx @ power, atol=1e-12)
+
+
+def fitted_rate(run, tail=0.5):
+    """Growth rate of |x| on the tail of a run, from the envelope maxima over windows of 1 s."""
+    norms = np.linalg.norm(run.x, axis=0)
+    per = int(round(1.0 / run.dt))
+    start = int(run.t.size * (1 - tail))
+    blocks = norms[start:start + (run.t.size - start) // per * per].reshape(-1, per)
+    peaks = blocks.argmax(axis=1) + np.arange(blocks.shape[0]) * per + start
+    return np.polyfit(run.t[peaks], np.log(norms[peaks]), 1)[0]
+
+
+@pytest.mark.parametrize("scale", [1.3, 3.5])
+def test_rate_matches_long_simulation(scale):
+    sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.05)
+    plant = sys.with_delays([0.3 * scale])
+    result = linpred.loop_stability(plant, ctrl)
+    run = linpred.simulate(plant, ctrl, [1.0], 60.0, 0.05)
+    assert result.stable == (result.rate < 0)
+    assert fitted_rate(run) == pytest.approx(result.rate, rel=0.02, abs=2e-3)
+    assert (scale > 3) == (not result.stable)  # both signs occur among the cases
+
+
+def test_controller_statespace_reproduces_the_controller(rng):
+    sys, K = random_plant(rng, 3, [0.2, 0.3])
+    ctrl = linpred.PredictorFeedback(sys, K, 0.1, method="continuous")
+    inner = linpred.controller_statespace(ctrl)
+    xs = rng.standard_normal((sys.n, 12))
+    history = ctrl.new_history()
+    expected = np.column_stack([ctrl.step(x, history) for x in xs.T])
+    response = control.forced_response(inner, np.arange(12) * 0.1, xs)
+    assert np.allclose(response.outputs, expected, atol=1e-12)
+
+
+def test_controller_poles_approach_the_internal_roots_of_the_continuous_law():
+    # DESIGN.md pitfall: a = b = D = 1, K = -2 has internal roots at 0.0751 +- 4.927i.
+    sys = linpred.DelaySystem([[1.0]], [[1.0]], [1.0])
+    target = 0.0751 + 4.927j
+    nearest = []
+    for dt in (0.01, 0.005):
+        ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt, method="continuous")
+        s = np.log(control.poles(linpred.controller_statespace(ctrl)).astype(complex)) / dt
+        nearest.append(s[np.argmin(np.abs(s - target))])
+    assert np.abs(nearest[1] - target) < 0.02  # unstable inside the controller: Re s > 0 ...
+    assert nearest[1].real > 0
+    assert abs(2 * nearest[1] - nearest[0] - target) < 2e-3  # ... and first order in dt (Richardson)
+
+
+def test_bad_input():
+    sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
+    wide = linpred.DelaySystem(np.eye(2), np.eye(2), [0.3, 0.3])
+    with pytest.raises(ValueError, match=r"built for n=1 states and m=1 inputs; `plant` has n=2, m=2"):
+        linpred.closed_loop(wide, ctrl)
+    with pytest.raises(ValueError, match=r"`dt`=0.05 differs from the controller's sample period 0.1"):
+        linpred.loop_stability(sys, ctrl, 0.05)
+    with pytest.raises(ValueError, match=r"`dt` is required.*NominalFeedback"):
+        linpred.loop_stability(sys, linpred.NominalFeedback([[-2.0]]))
+    nonlinear = linpred.nonlinear.NominalFeedback([lambda t, x: -x[0]])
+    with pytest.raises(TypeError, match=r"exact loop analysis is for linear plants"):
+        linpred.closed_loop(sys, nonlinear, 0.1)
+    with pytest.raises(TypeError, match=r"`plant` must be a linpred.DelaySystem; found StateSpace"):
+        linpred.loop_stability(control.ss(1, 1, 1, 0), ctrl)
+    with pytest.raises(TypeError, match=r"`count` must be a positive integer"):
+        linpred.loop_stability(sys, ctrl, count=2.5)
+    with pytest.raises(ValueError, match=r"no sample period"):
+        linpred.controller_statespace(linpred.NominalFeedback([[-2.0]]))
