@@ -209,3 +209,54 @@ def test_bad_input():
         linpred.loop_stability(sys, ctrl, count=2.5)
     with pytest.raises(ValueError, match=r"no sample period"):
         linpred.controller_statespace(linpred.NominalFeedback([[-2.0]]))
+
+
+def gamma2(run, delays):
+    """Gamma_2 at every sample of a run: |x|^2 plus the exact energy of the held inputs in each window."""
+    from linpred.analysis.decay import input_energy
+    return np.sum(run.x ** 2, axis=0) + input_energy(run, delays)
+
+
+@pytest.mark.parametrize("method", ["discrete", "continuous"])
+def test_worst_case_is_attained_by_its_maximizer(method, rng):
+    model, K = random_plant(rng, 2, [0.2, 0.3])
+    plant = model.with_delays([0.25, 0.3]) if method == "continuous" else model  # fractional plant delay
+    ctrl = linpred.PredictorFeedback(model, K, 0.1, method=method)
+    worst = linpred.worst_case_decay(plant, ctrl, 1.5)
+    assert worst.ratio[0] == 1.0
+    for k in (2, 6, 15):
+        history = worst.u_history[k]
+        run = linpred.simulate(plant, ctrl, worst.x0[k], 1.5, 0.1, u_history=history_callables(history, 0.1))
+        gamma = gamma2(run, plant.delays)
+        assert gamma[0] == pytest.approx(1.0, rel=1e-10)  # the maximizer is normalized
+        assert gamma[k] / gamma[0] == pytest.approx(worst.ratio[k], rel=1e-9)
+
+
+def test_random_initial_data_never_exceed_the_worst_case(rng):
+    model, K = random_plant(rng, 3, [0.2, 0.1, 0.3])
+    plant = linpred.DelaySystem(model.A * 1.05, model.B, [0.25, 0.1, 0.34])
+    ctrl = linpred.PredictorFeedback(model, K, 0.1)
+    worst = linpred.worst_case_decay(plant, ctrl, 3.0)
+    loop = linpred.lifted_loop(plant, ctrl)
+    weight = np.where(loop.window > 0, loop.window, loop.dt)
+    Z = rng.standard_normal((loop.M.shape[0], 200))
+    start = weight @ Z ** 2
+    best = np.zeros(worst.t.size)
+    for k in range(worst.t.size):
+        best[k] = np.max(weight @ Z ** 2 / start)
+        Z = loop.M @ Z
+    assert best[0] == pytest.approx(1.0)
+    assert np.all(best <= worst.ratio * (1 + 1e-10))
+    assert np.all(worst.ratio <= worst.mu * np.exp(-worst.rate * worst.t) * (1 + 1e-12))
+    assert np.isclose(worst.ratio * np.exp(worst.rate * worst.t), worst.mu, rtol=1e-12).any()  # tight
+    assert worst.rate == pytest.approx(-2 * linpred.loop_stability(plant, ctrl).rate, rel=1e-12)
+
+
+def test_certificate_bounds_the_exact_worst_case(rng):
+    # The certificate bounds the continuous-time loop; the continuous law at small dt is within O(dt) of it.
+    sys, K = random_plant(rng, 2, [0.2, 0.3])
+    ctrl = linpred.PredictorFeedback(sys, K, 0.02, method="continuous")
+    worst = linpred.worst_case_decay(sys, ctrl, 4.0)
+    certificate = linpred.decay_certificate(sys, K)
+    assert np.all(worst.ratio <= certificate.bound(worst.t, 1.0))
+    assert worst.ratio.max() > 1  # a transient the certificate must cover

@@ -15,6 +15,7 @@ from .analysis.decay import DecayReport, verify_decay
 from .analysis.loop import LiftedLoop, LoopStability, closed_loop, controller_statespace, lifted_loop, loop_stability
 from .analysis.margin import abscissa_sweep, delay_margin
 from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
+from .analysis.worst_case import WorstCaseDecay, worst_case_decay
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
 from .errors import DesignInfeasibleError, IncompleteAnalysisWarning, NotStabilizableError, UnstableGainWarning
@@ -60,6 +61,8 @@ __all__ = [
     "controller_statespace",
     "loop_stability",
     "LoopStability",
+    "worst_case_decay",
+    "WorstCaseDecay",
     "nonlinear",
     "examples",
     "plot",

@@ -377,7 +377,11 @@ def loop_stability(plant, controller, dt=None, *, count=10):
     False
     """
     count = positive_integer(count, "count")
-    loop = lifted_loop(plant, controller, dt)
+    return spectrum(lifted_loop(plant, controller, dt), count)
+
+
+def spectrum(loop, count=10):
+    """:class:`LoopStability` of a :class:`LiftedLoop` (see :func:`loop_stability`)."""
     modes = _sorted_modes(np.linalg.eigvals(loop.M))
     radius = float(np.abs(modes[0]))
     rate = float(np.log(radius) / loop.dt) if radius > 0 else -np.inf
