@@ -14,6 +14,7 @@ from .analysis.compare import Comparison, compare
 from .analysis.decay import DecayReport, verify_decay
 from .analysis.loop import LiftedLoop, LoopStability, closed_loop, controller_statespace, lifted_loop, loop_stability
 from .analysis.margin import abscissa_sweep, delay_margin
+from .analysis.robustness import MismatchMargin, StabilityMap, mismatch_margin, stability_map
 from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .analysis.worst_case import WorstCaseDecay, worst_case_decay
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
@@ -63,6 +64,10 @@ __all__ = [
     "LoopStability",
     "worst_case_decay",
     "WorstCaseDecay",
+    "mismatch_margin",
+    "MismatchMargin",
+    "stability_map",
+    "StabilityMap",
     "nonlinear",
     "examples",
     "plot",

@@ -1,0 +1,112 @@
+"""Delay-mismatch margins and stability maps against brute-force scans, simulation and each other."""
+
+import numpy as np
+import pytest
+
+import linpred
+from conftest import random_plant
+from test_loop import fitted_rate, padded_matrix
+
+DT = 0.05
+
+
+@pytest.fixture(scope="module")
+def design():
+    """A design that loses stability both with shorter and with longer delays (edges near -0.35 and +0.38)."""
+    return random_plant(np.random.default_rng(3), 2, [0.3, 0.5])
+
+
+def brute_force_edges(sys, K, wrong, grid):
+    """First loss of stability on each side of 0 on a fine grid, by dense eigenvalues of the padded loop."""
+    ctrl = linpred.PredictorFeedback(sys, K, DT)
+
+    def unstable(delta):
+        plant = sys.with_delays(sys.delays * (1 + delta * wrong))
+        return np.abs(np.linalg.eigvals(padded_matrix(plant, ctrl, DT))).max() >= 1
+
+    edges = []
+    for side in (-grid, grid):
+        hits = [delta for delta in side if unstable(delta)]
+        edges.append(hits[0] if hits else None)
+    return edges
+
+
+def test_margin_against_brute_force_scan(design):
+    sys, K = design
+    result = linpred.mismatch_margin(sys, K, DT, step=0.02, xtol=1e-9)
+    grid = np.arange(1, 226) * 0.002  # up to 0.45
+    lower, upper = brute_force_edges(sys, K, np.ones(2), grid)
+    assert lower is not None and upper is not None
+    assert lower <= result.lower < lower + 0.002  # the scan's first unstable point is just past the edge
+    assert upper - 0.002 < result.upper <= upper
+    assert float(result) == pytest.approx(min(-result.lower, result.upper))
+    for mode in (result.lower_mode, result.upper_mode):
+        assert abs(abs(mode) - 1) < 1e-6  # the critical mode sits on the unit circle
+
+
+def test_per_channel_margin_against_brute_force_scan(design):
+    sys, K = design
+    result = linpred.mismatch_margin(sys, K, DT, channel=1, step=0.02, limit=1.0, xtol=1e-9)
+    grid = np.arange(1, 101) * 0.01
+    lower, upper = brute_force_edges(sys, K, np.array([0.0, 1.0]), grid)
+    for found, scanned, end in ((result.lower, lower, -1.0), (result.upper, upper, 1.0)):
+        if scanned is None:
+            assert found == end and (result.lower_mode if end < 0 else result.upper_mode) is None
+        else:
+            assert abs(found - scanned) < 0.01
+    assert result.channel == 1 and "channel 1" in result.summary
+
+
+@pytest.mark.parametrize("side", ["lower", "upper"])
+def test_just_inside_decays_and_just_outside_grows(design, side):
+    sys, K = design
+    result = linpred.mismatch_margin(sys, K, DT, step=0.02)
+    edge = getattr(result, side)
+    ctrl = linpred.PredictorFeedback(sys, K, DT)
+    rates = []
+    for delta in (0.97 * edge, 1.03 * edge):
+        run = linpred.simulate(sys.with_delays(sys.delays * (1 + delta)), ctrl, [1.0, 0.0], 80.0, DT)
+        rates.append(fitted_rate(run))
+    assert rates[0] < 0 < rates[1]
+
+
+def test_stability_map_agrees_with_loop_stability_and_the_margin(design):
+    sys, K = design
+    deltas = np.array([-0.5, -0.2, 0.0, 0.2, 0.5])
+    grid = linpred.stability_map(sys, K, DT, ("delay[0]", deltas), ("A", [0.0, 0.1]))
+    assert grid.radius.shape == (2, 5)
+    ctrl = linpred.PredictorFeedback(sys, K, DT)
+    for row, a in enumerate([0.0, 0.1]):
+        for column, delta in enumerate(deltas):
+            plant = linpred.DelaySystem(sys.A * (1 + a), sys.B, sys.delays * [1 + delta, 1])
+            assert grid.radius[row, column] == pytest.approx(linpred.loop_stability(plant, ctrl).spectral_radius,
+                                                              rel=1e-12)
+    common = linpred.stability_map(sys, K, DT, ("delay", [-0.3, 0.0, 0.3]), ("delay", [0.0]))
+    assert common.stable.all()  # inside the common margin (about 0.35)
+    assert "3 stable" in common.summary
+
+
+def test_margin_is_zero_for_an_unstable_nominal_loop():
+    sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    with pytest.warns(linpred.UnstableGainWarning), \
+            pytest.warns(linpred.IncompleteAnalysisWarning, match="already unstable"):
+        result = linpred.mismatch_margin(sys, [[-0.5]], DT)  # F + G K = e^{h} - 0.5 (e^{h} - 1) > 1
+    assert float(result) == 0.0
+
+
+def test_bad_input(design):
+    sys, K = design
+    with pytest.raises(ValueError, match=r"`channel` must be in \[0, 1\]; found 2"):
+        linpred.mismatch_margin(sys, K, DT, channel=2)
+    with pytest.raises(TypeError, match=r"`channel` must be an integer"):
+        linpred.mismatch_margin(sys, K, DT, channel=True)
+    with pytest.raises(ValueError, match=r"`step` must be finite and > 0"):
+        linpred.mismatch_margin(sys, K, DT, step=0.0)
+    with pytest.raises(ValueError, match=r"method='discrete' needs delays that are whole multiples"):
+        linpred.mismatch_margin(sys, K, 0.04)
+    with pytest.raises(ValueError, match=r"`first` parameter must be one of \['delay', 'A', 'delay\[0\]'"):
+        linpred.stability_map(sys, K, DT, ("delay[5]", [0.0]), ("A", [0.0]))
+    with pytest.raises(TypeError, match=r"`second` must be a pair \(parameter, values\)"):
+        linpred.stability_map(sys, K, DT, ("A", [0.0]), [0.0, 0.1])
+    with pytest.raises(ValueError, match=r"`second` values must be a nonempty 1-D array"):
+        linpred.stability_map(sys, K, DT, ("A", [0.0]), ("delay", [np.nan]))
