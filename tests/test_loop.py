@@ -260,3 +260,32 @@ def test_certificate_bounds_the_exact_worst_case(rng):
     certificate = linpred.decay_certificate(sys, K)
     assert np.all(worst.ratio <= certificate.bound(worst.t, 1.0))
     assert worst.ratio.max() > 1  # a transient the certificate must cover
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_characteristic_matrix_carries_the_spectrum(name, rng):
+    plant, ctrl = loops(np.random.default_rng(0))[name]
+    loop = linpred.lifted_loop(plant, ctrl, 0.1)
+    T = loop.characteristic_coefficients()
+    for z in rng.standard_normal(3) + 1j * rng.standard_normal(3):
+        Tz = np.tensordot(z ** -np.arange(T.shape[0]), T, axes=1)
+        Tz[:plant.n, :plant.n] += z * np.eye(plant.n)
+        expected = np.linalg.det(z * np.eye(loop.M.shape[0]) - loop.M)
+        assert z ** int(loop.lags.sum()) * np.linalg.det(Tz) == pytest.approx(expected, rel=1e-9)
+
+
+def test_outside_count_equals_dense_count(rng):
+    from linpred.analysis.loop import outside_count
+    model, K = random_plant(rng, 3, [0.3, 0.5, 0.2])
+    ctrl = linpred.PredictorFeedback(model, K, 0.02)
+    for scale in (0.6, 1.0, 1.15, 1.4, 2.0):
+        loop = linpred.lifted_loop(model.with_delays(model.delays * scale), ctrl)
+        moduli = np.abs(np.linalg.eigvals(loop.M))
+        for radius in (1.0, 0.9):
+            gap = np.abs(moduli - radius).min()
+            count = outside_count(loop, radius)
+            if count is None:
+                assert gap < 0.02  # unresolved only with an eigenvalue close to the circle
+            else:
+                assert count == np.sum(moduli > radius)
+    assert outside_count(loop, 1.0, max_points=64) is None  # too few points to resolve: says so

@@ -26,7 +26,8 @@ from ..sampled.controllers import _LinearFeedback
 from ..sampled.simulate import SampledPlant  # moving to linpred.sampled.plant
 from ..system import DelaySystem
 
-__all__ = ["LiftedLoop", "lifted_loop", "closed_loop", "controller_statespace", "LoopStability", "loop_stability"]
+__all__ = ["LiftedLoop", "lifted_loop", "closed_loop", "controller_statespace", "LoopStability", "loop_stability",
+           "outside_count"]
 
 
 def _check(plant, controller, dt):
@@ -62,8 +63,6 @@ class LiftedLoop:
     ----------
     M : numpy.ndarray, shape (N, N)
         Lifted loop matrix, ``N = n + sum(lags)``.
-    E : numpy.ndarray, shape (N, m)
-        Disturbance input: ``G = integral_0^dt e^{A s} ds B`` on the ``x`` rows.
     C : numpy.ndarray, shape (n + m, N)
         Outputs ``x_k`` then ``u_k`` (the controller's row is ``C[n:]``).
     lags : numpy.ndarray of int, shape (m,)
@@ -110,11 +109,44 @@ class LiftedLoop:
                 M[offsets[j]] = c[j]
                 rows = np.arange(offsets[j] + 1, offsets[j] + lags[j])
                 M[rows, rows - 1] = 1.0  # the register shifts by one sample
-        E = np.zeros((size, m))
-        E[:n] = flow(plant.A, plant.B, dt)[1]
-        self.M, self.E, self.C = M, E, np.vstack([np.eye(n, size), c])
+        self.M, self.C = M, np.vstack([np.eye(n, size), c])
+        self._plant = plant
+        self._plant_rows, self._lag0 = plant_rows, sampled.lag_matrices[0]
         self.lags, self.offsets, self.window = lags, offsets, window
         self.dt, self.n, self.m = dt, n, m
+
+    @property
+    def E(self):
+        """Disturbance input, shape (N, m): ``G = integral_0^dt e^{A s} ds B`` on the ``x`` rows, 0 below."""
+        E = np.zeros((self.M.shape[0], self.m))
+        E[:self.n] = flow(self._plant.A, self._plant.B, self.dt)[1]
+        return E
+
+    def characteristic_coefficients(self):
+        """``T(z) = z E_x + sum_l T_l z^{-l}``, (n + m) x (n + m): the loop's spectrum without the registers.
+
+        With ``u = c z`` the current input, an eigenvector of ``M`` holds
+        ``u_{k-l}[j] = z^{-l} u[j]``, so the nonzero eigenvalues of ``M`` are
+        the ``z`` with ``det T(z) = 0`` and ``det(z I - M) = z^S det T(z)``,
+        ``S = sum(lags)``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (max(lags) + 1, n + m, n + m)
+            ``T_0, T_1, ...``; ``E_x`` is the identity on the first ``n`` coordinates.
+        """
+        n, m = self.n, self.m
+        c = self.C[n:]
+        T = np.zeros((int(self.lags.max(initial=0)) + 1, n + m, n + m))
+        T[0, :n, :n] = -self._plant_rows[:, :n]
+        T[0, :n, n:] = -self._lag0
+        T[0, n:, :n] = -c[:, :n]
+        T[0, n:, n:] = np.eye(m)
+        for j in range(m):
+            cells = slice(self.offsets[j], self.offsets[j] + self.lags[j])
+            T[1:self.lags[j] + 1, :n, n + j] = -self._plant_rows[:, cells].T
+            T[1:self.lags[j] + 1, n:, n + j] = -c[:, cells].T
+        return T
 
     def state(self, x0, u_history=None):
         """The lifted state ``z_0`` for the state `x0` and the inputs held before ``t = 0``.
@@ -386,3 +418,55 @@ def spectrum(loop, count=10):
     radius = float(np.abs(modes[0]))
     rate = float(np.log(radius) / loop.dt) if radius > 0 else -np.inf
     return LoopStability(radius, rate, radius < 1, modes[:count], loop.dt, loop.M.shape[0])
+
+
+def outside_count(loop, radius=1.0, *, max_points=None):
+    """Number of eigenvalues of ``M`` with ``|z| > radius``, by the argument principle; None if unresolved.
+
+    ``det(z I - M) = z^S det T(z)`` (:meth:`LiftedLoop.characteristic_coefficients`),
+    so the count outside the circle is ``n`` minus the winding number of
+    ``det T`` along it: a discrete Nyquist criterion. ``T`` on ``Q`` points of
+    the circle is one FFT of its coefficients; ``Q`` doubles until every
+    phase step is below ``pi / 4``. Cost ``O(Q (n + m)^3)`` with ``Q`` of
+    order ``max(lags)``, against ``O(N^3)`` for all eigenvalues.
+
+    Parameters
+    ----------
+    loop : LiftedLoop
+    radius : float, optional
+        Radius of the circle (> 0).
+    max_points : int, optional
+        Largest ``Q`` tried; default ``64 (max(lags) + 1)``, beyond which the
+        dense spectrum is the cheaper answer. An eigenvalue within about
+        ``radius / Q`` of the circle leaves the count unresolved (None).
+
+    Returns
+    -------
+    int or None
+
+    Examples
+    --------
+    >>> import linpred
+    >>> from linpred.analysis.loop import outside_count
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
+    >>> outside_count(linpred.lifted_loop(sys, ctrl)), outside_count(linpred.lifted_loop(sys, ctrl), 0.85)
+    (0, 1)
+    """
+    T = loop.characteristic_coefficients()
+    n = loop.n
+    scaled = T * radius ** -np.arange(T.shape[0])[:, None, None]
+    max_points = 64 * T.shape[0] if max_points is None else max_points
+    points = 64
+    while points < 8 * T.shape[0]:
+        points *= 2
+    while points <= max_points:
+        z = radius * np.exp(2j * np.pi * np.arange(points) / points)
+        values = np.fft.fft(scaled, n=points, axis=0)
+        values[:, np.arange(n), np.arange(n)] += z[:, None]
+        sign, logdet = np.linalg.slogdet(values)
+        steps = np.angle(np.roll(sign, -1) / sign)
+        if np.abs(steps).max() < np.pi / 4 and np.all(np.isfinite(logdet)):
+            return n - int(round(steps.sum() / (2 * np.pi)))
+        points *= 2
+    return None

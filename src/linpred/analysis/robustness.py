@@ -12,12 +12,13 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 from .._validation import positive_scalar
 from ..errors import IncompleteAnalysisWarning
 from ..sampled.controllers import PredictorFeedback
 from ..system import DelaySystem
-from .loop import LiftedLoop, spectrum
+from .loop import LiftedLoop, outside_count, spectrum
 
 __all__ = ["MismatchMargin", "mismatch_margin", "StabilityMap", "stability_map"]
 
@@ -89,14 +90,19 @@ class MismatchMargin:
                 f"channel={self.channel})")
 
 
-def mismatch_margin(sys, K, dt, *, method="discrete", channel=None, step=0.01, limit=1.0, xtol=1e-8):
+def mismatch_margin(sys, K, dt, *, method="discrete", channel=None, step=0.02, limit=1.0, xtol=1e-8):
     """Largest ``eps`` such that the loop stays stable for every delay error ``delta`` in ``[-eps, eps]``.
 
     The predictor is built on `sys` and drives plants with delays
     ``(1 + delta) D`` (or channel `channel` alone scaled). Both signs are
     searched: from ``delta = 0`` outwards on a grid of spacing `step`, the
     spectral radius of the exact lifted loop is evaluated until it reaches
-    1, and the crossing is refined by bisection to `xtol`. A window of
+    1, and the crossing is refined to `xtol` by Brent's method on the
+    spectral radius (all eigenvalues, dense). Each grid test counts
+    the eigenvalues outside the unit circle by the argument principle
+    (:func:`~linpred.analysis.loop.outside_count`, one FFT), and falls back
+    to the dense spectrum when an eigenvalue is too close to the circle to
+    tell. A window of
     instability narrower than `step` can be missed: lower `step` to rule
     that out.
 
@@ -134,10 +140,10 @@ def mismatch_margin(sys, K, dt, *, method="discrete", channel=None, step=0.01, l
     --------
     >>> import numpy as np, linpred
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
-    >>> result = linpred.mismatch_margin(sys, [[-2.0]], 0.05)
-    >>> -1 < result.lower < 0 < result.upper, bool(float(result) == min(-result.lower, result.upper))
-    (True, True)
-    >>> abs(result.upper_mode) - 1 < 1e-6
+    >>> result = linpred.mismatch_margin(sys, [[-2.0]], 0.05, limit=3.0)
+    >>> result.lower, 1 < result.upper < 3, float(result)  # no edge with shorter delays
+    (-1.0, True, 1.0)
+    >>> bool(abs(abs(result.upper_mode) - 1) < 1e-6)  # the critical mode is on the unit circle
     True
     """
     dt = positive_scalar(dt, "dt")
@@ -147,11 +153,15 @@ def mismatch_margin(sys, K, dt, *, method="discrete", channel=None, step=0.01, l
 
     wrong = np.ones(sys.m) if channel is None else np.eye(sys.m)[channel]
 
-    def radius(delta):
-        result = spectrum(LiftedLoop(_plant(sys, 1 + delta * wrong), ctrl, dt), 1)
-        return result.spectral_radius, result.modes[0]
+    def loop(delta):
+        return LiftedLoop(_plant(sys, 1 + delta * wrong), ctrl, dt)
 
-    if radius(0.0)[0] >= 1:
+    def unstable(delta):
+        lifted = loop(delta)
+        count = outside_count(lifted)  # the argument principle; all eigenvalues only when it cannot decide
+        return count > 0 if count is not None else spectrum(lifted, 1).spectral_radius >= 1
+
+    if unstable(0.0):
         warnings.warn("The nominal loop (no delay error) is already unstable: the mismatch margin is 0. "
                       "Check the gain (F + G K must be Schur).", IncompleteAnalysisWarning, stacklevel=2)
         return MismatchMargin(0.0, 0.0, 0.0, None, None, channel, dt)
@@ -160,12 +170,10 @@ def mismatch_margin(sys, K, dt, *, method="discrete", channel=None, step=0.01, l
         grid = np.append(np.arange(step, abs(end), step), abs(end)) * np.sign(end)
         inside, edge, mode = 0.0, end, None
         for delta in grid:
-            if radius(delta)[0] >= 1:
-                outside = delta
-                while abs(outside - inside) > xtol:
-                    middle = (inside + outside) / 2
-                    inside, outside = (middle, outside) if radius(middle)[0] < 1 else (inside, middle)
-                edge, mode = outside, complex(radius(outside)[1])
+            if unstable(delta):
+                # rho is continuous in delta (a fractional delay splits the step continuously): Brent on rho - 1.
+                edge = brentq(lambda d: spectrum(loop(d), 1).spectral_radius - 1, inside, delta, xtol=xtol)
+                mode = complex(spectrum(loop(edge), 1).modes[0])
                 break
             inside = delta
         edges.append((float(edge), mode))
