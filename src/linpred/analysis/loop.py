@@ -57,7 +57,16 @@ def _check(plant, controller, dt):
 class LiftedLoop:
     """The sampled loop ``z_{k+1} = M z_k + E d_k``, ``[x_k; u_k] = C z_k``, on the minimal lifted state.
 
-    Build it with :func:`lifted_loop`.
+    Build it with :func:`lifted_loop`, which checks the arguments.
+
+    Parameters
+    ----------
+    plant : DelaySystem
+        The plant.
+    controller : PredictorFeedback or NominalFeedback
+        Linear sampled controller with the plant's dimensions.
+    dt : float
+        Sample period.
 
     Attributes
     ----------
@@ -75,6 +84,14 @@ class LiftedLoop:
         one it holds a fraction ``r_i`` of, 0 on older ones.
     dt : float
     n, m : int
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.25])
+    >>> loop = linpred.lifted_loop(sys, linpred.PredictorFeedback(sys, [[-1.0]], 0.1, method="continuous"))
+    >>> loop.lags, loop.window  # 2.5 cells: two full, half of a third
+    (array([3]), array([1.  , 0.1 , 0.1 , 0.05]))
     """
 
     def __init__(self, plant, controller, dt):
@@ -336,6 +353,14 @@ class LoopStability:
     dt : float
     order : int
         Size of the lifted state.
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> result = linpred.loop_stability(sys, linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1))
+    >>> result.stable, result.order, round(float(result), 6)
+    (True, 4, 0.894829)
     """
 
     spectral_radius: float

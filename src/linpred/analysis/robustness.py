@@ -57,6 +57,14 @@ class MismatchMargin:
     channel : int or None
         The channel whose delay is wrong (None: all, by the same factor).
     dt : float
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> result = linpred.mismatch_margin(sys, [[-2.0]], 0.1, limit=0.5)
+    >>> float(result), result.upper_mode is None  # nothing lost up to +50 %
+    (0.5, True)
     """
 
     margin: float
@@ -194,6 +202,14 @@ class StabilityMap:
     stable : numpy.ndarray of bool
         ``radius < 1``.
     dt : float
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> grid = linpred.stability_map(sys, [[-2.0]], 0.1, ("delay", [0.0, 3.0]), ("A", [0.0]))
+    >>> grid.stable
+    array([[ True, False]])
     """
 
     first: tuple

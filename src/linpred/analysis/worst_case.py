@@ -47,6 +47,14 @@ class WorstCaseDecay:
     u_history : numpy.ndarray, shape (K + 1, m, L)
         The matching held inputs in lag order, ``u_history[k, :, l - 1] = u_{-l}``.
     dt : float
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> worst = linpred.worst_case_decay(sys, linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1), 2.0)
+    >>> worst.x0.shape, worst.u_history.shape  # per sample: the data that attains the ratio
+    ((21, 1), (21, 1, 3))
     """
 
     t: np.ndarray
