@@ -1,10 +1,11 @@
-"""Exact loop analysis under mismatch: loop_stability and mismatch_margin on the 4-state, 3-delay plant of bench_linear."""
+"""Exact loop analysis under mismatch: loop_stability and mismatch_margin on the plant of bench_linear."""
 
 import numpy as np
 
 import linpred
 from bench_linear import DELAYS, case
-from linpred.analysis.loop import lifted_loop, outside_count
+from linpred.analysis.loop import lifted_loop
+from linpred.analysis.stability import outside_count
 from linpred.sampled.simulate import SampledPlant
 from run import Row, median_time
 

@@ -275,7 +275,7 @@ def test_characteristic_matrix_carries_the_spectrum(name, rng):
 
 
 def test_outside_count_equals_dense_count(rng):
-    from linpred.analysis.loop import outside_count
+    from linpred.analysis.stability import outside_count
     model, K = random_plant(rng, 3, [0.3, 0.5, 0.2])
     ctrl = linpred.PredictorFeedback(model, K, 0.02)
     for scale in (0.6, 1.0, 1.15, 1.4, 2.0):

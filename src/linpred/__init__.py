@@ -12,10 +12,11 @@ from ._version import __version__
 from .analysis.certificate import DecayCertificate, decay_certificate
 from .analysis.compare import Comparison, compare
 from .analysis.decay import DecayReport, verify_decay
-from .analysis.loop import LiftedLoop, LoopStability, closed_loop, controller_statespace, lifted_loop, loop_stability
+from .analysis.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
 from .analysis.margin import abscissa_sweep, delay_margin
 from .analysis.robustness import MismatchMargin, StabilityMap, mismatch_margin, stability_map
 from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
+from .analysis.stability import LoopStability, loop_stability
 from .analysis.worst_case import WorstCaseDecay, worst_case_decay
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain

@@ -18,7 +18,8 @@ from .._validation import positive_scalar
 from ..errors import IncompleteAnalysisWarning
 from ..sampled.controllers import PredictorFeedback
 from ..system import DelaySystem
-from .loop import LiftedLoop, outside_count, spectrum
+from .loop import LiftedLoop
+from .stability import outside_count, spectrum
 
 __all__ = ["MismatchMargin", "mismatch_margin", "StabilityMap", "stability_map"]
 

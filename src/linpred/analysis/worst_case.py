@@ -22,7 +22,8 @@ from scipy.linalg import eigh
 
 from .._validation import positive_scalar
 from ..sampled._sampling import sample_count
-from .loop import lifted_loop, spectrum
+from .loop import lifted_loop
+from .stability import spectrum
 
 __all__ = ["WorstCaseDecay", "worst_case_decay"]
 
