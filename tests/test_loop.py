@@ -289,3 +289,24 @@ def test_outside_count_equals_dense_count(rng):
             else:
                 assert count == np.sum(moduli > radius)
     assert outside_count(loop, 1.0, max_points=64) is None  # too few points to resolve: says so
+
+
+def test_worst_case_weighs_the_inputs_the_controller_reads_beyond_the_window(rng):
+    # Model delays longer than the plant's: the controller still reads inputs older than the plant's window.
+    model, K = random_plant(rng, 2, [0.3, 0.4])
+    plant = model.with_delays([0.15, 0.4])
+    ctrl = linpred.PredictorFeedback(model, K, 0.1)
+    loop = linpred.lifted_loop(plant, ctrl)
+    assert list(loop.lags) == [3, 4] and loop.window[loop.offsets[0] + 1] == pytest.approx(0.05)  # 1.5 cells
+    worst = linpred.worst_case_decay(plant, ctrl, 1.0)
+    weight = np.where(loop.window > 0, loop.window, 0.1)  # the older input the controller reads weighs dt
+    for k in (2, 7):  # early samples still read the initial history
+        history = history_callables(worst.u_history[k], 0.1)
+        run = linpred.simulate(plant, ctrl, worst.x0[k], 1.0, 0.1, u_history=history)
+        # The held inputs at t_k in lag order: u_{k-l} from the run, or from the initial history when k - l < 0.
+        lags = np.arange(1, loop.lags.max() + 1)
+        held = np.where(k - lags >= 0, run.u[:, np.maximum(k - lags, 0)],
+                        worst.u_history[k][:, np.clip(lags - k - 1, 0, worst.u_history.shape[2] - 1)])
+        z = loop.state(run.x[:, k], held)
+        assert weight @ z ** 2 == pytest.approx(worst.ratio[k], rel=1e-9)
+        assert weight @ loop.state(worst.x0[k], worst.u_history[k]) ** 2 == pytest.approx(1.0, rel=1e-12)

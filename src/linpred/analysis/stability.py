@@ -87,7 +87,8 @@ def loop_stability(plant, controller, dt=None, *, count=10):
     small: channel ``i`` holds only the ``max(ceil(D_i / dt), L_i)`` inputs
     it needs instead of the controller's ``L`` for every channel, so the
     order is ``n + sum_i N_i`` (about ``n + sum_i D_i / dt``) and the cost
-    grows as ``(sum_i D_i / dt)^3``.
+    grows as ``(sum_i D_i / dt)^3``. To decide stability alone, for long
+    delays, :func:`outside_count` needs ``O(max_i D_i / dt)`` work instead.
 
     Parameters
     ----------
