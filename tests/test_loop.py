@@ -310,3 +310,13 @@ def test_worst_case_weighs_the_inputs_the_controller_reads_beyond_the_window(rng
         z = loop.state(run.x[:, k], held)
         assert weight @ z ** 2 == pytest.approx(worst.ratio[k], rel=1e-9)
         assert weight @ loop.state(worst.x0[k], worst.u_history[k]) ** 2 == pytest.approx(1.0, rel=1e-12)
+
+
+def test_refine_mode_converges_to_the_dense_eigenvalues(rng):
+    from linpred.analysis.stability import refine_mode
+    plant, ctrl = loops(np.random.default_rng(0))["continuous-mismatched"]
+    loop = linpred.lifted_loop(plant, ctrl)
+    dense = np.linalg.eigvals(loop.M)
+    for mode in dense[np.argsort(-np.abs(dense))][:4]:
+        found = refine_mode(loop, mode * (1 + 1e-3 * (1 + 1j)))
+        assert abs(found - mode) <= 1e-11 * abs(mode)

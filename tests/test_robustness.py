@@ -110,3 +110,14 @@ def test_bad_input(design):
         linpred.stability_map(sys, K, DT, ("A", [0.0]), [0.0, 0.1])
     with pytest.raises(ValueError, match=r"`second` values must be a nonempty 1-D array"):
         linpred.stability_map(sys, K, DT, ("A", [0.0]), ("delay", [np.nan]))
+
+
+def test_edges_without_the_newton_fast_path_are_the_same(design, monkeypatch):
+    import linpred.analysis.robustness as robustness
+    sys, K = design
+    fast = linpred.mismatch_margin(sys, K, DT, xtol=1e-10)
+    monkeypatch.setattr(robustness, "refine_mode", lambda loop, z: None)  # Newton "fails": dense Brent
+    slow = linpred.mismatch_margin(sys, K, DT, xtol=1e-10)
+    assert slow.lower == pytest.approx(fast.lower, abs=1e-9)
+    assert slow.upper == pytest.approx(fast.upper, abs=1e-9)
+    assert slow.upper_mode == pytest.approx(fast.upper_mode, abs=1e-6)

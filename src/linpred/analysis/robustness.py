@@ -19,7 +19,7 @@ from ..errors import IncompleteAnalysisWarning
 from ..sampled.controllers import PredictorFeedback
 from ..system import DelaySystem
 from .loop import LiftedLoop
-from .stability import outside_count, spectrum
+from .stability import outside_count, refine_mode, spectrum
 
 __all__ = ["MismatchMargin", "mismatch_margin", "StabilityMap", "stability_map"]
 
@@ -107,11 +107,13 @@ def mismatch_margin(sys, K, dt, *, method="discrete", channel=None, step=0.02, l
     searched: from ``delta = 0`` outwards on a grid of spacing `step`, the
     spectral radius of the exact lifted loop is evaluated until it reaches
     1, and the crossing is refined to `xtol` by Brent's method on the
-    spectral radius (all eigenvalues, dense). Each grid test counts
-    the eigenvalues outside the unit circle by the argument principle
-    (:func:`~linpred.analysis.loop.outside_count`, one FFT), and falls back
-    to the dense spectrum when an eigenvalue is too close to the circle to
-    tell. A window of
+    modulus of the mode that crosses, followed by Newton's method on the
+    ``(n + m)`` characteristic matrix and checked against the dense
+    spectrum at the edge. Each grid test counts the eigenvalues outside the
+    unit circle by the argument principle
+    (:func:`~linpred.analysis.stability.outside_count`, one FFT), and falls
+    back to the dense spectrum when an eigenvalue is too close to the circle
+    to tell. A window of
     instability narrower than `step` can be missed: lower `step` to rule
     that out.
 
@@ -180,14 +182,46 @@ def mismatch_margin(sys, K, dt, *, method="discrete", channel=None, step=0.02, l
         inside, edge, mode = 0.0, end, None
         for delta in grid:
             if unstable(delta):
-                # rho is continuous in delta (a fractional delay splits the step continuously): Brent on rho - 1.
-                edge = brentq(lambda d: spectrum(loop(d), 1).spectral_radius - 1, inside, delta, xtol=xtol)
-                mode = complex(spectrum(loop(edge), 1).modes[0])
+                edge, mode = _crossing(loop, inside, delta, xtol)
                 break
             inside = delta
         edges.append((float(edge), mode))
     (lower, lower_mode), (upper, upper_mode) = edges
     return MismatchMargin(min(-lower, upper), lower, upper, lower_mode, upper_mode, channel, dt)
+
+
+class _Lost(Exception):
+    """Newton lost the tracked mode."""
+
+
+def _crossing(loop, inside, outside, xtol):
+    """The error in ``(inside, outside)`` where the loop loses stability, and the mode on the unit circle.
+
+    Fast path: follow the mode outside the circle at `outside` by Newton on
+    ``det T`` and solve ``|z(delta)| = 1`` by Brent's method; accepted only
+    if the dense spectrum at the result puts that mode on the circle and no
+    other outside it. Otherwise Brent on the dense spectral radius (``rho``
+    is continuous in the delay error: a fractional delay splits the step
+    continuously).
+    """
+    tracked = [spectrum(loop(outside), 1).modes[0]]
+
+    def modulus(delta):
+        z = refine_mode(loop(delta), tracked[0])
+        if z is None:
+            raise _Lost
+        tracked[0] = z
+        return abs(z) - 1
+
+    try:
+        edge = brentq(modulus, inside, outside, xtol=xtol)
+        check = spectrum(loop(edge), 1)
+        if abs(check.spectral_radius - 1) <= 1e-6 and min(abs(check.modes[0] - z) for z in (tracked[0], np.conj(tracked[0]))) <= 1e-6:
+            return float(edge), complex(check.modes[0])
+    except _Lost:
+        pass
+    edge = brentq(lambda d: spectrum(loop(d), 1).spectral_radius - 1, inside, outside, xtol=xtol)
+    return float(edge), complex(spectrum(loop(edge), 1).modes[0])
 
 
 @dataclass(frozen=True, repr=False)

@@ -15,7 +15,7 @@ import numpy as np
 from .._validation import positive_integer
 from .loop import lifted_loop
 
-__all__ = ["LoopStability", "loop_stability", "spectrum", "outside_count"]
+__all__ = ["LoopStability", "loop_stability", "spectrum", "outside_count", "refine_mode"]
 
 
 @dataclass(frozen=True, repr=False)
@@ -178,4 +178,54 @@ def outside_count(loop, radius=1.0, *, max_points=None):
         if np.abs(steps).max() < np.pi / 4 and np.all(np.isfinite(logdet)):
             return n - int(round(steps.sum() / (2 * np.pi)))
         points *= 2
+    return None
+
+
+def refine_mode(loop, z, *, rtol=1e-14, max_iterations=50):
+    """An eigenvalue of ``M`` near `z`, by Newton's method on ``det T(z)``; None if it does not converge.
+
+    The step is ``-1 / trace(T(z)^{-1} T'(z))``, on the ``(n + m)``
+    characteristic matrix of :meth:`LiftedLoop.characteristic_coefficients`:
+    ``O(max(lags) (n + m)^2)`` per step, against ``O(N^3)`` for all eigenvalues.
+
+    Parameters
+    ----------
+    loop : LiftedLoop
+    z : complex
+        Starting point (nonzero).
+    rtol : float, optional
+        Stop when the step is below ``rtol |z|``.
+    max_iterations : int, optional
+
+    Returns
+    -------
+    complex or None
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> from linpred.analysis.stability import refine_mode
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> loop = linpred.lifted_loop(sys, linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1))
+    >>> bool(np.isclose(refine_mode(loop, 0.8), np.exp(0.1) - 2 * np.expm1(0.1), rtol=1e-13))
+    True
+    """
+    T = loop.characteristic_coefficients()
+    lags = np.arange(T.shape[0])
+    eye = np.eye(loop.n)
+    z = complex(z)
+    for _ in range(max_iterations):
+        if z == 0 or not np.isfinite(z):
+            return None
+        Tz = np.tensordot(z ** -lags, T, axes=1)
+        Tz[:loop.n, :loop.n] += z * eye
+        dT = np.tensordot(-lags * z ** (-lags - 1.0), T, axes=1)
+        dT[:loop.n, :loop.n] += eye
+        try:
+            step = 1 / np.trace(np.linalg.solve(Tz, dT))
+        except np.linalg.LinAlgError:  # z is an eigenvalue to working precision
+            return z
+        z -= step
+        if abs(step) <= rtol * abs(z):
+            return z
     return None
