@@ -216,7 +216,8 @@ def _crossing(loop, inside, outside, xtol):
     try:
         edge = brentq(modulus, inside, outside, xtol=xtol)
         check = spectrum(loop(edge), 1)
-        if abs(check.spectral_radius - 1) <= 1e-6 and min(abs(check.modes[0] - z) for z in (tracked[0], np.conj(tracked[0]))) <= 1e-6:
+        same = min(abs(check.modes[0] - z) for z in (tracked[0], np.conj(tracked[0])))
+        if abs(check.spectral_radius - 1) <= 1e-6 and same <= 1e-6:
             return float(edge), complex(check.modes[0])
     except _Lost:
         pass
