@@ -171,7 +171,8 @@ def test_controller_statespace_reproduces_the_controller(rng):
     inner = linpred.controller_statespace(ctrl)
     xs = rng.standard_normal((sys.n, 12))
     history = ctrl.new_history()
-    expected = np.column_stack([ctrl.step(x, history) for x in xs.T])
+    timed = "t" in inspect.signature(ctrl.step).parameters  # the protocol's step(t, x, history) once merged
+    expected = np.column_stack([ctrl.step(*((0.1 * k,) if timed else ()), x, history) for k, x in enumerate(xs.T)])
     response = control.forced_response(inner, np.arange(12) * 0.1, xs)
     assert np.allclose(response.outputs, expected, atol=1e-12)
 
