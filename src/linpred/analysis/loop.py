@@ -20,11 +20,15 @@ import numpy as np
 
 from .._validation import positive_scalar
 from ..sampled._sampling import delay_in_samples, flow
-from ..sampled.controllers import _LinearFeedback
 from ..sampled.simulate import SampledPlant  # moving to linpred.sampled.plant
 from ..system import DelaySystem
 
 __all__ = ["LiftedLoop", "lifted_loop", "closed_loop", "controller_statespace"]
+
+
+def _is_linear(controller):
+    """A controller of the form ``u_k = kernel @ [x_k; u_{k-1}; ...]`` (the protocol's linear ones)."""
+    return getattr(controller, "kernel", None) is not None and hasattr(controller, "history_length")
 
 
 def _check(plant, controller, dt):
@@ -32,7 +36,7 @@ def _check(plant, controller, dt):
     if not isinstance(plant, DelaySystem):
         raise TypeError(f"`plant` must be a linpred.DelaySystem; found {type(plant).__name__}. The exact loop "
                         "analysis is for linear plants X' = A X + sum_i b_i U_i(t - D_i).")
-    if not isinstance(controller, _LinearFeedback):
+    if not _is_linear(controller):
         raise TypeError(f"`controller` must be a linpred.PredictorFeedback or linpred.NominalFeedback; found "
                         f"{type(controller).__name__}. The exact loop analysis is for linear plants and linear "
                         "controllers; study a nonlinear loop by simulation.")
@@ -314,7 +318,7 @@ def controller_statespace(controller):
     """
     import control
 
-    if not isinstance(controller, _LinearFeedback):
+    if not _is_linear(controller):
         raise TypeError(f"`controller` must be a linpred.PredictorFeedback or linpred.NominalFeedback; found "
                         f"{type(controller).__name__}.")
     if controller.dt is None:
