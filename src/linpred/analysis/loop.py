@@ -286,16 +286,18 @@ def controller_statespace(controller):
     """The controller alone, ``x_k -> u_k``, as a discrete-time :class:`control.StateSpace`.
 
     Its state is the input history ``[u_{k-1}; ...; u_{k-L}]`` (lag-major, as
-    in the kernel). Its poles are the controller's internal dynamics: the
-    recursion ``u_k = Kx x_k + sum_l Kz_l u_{k-l}`` run with the state held
-    at zero. A pole outside the unit circle means the implementation is
-    internally unstable: its input history can grow however well the plant
-    is modelled (the pitfall of DESIGN.md, an inexact predictor integral);
-    in closed loop it is cancelled only while plant and model match exactly.
-    For the scalar example of DESIGN.md (``a = b = D = 1``, ``K = -2``,
-    continuous method) they approach ``e^{s dt}`` with
-    ``s = 0.0751 +- 4.927i``: exact cell integrals do not remove the
-    internal modes of the continuous law, they only compute them exactly.
+    in the kernel). Its poles are the controller's internal dynamics, the
+    recursion ``u_k = Kx x_k + sum_l Kz_l u_{k-l}`` seen from ``x_k``. In the
+    loop of :func:`closed_loop` they cancel, because the stored history is
+    exactly the input the plant receives: matched with the discrete law the
+    loop's spectrum is ``eig(F + G K)`` plus zeros whatever these poles are.
+    They show up in an implementation whose stored history drifts from the
+    applied input (saturation, a loop opened or a sensor frozen, a
+    quadrature in place of the exact cell integrals: the pitfall of
+    DESIGN.md), and poles outside the unit circle then grow. For the scalar
+    example of DESIGN.md (``a = b = D = 1``, ``K = -2``) they approach
+    ``e^{s dt}`` with ``s = 0.0751 +- 4.927i``, just outside the unit
+    circle: the law has these internal modes however exactly it is computed.
 
     Parameters
     ----------
