@@ -321,3 +321,11 @@ def test_refine_mode_converges_to_the_dense_eigenvalues(rng):
     for mode in dense[np.argsort(-np.abs(dense))][:4]:
         found = refine_mode(loop, mode * (1 + 1e-3 * (1 + 1j)))
         assert abs(found - mode) <= 1e-11 * abs(mode)
+
+
+def test_internal_controller_poles_cancel_in_the_exact_loop():
+    sys = linpred.DelaySystem([[1.0]], [[1.0]], [1.0])
+    ctrl = linpred.PredictorFeedback(sys, [[-2.0]], 0.02)
+    assert np.abs(control.poles(linpred.controller_statespace(ctrl))).max() > 1  # unstable inside ...
+    F, G = np.exp(0.02), np.expm1(0.02)
+    assert linpred.loop_stability(sys, ctrl).spectral_radius == pytest.approx(F - 2 * G, rel=1e-10)  # ... not in loop
