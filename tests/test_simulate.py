@@ -190,3 +190,56 @@ def test_results_survive_pickling_read_only(rng):
     assert copy.system.delays.tolist() == [0.1, 0.25] and not copy.u_past.flags.writeable
     with pytest.raises(AttributeError, match="immutable"):
         copy.u = run.u
+
+
+def test_constant_disturbance_settles_at_the_lifted_steady_state():
+    """A step load on a mismatched predictor loop settles where (I - M) z = [G; 0] d says."""
+    model = linpred.DelaySystem([[0.0, 1.0], [0.0, -0.5]], [[0.0], [1.0]], [0.3])
+    plant = linpred.DelaySystem([[0.0, 1.0], [0.2, -0.5]], [[0.0], [1.2]], [0.33])
+    ctrl = linpred.PredictorFeedback(model, linpred.place_gain(model, [-1.0, -1.5]), 0.05)
+    d = np.array([0.7])
+    run = linpred.simulate(plant, ctrl, [0.0, 0.0], 40.0, disturbance=lambda t: d)
+    loop = linpred.closed_loop(plant, ctrl)
+    M, G = loop.A, loop.B
+    steady = np.linalg.solve(np.eye(M.shape[0]) - M, G @ d)
+    np.testing.assert_allclose(run.x[:, -1], steady[:2], rtol=0, atol=1e-9 * np.abs(steady[:2]).max())
+    np.testing.assert_allclose(run.disturbance, np.full((1, run.t.size), 0.7))
+
+
+def test_disturbance_without_delays_matches_python_control(rng):
+    """No delays: the loop with a held load d_k is python-control's sampled loop (F + G K, G) driven by d."""
+    sys, K = random_plant(rng, 3, [0.0, 0.0])
+    dt, T = 0.1, 3.0
+    d = rng.standard_normal((2, 31))
+    F, G = flow(sys.A, sys.B, dt)
+    reference = control.forced_response(control.ss(F + G @ K, G, np.eye(3), 0, dt), np.arange(31) * dt, d,
+                                        X0=[1.0, 0.0, -1.0])
+    run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, dt), [1.0, 0.0, -1.0], T, disturbance=d)
+    np.testing.assert_allclose(run.x, reference.outputs, rtol=1e-10, atol=1e-12)
+
+
+def test_nonlinear_plant_receives_input_plus_disturbance():
+    """f gets u + d: a linear f driven through the nonlinear module matches the exact linear loop."""
+    import linpred.nonlinear as nl
+
+    A, B = np.array([[0.0, 1.0], [-1.0, -0.3]]), np.array([[0.0], [1.0]])
+    linear = linpred.DelaySystem(A, B, [0.2])
+    plant = nl.NonlinearDelaySystem(lambda t, x, u: [x[1], -x[0] - 0.3 * x[1] + u[0]], 2, [0.2])
+    d = lambda t: [np.sin(3 * t)]  # noqa: E731
+    exact = linpred.simulate(linear, linpred.NominalFeedback([[-1.0, -1.0]], dt=0.01), [1.0, 0.0], 2.0, disturbance=d)
+    run = linpred.simulate(plant, nl.NominalFeedback([lambda t, x: -x[0] - x[1]], dt=0.01), [1.0, 0.0], 2.0,
+                           disturbance=d, substeps=4)
+    np.testing.assert_allclose(run.x, exact.x, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("disturbance, error, match", [
+    (np.zeros((2, 11)), ValueError, r"`disturbance` must have shape \(1, 11\); found \(2, 11\)\. Give one value per "
+                                    r"channel and sample, 1 x 11 for T = 1"),
+    (np.full((1, 11), np.nan), ValueError, r"`disturbance` must be finite; found nan"),
+    (lambda t: [1.0, 2.0], ValueError, r"`disturbance` must return 1 real numbers d\(t\); at t=0"),
+    (lambda t: ["a"], ValueError, r"`disturbance` must return 1 real numbers"),
+])
+def test_bad_disturbance_is_named(disturbance, error, match):
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    with pytest.raises(error, match=match):
+        linpred.simulate(sys, linpred.NominalFeedback([[-1.0]], dt=0.1), [1.0], 1.0, disturbance=disturbance)

@@ -212,6 +212,31 @@ class PredictorFeedback(_LinearFeedback):
         """
         return self.prediction_kernel @ self._data(x, history)
 
+    def to_statespace(self):
+        """The controller alone as a discrete-time :class:`control.StateSpace` from ``x_k`` to ``u_k``.
+
+        Its state is the input history; its poles are the controller's
+        internal dynamics. In the exact loop they cancel; they matter when
+        the stored history drifts from the input the plant really received
+        (saturation, a frozen sensor): see
+        :func:`~linpred.controller_statespace`.
+
+        Returns
+        -------
+        control.StateSpace
+
+        Examples
+        --------
+        >>> import linpred
+        >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.3])
+        >>> inner = linpred.PredictorFeedback(sys, [[-1.0]], dt=0.1).to_statespace()
+        >>> inner.nstates, inner.dt
+        (3, 0.1)
+        """
+        from ..analysis.loop import controller_statespace  # analysis builds on this layer
+
+        return controller_statespace(self)
+
     def __repr__(self):
         return f"PredictorFeedback({self.system!r}, dt={self.dt:g}, method={self.method!r})"
 

@@ -1,0 +1,350 @@
+"""The sampled predictor loop as one finite-dimensional linear system, exact under any mismatch.
+
+A linear controller ``u_k = kernel @ [x_k; u_{k-1}; ...; u_{k-L}]`` built on
+a model drives a plant integrated exactly over each step,
+``x_{k+1} = F x_k + sum_l lag_matrices[l] u_{k-l} + G d_k`` (fractional plant
+delays split over two lags, ``d_k`` a load disturbance held per sample).
+Both are linear, so with the lifted state
+
+    z_k = [x_k; u_{k-1}[0], ..., u_{k-N_0}[0]; u_{k-1}[1], ..., u_{k-N_1}[1]; ...]
+
+(channel-major: first ``x_k``, then for each channel in the user's order its
+held inputs, newest first) the loop is ``z_{k+1} = M z_k + E d_k``. Channel
+``i`` keeps ``N_i = max(ceil(D_i / dt), L_i)`` past inputs, ``D_i`` the
+plant's delay and ``L_i`` the deepest lag the controller reads for that
+channel: exactly the cells of its delay window plus what the controller
+needs, and no more (DESIGN.md, "The sampled loop under mismatch").
+"""
+
+import numpy as np
+
+from .._validation import positive_scalar
+from ..sampled._sampling import delay_in_samples, flow
+from ..sampled.plant import SampledPlant  # moving to linpred.sampled.plant
+from ..system import DelaySystem
+
+__all__ = ["LiftedLoop", "lifted_loop", "closed_loop", "controller_statespace"]
+
+
+def _is_linear(controller):
+    """A controller of the form ``u_k = kernel @ [x_k; u_{k-1}; ...]`` (the protocol's linear ones)."""
+    return getattr(controller, "kernel", None) is not None and hasattr(controller, "history_length")
+
+
+def _check(plant, controller, dt):
+    """Validated ``(plant, controller, dt)``; `dt` defaults to the controller's."""
+    if not isinstance(plant, DelaySystem):
+        raise TypeError(f"`plant` must be a linpred.DelaySystem; found {type(plant).__name__}. The exact loop "
+                        "analysis is for linear plants X' = A X + sum_i b_i U_i(t - D_i).")
+    if not _is_linear(controller):
+        raise TypeError(f"`controller` must be a linpred.PredictorFeedback or linpred.NominalFeedback; found "
+                        f"{type(controller).__name__}. The exact loop analysis is for linear plants and linear "
+                        "controllers; study a nonlinear loop by simulation.")
+    if (controller.n, controller.m) != (plant.n, plant.m):
+        raise ValueError(f"`controller` was built for n={controller.n} states and m={controller.m} inputs; "
+                         f"`plant` has n={plant.n}, m={plant.m}. Build the controller for a model of this plant.")
+    if dt is None:
+        if controller.dt is None:
+            raise ValueError("`dt` is required: the controller has no sample period of its own "
+                             "(a NominalFeedback). Pass the sample period, e.g. dt=0.01.")
+        return controller.dt
+    dt = positive_scalar(dt, "dt")
+    if controller.dt is not None and not np.isclose(controller.dt, dt, rtol=1e-12, atol=0):
+        raise ValueError(f"`dt`={dt:g} differs from the controller's sample period {controller.dt:g}. "
+                         "Analyse the loop at the controller's own sample period (omit `dt`).")
+    return dt
+
+
+class LiftedLoop:
+    """The sampled loop ``z_{k+1} = M z_k + E d_k``, ``[x_k; u_k] = C z_k``, on the minimal lifted state.
+
+    Build it with :func:`lifted_loop`, which checks the arguments.
+
+    Parameters
+    ----------
+    plant : DelaySystem
+        The plant.
+    controller : PredictorFeedback or NominalFeedback
+        Linear sampled controller with the plant's dimensions.
+    dt : float
+        Sample period.
+
+    Attributes
+    ----------
+    M : numpy.ndarray, shape (N, N)
+        Lifted loop matrix, ``N = n + sum(lags)``.
+    C : numpy.ndarray, shape (n + m, N)
+        Outputs ``x_k`` then ``u_k`` (the controller's row is ``C[n:]``).
+    lags : numpy.ndarray of int, shape (m,)
+        ``N_i``, the held inputs kept per channel.
+    offsets : numpy.ndarray of int, shape (m,)
+        Index in ``z`` of ``u_{k-1}[i]``; ``u_{k-l}[i]`` sits at ``offsets[i] + l - 1``.
+    window : numpy.ndarray, shape (N,)
+        Weight of each entry of ``z`` in ``Gamma_2``: 1 on ``x``; ``dt`` on the
+        inputs fully inside channel ``i``'s delay window, ``r_i dt`` on the
+        one it holds a fraction ``r_i`` of, 0 on older ones.
+    dt : float
+    n, m : int
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.25])
+    >>> loop = linpred.lifted_loop(sys, linpred.PredictorFeedback(sys, [[-1.0]], 0.1, method="continuous"))
+    >>> loop.lags, loop.window  # 2.5 cells: two full, half of a third
+    (array([3]), array([1.  , 0.1 , 0.1 , 0.05]))
+    """
+
+    def __init__(self, plant, controller, dt):
+        n, m = plant.n, plant.m
+        sampled = SampledPlant(plant, dt)
+        _, whole, frac = delay_in_samples(plant.delays, dt)
+        cells = whole + (frac > 0)
+        read = controller.kernel[:, n:].reshape(m, controller.history_length, m)  # [out, lag - 1, channel]
+        used = np.any(read != 0, axis=0)
+        deepest = np.array([np.flatnonzero(used[:, j]).max() + 1 if used[:, j].any() else 0 for j in range(m)])
+        lags = np.maximum(cells, deepest)
+        offsets = n + np.concatenate([[0], np.cumsum(lags)[:-1]]).astype(int)
+        size = n + int(lags.sum())
+        c = np.zeros((m, size))
+        c[:, :n] = controller.kernel[:, :n]
+        plant_rows = np.zeros((n, size))
+        plant_rows[:, :n] = sampled.F
+        window = np.zeros(size)
+        window[:n] = 1.0
+        for j in range(m):
+            block = slice(offsets[j], offsets[j] + lags[j])
+            c[:, offsets[j]:offsets[j] + deepest[j]] = read[:, :deepest[j], j]
+            reach = min(sampled.max_lag, lags[j])
+            plant_rows[:, offsets[j]:offsets[j] + reach] = sampled.lag_matrices[1:reach + 1, :, j].T
+            window[block][:whole[j]] = dt
+            if frac[j] > 0:
+                window[offsets[j] + whole[j]] = frac[j] * dt
+        M = np.zeros((size, size))
+        M[:n] = plant_rows + sampled.lag_matrices[0] @ c  # lag 0: the input computed this sample
+        for j in range(m):
+            if lags[j]:
+                M[offsets[j]] = c[j]
+                rows = np.arange(offsets[j] + 1, offsets[j] + lags[j])
+                M[rows, rows - 1] = 1.0  # the register shifts by one sample
+        self.M, self.C = M, np.vstack([np.eye(n, size), c])
+        self._plant = plant
+        self._plant_rows, self._lag0 = plant_rows, sampled.lag_matrices[0]
+        self.lags, self.offsets, self.window = lags, offsets, window
+        self.dt, self.n, self.m = dt, n, m
+
+    @property
+    def E(self):
+        """Disturbance input, shape (N, m): ``G = integral_0^dt e^{A s} ds B`` on the ``x`` rows, 0 below."""
+        E = np.zeros((self.M.shape[0], self.m))
+        E[:self.n] = flow(self._plant.A, self._plant.B, self.dt)[1]
+        return E
+
+    def characteristic_coefficients(self):
+        """``T(z) = z E_x + sum_l T_l z^{-l}``, (n + m) x (n + m): the loop's spectrum without the registers.
+
+        With ``u = c z`` the current input, an eigenvector of ``M`` holds
+        ``u_{k-l}[j] = z^{-l} u[j]``, so the nonzero eigenvalues of ``M`` are
+        the ``z`` with ``det T(z) = 0`` and ``det(z I - M) = z^S det T(z)``,
+        ``S = sum(lags)``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (max(lags) + 1, n + m, n + m)
+            ``T_0, T_1, ...``; ``E_x`` is the identity on the first ``n`` coordinates.
+        """
+        n, m = self.n, self.m
+        c = self.C[n:]
+        T = np.zeros((int(self.lags.max(initial=0)) + 1, n + m, n + m))
+        T[0, :n, :n] = -self._plant_rows[:, :n]
+        T[0, :n, n:] = -self._lag0
+        T[0, n:, :n] = -c[:, :n]
+        T[0, n:, n:] = np.eye(m)
+        for j in range(m):
+            cells = slice(self.offsets[j], self.offsets[j] + self.lags[j])
+            T[1:self.lags[j] + 1, :n, n + j] = -self._plant_rows[:, cells].T
+            T[1:self.lags[j] + 1, n:, n + j] = -c[:, cells].T
+        return T
+
+    def state(self, x0, u_history=None):
+        """The lifted state ``z_0`` for the state `x0` and the inputs held before ``t = 0``.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (n,)
+        u_history : array_like, shape (m, L), optional
+            Lag order: ``u_history[:, l - 1] = u_{-l}``; lags beyond
+            ``lags[i]`` are not read by the loop. Default: zeros.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N,)
+        """
+        z = np.zeros(self.M.shape[0])
+        z[:self.n] = x0
+        if u_history is not None:
+            u_history = np.asarray(u_history, dtype=float)
+            for j in range(self.m):
+                keep = min(self.lags[j], u_history.shape[1])
+                z[self.offsets[j]:self.offsets[j] + keep] = u_history[j, :keep]
+        return z
+
+    def split(self, z):
+        """The initial data ``(x0, u_history)`` that a lifted state stands for.
+
+        Parameters
+        ----------
+        z : numpy.ndarray, shape (order,)
+            A lifted state.
+
+        Returns
+        -------
+        x0 : numpy.ndarray, shape (n,)
+        u_history : numpy.ndarray, shape (m, max(lags))
+            Held inputs in lag order, ready for ``simulate(..., u_history=...)``.
+        """
+        history = np.zeros((self.m, int(self.lags.max(initial=0))))
+        for j in range(self.m):
+            history[j, :self.lags[j]] = z[self.offsets[j]:self.offsets[j] + self.lags[j]]
+        return z[:self.n].copy(), history
+
+
+def lifted_loop(plant, controller, dt=None):
+    """The sampled loop of `controller` on `plant` as matrices on the minimal lifted state.
+
+    Parameters
+    ----------
+    plant : DelaySystem
+        The plant, which may differ from the controller's model (matrices
+        and delays, fractional in samples included).
+    controller : PredictorFeedback or NominalFeedback
+        A linear sampled controller with the plant's dimensions.
+    dt : float, optional
+        Sample period; default the controller's. Required for a
+        :class:`~linpred.NominalFeedback`, which has none.
+
+    Returns
+    -------
+    LiftedLoop
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
+    >>> loop = linpred.lifted_loop(sys, ctrl)
+    >>> loop.M.shape, loop.lags
+    ((4, 4), array([3]))
+    """
+    dt = _check(plant, controller, dt)
+    return LiftedLoop(plant, controller, dt)
+
+
+def _signals(system, n, m):
+    states = list(getattr(system, "state_labels", None) or [f"x[{i}]" for i in range(n)])
+    inputs = list(getattr(system, "input_labels", None) or [f"u[{i}]" for i in range(m)])
+    return states, inputs
+
+
+def closed_loop(plant, controller, dt=None):
+    """The sampled loop as a discrete-time :class:`control.StateSpace`, exact under any mismatch.
+
+    ``z_{k+1} = M z_k + E d_k``, outputs ``[x_k; u_k]``. The state is the
+    minimal lifted state of :class:`LiftedLoop`: ``x_k`` first, then per
+    channel (user's order) its held inputs ``u_{k-1}, ..., u_{k-N_i}``. The
+    input ``d_k`` is a load disturbance at the plant input after the delay
+    line, ``X' = A X + sum_i b_i (U_i(t - D_i) + d_i(t))``, held over each
+    step; the controller does not see it.
+
+    Parameters
+    ----------
+    plant : DelaySystem
+        The plant (may differ from the model the controller was built on).
+    controller : PredictorFeedback or NominalFeedback
+        Linear sampled controller.
+    dt : float, optional
+        Sample period; default the controller's (required for a
+        :class:`~linpred.NominalFeedback`).
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete time (``dt``), inputs ``d[i]``, outputs the states then the
+        inputs ``u[i]``, states ``x[i]`` then ``u[i](k-l)``.
+
+    Examples
+    --------
+    >>> import numpy as np, control, linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
+    >>> loop = linpred.closed_loop(sys, ctrl)
+    >>> loop.nstates, loop.ninputs, loop.noutputs, loop.dt
+    (4, 1, 2, 0.1)
+    >>> F, G = np.exp(0.1), np.expm1(0.1)
+    >>> bool(np.isclose(np.abs(control.poles(loop)).max(), F - 2 * G))  # matched: eig(F + G K)
+    True
+    """
+    import control
+
+    loop = lifted_loop(plant, controller, dt)
+    states, inputs = _signals(plant, loop.n, loop.m)
+    held = [f"{inputs[j]}(k-{l})" for j in range(loop.m) for l in range(1, loop.lags[j] + 1)]
+    return control.ss(loop.M, loop.E, loop.C, np.zeros((loop.n + loop.m, loop.m)), loop.dt,
+                      inputs=[f"d[{j}]" for j in range(loop.m)], outputs=states + inputs,
+                      states=states + held)
+
+
+def controller_statespace(controller):
+    """The controller alone, ``x_k -> u_k``, as a discrete-time :class:`control.StateSpace`.
+
+    Its state is the input history ``[u_{k-1}; ...; u_{k-L}]`` (lag-major, as
+    in the kernel). Its poles are the controller's internal dynamics, the
+    recursion ``u_k = Kx x_k + sum_l Kz_l u_{k-l}`` seen from ``x_k``. In the
+    loop of :func:`closed_loop` they cancel, because the stored history is
+    exactly the input the plant receives: matched with the discrete law the
+    loop's spectrum is ``eig(F + G K)`` plus zeros whatever these poles are.
+    They show up in an implementation whose stored history drifts from the
+    applied input (saturation, a loop opened or a sensor frozen, a
+    quadrature in place of the exact cell integrals: the pitfall of
+    DESIGN.md), and poles outside the unit circle then grow. For the scalar
+    example of DESIGN.md (``a = b = D = 1``, ``K = -2``) they approach
+    ``e^{s dt}`` with ``s = 0.0751 +- 4.927i``, just outside the unit
+    circle: the law has these internal modes however exactly it is computed.
+
+    Parameters
+    ----------
+    controller : PredictorFeedback or NominalFeedback
+        A linear controller with a sample period.
+
+    Returns
+    -------
+    control.StateSpace
+        ``L m`` states, ``n`` inputs ``x[i]``, ``m`` outputs ``u[i]``.
+
+    Examples
+    --------
+    >>> import numpy as np, control, linpred
+    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
+    >>> inner = linpred.controller_statespace(ctrl)
+    >>> inner.nstates, inner.ninputs, inner.noutputs
+    (3, 1, 1)
+    """
+    import control
+
+    if not _is_linear(controller):
+        raise TypeError(f"`controller` must be a linpred.PredictorFeedback or linpred.NominalFeedback; found "
+                        f"{type(controller).__name__}.")
+    if controller.dt is None:
+        raise ValueError("`controller` has no sample period (a NominalFeedback): it is a static gain, "
+                         "control.ss(controller.gain) without states.")
+    n, m, L = controller.n, controller.m, controller.history_length
+    Kx, Kz = controller.kernel[:, :n], controller.kernel[:, n:]
+    A = np.zeros((L * m, L * m))
+    B = np.zeros((L * m, n))
+    if L:
+        A[:m] = Kz
+        A[m:, :-m] = np.eye((L - 1) * m)
+        B[:m] = Kx
+    return control.ss(A, B, Kz, Kx, controller.dt, inputs=[f"x[{i}]" for i in range(n)],
+                      outputs=[f"u[{j}]" for j in range(m)])
