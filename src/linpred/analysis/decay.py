@@ -156,6 +156,9 @@ def linear_run(run, func):
                         f"with a gain (PredictorFeedback or NominalFeedback); found a {type(run.system).__name__} "
                         f"under {type(run.controller).__name__}. Exponential decay at the rate of A + B K is a "
                         "statement about linear loops.")
+    if run.traces is not None:
+        raise ValueError(f"{func}: `run` is a batch of {run.traces} traces; the analysis reads one trajectory. "
+                         "Pass run.trace(b) for trace b.")
     return run.system, np.asarray(run.controller.gain, dtype=float)
 
 

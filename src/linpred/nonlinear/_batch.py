@@ -20,15 +20,12 @@ import warnings
 
 import numpy as np
 
-from .._validation import real_array
 from ..errors import VectorizationWarning
-from ..sampled.history import initial_history
+from ..sampled.result import diverged_traces
 from . import _rk4
 
-__all__ = ["run_batch", "batch_history", "held", "with_laws"]
+__all__ = ["run_batch", "held", "with_laws"]
 
-#: Traces listed by name in a divergence message.
-LISTED = 5
 #: Smaller batches run one by one: below about 8 traces the per-call cost of NumPy outweighs the batch.
 SMALL = 8
 
@@ -72,29 +69,6 @@ def with_laws(f, t, x, u, laws, h, steps):
         d = asarray(f(t, s, inputs(t, s)))
         x = x + h6 * (a + 2.0 * (b + c) + d)
     return x
-
-
-def batch_history(u_history, m, dt, length, size):
-    """The inputs before ``t = 0`` of a batch: (m, length) when shared, (m, size, length) per trace.
-
-    Parameters
-    ----------
-    u_history : None, array_like or sequence
-        Any form :func:`~linpred.sampled.history.initial_history` accepts (one
-        history for all traces), or an array of shape (m, B, L) in lag order
-        (``u_history[:, b, l - 1]`` is ``u_{-l}`` of trace ``b``).
-    m, length : int
-        Channels and the number of past samples the loop reads.
-    dt : float
-    size : int
-        The batch size B.
-    """
-    if u_history is None or callable(u_history) or np.ndim(np.asarray(u_history, dtype=object)) != 3:
-        return initial_history(u_history, m, dt, length)
-    samples = real_array(u_history, "u_history", (m, size, None),
-                         fix=f"A history per trace is an (m, B, L) array: {m} channels, B = {size} traces as in "
-                             "x0, one column per lag.")
-    return np.stack([initial_history(samples[:, b], m, dt, length) for b in range(size)], axis=1)
 
 
 def run_batch(plant, controller, x0, past, disturbance, schedule, steps, dt, substeps, single):
@@ -152,7 +126,7 @@ def run_batch(plant, controller, x0, past, disturbance, schedule, steps, dt, sub
                     break
             if k == steps:
                 break
-            d = 0.0 if disturbance is None else disturbance[:, k, None]
+            d = 0.0 if disturbance is None else _load(disturbance, k)
             step = [(t + offset, h, window[r] + d) for offset, h, r in pieces]
             new = _rk4.advance(held, f, step, x, substeps)
             ok = isfinite(new).all(axis=0)
@@ -171,7 +145,7 @@ def run_batch(plant, controller, x0, past, disturbance, schedule, steps, dt, sub
             P[last[b] + 1:, :, :, b] = np.nan
     predictions = None if P is None else P.transpose(1, 2, 3, 0)
     return (X.transpose(1, 2, 0), record[length:].transpose(1, 2, 0), predictions, steps,
-            _divergence(why, size), estimate, last)
+            diverged_traces(why, size), estimate, last)
 
 
 def _src(past, m, b):
@@ -182,7 +156,7 @@ def _src(past, m, b):
 
 def _first_inputs(rows, window, disturbance):
     """Plant inputs on the first piece of the first step, (m, B), with ``u_0 = 0`` (a point to try ``f`` at)."""
-    return window[rows] + (0.0 if disturbance is None else disturbance[:, 0, None])
+    return window[rows] + (0.0 if disturbance is None else _load(disturbance, 0))
 
 
 def _vectorization_problem(plant, controller, x0, u0):
@@ -244,22 +218,16 @@ def _replay(f, step, x):
     return lambda substeps: _rk4.advance(held, f, step, x, substeps)
 
 
+def _load(disturbance, k):
+    """``d_k`` as (m, 1) when shared by the traces, (m, B) when one per trace."""
+    return disturbance[:, k, None] if disturbance.ndim == 2 else disturbance[:, :, k]
+
+
 def _stop(alive, ok, last, why, sample, reason):
     """Mark the live traces that are not `ok` as diverged after `sample`."""
     for b in np.flatnonzero(alive & ~ok):
         last[b], why[int(b)] = sample, reason
     alive &= ok
-
-
-def _divergence(why, size):
-    """The result's message for the traces that diverged ("" when none did)."""
-    if not why:
-        return ""
-    listed = "; ".join(f"trace {b}: {reason}" for b, reason in sorted(why.items())[:LISTED])
-    more = f"; and {len(why) - LISTED} more" if len(why) > LISTED else ""
-    traces = sorted(why)
-    return (f"{len(why)} of {size} traces diverged ({listed}{more}). Their states, inputs and predictions are NaN "
-            f"from that sample on; the other traces ran to the end. Diverged traces: {traces}.")
 
 
 def _one_by_one(plant, controller, x0, past, disturbance, schedule, steps, dt, substeps, single):
@@ -270,12 +238,13 @@ def _one_by_one(plant, controller, x0, past, disturbance, schedule, steps, dt, s
     predictions = np.full((m, n, size, steps + 1), np.nan) if controller.predicts else None
     last, why, estimates = np.empty(size, dtype=int), {}, []
     for b in range(size):
+        db = disturbance if disturbance is None or disturbance.ndim == 2 else disturbance[:, b]
         xb, ub, pb, last[b], reason, estimate = single(plant, controller, x0[:, b], past if past.ndim == 2
-                                                       else past[:, b], disturbance, schedule, steps, dt, substeps)
+                                                       else past[:, b], db, schedule, steps, dt, substeps)
         x[:, b, :xb.shape[1]], u[:, b, :ub.shape[1]] = xb, ub
         if predictions is not None:
             predictions[:, :, b, :pb.shape[2]] = pb
         if reason:
             why[b] = reason
         estimates.append(estimate)
-    return x, u, predictions, steps, _divergence(why, size), _rk4.ErrorEstimate.stack(estimates), last
+    return x, u, predictions, steps, diverged_traces(why, size), _rk4.ErrorEstimate.stack(estimates), last

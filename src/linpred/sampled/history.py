@@ -235,7 +235,7 @@ class InputHistory:
         return f"InputHistory(m={self.m}, length={self.length}{traces})"
 
 
-def initial_history(u_history, m, dt, length):
+def initial_history(u_history, m, dt, length, traces=None):
     """Held input samples before ``t = 0``, shape ``(m, length)`` in lag order.
 
     Parameters
@@ -253,6 +253,9 @@ def initial_history(u_history, m, dt, length):
         Sample period.
     length : int
         Number of past samples.
+    traces : int, optional
+        The batch size ``B`` of a batch run: a 3-D `u_history` must have it.
+        Without it, a 3-D array is refused.
 
     Returns
     -------
@@ -263,7 +266,7 @@ def initial_history(u_history, m, dt, length):
     if u_history is None:
         return past
     if _is_array(u_history):
-        return _history_array(u_history, m, past)
+        return _history_array(u_history, m, past, traces)
     if callable(u_history) or np.ndim(u_history) != 1 or len(u_history) != m:
         found = "a callable" if callable(u_history) else f"shape {np.shape(u_history)}"
         raise ValueError(f"`u_history` must hold one entry per input channel, {m} in all; found {found}. "
@@ -292,13 +295,17 @@ def _is_array(u_history):
         return True
 
 
-def _history_array(u_history, m, past):
+def _history_array(u_history, m, past, traces):
     from .._validation import real_array
 
-    shape = (m, None) if np.ndim(u_history) == 2 else (m, None, None)
-    samples = real_array(u_history, "u_history", shape,
-                         fix=f"An array history has one row per channel ({m}) and one column per lag "
-                             "(2-D), or a trace axis in the middle (3-D, one history per trace).")
+    if traces is None:
+        samples = real_array(u_history, "u_history", (m, None),
+                             fix=f"An array history has one row per channel ({m}) and one column per lag; one "
+                                 "history per trace (m, B, L) needs x0 of shape (n, B).")
+    else:
+        samples = real_array(u_history, "u_history", (m, traces, None) if np.ndim(u_history) == 3 else (m, None),
+                             fix=f"A history per trace is an (m, B, L) array: {m} channels, B = {traces} traces as "
+                                 "in x0, one column per lag; or (m, L) for one history for all.")
     lags, length = samples.shape[-1], past.shape[1]
     if lags > length:
         raise ValueError(f"`u_history` holds {lags} lags; the loop reads at most {length}. Drop the older columns.")

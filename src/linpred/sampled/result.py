@@ -4,9 +4,21 @@ import numpy as np
 
 from .._validation import read_only
 
-__all__ = ["SimulationResult"]
+__all__ = ["SimulationResult", "diverged_traces"]
 
 STATUSES = ("success", "diverged")
+#: Diverged traces named one by one in a batch's message.
+LISTED = 5
+
+
+def diverged_traces(why, size):
+    """The message of a batch whose traces in `why` (trace -> reason) diverged; "" when none did."""
+    if not why:
+        return ""
+    listed = "; ".join(f"trace {b}: {reason}" for b, reason in sorted(why.items())[:LISTED])
+    more = f"; and {len(why) - LISTED} more" if len(why) > LISTED else ""
+    return (f"{len(why)} of {size} traces diverged ({listed}{more}). Their states, inputs and predictions are NaN "
+            f"from that sample on; the other traces ran to the end. Diverged traces: {sorted(why)}.")
 
 
 class SimulationResult:
@@ -21,28 +33,30 @@ class SimulationResult:
     ----------
     t : numpy.ndarray, shape (N + 1,)
         Sample times ``t_k = k dt``.
-    x : numpy.ndarray, shape (n, N + 1)
-        State at the samples.
-    u : numpy.ndarray, shape (m, N + 1)
+    x : numpy.ndarray, shape (n, N + 1) or (n, B, N + 1)
+        State at the samples (a batch of ``B`` traces: traces in the middle,
+        as python-control's responses).
+    u : numpy.ndarray, shape (m, N + 1) or (m, B, N + 1)
         ``u[:, k]`` is computed at ``t_k`` and held on ``[t_k, t_k + dt)``; it
         reaches the plant through channel ``i`` at ``t_k + D_i``.
-    u_past : numpy.ndarray, shape (m, L)
-        Held inputs before ``t = 0`` in lag order: column ``l - 1`` is
-        ``u_{-l}``, held on ``[-l dt, -(l - 1) dt)``. Enough columns for the
-        plant's longest delay and the controller's history.
+    u_past : numpy.ndarray, shape (m, L) or (m, B, L)
+        Held inputs before ``t = 0`` in lag order: ``[..., l - 1]`` is
+        ``u_{-l}``, held on ``[-l dt, -(l - 1) dt)``. Enough lags for the
+        plant's longest delay and the controller's history; 3-D when a batch
+        had one history per trace.
     dt : float
         Sample period.
     system : DelaySystem or NonlinearDelaySystem
         The simulated plant (its delays are the run's delays).
     controller : Controller
         The controller that closed the loop.
-    predictions : numpy.ndarray of shape (m, n, N + 1), callable or None, optional
+    predictions : numpy.ndarray of shape (m, n, N + 1) or (m, n, B, N + 1), callable or None, optional
         ``predictions[i, :, k] = P_i(t_k)`` when the controller predicts, else
         None. A callable is evaluated on first access: the linear simulator
         recomputes the predictions from the recorded data with the same
         linear map the controller applied, so a run costs nothing extra
         unless they are read.
-    disturbance : numpy.ndarray of shape (m, N + 1), optional
+    disturbance : numpy.ndarray of shape (m, N + 1) or (m, B, N + 1), optional
         The load disturbance held over each step (None: no disturbance).
     status : {"success", "diverged"}, optional
         ``"diverged"`` when the run stopped early because the state or an
@@ -60,7 +74,9 @@ class SimulationResult:
     state_labels, input_labels : tuple of str
         Signal names, from the plant (``states=``, ``inputs=``).
     success : bool
-        Whether the run reached the final time.
+        Whether the run reached the final time (every trace of a batch).
+    traces : int or None
+        ``B`` for a batch, None for one trajectory.
 
     Examples
     --------
@@ -132,6 +148,48 @@ class SimulationResult:
         """Whether the run reached the final time."""
         return self.status == "success"
 
+    @property
+    def traces(self):
+        """Number of trajectories of a batch, None for a single run."""
+        return self.x.shape[1] if self.x.ndim == 3 else None
+
+    def trace(self, b):
+        """Trace `b` of a batch as a single-run result (its arrays are views).
+
+        Parameters
+        ----------
+        b : int
+            Index of the trace, ``0 <= b < traces``.
+
+        Returns
+        -------
+        SimulationResult
+            A single run; a trace that diverged keeps its NaN samples.
+
+        Examples
+        --------
+        >>> import numpy as np, linpred
+        >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
+        >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
+        >>> runs = linpred.simulate(sys, ctrl, [[1.0, 2.0, -1.0]], T=2.0)
+        >>> runs.traces, runs.x.shape
+        (3, (1, 3, 21))
+        >>> bool(np.allclose(runs.trace(1).x, linpred.simulate(sys, ctrl, [2.0], T=2.0).x, rtol=1e-12))
+        True
+        """
+        if self.traces is None:
+            raise ValueError("`trace` applies to a batch run (x0 of shape (n, B)); this run has one trajectory.")
+        if isinstance(b, bool) or not isinstance(b, (int, np.integer)) or not -self.traces <= b < self.traces:
+            raise IndexError(f"`b` must be an integer trace index in [0, {self.traces}); found {b!r}.")
+        past = self.u_past[:, b] if self.u_past.ndim == 3 else self.u_past
+        d = None if self.disturbance is None else (self.disturbance[:, b] if self.disturbance.ndim == 3
+                                                   else self.disturbance)
+        predictions = None if self.predictions is None else self.predictions[:, :, b]
+        status = "success" if np.all(np.isfinite(self.x[:, b])) else "diverged"
+        return SimulationResult(self.t, self.x[:, b], self.u[:, b], past, dt=self.dt, system=self.system,
+                                controller=self.controller, predictions=predictions, disturbance=d, status=status,
+                                message="" if status == "success" else self.message, label=self.label)
+
     def __iter__(self):
         return iter((self.t, self.x, self.u))
 
@@ -156,18 +214,26 @@ class SimulationResult:
           |u_i| largest: u[0] 3.3
         """
         name = f"{self.label}: " if self.label else ""
-        state = np.linalg.norm(self.x, axis=0)
-        lines = [f"{name}{self.controller!r} on {self.system!r}: {self.t.size} samples, t in [0, {self.t[-1]:g}], "
-                 f"dt = {self.dt:g}; {self.status}",
-                 f"  |x| {state[0]:.3g} at t = 0, {state[-1]:.3g} at t = {self.t[-1]:g} (largest {state.max():.3g})",
-                 "  |u_i| largest: " + ", ".join(f"{label} {peak:.3g}" for label, peak in
-                                                  zip(self.input_labels, np.abs(self.u).max(axis=1)))]
+        batch = "" if self.traces is None else f"{self.traces} traces, "
+        with np.errstate(invalid="ignore"):
+            state = np.linalg.norm(self.x, axis=0)  # (B, N + 1) for a batch: the worst trace is reported
+            state = np.nanmax(state, axis=0) if self.traces else state
+            peaks = np.nanmax(np.abs(self.u).reshape(self.u.shape[0], -1), axis=1)
+        worst = "" if self.traces is None else "largest over the traces: "
+        lines = [f"{name}{self.controller!r} on {self.system!r}: {batch}{self.t.size} samples, t in "
+                 f"[0, {self.t[-1]:g}], dt = {self.dt:g}; {self.status}",
+                 f"  {worst}|x| {state[0]:.3g} at t = 0, {state[-1]:.3g} at t = {self.t[-1]:g} "
+                 f"(largest {np.nanmax(state):.3g})",
+                 "  |u_i| largest: " + ", ".join(f"{label} {peak:.3g}" for label, peak in zip(self.input_labels, peaks))]
         if self.message:
             lines.append(f"  {self.message}")
         return "\n".join(lines)
 
     def to_timeresponse(self):
         """The run as a :class:`control.TimeResponseData`: outputs and states are ``x``, inputs are ``u``.
+
+        A batch becomes a multi-trace response (``(signal, trace, time)``
+        arrays, as python-control's).
 
         Returns
         -------
@@ -188,9 +254,10 @@ class SimulationResult:
             self.t, self.x, states=self.x, inputs=self.u, issiso=False,
             output_labels=list(self.state_labels), state_labels=list(self.state_labels),
             input_labels=list(self.input_labels), title=self.label or "linpred closed loop",
-            success=self.success, message=self.message or None,
+            success=self.success, message=self.message or None, multi_trace=self.traces is not None,
         )
 
     def __repr__(self):
-        return (f"SimulationResult(n={self.x.shape[0]}, m={self.u.shape[0]}, steps={self.t.size - 1}, "
+        traces = "" if self.traces is None else f", traces={self.traces}"
+        return (f"SimulationResult(n={self.x.shape[0]}, m={self.u.shape[0]}, steps={self.t.size - 1}{traces}, "
                 f"dt={self.dt:g}, status={self.status!r})")

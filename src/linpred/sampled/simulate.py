@@ -8,22 +8,21 @@ here: the argument checks, the input history before ``t = 0``, the
 disturbance, what a divergence does, and the result.
 """
 
-import functools
 import warnings
 
 import numpy as np
 
 from .._validation import positive_integer, positive_scalar, real_array
 from ..errors import DivergenceWarning, SimulationDivergedError
-from ..nonlinear._batch import batch_history
 from ..nonlinear.system import NonlinearDelaySystem
 from ..system import DelaySystem
 from ._sampling import sample_count
+from . import _linear
 from .controllers import _LinearFeedback
-from .history import InputHistory, Layout, initial_history
+from .history import initial_history
 from .plant import SampledPlant
 from .protocol import Controller
-from .result import SimulationResult
+from .result import SimulationResult, diverged_traces
 from .schedule import Schedule
 
 __all__ = ["simulate"]
@@ -54,8 +53,16 @@ def simulate(plant, controller, x0, T, dt=None, *, u_history=None, disturbance=N
         A sampled controller for this kind of plant: linear
         (:class:`~linpred.PredictorFeedback`, :class:`~linpred.NominalFeedback`)
         or nonlinear (:mod:`linpred.nonlinear`), with the plant's dimensions.
-    x0 : array_like, shape (n,)
-        Initial state.
+    x0 : array_like, shape (n,) or (n, B)
+        Initial state, or ``B`` initial states run as one batch: the result's
+        arrays then carry a trace axis, ``x`` (n, B, N + 1), ``u``
+        (m, B, N + 1), predictions (m, n, B, N + 1). A linear batch whose
+        traces share the history and the disturbance is composed exactly from
+        ``n + 1`` runs (superposition: cost about ``n + 1`` runs whatever
+        ``B``); with a history or a disturbance per trace the loop runs on
+        ``(., B)`` blocks (cost about ``B`` runs for long histories).
+        Nonlinear batches call ``f`` and the laws on arrays (see
+        :class:`~linpred.nonlinear.NonlinearDelaySystem`).
     T : float
         Final time (>= 0); the run covers the samples ``k dt <= T``.
     dt : float, optional
@@ -65,13 +72,15 @@ def simulate(plant, controller, x0, T, dt=None, *, u_history=None, disturbance=N
         Inputs before ``t = 0``: an array of held samples in lag order
         (column ``l - 1`` is ``u_{-l}``, as in ``SimulationResult.u_past``),
         or per channel a constant or a callable ``theta -> U_i(theta)``,
-        sampled at ``theta = -l dt`` and held. Default: zeros.
-    disturbance : array_like of shape (m, N + 1) or callable, optional
+        sampled at ``theta = -l dt`` and held. Default: zeros. A batch takes
+        one history for all traces, or an (m, B, L) array, one per trace.
+    disturbance : array_like of shape (m, N + 1) or (m, B, N + 1), or callable, optional
         Load disturbance at the plant's input, after the delay line:
         ``X' = A X + sum_i b_i (U_i(t - D_i) + d_i(t))`` (a nonlinear ``f``
         receives ``u + d``). An array holds ``d(t_k)`` per sample, held over
         the step; a callable ``t -> d(t)`` (shape (m,)) is sampled at
-        ``t_k``. The controller does not see it.
+        ``t_k`` (it may return (m, B) in a batch). The controller does not
+        see it.
     on_divergence : {"warn", "raise", "ignore"}, optional
         What a run that leaves the floating-point range does: it always stops
         at the last finite sample with ``status == "diverged"``; "warn"
@@ -123,18 +132,15 @@ def simulate(plant, controller, x0, T, dt=None, *, u_history=None, disturbance=N
     batch = np.ndim(np.asarray(x0, dtype=object)) == 2
     x0 = real_array(x0, "x0", (n, None) if batch else (n,),
                     fix=f"Give one initial value per state ({n}), or x0 of shape ({n}, B) for B runs at once.")
+    traces = x0.shape[1] if batch else None
     steps = sample_count(T, dt)
-    d = _disturbance(disturbance, m, steps, dt)
+    d = _disturbance(disturbance, m, steps, dt, traces)
     schedule = Schedule(plant.delays, dt)
-    length = max(controller.history_length, schedule.history_length)
-    past = batch_history(u_history, m, dt, length, x0.shape[1]) if batch else initial_history(u_history, m, dt, length)
+    past = initial_history(u_history, m, dt, max(controller.history_length, schedule.history_length), traces)
 
     if linear:
-        x, u, last, reason = _linear_loop(SampledPlant(plant, dt), controller, x0, past, d, steps)
-        x, u = x[:, :last + 1], u[:, :last + 1]
-        predictions = None
-        if controller.predicts:
-            predictions = functools.partial(replay_predictions, controller.prediction_kernel, x, u, past)
+        x, u, last, why, predictions = _linear.run(SampledPlant(plant, dt), controller, x0, past, d, steps)
+        reason = diverged_traces(why, traces) if batch else why.get(0, "")
     else:
         from ..nonlinear._loop import run
 
@@ -147,7 +153,7 @@ def simulate(plant, controller, x0, T, dt=None, *, u_history=None, disturbance=N
             "the state and the inputs are finite. Shorten T, or check the gain, the laws and the delays.")
     result = SimulationResult(dt * np.arange(last + 1), x, u, past, dt=dt, system=plant,
                               controller=controller, predictions=predictions, label=label, status=status,
-                              message=message, disturbance=None if d is None else d[:, :last + 1])
+                              message=message, disturbance=None if d is None else d[..., :last + 1])
     if reason and on_divergence == "raise":
         raise SimulationDivergedError(message, result)
     if reason and on_divergence == "warn":
@@ -191,95 +197,22 @@ def _sample_period(dt, controller):
     return dt
 
 
-def _disturbance(disturbance, m, steps, dt):
-    """The disturbance as an (m, steps + 1) array of held values, or None."""
+def _disturbance(disturbance, m, steps, dt, traces):
+    """The disturbance as an (m, steps + 1) array of held values (or (m, B, steps + 1), one per trace), or None."""
     if disturbance is None:
         return None
+    shapes = [(m,)] + ([] if traces is None else [(m, traces)])
     if callable(disturbance):
         samples = []
         for k in range(steps + 1):
             value = np.asarray(disturbance(k * dt))
-            if value.shape != (m,) or value.dtype.kind not in "biuf":
-                raise ValueError(f"`disturbance` must return {m} real numbers d(t); at t={k * dt:g} it returned "
-                                 f"{value!r:.80} (shape {value.shape}).")
+            if value.shape not in shapes or value.dtype.kind not in "biuf":
+                per_trace = "" if traces is None else f" (or ({m}, {traces}), one per trace)"
+                raise ValueError(f"`disturbance` must return {m} real numbers d(t){per_trace}; at t={k * dt:g} it "
+                                 f"returned {value!r:.80} (shape {value.shape}).")
             samples.append(value)
-        disturbance = np.array(samples, dtype=float).T
-    return real_array(disturbance, "disturbance", (m, steps + 1),
-                      fix=f"Give one value per channel and sample, {m} x {steps + 1} for T = {steps * dt:g}, "
-                          "or a callable t -> d(t).")
-
-
-def _linear_loop(sampled, controller, x0, past, d, steps):
-    """The time loop: per step one product for the control and one for the plant.
-
-    Returns ``x`` (n, steps + 1), ``u`` (m, steps + 1), the last finite
-    sample and the reason it stopped early ("" when it did not). Columns are
-    contiguous (Fortran order), so each step writes one in place.
-    """
-    n, m = controller.n, controller.m
-    history = InputHistory.from_samples(past, state_size=n)
-    x = np.empty((n, steps + 1), order="F")
-    u = np.empty((m, steps + 1), order="F")
-    x[:, 0] = x0
-    q = sampled.gather.size
-    work = np.empty(q + m)  # [x_k; lagged inputs; u_k]
-    head, u_k = work[:q], work[q:]
-    # The controller reads a prefix of the stacked data when the plant needs older inputs.
-    kernel, matrix, gather = controller.kernel, sampled.matrix, sampled.gather
-    width = history.layout.width
-    if kernel.shape[1] < width:
-        kernel = np.hstack([kernel, np.zeros((m, width - kernel.shape[1]))])
-    loads = None if d is None else sampled.G @ d
-    dot, take, stacked, push = np.dot, np.take, history.stacked, history.push
-    with np.errstate(over="ignore", invalid="ignore"):
-        for k in range(steps):
-            data = stacked(x[:, k])
-            dot(kernel, data, out=u_k)
-            take(data, gather, out=head)
-            dot(matrix, work, out=x[:, k + 1])
-            if loads is not None:
-                x[:, k + 1] += loads[:, k]
-            push(u_k)
-            u[:, k] = u_k
-        u[:, steps] = kernel @ stacked(x[:, steps])
-    finite = np.isfinite(x).all(axis=0) & np.isfinite(u).all(axis=0)
-    if finite.all():
-        return x, u, steps, ""
-    return x, u, int(np.argmin(finite)) - 1, "the state or an input left the floating-point range"
-
-
-def replay_predictions(prediction_kernel, x, u, past, chunk=128):
-    """``P_i(t_k)`` for every sample, from the recorded states and inputs, with the controller's own map.
-
-    Parameters
-    ----------
-    prediction_kernel : numpy.ndarray, shape (m, n, n + L m)
-        Map from ``[x_k; u_{k-1}; ...; u_{k-L}]`` to the predictions.
-    x : numpy.ndarray, shape (n, N + 1)
-        States.
-    u : numpy.ndarray, shape (m, N + 1)
-        Inputs.
-    past : numpy.ndarray, shape (m, L')
-        Inputs before ``t = 0`` in lag order, ``L' >= L``.
-    chunk : int
-        Samples per matrix product: small chunks keep the windows in cache.
-
-    Returns
-    -------
-    numpy.ndarray, shape (m, n, N + 1)
-    """
-    m, n, width = prediction_kernel.shape
-    layout = Layout(n, m, (width - n) // m)
-    samples = x.shape[1]
-    flat = prediction_kernel.reshape(m * n, width)
-    out = x.T @ flat[:, :n].T
-    if layout.length:
-        # Newest first, as in the data vector: the window of sample k starts at u_{k-1}.
-        record = np.concatenate([u[:, ::-1].T.ravel(), past[:, :layout.length].T.ravel()])
-        windows = np.lib.stride_tricks.sliding_window_view(record, layout.length * m)[::m]
-        weights = flat[:, n:].T
-        for start in range(0, samples, chunk):
-            stop = min(samples, start + chunk)
-            # windows[samples - k] is [u_{k-1}; ...; u_{k-L}]: rows for k = stop - 1 down to start
-            out[start:stop] += (windows[samples - stop + 1:samples - start + 1] @ weights)[::-1]
-    return out.reshape(samples, m, n).transpose(1, 2, 0)
+        disturbance = np.moveaxis(np.array(samples, dtype=float), 0, -1)
+    per_trace = traces is not None and np.ndim(disturbance) == 3
+    return real_array(disturbance, "disturbance", (m, traces, steps + 1) if per_trace else (m, steps + 1),
+                      fix=f"Give one value per channel and sample, {m} x {steps + 1} for T = {steps * dt:g} "
+                          f"({m} x B x {steps + 1} for one per trace), or a callable t -> d(t).")

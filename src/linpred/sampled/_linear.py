@@ -1,0 +1,188 @@
+"""The time loop of a linear plant, one trajectory or a batch, and the replay of its predictions.
+
+Per step the loop costs one product for the control and one for the plant
+(:class:`~linpred.sampled.plant.SampledPlant`). A batch of ``B`` initial
+states picks the cheaper exact route by what varies across it:
+
+- one history and one disturbance for all traces (only ``x0`` varies): the
+  loop is linear in its initial data, so trace ``b`` is
+  ``sum_i x0[i, b] r_i + r_h`` with ``r_i`` the response to the unit state
+  ``e_i`` (zero history, no disturbance) and ``r_h`` the response to the
+  history and the disturbance alone. Cost: ``n + 1`` single runs and one
+  product of size ``n B (N + 1)`` per signal, so about ``n + 1`` runs plus
+  writing the output, whatever ``B``;
+- a history or a disturbance per trace: the loop itself runs on ``(., B)``
+  blocks (the kernel times a ``(n + L m, B)`` block per step). That product
+  is bound by memory traffic: about ``B`` times the cost of one run for long
+  histories.
+"""
+
+import functools
+
+import numpy as np
+
+from .history import InputHistory, Layout
+
+__all__ = ["run", "replay_predictions"]
+
+#: Why a linear loop stops early.
+OVERFLOW = "the state or an input left the floating-point range"
+
+
+def run(sampled, controller, x0, past, d, steps):
+    """Run the loop for `x0` of shape (n,) or (n, B).
+
+    Returns ``x``, ``u`` (signal first, time last, traces in the middle for
+    a batch), the last sample every trace reached, the per-trace reasons of
+    an early stop (a dict, empty when none stopped) and the predictions
+    (a callable, evaluated on first access, or None).
+    """
+    if x0.ndim == 1:
+        x, u, last, reason = _loop(sampled, controller, x0, past, d, steps)
+        x, u = x[:, :last + 1], u[:, :last + 1]
+        predictions = None
+        if controller.predicts:
+            predictions = functools.partial(replay_predictions, controller.prediction_kernel, x, u, past)
+        return x, u, last, ({0: reason} if reason else {}), predictions
+    shared = past.ndim == 2 and (d is None or d.ndim == 2)
+    return (_superposed if shared else _batched)(sampled, controller, x0, past, d, steps)
+
+
+def _loop(sampled, controller, x0, past, d, steps):
+    """The time loop on time-major storage; returns ``x``, ``u`` (views, time last), the last sample, the reason.
+
+    `x0` is (n,) or (n, B); `past` (m, L) or (m, B, L); `d` None, (m, N + 1)
+    or (m, B, N + 1). A trace that overflows carries inf or NaN from then on;
+    the others are unaffected (each column of a product depends on its own
+    column only).
+    """
+    n, m = controller.n, controller.m
+    traces = x0.shape[1:]
+    history = InputHistory.from_samples(past, state_size=n, traces=traces[0] if traces else None)
+    x = np.empty((steps + 1, n) + traces)
+    u = np.empty((steps + 1, m) + traces)
+    x[0] = x0
+    q = sampled.gather.size
+    work = np.empty((q + m,) + traces)  # [x_k; lagged inputs; u_k]
+    head, u_k = work[:q], work[q:]
+    # The controller reads a prefix of the stacked data when the plant needs older inputs.
+    kernel, matrix, gather = controller.kernel, sampled.matrix, sampled.gather
+    width = history.layout.width
+    if kernel.shape[1] < width:
+        kernel = np.hstack([kernel, np.zeros((m, width - kernel.shape[1]))])
+    loads = None
+    if d is not None:  # G d_k, time first; a shared disturbance broadcasts over the traces
+        if traces and d.ndim == 2:
+            d = d[:, None, :]
+        loads = np.moveaxis(np.tensordot(sampled.G, d, axes=(1, 0)), -1, 0)
+    dot, take, stacked, push = np.dot, np.take, history.stacked, history.push
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(steps):
+            data = stacked(x[k])
+            dot(kernel, data, out=u_k)
+            take(data, gather, axis=0, out=head)
+            dot(matrix, work, out=x[k + 1])
+            if loads is not None:
+                x[k + 1] += loads[k]
+            push(u_k)
+            u[k] = u_k
+        u[steps] = kernel @ stacked(x[steps])
+    x, u = np.moveaxis(x, 0, -1), np.moveaxis(u, 0, -1)
+    finite = np.isfinite(x).all(axis=0) & np.isfinite(u).all(axis=0)
+    if traces:
+        return x, u, finite, OVERFLOW
+    if finite.all():
+        return x, u, steps, ""
+    return x, u, int(np.argmin(finite)) - 1, OVERFLOW
+
+
+def _superposed(sampled, controller, x0, past, d, steps):
+    """A batch over `x0` with shared history and disturbance, from the n + 1 basis responses."""
+    n, m = controller.n, controller.m
+    basis = [_loop(sampled, controller, e, np.zeros_like(past), None, steps) for e in np.eye(n)]
+    free = _loop(sampled, controller, np.zeros(n), past, d, steps)
+    last = min(run_[2] for run_ in basis + [free])
+    X = np.stack([b[0] for b in basis], axis=1)  # (n, n basis, N + 1)
+    U = np.stack([b[1] for b in basis], axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # (B, n) @ (signal, n, N + 1): one product per signal
+        x = np.matmul(x0.T, X)
+        x += free[0][:, None]
+        u = np.matmul(x0.T, U)
+        u += free[1][:, None]
+    why = {}
+    if last < steps:  # a basis run overflowed: every trace is NaN from then on
+        x[..., last + 1:], u[..., last + 1:] = np.nan, np.nan
+        why = {b: f"{OVERFLOW} after t_{last}" for b in range(x0.shape[1])}
+    predictions = None
+    if controller.predicts:
+        predictions = functools.partial(_superposed_predictions, controller.prediction_kernel, X, U, x0,
+                                        free[0], free[1], past, last)
+    return x, u, steps, why, predictions
+
+
+def _superposed_predictions(kernel, X, U, x0, x_free, u_free, past, last):
+    """Predictions of a superposed batch: the same combination of the basis runs' predictions."""
+    zero = np.zeros_like(past)
+    with np.errstate(over="ignore", invalid="ignore"):
+        P = np.stack([replay_predictions(kernel, X[:, i], U[:, i], zero) for i in range(X.shape[1])], axis=2)
+        P = np.matmul(x0.T, P) + replay_predictions(kernel, x_free, u_free, past)[:, :, None]
+    P[..., last + 1:] = np.nan
+    return P
+
+
+def _batched(sampled, controller, x0, past, d, steps):
+    """A batch with a history or a disturbance per trace: the loop on (., B) blocks."""
+    x, u, finite, reason = _loop(sampled, controller, x0, past, d, steps)
+    why = {}
+    for b in np.flatnonzero(~finite.all(axis=1)):  # NaN from a diverged trace's first non-finite sample on
+        first = int(np.argmin(finite[b]))
+        x[:, b, first:], u[:, b, first:] = np.nan, np.nan
+        why[int(b)] = f"{reason} after t_{first - 1}"
+    predictions = None
+    if controller.predicts:
+        predictions = functools.partial(_batched_predictions, controller.prediction_kernel, x, u, past)
+    return x, u, steps, why, predictions
+
+
+def _batched_predictions(kernel, x, u, past):
+    """Predictions of a batch, trace by trace (NaN stays NaN)."""
+    with np.errstate(invalid="ignore"):
+        return np.stack([replay_predictions(kernel, x[:, b], u[:, b], past if past.ndim == 2 else past[:, b])
+                         for b in range(x.shape[1])], axis=2)
+
+
+def replay_predictions(prediction_kernel, x, u, past, chunk=128):
+    """``P_i(t_k)`` for every sample, from the recorded states and inputs, with the controller's own map.
+
+    Parameters
+    ----------
+    prediction_kernel : numpy.ndarray, shape (m, n, n + L m)
+        Map from ``[x_k; u_{k-1}; ...; u_{k-L}]`` to the predictions.
+    x : numpy.ndarray, shape (n, N + 1)
+        States.
+    u : numpy.ndarray, shape (m, N + 1)
+        Inputs.
+    past : numpy.ndarray, shape (m, L')
+        Inputs before ``t = 0`` in lag order, ``L' >= L``.
+    chunk : int
+        Samples per matrix product: small chunks keep the windows in cache.
+
+    Returns
+    -------
+    numpy.ndarray, shape (m, n, N + 1)
+    """
+    m, n, width = prediction_kernel.shape
+    layout = Layout(n, m, (width - n) // m)
+    samples = x.shape[1]
+    flat = prediction_kernel.reshape(m * n, width)
+    out = x.T @ flat[:, :n].T
+    if layout.length:
+        # Newest first, as in the data vector: the window of sample k starts at u_{k-1}.
+        record = np.concatenate([u[:, ::-1].T.ravel(), past[:, :layout.length].T.ravel()])
+        windows = np.lib.stride_tricks.sliding_window_view(record, layout.length * m)[::m]
+        weights = flat[:, n:].T
+        for start in range(0, samples, chunk):
+            stop = min(samples, start + chunk)
+            # windows[samples - k] is [u_{k-1}; ...; u_{k-L}]: rows for k = stop - 1 down to start
+            out[start:stop] += (windows[samples - stop + 1:samples - start + 1] @ weights)[::-1]
+    return out.reshape(samples, m, n).transpose(1, 2, 0)
