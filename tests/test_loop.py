@@ -194,9 +194,9 @@ def test_bad_input():
     wide = linpred.DelaySystem(np.eye(2), np.eye(2), [0.3, 0.3])
     with pytest.raises(ValueError, match=r"built for n=1 states and m=1 inputs; `plant` has n=2, m=2"):
         linpred.closed_loop(wide, ctrl)
-    with pytest.raises(ValueError, match=r"`dt`=0.05 differs from the controller's sample period 0.1"):
+    with pytest.raises(ValueError, match=r"`controller` samples every dt=0.1 but `dt`=0.05\. Use the controller's own"):
         linpred.loop_stability(sys, ctrl, 0.05)
-    with pytest.raises(ValueError, match=r"`dt` is required.*NominalFeedback"):
+    with pytest.raises(ValueError, match=r"`dt` is needed: the controller NominalFeedback"):
         linpred.loop_stability(sys, linpred.NominalFeedback([[-2.0]]))
     nonlinear = linpred.nonlinear.NominalFeedback([lambda t, x: -x[0]])
     with pytest.raises(TypeError, match=r"exact loop analysis is for linear plants"):

@@ -18,9 +18,9 @@ needs, and no more (DESIGN.md, "The sampled loop under mismatch").
 
 import numpy as np
 
-from .._validation import positive_scalar
-from ..sampled._sampling import delay_in_samples, flow
-from ..sampled.plant import SampledPlant  # moving to linpred.sampled.plant
+from ..sampled.plant import SampledPlant
+from ..sampled.protocol import sample_period
+from ..sampled.schedule import Schedule
 from ..system import DelaySystem
 
 __all__ = ["LiftedLoop", "lifted_loop", "closed_loop", "controller_statespace"]
@@ -43,16 +43,7 @@ def _check(plant, controller, dt):
     if (controller.n, controller.m) != (plant.n, plant.m):
         raise ValueError(f"`controller` was built for n={controller.n} states and m={controller.m} inputs; "
                          f"`plant` has n={plant.n}, m={plant.m}. Build the controller for a model of this plant.")
-    if dt is None:
-        if controller.dt is None:
-            raise ValueError("`dt` is required: the controller has no sample period of its own "
-                             "(a NominalFeedback). Pass the sample period, e.g. dt=0.01.")
-        return controller.dt
-    dt = positive_scalar(dt, "dt")
-    if controller.dt is not None and not np.isclose(controller.dt, dt, rtol=1e-12, atol=0):
-        raise ValueError(f"`dt`={dt:g} differs from the controller's sample period {controller.dt:g}. "
-                         "Analyse the loop at the controller's own sample period (omit `dt`).")
-    return dt
+    return sample_period(dt, controller)
 
 
 class LiftedLoop:
@@ -97,12 +88,12 @@ class LiftedLoop:
 
     def __init__(self, plant, controller, dt):
         n, m = plant.n, plant.m
-        sampled = SampledPlant(plant, dt)
-        _, whole, frac = delay_in_samples(plant.delays, dt)
-        cells = whole + (frac > 0)
-        read = controller.kernel[:, n:].reshape(m, controller.history_length, m)  # [out, lag - 1, channel]
+        sampled, schedule = SampledPlant(plant, dt), Schedule(plant.delays, dt)
+        windows = [schedule.cells(j, 0.0, schedule.tau[j]) for j in range(m)]  # the cells of Gamma_2's windows
+        cells = np.array([lags_j.size for lags_j, _, _ in windows])
+        read = controller.history_gain  # [out, channel, lag - 1]
         used = np.any(read != 0, axis=0)
-        deepest = np.array([np.flatnonzero(used[:, j]).max() + 1 if used[:, j].any() else 0 for j in range(m)])
+        deepest = np.array([np.flatnonzero(used[j]).max() + 1 if used[j].any() else 0 for j in range(m)])
         lags = np.maximum(cells, deepest)
         offsets = n + np.concatenate([[0], np.cumsum(lags)[:-1]]).astype(int)
         size = n + int(lags.sum())
@@ -113,13 +104,11 @@ class LiftedLoop:
         window = np.zeros(size)
         window[:n] = 1.0
         for j in range(m):
-            block = slice(offsets[j], offsets[j] + lags[j])
-            c[:, offsets[j]:offsets[j] + deepest[j]] = read[:, :deepest[j], j]
+            c[:, offsets[j]:offsets[j] + deepest[j]] = read[:, j, :deepest[j]]
             reach = min(sampled.max_lag, lags[j])
             plant_rows[:, offsets[j]:offsets[j] + reach] = sampled.lag_matrices[1:reach + 1, :, j].T
-            window[block][:whole[j]] = dt
-            if frac[j] > 0:
-                window[offsets[j] + whole[j]] = frac[j] * dt
+            held, lo, hi = windows[j]
+            window[offsets[j] + held - 1] = (hi - lo) * dt
         M = np.zeros((size, size))
         M[:n] = plant_rows + sampled.lag_matrices[0] @ c  # lag 0: the input computed this sample
         for j in range(m):
@@ -128,8 +117,7 @@ class LiftedLoop:
                 rows = np.arange(offsets[j] + 1, offsets[j] + lags[j])
                 M[rows, rows - 1] = 1.0  # the register shifts by one sample
         self.M, self.C = M, np.vstack([np.eye(n, size), c])
-        self._plant = plant
-        self._plant_rows, self._lag0 = plant_rows, sampled.lag_matrices[0]
+        self._plant_rows, self._lag0, self._G = plant_rows, sampled.lag_matrices[0], sampled.G
         self.lags, self.offsets, self.window = lags, offsets, window
         self.dt, self.n, self.m = dt, n, m
 
@@ -137,7 +125,7 @@ class LiftedLoop:
     def E(self):
         """Disturbance input, shape (N, m): ``G = integral_0^dt e^{A s} ds B`` on the ``x`` rows, 0 below."""
         E = np.zeros((self.M.shape[0], self.m))
-        E[:self.n] = flow(self._plant.A, self._plant.B, self.dt)[1]
+        E[:self.n] = self._G
         return E
 
     def characteristic_coefficients(self):

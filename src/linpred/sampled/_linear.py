@@ -98,7 +98,7 @@ def _loop(sampled, controller, x0, past, d, steps):
 
 def _superposed(sampled, controller, x0, past, d, steps):
     """A batch over `x0` with shared history and disturbance, from the n + 1 basis responses."""
-    n, m = controller.n, controller.m
+    n = controller.n
     basis = [_loop(sampled, controller, e, np.zeros_like(past), None, steps) for e in np.eye(n)]
     free = _loop(sampled, controller, np.zeros(n), past, d, steps)
     last = min(run_[2] for run_ in basis + [free])

@@ -2,9 +2,12 @@
 
 from typing import Optional, Protocol, runtime_checkable
 
+import numpy as np
+
+from .._validation import positive_scalar
 from .history import InputHistory, initial_history
 
-__all__ = ["Controller"]
+__all__ = ["Controller", "HistoryMixin", "sample_period"]
 
 
 @runtime_checkable
@@ -135,3 +138,17 @@ class HistoryMixin:
         """
         past = initial_history(u_history, self.m, self.dt, self.history_length)
         return InputHistory.from_samples(past, state_size=self.n if self.state_slot else 0)
+
+
+def sample_period(dt, controller):
+    """`dt` checked against the controller's own sample period; the controller's when `dt` is None."""
+    if dt is None:
+        if controller.dt is None:
+            raise ValueError(f"`dt` is needed: the controller {controller!r} has no sample period of its own. "
+                             "Pass dt=..., or build the controller with one.")
+        return controller.dt
+    dt = positive_scalar(dt, "dt")
+    if controller.dt is not None and not np.isclose(controller.dt, dt, rtol=1e-12, atol=0):
+        raise ValueError(f"`controller` samples every dt={controller.dt:g} but `dt`={dt:g}. "
+                         "Use the controller's own sample period (leave `dt` out).")
+    return dt

@@ -21,7 +21,7 @@ from . import _linear
 from .controllers import _LinearFeedback
 from .history import initial_history
 from .plant import SampledPlant
-from .protocol import Controller
+from .protocol import Controller, sample_period
 from .result import SimulationResult, diverged_traces
 from .schedule import Schedule
 
@@ -120,7 +120,7 @@ def simulate(plant, controller, x0, T, dt=None, *, u_history=None, disturbance=N
     ('success', (2, 3, 201))
     """
     linear = _check_pair(plant, controller)
-    dt = _sample_period(dt, controller)
+    dt = sample_period(dt, controller)
     T = positive_scalar(T, "T", allow_zero=True)
     substeps = positive_integer(substeps, "substeps")
     if linear and substeps != 1:
@@ -182,19 +182,6 @@ def _check_pair(plant, controller):
         raise ValueError(f"`controller` was built for n={controller.n} states; `plant` has n={plant.n}. Build the "
                          "controller for a model of this plant.")
     return linear
-
-
-def _sample_period(dt, controller):
-    if dt is None:
-        if controller.dt is None:
-            raise ValueError(f"`dt` is needed: the controller {controller!r} has no sample period of its own. "
-                             "Pass dt=..., or build the controller with one.")
-        return controller.dt
-    dt = positive_scalar(dt, "dt")
-    if controller.dt is not None and not np.isclose(controller.dt, dt, rtol=1e-12, atol=0):
-        raise ValueError(f"`controller` samples every dt={controller.dt:g} but `dt`={dt:g}. "
-                         "Simulate with the controller's own sample period (leave `dt` out).")
-    return dt
 
 
 def _disturbance(disturbance, m, steps, dt, traces):
