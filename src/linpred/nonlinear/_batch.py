@@ -88,8 +88,8 @@ def run_batch(plant, controller, x0, past, disturbance, schedule, steps, dt, sub
     flat = record.reshape(-1, size)
 
     def rows(take):
-        """Window rows of the src indices ``l m + j`` (``u_{k-l}[j]``) of the schedule."""
-        return np.array([(length - s // m) * m + s % m for s in take])
+        """Window rows of the schedule's held-input entries (``u_{k-l}[j]``: row ``(length - l) m + j``)."""
+        return np.array([(length - lag) * m + j for lag, j in map(schedule.held.lag_channel, take)])
 
     pieces = [(offset, h, rows(take)) for offset, h, take in schedule.step_pieces()]
     window = flat[:(length + 1) * m]

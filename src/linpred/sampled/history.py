@@ -49,9 +49,40 @@ class Layout:
         self.n, self.m, self.length = int(n), int(m), int(length)
         self.width = self.n + self.length * self.m
 
+    @classmethod
+    def held_inputs(cls, m, length):
+        """The layout of ``[u_k; u_{k-1}; ...; u_{k-L}]``: the slot in front holds ``u_k``, so lag 0 is valid.
+
+        The nonlinear integrator and the switching schedule address held
+        samples in this list: entry ``l m + j`` is ``u_{k-l}[j]``.
+
+        Parameters
+        ----------
+        m : int
+            Number of input channels.
+        length : int
+            Number of lags ``L`` behind ``u_k``.
+
+        Returns
+        -------
+        Layout
+
+        Examples
+        --------
+        >>> from linpred.sampled.history import Layout
+        >>> Layout.held_inputs(m=2, length=3).column(0, 1), Layout.held_inputs(2, 3).column(2, 0)
+        (1, 4)
+        """
+        return cls(m, m, length)
+
     def column(self, lag, channel):
         """Entry of ``u_{k-lag}[channel]`` (``1 <= lag <= L``); works elementwise on integer arrays."""
         return self.n + (lag - 1) * self.m + channel
+
+    def lag_channel(self, column):
+        """``(lag, channel)`` of a history entry: the inverse of :meth:`column`."""
+        lag, channel = divmod(column - self.n, self.m)
+        return lag + 1, channel
 
     def history_block(self, matrix):
         """The history columns of `matrix` (..., width) as a view of shape (..., m, L) in lag order."""

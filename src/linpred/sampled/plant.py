@@ -50,14 +50,15 @@ class SampledPlant:
         n, m = sys.n, sys.m
         schedule = Schedule(sys.delays, dt)
         self.F, self.G = flow(sys.A, sys.B, dt)
-        pieces = schedule.step_pieces()
-        self.max_lag = max((index // m for _, _, take in pieces for index in take), default=0)
+        pieces = [(offset, length, [schedule.held.lag_channel(index)[0] for index in take])
+                  for offset, length, take in schedule.step_pieces()]
+        self.max_lag = max((lag for _, _, lags in pieces for lag in lags), default=0)
         self.lag_matrices = np.zeros((self.max_lag + 1, n, m))
-        for offset, length, take in pieces:
+        for offset, length, lags in pieces:
             carry, _ = flow(sys.A, sys.B, dt - offset - length)   # from the end of the piece to t_{k+1}
             _, weight = flow(sys.A, sys.B, length)
-            for j, index in enumerate(take):
-                self.lag_matrices[index // m, :, j] += carry @ weight[:, j]
+            for j, lag in enumerate(lags):
+                self.lag_matrices[lag, :, j] += carry @ weight[:, j]
         self._gather()
 
     def _gather(self):

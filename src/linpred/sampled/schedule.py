@@ -32,6 +32,7 @@ Held samples of the pieces are addressed in the buffer layout of
 import numpy as np
 
 from ._sampling import SNAP, delay_in_samples
+from .history import Layout
 
 __all__ = ["Schedule"]
 
@@ -57,6 +58,9 @@ class Schedule:
         ``[R_s, R_{s+1}]``.
     slot : numpy.ndarray of int
         Index ``s`` with ``R_s = r_j`` for each channel.
+    held : Layout
+        The layout of ``[u_k; u_{k-1}; ...]`` that the pieces' indices address
+        (:meth:`Layout.held_inputs <linpred.sampled.history.Layout.held_inputs>`).
     history_length : int
         Oldest held sample any piece reads: ``max_j ceil(tau_j)`` (the plant
         step and the prediction horizon alike).
@@ -81,6 +85,7 @@ class Schedule:
         self.fractions = tuple(fractions) + (1.0,)
         self.slot = np.array([int(np.argmin(np.abs(np.array(fractions) - r))) for r in frac], dtype=int)
         self.history_length = int(max((d + (s > 0) for d, s in zip(whole, self.slot)), default=0))
+        self.held = Layout.held_inputs(self.m, self.history_length)
 
     def lag(self, j, q, s):
         """Held sample ``u_{k-lag}`` that channel `j` reads on piece ``(q, s)``."""
@@ -120,7 +125,7 @@ class Schedule:
         """
         R, m = self.fractions, self.m
         return [(R[s] * self.dt, (R[s + 1] - R[s]) * self.dt,
-                 tuple(self.lag(j, 0, s) * m + j for j in range(m)))
+                 tuple(self.held.column(self.lag(j, 0, s), j) for j in range(m)))
                 for s in range(len(R) - 1)]
 
     def horizon_pieces(self):
@@ -141,7 +146,7 @@ class Schedule:
         pieces, q, s = [], 0, 0
         while (q, s) < end:
             laws = tuple(j for j in range(m) if self.reached(j, q, s))
-            take = tuple(j if j in laws else self.lag(j, q, s) * m + j for j in range(m))
+            take = tuple(j if j in laws else self.held.column(self.lag(j, q, s), j) for j in range(m))
             marks = tuple(j for j in range(m) if (q, s) == (self.whole[j], self.slot[j]))
             pieces.append(((q + R[s]) * self.dt, (R[s + 1] - R[s]) * self.dt, take, laws, marks))
             q, s = (q, s + 1) if s + 2 < len(R) else (q + 1, 0)
