@@ -5,7 +5,7 @@ import numpy as np
 import linpred
 from bench_linear import DELAYS, case
 from linpred.analysis.loop import lifted_loop
-from linpred.analysis.stability import outside_count
+from linpred.analysis.stability import outside_count, spectrum
 from linpred.sampled.simulate import SampledPlant
 from run import Row, median_time
 
@@ -58,13 +58,18 @@ def rows(quick):
     result = linpred.loop_stability(plant, ctrl)
     padded = padded_matrix(plant, ctrl, dt)
     reference = np.abs(np.linalg.eigvals(padded)).max()
-    yield Row(f"loop_stability, dt=0.01, +5 % delays (order {result.order} vs padded {padded.shape[0]})",
+    yield Row(f"loop_stability, dt=0.01, +5 % delays ({result.method}; order {result.order} vs padded "
+              f"{padded.shape[0]})",
               median_time(lambda: linpred.loop_stability(plant, ctrl), repeat=repeat),
               median_time(lambda: np.linalg.eigvals(padded_matrix(plant, ctrl, dt)), repeat=repeat), "s",
               ">= 3x faster (ratio <= 0.33)", "np.linalg.eigvals of the padded lifted matrix (built in the run)")
     yield Row("  spectral radius, relative difference", abs(result.spectral_radius - reference) / reference, 1.0, "",
               "<= 1e-10", "relative to 1")
     loop = lifted_loop(plant, ctrl)
+    yield Row("  its dense fallback (all eigenvalues of the minimal lifted matrix)",
+              median_time(lambda: spectrum(lifted_loop(plant, ctrl)), repeat=repeat),
+              median_time(lambda: np.linalg.eigvals(padded_matrix(plant, ctrl, dt)), repeat=repeat), "s", "",
+              "np.linalg.eigvals of the padded lifted matrix (built in the run)")
     assert outside_count(loop) == int(np.sum(np.abs(np.linalg.eigvals(loop.M)) > 1))
     yield Row("  stable? by the argument principle (outside_count)", median_time(lambda: outside_count(loop),
                                                                                  repeat=repeat),

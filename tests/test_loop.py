@@ -326,3 +326,57 @@ def test_internal_controller_poles_cancel_in_the_exact_loop():
     assert np.abs(control.poles(linpred.controller_statespace(ctrl))).max() > 1  # unstable inside ...
     F, G = np.exp(0.02), np.expm1(0.02)
     assert linpred.loop_stability(sys, ctrl).spectral_radius == pytest.approx(F - 2 * G, rel=1e-10)  # ... not in loop
+
+
+def long_delay_loops(rng):
+    """Loops of order above 100 (dt = 0.01): matched, mismatched in A and delays (fractional), stable and not."""
+    model, K = random_plant(rng, 3, [0.4, 0.7])
+    ctrl = linpred.PredictorFeedback(model, K, 0.01)
+    cases = [(model, ctrl), (model.with_delays([0.423, 0.737]), ctrl),
+             (linpred.DelaySystem(model.A * 1.05, model.B, [0.381, 0.7]), ctrl),
+             (model.with_delays([0.4, 1.8]), ctrl),
+             (model.with_delays([0.434, 0.75]), linpred.PredictorFeedback(model, K, 0.01, method="continuous")),
+             (model.with_delays([0.41, 0.72]), linpred.NominalFeedback(K))]
+    return cases
+
+
+def test_certified_spectrum_equals_dense_eigenvalues(rng):
+    methods, verdicts = [], set()
+    for plant, ctrl in long_delay_loops(rng):
+        result = linpred.loop_stability(plant, ctrl, 0.01, count=6)
+        dense = np.linalg.eigvals(linpred.lifted_loop(plant, ctrl, 0.01).M)
+        dense = dense[np.argsort(-np.abs(dense))]
+        radius = np.abs(dense[0])
+        assert abs(result.spectral_radius - radius) <= 1e-10 * radius
+        for k, mode in enumerate(result.modes):  # each mode is the k-th largest eigenvalue
+            assert abs(abs(mode) - abs(dense[k])) <= 1e-10 * radius
+            assert np.abs(dense - mode).min() <= 1e-9 * radius
+        outside = np.sum(np.abs(dense) > result.certified_radius)
+        assert outside >= len(result.modes) if result.method == "certified" else outside == np.sum(dense != 0)
+        methods.append(result.method)
+        verdicts.add(result.stable)
+    # Mismatched: the fast path, both verdicts. (Matched, the zero eigenvalue is a Jordan block of order ~70:
+    # rounding spreads it on a circle of radius ~eps^(1/70) ~ 0.6 for LAPACK and det T alike; either method.)
+    assert set(methods[1:]) == {"certified"} and verdicts == {True, False}
+
+
+def test_missed_dominant_mode_falls_back_to_dense(rng, monkeypatch):
+    from linpred.analysis import stability
+    plant, ctrl = long_delay_loops(rng)[1]
+    dense = np.abs(np.linalg.eigvals(linpred.lifted_loop(plant, ctrl).M)).max()
+    seeds = stability._seeds
+    monkeypatch.setattr(stability, "_seeds", lambda *args: (lambda z: z[np.abs(z) < np.abs(z).max() * 0.995])(
+        seeds(*args)))  # the candidates miss the dominant modes
+    result = linpred.loop_stability(plant, ctrl)
+    assert result.method == "dense"  # the count outside the circle caught the miss
+    assert abs(result.spectral_radius - dense) <= 1e-12 * dense
+
+
+def test_mode_on_the_unit_circle_is_left_to_the_dense_spectrum():
+    # x0' = u0(t - 1.2), x1' = -x1 + u1(t - 0.9) and u0 = 0: z = 1 is an eigenvalue exactly.
+    plant = linpred.DelaySystem(np.diag([0.0, -1.0]), np.eye(2), [1.2, 0.9])
+    with pytest.warns(linpred.errors.UnstableGainWarning, match="not Hurwitz"):
+        ctrl = linpred.PredictorFeedback(plant, [[0.0, 0.0], [0.0, -1.0]], 0.01)
+    result = linpred.loop_stability(plant, ctrl)
+    assert result.method == "dense" and result.order > 200
+    assert result.spectral_radius == pytest.approx(1.0, abs=1e-12)
