@@ -234,3 +234,107 @@ def test_unstable_gain_warns_not_raises():
     with pytest.warns(linpred.UnstableGainWarning, match=r"spectral abscissa 0\.5"):
         ctrl = linpred.PredictorFeedback(sys, [[-0.5, 0.0]], DT)
     assert ctrl.kernel.shape == (1, 2 + 10)
+
+
+# --- Floating-point limits: overflow refused, rounding bound warned and checked -------------------------------
+
+@pytest.mark.parametrize("method", ["continuous", "discrete"])
+@pytest.mark.parametrize("A, delay, dt, rate, exponent", [
+    ([[1.0]], 1e3, 1.0, "1", "1000"),     # the issue's reproducers
+    ([[10.0]], 100.0, 1.0, "10", "1000"),
+    ([[10.0]], 100.0, 0.01, "10", "1000"),  # a faster sample rate does not help
+])
+def test_overflowing_horizon_is_refused_with_the_delay_and_growth(A, delay, dt, rate, exponent, method):
+    sys = linpred.DelaySystem(A, [[1.0]], [delay])
+    with pytest.raises(ValueError, match=rf"delay D_0 = {delay:g} of channel 0 overflows floating point: .*"
+                                         rf"exp\({rate} \* {delay:g}\) = exp\({exponent}\).*"
+                                         r"exp\(max Re eig\(A\) \* D\) overflows\. Use shorter delays.*"
+                                         r"a faster sample rate does not help"):
+        linpred.PredictorFeedback(sys, [[-2.0 * A[0][0]]], dt, method=method)
+
+
+@pytest.mark.filterwarnings("ignore::linpred.UnstableGainWarning")  # eig of this extreme A + B K rounds to 0
+def test_overflow_found_only_in_the_kernel_is_refused_too():
+    """Growth by non-normality (exp(0) per eigenvalue, a huge Jordan coupling): caught after the computation."""
+    sys = linpred.DelaySystem([[0.0, 1e308], [0.0, 0.0]], [[0.0], [1.0]], [10.0])
+    with pytest.raises(ValueError, match=r"delay D_0 = 10 of channel 0 overflows floating point"):
+        linpred.PredictorFeedback(sys, [[-1e-308, -2.0]], 1.0)
+
+
+def _exact_scalar_prediction(a, b, D, dt, x, past):
+    """P = e^{a D} x + sum_l e^{a (l-1) dt} g u_{k-l}, g = b (e^{a dt} - 1) / a, in long double."""
+    a, b, D, dt = (np.longdouble(v) for v in (a, b, D, dt))
+    lags = np.arange(past.size, dtype=np.longdouble)
+    g = b * np.expm1(a * dt) / a
+    return np.exp(a * D) * np.longdouble(x) + np.sum(np.exp(a * lags * dt) * g * past.astype(np.longdouble))
+
+
+@pytest.mark.parametrize("method", ["continuous", "discrete"])
+def test_rounding_bound_holds_against_long_double(method, rng):
+    assert np.finfo(np.longdouble).eps < 1e-18, "needs an extended-precision long double"
+    a, b, D, dt = 1.0, 1.0, 16.0, 0.25
+    ctrl = linpred.PredictorFeedback(linpred.DelaySystem([[a]], [[b]], [D]), [[-2.0]], dt, method=method)
+    worst = 0.0
+    for trial in range(40):
+        past = rng.standard_normal(ctrl.history_length)
+        exact_rest = _exact_scalar_prediction(a, b, D, dt, 0.0, past)
+        # Half the trials cancel: x chosen so that the prediction is tiny next to the data.
+        x = float(-exact_rest / np.exp(np.longdouble(a * D))) if trial % 2 else rng.standard_normal()
+        history = linpred.InputHistory.from_samples(past[None, :], state_size=1)
+        computed = ctrl.predict(0.0, [x], history)[0, 0]
+        exact = _exact_scalar_prediction(a, b, D, dt, x, past)
+        data = max(abs(x), np.abs(past).max())
+        worst = max(worst, float(abs(np.longdouble(computed) - exact)) / data)
+    assert worst <= ctrl.rounding_bound[0]
+    assert worst >= ctrl.rounding_bound[0] / 1e4   # the bound is not vacuous
+
+
+def test_rounding_bound_holds_for_a_non_symmetric_plant(rng):
+    """2 states, A = V diag(0.8, -0.3) V^{-1} with V^{-1} exact: exponentials in long double from the eigenvalues."""
+    V, Vinv = np.array([[1.0, 1.0], [0.0, 1.0]]), np.array([[1.0, -1.0], [0.0, 1.0]])
+    lam, b = np.array([0.8, -0.3]), np.array([0.0, 1.0])
+    A, D, dt = V @ np.diag(lam) @ Vinv, 25.0, 0.5
+    sys = linpred.DelaySystem(A, b[:, None], [D])
+    with pytest.warns(linpred.ConditioningWarning, match=r"relative error of about"):
+        ctrl = linpred.PredictorFeedback(sys, linpred.place_gain(sys, [-1.0, -1.5]), dt)
+    Vl, Vil, laml = V.astype(np.longdouble), Vinv.astype(np.longdouble), lam.astype(np.longdouble)
+
+    def expA(t):
+        return Vl @ np.diag(np.exp(laml * np.longdouble(t))) @ Vil
+
+    g = Vl @ np.diag(np.expm1(laml * np.longdouble(dt)) / laml) @ Vil @ b.astype(np.longdouble)
+    worst = 0.0
+    for _ in range(20):
+        x, past = rng.standard_normal(2), rng.standard_normal(ctrl.history_length)
+        exact = expA(D) @ x.astype(np.longdouble)
+        for lag, u in enumerate(past):
+            exact = exact + expA(lag * dt) @ g * np.longdouble(u)
+        computed = ctrl.predict(0.0, x, linpred.InputHistory.from_samples(past[None, :], state_size=2))[0]
+        data = max(np.abs(x).max(), np.abs(past).max())
+        worst = max(worst, float(np.abs(computed.astype(np.longdouble) - exact).max()) / data)
+    assert worst <= ctrl.rounding_bound[0]
+
+
+def test_conditioning_warning_just_above_the_threshold_and_not_below():
+    sys_above, sys_below = (linpred.DelaySystem([[1.0]], [[1.0]], [D]) for D in (18.0, 17.0))
+    with pytest.warns(linpred.ConditioningWarning, match=r"channel 0 \(delay 18\) to a relative error of about "
+                                                         r"[\d.e-]+ \(bound; tolerance 1e-06\).*shorter delays"):
+        above = linpred.PredictorFeedback(sys_above, [[-2.0]], 0.5)
+    assert 1e-6 < above.rounding_bound[0] < 3e-6
+    below = linpred.PredictorFeedback(sys_below, [[-2.0]], 0.5)   # RuntimeWarnings and others fail via pytest config
+    assert 3e-7 < below.rounding_bound[0] <= 1e-6
+
+
+def test_float32_sample_period_is_read_as_its_decimal():
+    """np.float32(0.1) is 0.10000000149 in float64: 0.2 must still be 2 samples for the discrete method."""
+    sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.2])
+    ctrl = linpred.PredictorFeedback(sys, [[-1.0, -2.0]], np.float32(0.1))
+    reference = linpred.PredictorFeedback(sys, [[-1.0, -2.0]], 0.1)
+    assert ctrl.dt == 0.1 and ctrl.history_length == 2
+    np.testing.assert_array_equal(ctrl.kernel, reference.kernel)
+
+
+def test_discrete_method_refusal_shows_the_ratio_in_full():
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    with pytest.raises(ValueError, match=r"delay 0 is 0\.2 = 1\.9999\d+ samples of dt=0\.1000001\. Use method='continuous'"):
+        linpred.PredictorFeedback(sys, [[-1.0]], 0.1000001)

@@ -20,8 +20,8 @@ from .analysis.stability import LoopStability, loop_stability
 from .analysis.worst_case import WorstCaseDecay, worst_case_decay
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
-from .errors import (DesignAccuracyWarning, DesignInfeasibleError, DivergenceWarning, IncompleteAnalysisWarning,
-                     IntegrationAccuracyWarning, NotStabilizableError, SimulationDivergedError, UnstableGainWarning,
+from .errors import (ConditioningWarning, DesignAccuracyWarning, DesignInfeasibleError, DivergenceWarning,
+                     IncompleteAnalysisWarning, IntegrationAccuracyWarning, NotStabilizableError, SimulationDivergedError, UnstableGainWarning,
                      VectorizationWarning)
 from .sampled.controllers import NominalFeedback, PredictorFeedback
 from .sampled.history import InputHistory
@@ -73,6 +73,7 @@ __all__ = [
     "SweepError",
     "VectorizationWarning",
     "IntegrationAccuracyWarning",
+    "ConditioningWarning",
     "lifted_loop",
     "LiftedLoop",
     "closed_loop",

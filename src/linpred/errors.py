@@ -16,6 +16,7 @@ __all__ = [
     "DesignAccuracyWarning",
     "VectorizationWarning",
     "IntegrationAccuracyWarning",
+    "ConditioningWarning",
 ]
 
 
@@ -212,4 +213,25 @@ class IntegrationAccuracyWarning(UserWarning):
     ...                            on_divergence="ignore")
     >>> "IntegrationAccuracyWarning" in [w.category.__name__ for w in caught]
     True
+    """
+
+
+class ConditioningWarning(UserWarning):
+    """Rounding in a predictor's kernel limits the accuracy of its predictions, by the bound the message gives.
+
+    The prediction ``P_i = H_i z`` of a linear
+    :class:`~linpred.PredictorFeedback` (``z = [x_k; u_{k-1}; ...]``) is
+    computed with an error of at most ``rounding_bound[i] * ||z||_inf``;
+    the warning is given when that bound exceeds ``1e-6``, typically because
+    ``||Phi(D_i, 0)|| ~ exp(max Re eig(A) D_i)`` is large.
+
+    Examples
+    --------
+    >>> import warnings, linpred
+    >>> plant = linpred.DelaySystem([[1.0]], [[1.0]], [25.0])     # exp(25) = 7e10
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     ctrl = linpred.PredictorFeedback(plant, [[-2.0]], 0.5)
+    >>> [w.category.__name__ for w in caught]
+    ['ConditioningWarning']
     """

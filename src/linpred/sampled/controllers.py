@@ -7,9 +7,12 @@ exponential or quadrature runs in the time loop. Both implement the
 :class:`~linpred.Controller` protocol, like the nonlinear controllers.
 """
 
+import warnings
+
 import numpy as np
 
 from .._validation import check_gain, positive_scalar, read_only, real_array, warn_if_not_hurwitz
+from ..errors import ConditioningWarning
 from ..system import DelaySystem
 from . import kernels as _kernels
 from ._sampling import delay_in_samples, flow
@@ -121,7 +124,10 @@ class PredictorFeedback(_LinearFeedback):
     K : array_like, shape (m, n)
         Nominal gain, ``u = K x`` (row ``i`` is ``k_i^T``).
     dt : float
-        Sample period; inputs are held constant between samples.
+        Sample period; inputs are held constant between samples. A NumPy
+        ``float32`` (or ``float16``) is read as the decimal it prints as
+        (``np.float32(0.1)`` is 0.1, not its binary value
+        0.10000000149...), so that delays that are multiples of it stay so.
     method : {"discrete", "continuous"}, optional
         ``"discrete"`` (default): the exact sampled-data predictor, chain
         ``F_l = F + sum_{j<=l} G_j k_j^T`` of the discretized plant; in closed
@@ -146,11 +152,30 @@ class PredictorFeedback(_LinearFeedback):
         ``P_i(t_k) = prediction_kernel[i] @ [x_k; u_{k-1}; ...]``.
     history_length : int
         ``L``, the number of past samples read.
+    rounding_bound : numpy.ndarray, shape (m,)
+        ``beta_i``: the computed ``P_i(t_k)`` is within
+        ``beta_i * ||[x_k; u_{k-1}; ...]||_inf`` of the exact prediction of
+        the same data, ``beta_i = eps (n + L m + s_i) ||H_i||_inf`` with
+        ``H_i = prediction_kernel[i]`` and ``s_i = sum_c ||A_c||_1 (D_c -
+        D_{c-1})`` over the chain segments of ``[0, D_i]`` (see
+        :func:`linpred.sampled.kernels.rounding_bound`).
+
+    Raises
+    ------
+    ValueError
+        If a prediction's exponentials overflow floating point
+        (``exp(max Re eig(A) D)`` beyond ``1.8e308``: the horizon is too long;
+        a faster sample rate does not help), or method="discrete" is asked
+        for delays that are not multiples of `dt`.
 
     Warns
     -----
     UnstableGainWarning
         If ``A + B K`` is not Hurwitz (comparing unstable designs is allowed).
+    ConditioningWarning
+        If ``max(rounding_bound) > 1e-6``: rounding then limits the
+        accuracy of the predictions (the message gives the bound and what to
+        change).
 
     Examples
     --------
@@ -172,26 +197,36 @@ class PredictorFeedback(_LinearFeedback):
                             "Build one with DelaySystem(A, B, delays) or DelaySystem.from_statespace(sys, delays).")
         if method not in METHODS:
             raise ValueError(f"`method` must be one of {METHODS}; found {method!r}.")
-        dt = positive_scalar(dt, "dt")
+        dt = _sample_period(dt)
         K = check_gain(K, sys.n, sys.m)
         warn_if_not_hurwitz(sys.A + sys.B @ K, stacklevel=3)
         tau, whole, frac = delay_in_samples(sys.delays, dt)
-        if method == "discrete":
-            if np.any(frac > 0):
-                i = int(np.flatnonzero(frac > 0)[0])
-                raise ValueError(
-                    f"method='discrete' needs delays that are whole multiples of `dt`; delay {i} is "
-                    f"{sys.delays[i]:g} = {tau[i]:.6g} samples of dt={dt:g}. Use method='continuous', "
-                    "which handles any delay, or a dt that divides every delay.")
-            F, G = flow(sys.A, sys.B, dt)
-            kernels, chain = _kernels.discrete_kernel(F, G, K, whole, sys.order)
-        else:
-            kernels, chain = _kernels.continuous_kernel(sys.A, sys.B, K, Schedule(sys.delays, dt), sys.order)
+        if method == "discrete" and np.any(frac > 0):
+            i = int(np.flatnonzero(frac > 0)[0])
+            raise ValueError(
+                f"method='discrete' needs delays that are whole multiples of `dt`; delay {i} is "
+                f"{sys.delays[i]!r} = {tau[i]!r} samples of dt={dt!r}. Use method='continuous', "
+                "which handles any delay, or a dt that divides every delay.")
+        total, largest = _kernels.growth(sys.A, sys.B, K, sys.delays, sys.order)
+        if np.any(largest > _kernels.LOG_MAX):  # certain overflow: refuse before the work
+            _refuse_overflow(sys, total)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, by channel
+            if method == "discrete":
+                F, G = flow(sys.A, sys.B, dt)
+                kernels, chain = _kernels.discrete_kernel(F, G, K, whole, sys.order)
+            else:
+                kernels, chain = _kernels.continuous_kernel(sys.A, sys.B, K, Schedule(sys.delays, dt), sys.order)
+            control_kernel = np.einsum("in,inw->iw", K, kernels)
+        if not (np.all(np.isfinite(kernels)) and np.all(np.isfinite(control_kernel))):
+            _refuse_overflow(sys, total, np.flatnonzero(~np.all(np.isfinite(kernels), axis=(1, 2))))
         length = (kernels.shape[2] - sys.n) // sys.m
-        super().__init__(np.einsum("in,inw->iw", K, kernels), sys.n, sys.m, length, dt, kernels)
+        super().__init__(control_kernel, sys.n, sys.m, length, dt, kernels)
         self.system, self.gain, self.method = sys, read_only(K), method
         self.chain = tuple(read_only(M) for M in chain)
         self.transition = read_only(kernels[:, :, :sys.n].copy())
+        bound, norms = _kernels.rounding_bound(kernels, _kernels.exponent_size(sys.A, sys.B, K, sys.delays, sys.order))
+        self.rounding_bound = read_only(bound)
+        _warn_conditioning(sys, bound, norms, total, self.transition)
 
     def predict(self, t, x, history):
         """Predictions ``P_i(t_k)`` of the state ``D_i`` ahead, shape (m, n), user's channel order.
@@ -239,6 +274,50 @@ class PredictorFeedback(_LinearFeedback):
 
     def __repr__(self):
         return f"PredictorFeedback({self.system!r}, dt={self.dt:g}, method={self.method!r})"
+
+
+def _sample_period(dt):
+    """`dt` as a float64; a lower-precision NumPy float is read as the decimal it prints as.
+
+    ``float(np.float32(0.1))`` is ``0.10000000149011612``, which no delay of
+    0.2 is a whole multiple of; the user meant 0.1, the shortest decimal
+    that rounds to the same float32.
+    """
+    if isinstance(dt, np.floating) and np.finfo(dt.dtype).precision < np.finfo(float).precision:
+        dt = float(np.format_float_positional(dt, unique=True, trim="0"))
+    return positive_scalar(dt, "dt")
+
+
+def _refuse_overflow(sys, total, channels=()):
+    """Raise the ValueError of a prediction horizon too long for floating point."""
+    channels = list(channels) or [int(np.argmax(total))]
+    i = min(channels, key=lambda c: sys.delays[c])  # the shortest horizon that overflows
+    D, exponent = float(sys.delays[i]), float(total[i])
+    rate = exponent / D if D > 0 else float("nan")
+    raise ValueError(
+        f"PredictorFeedback: the prediction over the delay D_{i} = {D:g} of channel {i} overflows floating point: "
+        f"the transition Phi(D_{i}, 0) grows like exp({rate:.4g} * {D:g}) = exp({exponent:.4g}) (growth rate "
+        f"{rate:.4g}: max Re eig(A), then of the chain A + b_j k_j^T, over the delay), and a double overflows "
+        f"beyond exp({_kernels.LOG_MAX:.1f}). The horizon is too long for floating point: "
+        "exp(max Re eig(A) * D) overflows. Use shorter delays (or a plant with slower unstable modes); "
+        "a faster sample rate does not help, the horizon is the same.")
+
+
+def _warn_conditioning(sys, bound, norms, total, transition):
+    """Warn with ConditioningWarning when rounding in a prediction exceeds CONDITIONING_TOLERANCE."""
+    worst = int(np.argmax(bound))
+    if not bound[worst] > _kernels.CONDITIONING_TOLERANCE:
+        return
+    phi = np.abs(transition[worst]).sum(axis=1).max()
+    warnings.warn(
+        f"PredictorFeedback: rounding limits the prediction of channel {worst} (delay {sys.delays[worst]:g}) to a "
+        f"relative error of about {bound[worst]:.2g} (bound; tolerance {_kernels.CONDITIONING_TOLERANCE:g}). Its "
+        f"kernel has norm ||H||_inf = {norms[worst]:.3g} (||Phi(D, 0)||_inf = {phi:.3g}, growth exp({total[worst]:.3g})), "
+        "and the bound eps (n + L m + s) ||H||_inf is relative to the size of the data (state and held inputs): "
+        "relative to the prediction itself the error is larger by ||data|| / ||prediction||, which is large when "
+        "a fast gain makes the prediction much smaller than the past inputs. To improve it: shorter delays, a gain "
+        "that makes A + B K less fast, or states scaled to comparable units (the bound is not scale invariant). "
+        "See PredictorFeedback.rounding_bound.", ConditioningWarning, stacklevel=3)
 
 
 class NominalFeedback(_LinearFeedback):

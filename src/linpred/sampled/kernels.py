@@ -112,3 +112,60 @@ def continuous_kernel(A, B, K, schedule, order):
                     kernel[:, layout.column(lag, j)] += expm(Ac * (stop - hi) * dt) @ cut[:, 0]
 
     return _assemble(n, m, layout.length, order, tau, segment), chain_matrices
+
+
+#: Natural logarithm of the largest double: an exponential beyond it overflows.
+LOG_MAX = float(np.log(np.finfo(float).max))
+#: Rounding bound (relative to the data) above which the construction warns with ConditioningWarning.
+CONDITIONING_TOLERANCE = 1e-6
+
+
+def growth(A, B, K, delays, order):
+    """Per channel (user's order): the rate estimate ``sum_c max Re eig(A_c) (D_c - D_{c-1})`` of ``log ||Phi(D_i, 0)||``.
+
+    Also returns, per channel, the largest single-segment exponent
+    ``max Re eig(A_c) (D_c - D_{c-1})``: above :data:`LOG_MAX` that segment's
+    exponential overflows whatever the rest of the chain does.
+    """
+    chain_matrices = chain(A, B, K, order)
+    total, largest = np.zeros(B.shape[1]), np.zeros(B.shape[1])
+    running, worst, start = 0.0, -np.inf, 0.0
+    for c, i in enumerate(order):
+        span = delays[i] - start
+        if span > 0:
+            exponent = np.linalg.eigvals(chain_matrices[c]).real.max() * span
+            running, worst = running + exponent, max(worst, exponent)
+        total[i], largest[i], start = running, worst, delays[i]
+    return total, largest
+
+
+def exponent_size(A, B, K, delays, order):
+    """Per channel: ``s_i = sum_c ||A_c||_1 (D_c - D_{c-1})`` over the segments of ``[0, D_i]`` (see :func:`rounding_bound`)."""
+    chain_matrices = chain(A, B, K, order)
+    size, running, start = np.zeros(B.shape[1]), 0.0, 0.0
+    for c, i in enumerate(order):
+        running += np.linalg.norm(chain_matrices[c], 1) * (delays[i] - start)
+        size[i], start = running, delays[i]
+    return size
+
+
+def rounding_bound(kernels, sizes):
+    """``beta_i = eps (w + s_i) ||H_i||_inf``: rounding error of ``P_i = H_i z`` relative to ``||z||_inf``.
+
+    ``w`` is the length of the data vector ``z = [x_k; u_{k-1}; ...]``.
+    With the unit roundoff ``u = eps / 2``, the dot products contribute at
+    most ``gamma_w |H| |z| ~ w u |H| |z|`` (Higham, *Accuracy and Stability
+    of Numerical Algorithms*, 2nd ed., eq. (3.11)); the kernel's own error is
+    at most ``(L + s_i) u |H|``: each of the up to ``L`` carried cell weights
+    adds one rounding, and a relative rounding of the exponent
+    ``A_c (D_c - D_{c-1})`` changes its exponential by that much times the
+    exponent's size, summed into ``s_i`` (:func:`exponent_size`). Both are
+    below ``eps (w + s_i) / 2 ||H_i||_inf ||z||_inf``, so the bound has a
+    factor 2 to spare. First order in ``eps``; the kernel part is exact to
+    first order for a scalar or normal ``A_c`` (a strongly non-normal chain
+    can exceed it), and checked in the tests against extended precision.
+    """
+    width = kernels.shape[2]
+    with np.errstate(over="ignore"):  # a bound beyond the float range is infinite, and reads so
+        norms = np.abs(kernels).sum(axis=2).max(axis=1)
+        return np.finfo(float).eps * (width + sizes) * norms, norms
