@@ -85,7 +85,7 @@ def test_controllers_reject(sys):
     with pytest.raises(ValueError, match=r"`method` must be one of \('discrete', 'continuous'\); found 'exact'"):
         linpred.PredictorFeedback(sys, K2, 0.1, method="exact")
     with pytest.raises(ValueError, match=r"method='discrete' needs delays that are whole multiples of `dt`; "
-                                         r"delay 0 is 0\.2 = 1\.33333 samples of dt=0\.15\. Use method='continuous'"):
+                                         r"delay 0 is 0\.2 = 1\.333333333 samples of dt=0\.15\. Use method='continuous'"):
         linpred.PredictorFeedback(sys, K2, 0.15)
     with pytest.raises(TypeError, match=r"`sys` must be a linpred\.DelaySystem; found StateSpace"):
         linpred.PredictorFeedback(control.ss(A2, B2, np.eye(2), 0), K2, 0.1)
@@ -303,3 +303,53 @@ def test_cli_table_stops_at_the_last_sample(capsys):
     assert main(["demo", "--T", "0.035"]) == 0  # 0.035 is between the samples 0.03 and 0.04
     rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
     assert [row[0] for row in rows] == ["0.00", "0.03"]
+
+
+@pytest.mark.parametrize("args, kwargs, error, match", [
+    ((True, 2), {}, TypeError, r"`m` must be a positive integer; found True of type bool"),
+    ((1.5, 2), {}, TypeError, r"`m` must be a positive integer; found 1\.5 of type float"),
+    (("2", 2), {}, TypeError, r"`m` must be a positive integer; found '2' of type str"),
+    ((0, 2), {}, ValueError, r"`m` must be a positive integer; found 0"),
+    ((-1, 2), {}, ValueError, r"`m` must be a positive integer; found -1"),
+    ((1, -1), {}, ValueError, r"`length` must be a nonnegative integer; found -1"),
+    ((1, 2.0), {}, TypeError, r"`length` must be a nonnegative integer; found 2\.0 of type float"),
+    ((1, 2), {"state_size": True}, TypeError, r"`state_size` must be a nonnegative integer; found True"),
+    ((1, 2), {"traces": 0}, ValueError, r"`traces` must be a positive integer; found 0"),
+])
+def test_input_history_rejects_hostile_sizes(args, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        linpred.InputHistory(*args, **kwargs)
+
+
+def test_input_history_accepts_numpy_integers_and_zero_length():
+    history = linpred.InputHistory(np.int64(2), np.array(0))
+    assert (history.m, history.length) == (2, 0)
+
+
+@pytest.mark.parametrize("past, error, match", [
+    ([[1.0, 2.0], [3.0]], ValueError, r"`past` must be a rectangular array"),
+    ([1.0, 2.0, 3.0], ValueError, r"`past` must have shape \(any, any\); found \(3,\)\. Give held inputs as an "
+                                  r"\(m, length\) array"),
+    ([[1j, 2.0]], ValueError, r"`past` must be real; found complex entries"),
+    ([[np.nan, 1.0]], ValueError, r"`past` must be finite; found nan at index \(0, 0\)"),
+    ("ab", TypeError, r"`past` must be a numeric array"),
+])
+def test_history_from_samples_rejects(past, error, match):
+    with pytest.raises(error, match=match):
+        linpred.InputHistory.from_samples(past)
+
+
+def test_history_push_and_lag_reject_wrong_arguments():
+    history = linpred.InputHistory(2, 3)
+    for u, found in [(1.0, r"\(\)"), ([1.0, 2.0, 3.0], r"\(3,\)"), (np.ones((2, 1)), r"\(2, 1\)")]:
+        with pytest.raises(ValueError, match=rf"`u` must have shape \(2,\) \(one entry per channel\); found {found}"):
+            history.push(u)
+    with pytest.raises(TypeError, match=r"`lag` must be an integer in \[1, 3\]; found 1\.5 of type float"):
+        history.lag(1.5)
+    with pytest.raises(TypeError, match=r"`lag` must be an integer in \[1, 3\]; found True"):
+        history.lag(True)
+    history.push([1.0, 2.0])
+    np.testing.assert_array_equal(history.lag(np.int64(1)), [1.0, 2.0])
+    batch = linpred.InputHistory(2, 3, traces=4)
+    with pytest.raises(ValueError, match=r"`u` must have shape \(2, 4\) \(one entry per channel, per trace\)"):
+        batch.push(np.ones(2))

@@ -202,15 +202,15 @@ def _law_changes_after(calls, late):
     return law
 
 
-@pytest.mark.xfail(strict=True, reason="nonlinear/simulate + controllers check f and the laws on first use only: a "
-                                       "later complex or None leaks math.isfinite's TypeError without a name")
-@pytest.mark.parametrize("late", [1j, None], ids=["complex", "None"])
+@pytest.mark.parametrize("late, error", [(1j, TypeError), (None, TypeError), (np.ones(2), ValueError)],
+                         ids=["complex", "None", "array"])
 @pytest.mark.parametrize("predict", [False, True], ids=["nominal", "predictor"])
-def test_later_non_real_law_output_is_named(late, predict):
+def test_later_non_real_law_output_is_named(late, error, predict):
     plant = nl.NonlinearDelaySystem(lambda t, x, u: [u[0]], 1, [0.1])
     laws = [_law_changes_after(40, late)]
     ctrl = nl.PredictorFeedback(plant, laws, 0.05) if predict else nl.NominalFeedback(laws)
-    with pytest.raises(TypeError, match=r"`kappas\[0\]`"):
+    with pytest.raises(error, match=r"`kappas\[0\]` must return one number.*a later call "
+                                                      r"kappas\[0\]\(t=[\d.]+, \.\.\.\) returned"):
         _simulate(plant, ctrl, [1.0], 2.0, 0.05)
 
 

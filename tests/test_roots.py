@@ -222,13 +222,33 @@ def test_roots_behave_as_an_array():
 
 def test_a_skipped_root_is_reported(monkeypatch):
     """Make the multiplicity check drop a root: the argument principle notices the gap and warns."""
-    real = roots_module._distinct
+    real = roots_module.distinct_roots
 
     def lossy(eq, values):
         distinct, confirmed = real(eq, values)
         return distinct[:1] + distinct[2:], confirmed
 
-    monkeypatch.setattr(roots_module, "_distinct", lossy)
+    monkeypatch.setattr(roots_module, "distinct_roots", lossy)
     with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"argument principle counts \d+ roots"):
         found = linpred.characteristic_roots([[0.0]], [([[-1.0]], 1.0)], count=3)
     assert np.isnan(found.complete_right_of)
+
+
+def test_zero_dimensional_integer_count_is_accepted():
+    terms = [([[-1.0]], 1.0)]
+    np.testing.assert_array_equal(linpred.characteristic_roots([[0.0]], terms, count=np.array(3)).roots,
+                                  linpred.characteristic_roots([[0.0]], terms, count=3).roots)
+
+
+def test_absurd_delay_is_refused_at_once():
+    """x' = -x(t - 1e300): e^{-s tau} must cancel 1e300; refused in the checks, not after seconds of passes."""
+    with pytest.raises(ValueError, match=r"the delayed term 0 times the longest delay has norm \|\|A_k\|\| tau_max = "
+                                         r"1e\+300, above 1e\+12.*Check the time unit of the delays"):
+        linpred.characteristic_roots([[0.0]], [([[-1.0]], 1e300)], count=3)
+
+
+def test_largest_accepted_scaled_norm_is_still_right():
+    tau = 1e12   # ||A_1|| tau_max at the limit
+    found = linpred.characteristic_roots([[0.0]], [([[-1.0]], tau)], count=3)
+    expected = [lambertw(-tau, k) / tau for k in (0, -1, 1)]
+    np.testing.assert_allclose(found.roots, expected, rtol=1e-9)

@@ -96,13 +96,14 @@ def positive_scalar(value, name, *, allow_zero=False):
     return value
 
 
-def positive_integer(value, name):
-    """Return `value` as a positive int; booleans and non-integral numbers are refused."""
+def positive_integer(value, name, *, allow_zero=False):
+    """Return `value` as a positive int (nonnegative if `allow_zero`); booleans and non-integral numbers are refused."""
     value = _scalar(value)
+    kind = "a nonnegative integer" if allow_zero else "a positive integer"
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"`{name}` must be a positive integer; found {value!r} of type {type(value).__name__}.")
-    if value < 1:
-        raise ValueError(f"`{name}` must be a positive integer; found {value}.")
+        raise TypeError(f"`{name}` must be {kind}; found {value!r} of type {type(value).__name__}.")
+    if value < (0 if allow_zero else 1):
+        raise ValueError(f"`{name}` must be {kind}; found {value}.")
     return int(value)
 
 

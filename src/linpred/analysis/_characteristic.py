@@ -7,6 +7,11 @@ stopping rule and the contours below do not depend on the time unit (a delay
 of ``1e-6`` is no harder than a delay of 1). Everything here works in these
 units; :mod:`linpred.analysis.roots` converts at the boundary.
 
+The checks of the arguments (:func:`check_terms`) and the grouping of
+refined values into distinct roots with their multiplicities
+(:func:`distinct_roots`, confirmed on small circles by the argument
+principle) live here too, beside the winding number they rely on.
+
 Counting roots. ``det M`` is entire, so the number of its zeros inside a
 closed polygon is the winding number of ``det M(s)`` along it (argument
 principle). The phase is read from ``slogdet`` at points along the edges;
@@ -18,12 +23,22 @@ refinement fail, and the count is then reported as unknown.
 
 import numpy as np
 
+from .._validation import positive_scalar, real_array
+
 #: Newton iterations per root; multiple roots converge linearly (halving the error per step).
 NEWTON_STEPS = 60
 #: Largest phase change of det M between neighbouring contour points [rad].
 MAX_TURN = np.pi / 4
+#: Largest ``||A_k|| tau_max`` accepted: beyond it the roots sit where ``e^{-s tau}`` cancels a coefficient
+#: that large, and double precision no longer tells a root from its neighbourhood.
+MAX_SCALED_NORM = 1e12
 #: Rounds of midpoint insertion, and the largest number of points, of one winding count.
 MAX_ROUNDS, MAX_POINTS = 40, 2_000_000
+#: Relative distance below which refined values are the same simple root.
+MERGE = 1e-7
+#: Relative distance below which refined values may approximate one multiple root (a k-fold root is
+#: only accurate to eps^(1/k)); the argument principle decides.
+GROUP = 1e-4
 
 
 class Equation:
@@ -51,6 +66,13 @@ class Equation:
                              "overflow; rescale time so that delays and matrix entries are of moderate size.")
         self.norm0 = np.linalg.norm(self.A0, 2)
         self.norms = np.array([np.linalg.norm(Ak, 2) for Ak in self.matrices])
+        if rescale and self.norms.max() > MAX_SCALED_NORM:
+            k = int(np.argmax(self.norms))
+            raise ValueError(f"characteristic_roots: the delayed term {k} times the longest delay has norm "
+                             f"||A_k|| tau_max = {self.norms[k]:.3g}, above {MAX_SCALED_NORM:.0e}: its roots have "
+                             f"|s| tau_max ~ ln({self.norms[k]:.3g}) where e^(-s tau) cancels that factor, beyond "
+                             "what double precision resolves. Check the time unit of the delays (seconds vs "
+                             "samples), or study the equation with the delay or the gain scaled down.")
         #: Size of the problem: distances are relative to max(|s|, floor).
         self.floor = min(1.0, self.norm0 + self.norms.sum())
 
@@ -189,3 +211,97 @@ def _interpolation_rows(x, points):
         else:
             rows[r] = (w / d) / np.sum(w / d)
     return rows
+
+
+def check_terms(A0, terms):
+    """Validate ``(A0, terms)``; fold zero delays into ``A0``, merge equal delays, drop zero matrices.
+
+    Returns
+    -------
+    A0 : numpy.ndarray, shape (n, n)
+    matrices : numpy.ndarray, shape (q, n, n)
+        One nonzero matrix per distinct positive delay.
+    delays : numpy.ndarray, shape (q,)
+        The distinct positive delays, ascending.
+    """
+    n = np.shape(A0)[0] if np.ndim(A0) == 2 else None
+    A0 = real_array(A0, "A0", (n, n), fix="The undelayed matrix must be square, n x n.")
+    n = A0.shape[0]
+    if n == 0:
+        raise ValueError("`A0` must have at least one row and column (one state); found shape (0, 0).")
+    if isinstance(terms, (str, bytes)) or not hasattr(terms, "__iter__"):
+        raise TypeError(f"`terms` must be a sequence of pairs (A_k, tau_k); found {type(terms).__name__}.")
+    merged = {}
+    for k, term in enumerate(terms):
+        if not (isinstance(term, (tuple, list)) and len(term) == 2):
+            raise ValueError(f"`terms[{k}]` must be a pair (A_k, tau_k); found {term!r:.60}.")
+        matrix = real_array(term[0], f"terms[{k}][0]", (n, n),
+                            fix=f"Every delayed matrix must have the shape of A0, {n} x {n}.")
+        tau = positive_scalar(term[1], f"terms[{k}][1]", allow_zero=True)
+        if tau == 0:
+            A0 = A0 + matrix
+        else:
+            merged[tau] = merged.get(tau, 0.0) + matrix
+    delays = np.array([tau for tau in sorted(merged) if np.any(merged[tau] != 0)])  # a zero term has no effect
+    matrices = np.array([merged[tau] for tau in delays]).reshape(-1, n, n)
+    return A0, matrices, delays
+
+
+def circle_count(eq, center, radius):
+    """Roots of det M in the disc ``|s - center| < radius`` (argument principle), or None."""
+    return eq.winding(center + radius * np.exp(2j * np.pi * np.arange(16) / 16), 4)
+
+
+def distinct_roots(eq, values):
+    """Distinct roots ``(z, multiplicity)`` (upper half-plane, z real for a real root) from refined values.
+
+    Returns the list and whether every multiplicity was confirmed by the argument principle.
+    """
+    values = np.where(values.imag < 0, values.conj(), values)  # a conjugate of a root is a root
+    values = values[np.argsort(-values.real, kind="stable")]
+    groups = []
+    for z in values:
+        for group in groups:
+            if abs(group[0] - z) <= GROUP * max(eq.floor, abs(z)):
+                group.append(z)
+                break
+        else:
+            groups.append([z])
+    centers = np.array([np.mean(g) for g in groups])
+    out, confirmed = [], True
+    for g, (group, c) in enumerate(zip(groups, centers)):
+        others = np.delete(centers, g)
+        others = np.abs(np.concatenate([others, others.conj()]) - c)
+        radius = min(0.4 * others.min() if others.size else np.inf, 1e-3 * max(eq.floor, abs(c)))
+        real = abs(c.imag) < radius  # the disc holds the root and its conjugate: a real root
+        radius = radius if real else min(radius, 0.9 * abs(c.imag))
+        center = complex(c.real, 0.0) if real else c
+        count = circle_count(eq, center, radius)
+        tight = []  # simple-root clusters inside the group
+        for z in group:
+            if all(abs(t - z) > MERGE * max(eq.floor, abs(z)) for t in tight):
+                tight.append(z)
+        if count is None:
+            confirmed = False
+            out += [(complex(t.real, 0.0) if real else t, 1) for t in tight]
+        elif count == 0:
+            confirmed = False  # values that passed the residual test near, not at, a root
+        elif count == len(tight) == 1:
+            out.append((center if real else tight[0], 1))
+        else:
+            if count == len(tight) and not real:  # close simple roots, or stalled iterates of one multiple root?
+                gap = min(abs(a - b) for i, a in enumerate(tight) for b in tight[i + 1:])
+                if all(circle_count(eq, t, 0.4 * gap) == 1 for t in tight):
+                    out += [(t, 1) for t in tight]
+                    continue
+            out.append((center, count))
+    return out, confirmed
+
+
+def expand(distinct):
+    """All roots with multiplicity, conjugates added, sorted by decreasing real part."""
+    roots = []
+    for z, k in distinct:
+        roots += [z] * k + ([z.conjugate()] * k if z.imag != 0 else [])
+    roots = np.array(roots, dtype=complex)
+    return roots[np.lexsort((-roots.imag, -roots.real))]

@@ -36,10 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import positive_integer, positive_scalar, read_only, real_array
+from .._validation import positive_integer, read_only
 from ..errors import IncompleteAnalysisWarning
 from ..system import loop_terms
-from ._characteristic import Equation
+from ._characteristic import GROUP, Equation, check_terms, distinct_roots, expand
 
 __all__ = ["CharacteristicRoots", "characteristic_roots", "uncompensated_roots", "spectral_abscissa"]
 
@@ -51,11 +51,6 @@ MAX_ORDER = 1600
 HARD_ORDER = 5000
 #: Relative backward error above which a refined value is not taken for a root.
 ACCEPT = 1e-9
-#: Relative distance below which refined values are the same simple root.
-MERGE = 1e-7
-#: Relative distance below which refined values may approximate one multiple root (a k-fold root is
-#: only accurate to eps^(1/k)); the argument principle decides.
-GROUP = 1e-4
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,100 +146,6 @@ def _check_size(N):
     if N < 2:
         raise ValueError(f"`N` must be None (automatic) or an integer >= 2 (collocation intervals); found {N!r}.")
     return int(N)
-
-
-def check_terms(A0, terms):
-    """Validate ``(A0, terms)``; fold zero delays into ``A0``, merge equal delays, drop zero matrices.
-
-    Returns
-    -------
-    A0 : numpy.ndarray, shape (n, n)
-    matrices : numpy.ndarray, shape (q, n, n)
-        One nonzero matrix per distinct positive delay.
-    delays : numpy.ndarray, shape (q,)
-        The distinct positive delays, ascending.
-    """
-    n = np.shape(A0)[0] if np.ndim(A0) == 2 else None
-    A0 = real_array(A0, "A0", (n, n), fix="The undelayed matrix must be square, n x n.")
-    n = A0.shape[0]
-    if n == 0:
-        raise ValueError("`A0` must have at least one row and column (one state); found shape (0, 0).")
-    if isinstance(terms, (str, bytes)) or not hasattr(terms, "__iter__"):
-        raise TypeError(f"`terms` must be a sequence of pairs (A_k, tau_k); found {type(terms).__name__}.")
-    merged = {}
-    for k, term in enumerate(terms):
-        if not (isinstance(term, (tuple, list)) and len(term) == 2):
-            raise ValueError(f"`terms[{k}]` must be a pair (A_k, tau_k); found {term!r:.60}.")
-        matrix = real_array(term[0], f"terms[{k}][0]", (n, n),
-                            fix=f"Every delayed matrix must have the shape of A0, {n} x {n}.")
-        tau = positive_scalar(term[1], f"terms[{k}][1]", allow_zero=True)
-        if tau == 0:
-            A0 = A0 + matrix
-        else:
-            merged[tau] = merged.get(tau, 0.0) + matrix
-    delays = np.array([tau for tau in sorted(merged) if np.any(merged[tau] != 0)])  # a zero term has no effect
-    matrices = np.array([merged[tau] for tau in delays]).reshape(-1, n, n)
-    return A0, matrices, delays
-
-
-def _circle_count(eq, center, radius):
-    """Roots of det M in the disc ``|s - center| < radius`` (argument principle), or None."""
-    return eq.winding(center + radius * np.exp(2j * np.pi * np.arange(16) / 16), 4)
-
-
-def _distinct(eq, values):
-    """Distinct roots ``(z, multiplicity)`` (upper half-plane, z real for a real root) from refined values.
-
-    Returns the list and whether every multiplicity was confirmed by the argument principle.
-    """
-    values = np.where(values.imag < 0, values.conj(), values)  # a conjugate of a root is a root
-    values = values[np.argsort(-values.real, kind="stable")]
-    groups = []
-    for z in values:
-        for group in groups:
-            if abs(group[0] - z) <= GROUP * max(eq.floor, abs(z)):
-                group.append(z)
-                break
-        else:
-            groups.append([z])
-    centers = np.array([np.mean(g) for g in groups])
-    out, confirmed = [], True
-    for g, (group, c) in enumerate(zip(groups, centers)):
-        others = np.delete(centers, g)
-        others = np.abs(np.concatenate([others, others.conj()]) - c)
-        radius = min(0.4 * others.min() if others.size else np.inf, 1e-3 * max(eq.floor, abs(c)))
-        real = abs(c.imag) < radius  # the disc holds the root and its conjugate: a real root
-        radius = radius if real else min(radius, 0.9 * abs(c.imag))
-        center = complex(c.real, 0.0) if real else c
-        count = _circle_count(eq, center, radius)
-        tight = []  # simple-root clusters inside the group
-        for z in group:
-            if all(abs(t - z) > MERGE * max(eq.floor, abs(z)) for t in tight):
-                tight.append(z)
-        if count is None:
-            confirmed = False
-            out += [(complex(t.real, 0.0) if real else t, 1) for t in tight]
-        elif count == 0:
-            confirmed = False  # values that passed the residual test near, not at, a root
-        elif count == len(tight) == 1:
-            out.append((center if real else tight[0], 1))
-        else:
-            if count == len(tight) and not real:  # close simple roots, or stalled iterates of one multiple root?
-                gap = min(abs(a - b) for i, a in enumerate(tight) for b in tight[i + 1:])
-                if all(_circle_count(eq, t, 0.4 * gap) == 1 for t in tight):
-                    out += [(t, 1) for t in tight]
-                    continue
-            out.append((center, count))
-    return out, confirmed
-
-
-def _expand(distinct):
-    """All roots with multiplicity, conjugates added, sorted by decreasing real part."""
-    roots = []
-    for z, k in distinct:
-        roots += [z] * k + ([z.conjugate()] * k if z.imag != 0 else [])
-    roots = np.array(roots, dtype=complex)
-    return roots[np.lexsort((-roots.imag, -roots.real))]
 
 
 def _next_real_part(eq, roots, count):
@@ -384,14 +285,14 @@ def characteristic_roots(A0, terms=(), *, count=10, N=None):
     problems = []
     if N is not None:
         values, starts = _pass(eq, N, count, values)
-        distinct, confirmed = _distinct(eq, values)
+        distinct, confirmed = distinct_roots(eq, values)
     else:
         # Delay-branch roots come about 2 pi apart on each of n branches: the count-th has |s| ~ pi count / n.
         N = min(cap, max(MIN_SIZE, math.ceil(np.pi * count / n) + 10))
         while True:
             values, starts = _pass(eq, N, count, values)
-            distinct, confirmed = _distinct(eq, values)
-            roots = _expand(distinct) if distinct else np.zeros(0, dtype=complex)
+            distinct, confirmed = distinct_roots(eq, values)
+            roots = expand(distinct) if distinct else np.zeros(0, dtype=complex)
             if roots.size >= count:
                 r, next_left = _next_real_part(eq, roots, count)
                 # The check needs a root left of the count-th one, to put the edge of its region between them.
@@ -408,7 +309,7 @@ def characteristic_roots(A0, terms=(), *, count=10, N=None):
     if not distinct:
         raise ValueError(f"characteristic_roots: no approximation of the discretization with N={N} converged to a "
                          "root. Pass a larger `N`, or leave it to the automatic rule (N=None).")
-    roots = _expand(distinct)
+    roots = expand(distinct)
     if roots.size < count:
         problems.append(f"only {roots.size} of the {count} roots asked for were found")
     if not confirmed:

@@ -44,6 +44,22 @@ def evaluate_laws(kappas, t, x):
             for i, kappa in enumerate(kappas)]
 
 
+def read_inputs(values, times):
+    """The laws' outputs `values` as floats; a law that returns a non-number (``None``, ``1j``, an array) is named.
+
+    The laws are checked in full on first use (:func:`evaluate_laws`); later
+    calls are converted by ``float``, which costs little and refuses
+    ``None``, complex numbers and arrays of more than one entry (a numeric
+    string or a boolean still converts).
+    """
+    try:
+        return [float(value) for value in values]
+    except (TypeError, ValueError):
+        for i, (value, t) in enumerate(zip(values, times)):
+            check_returned(value, f"kappas[{i}]", (), f"a later call kappas[{i}](t={t:g}, ...)")
+        raise
+
+
 class _Feedback(HistoryMixin):
     """What both controllers share: laws, sampling, the history buffer and the public per-sample calls."""
 
@@ -206,7 +222,8 @@ class PredictorFeedback(_Feedback):
             p = _rk4.with_laws(f, t + y, p, u, laws, h, steps) if laws else _rk4.held(f, t + y, p, u, h, steps)
         for j in self._final:
             predictions[j] = p
-        return [kappa(t + D, P) for (kappa, D), P in zip(self._ahead, predictions)], predictions
+        return read_inputs([kappa(t + D, P) for (kappa, D), P in zip(self._ahead, predictions)],
+                           [t + D for _, D in self._ahead]), predictions
 
     def predict(self, t, x, history):
         """Predictions ``P_i(t_k)`` of the state ``D_i`` ahead, shape (m, n), user's channel order.
@@ -260,7 +277,7 @@ class NominalFeedback(_Feedback):
 
     def _evaluate(self, t, x, src):
         """Inputs from plain lists (the time loop's call); returns ``(u, None)``."""
-        return [kappa(t, x) for kappa in self.kappas], None
+        return read_inputs([kappa(t, x) for kappa in self.kappas], [t] * self.m), None
 
     def __repr__(self):
         return f"NominalFeedback(m={self.m}" + ("" if self.dt is None else f", dt={self.dt:g}") + ")"

@@ -205,7 +205,7 @@ class PredictorFeedback(_LinearFeedback):
             i = int(np.flatnonzero(frac > 0)[0])
             raise ValueError(
                 f"method='discrete' needs delays that are whole multiples of `dt`; delay {i} is "
-                f"{float(sys.delays[i])!r} = {float(tau[i])!r} samples of dt={dt!r}. Use method='continuous', "
+                f"{sys.delays[i]:.10g} = {tau[i]:.10g} samples of dt={dt:.10g}. Use method='continuous', "
                 "which handles any delay, or a dt that divides every delay.")
         total, largest = _kernels.growth(sys.A, sys.B, K, sys.delays, sys.order)
         if np.any(largest > _kernels.LOG_MAX):  # certain overflow: refuse before the work

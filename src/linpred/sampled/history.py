@@ -14,7 +14,11 @@ inputs. :class:`Layout` owns that indexing. Arrays of held inputs are in
 :func:`~linpred.simulate`.
 """
 
+import numbers
+
 import numpy as np
+
+from .._validation import positive_integer, real_array
 
 __all__ = ["Layout", "InputHistory", "initial_history"]
 
@@ -103,6 +107,9 @@ class InputHistory:
     """
 
     def __init__(self, m, length, *, state_size=0, traces=None):
+        m, length = positive_integer(m, "m"), positive_integer(length, "length", allow_zero=True)
+        state_size = positive_integer(state_size, "state_size", allow_zero=True)
+        traces = None if traces is None else positive_integer(traces, "traces")
         self.layout = Layout(state_size, m, length)
         self.m, self.length, self.state_size = self.layout.m, self.layout.length, self.layout.n
         self.traces = None if traces is None else int(traces)
@@ -111,6 +118,7 @@ class InputHistory:
         self._flat = np.zeros((s + 2 * L * m,) + batch)
         self._rows = self._flat[s:].reshape((2, L, m) + batch)  # row p and its mirror p + L
         self._position = 0
+        self._shape = (m,) + batch
 
     def push(self, u):
         """Append the newest input ``u_k``; the oldest one drops out.
@@ -120,6 +128,9 @@ class InputHistory:
         u : array_like, shape (m,) or (m, traces)
             The input just computed.
         """
+        if np.shape(u) != self._shape:
+            raise ValueError(f"`u` must have shape {self._shape} (one entry per channel"
+                             + ("" if self.traces is None else ", per trace") + f"); found {np.shape(u)}.")
         if self.length:
             p = self._position - 1 if self._position else self.length - 1
             self._position = p
@@ -159,6 +170,9 @@ class InputHistory:
         numpy.ndarray, shape (m,) or (m, traces)
             A copy.
         """
+        if isinstance(lag, (bool, np.bool_)) or not isinstance(lag, numbers.Integral):
+            raise TypeError(f"`lag` must be an integer in [1, {self.length}]; found {lag!r} of type "
+                            f"{type(lag).__name__}.")
         if not 1 <= lag <= self.length:
             raise IndexError(f"`lag` must be in [1, {self.length}]; found {lag}.")
         return self.window()[..., lag - 1].copy()
@@ -190,7 +204,7 @@ class InputHistory:
             Lag order: ``[..., l - 1]`` is ``u_{-l}``, held on ``[-l dt, -(l - 1) dt)``.
             With traces, an ``(m, length)`` array is shared by all of them.
         """
-        past = np.asarray(past, dtype=float)
+        past = _samples(past)
         shapes = [(self.m, self.length)] + ([] if self.traces is None else [(self.m, self.traces, self.length)])
         if past.shape not in shapes:
             raise ValueError(f"`past` must have shape {' or '.join(map(str, shapes))}; found {past.shape}.")
@@ -223,7 +237,7 @@ class InputHistory:
         >>> InputHistory.from_samples([[3.0, 2.0, 1.0]]).lag(1)
         array([3.])
         """
-        past = np.asarray(past, dtype=float)
+        past = _samples(past)
         if traces is None and past.ndim == 3:
             traces = past.shape[1]
         history = cls(past.shape[0], past.shape[-1], state_size=state_size, traces=traces)
@@ -233,6 +247,16 @@ class InputHistory:
     def __repr__(self):
         traces = "" if self.traces is None else f", traces={self.traces}"
         return f"InputHistory(m={self.m}, length={self.length}{traces})"
+
+
+def _samples(past):
+    """`past` as a finite float array of 2 or 3 dimensions, or a clear error (ragged, complex, NaN, 1-D)."""
+    try:
+        ndim = np.ndim(past)
+    except ValueError:  # ragged nesting: reported by the array check
+        ndim = 2
+    return real_array(past, "past", (None,) * ndim if ndim in (2, 3) else (None, None),
+                      fix="Give held inputs as an (m, length) array in lag order, or (m, traces, length).")
 
 
 def initial_history(u_history, m, dt, length):
