@@ -351,7 +351,6 @@ def _is_array(u_history):
 
 
 def _history_array(u_history, m, past, traces):
-
     if traces is None:
         samples = real_array(u_history, "u_history", (m, None),
                              fix=f"An array history has one row per channel ({m}) and one column per lag; one "
