@@ -214,9 +214,7 @@ def test_later_non_real_law_output_is_named(late, error, predict):
         _simulate(plant, ctrl, [1.0], 2.0, 0.05)
 
 
-@pytest.mark.xfail(strict=True, reason="nonlinear/simulate: a later complex entry of f leaks math.isfinite's "
-                                       "TypeError without naming f")
 def test_later_complex_vector_field_output_is_named():
     plant = nl.NonlinearDelaySystem(_changes_after(40, lambda x, u: [u[0], 1j]), 2, [0.1, 0.2])
-    with pytest.raises(TypeError, match=r"`f`"):
+    with pytest.raises(TypeError, match=r"`f` must return real numbers at every call; the state it gave for t = "):
         _simulate(plant, nl.NominalFeedback(LAWS), [1.0, 2.0], 2.0, 0.05)

@@ -87,7 +87,12 @@ def single(plant, controller, x0, past, disturbance, schedule, steps, dt, subste
             except _rk4.Diverged as exc:
                 reason = f"the plant step from t = {t:g} failed: {exc}"
                 break
-            if not _finite(new):
+            try:
+                finite = _finite(new)
+            except TypeError:  # a later call of f returned something that is not a real number
+                raise TypeError(f"`f` must return real numbers at every call; the state it gave for t = {t + dt:g} "
+                                f"is {new!r:.120}. Check f for complex or None entries past its first call.") from None
+            if not finite:
                 reason = f"the state at t = {t + dt:g} is not finite"
                 break
             if k % _rk4.STRIDE == 0:
