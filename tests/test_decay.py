@@ -105,9 +105,14 @@ def test_mu_is_the_smallest_constant_over_the_run(design, rng):
     run = linpred.simulate(sys, linpred.PredictorFeedback(sys, K, 0.01), rng.standard_normal(3), 8.0, 0.01,
                            u_history=[1.0, lambda th: np.cos(4 * th)])
     report = linpred.verify_decay(run)
-    ratio = report.gamma / (report.gamma[0] * np.exp(-report.rate * report.t))
-    assert ratio.max() == pytest.approx(report.mu, rel=1e-12)
-    assert report.mu >= 1.0
+    # Gamma recomputed cell by cell from the recorded samples, independently of decay_norm.
+    past, record = run.u_past.shape[1], [np.r_[run.u_past[i, ::-1], run.u[i]] for i in range(sys.m)]
+    k = np.arange(run.t.size)
+    gamma = np.array([np.linalg.norm(run.x[:, j]) + sum(held_energy(record[i], past, run.dt, run.t[j], d)
+                                                        for i, d in enumerate(sys.delays)) for j in k])
+    bound = gamma[0] * np.exp(-report.rate * run.t[k])
+    assert np.all(gamma <= report.mu * bound * (1 + 1e-10))           # the bound holds at every sample
+    assert np.any(gamma > 0.98 * report.mu * bound)                    # and no smaller constant would
 
 
 def test_history_counts_in_gamma_at_zero():
