@@ -276,3 +276,142 @@ assert "matplotlib.pyplot" not in sys.modules, "linpred.plot must not import pyp
                           text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "fig.png").read_bytes()[:8] == PNG
+
+
+def test_decay_shows_the_run_the_exact_worst_case_and_the_certificate(plant, tmp_path):
+    """One run lies under the exact worst case for its Gamma_2(0), which lies under the certified bound."""
+    sys, K = plant
+    ctrl = linpred.PredictorFeedback(sys, K, 0.02, method="continuous")
+    run = linpred.simulate(sys, ctrl, [1.0, 0.0], 6.0, 0.02)
+    report = linpred.verify_decay(run, norm="quadratic")
+    worst = linpred.worst_case_decay(sys, ctrl, 6.0)
+    certificate = linpred.decay_certificate(sys, K)
+    ax = plot.plot_decay(report, certificate, worst=worst)
+    render(ax, tmp_path / "decay_all.png")
+    gamma, measured, exact, certified = ax.get_lines()
+    np.testing.assert_array_equal(exact.get_xdata(), worst.t)
+    np.testing.assert_allclose(exact.get_ydata(), worst.ratio * report.gamma[0], rtol=1e-14)
+    assert exact.get_label().startswith("exact worst case")
+    assert np.all(gamma.get_ydata() <= exact.get_ydata() * (1 + 1e-9))  # no run beats the supremum
+    assert np.any(gamma.get_ydata()[1:] < 0.9 * exact.get_ydata()[1:])  # and this run is not the worst one
+    assert np.all(exact.get_ydata() <= certified.get_ydata())  # the proof bounds the truth
+    assert len(plot.plot_decay(report, worst=worst).get_lines()) == 3
+
+    with pytest.raises(ValueError, match=r"`worst` is the worst case of the quadratic norm .* but `report` measured "
+                                         r"norm='paper'"):
+        plot.plot_decay(linpred.verify_decay(run), worst=worst)
+    coarse = linpred.worst_case_decay(sys, linpred.PredictorFeedback(sys, K, 0.05, method="continuous"), 1.0)
+    with pytest.raises(ValueError, match=r"`worst` samples the loop every 0.05 s but the run every 0.02 s"):
+        plot.plot_decay(report, worst=coarse)
+    with pytest.raises(TypeError, match=r"`worst` must be a WorstCaseDecay; found DecayCertificate"):
+        plot.plot_decay(report, worst=certificate)
+
+
+@pytest.fixture(scope="module")
+def decoupled():
+    """Two unstable scalar channels, fast gains: each channel's delay error has its own margin (about +-35 %)."""
+    sys = linpred.DelaySystem(np.diag([1.0, 0.5]), np.eye(2), [0.4, 0.6])
+    K = np.diag([-5.0, -4.0])
+    margins = [linpred.mismatch_margin(sys, K, 0.05, channel=i) for i in range(2)]
+    return sys, K, margins
+
+
+def test_stability_map_draws_the_radius_the_nominal_point_and_the_edges(decoupled, tmp_path):
+    sys, K, margins = decoupled
+    errors = 0.15 * np.arange(-6, 7)  # holds 0.0 exactly
+    grid = linpred.stability_map(sys, K, 0.05, ("delay[0]", errors), ("delay[1]", errors[:-2]))
+    ax = plot.plot_stability_map(grid, margin=margins)
+    render(ax, tmp_path / "map.png")
+    mesh = ax.collections[0]
+    np.testing.assert_array_equal(mesh.get_array(), grid.radius)
+    centers = mesh.get_coordinates().mean(axis=(0, 1))  # shading="nearest" centres the cells on the grid
+    assert np.isclose(centers[0], errors.mean()) and np.isclose(centers[1], errors[:-2].mean())
+    assert mesh.norm(1.0) == pytest.approx(0.5)  # white at rho = 1, blue below, red above
+    (star,) = [line for line in ax.get_lines() if line.get_label() == "nominal model (no error)"]
+    assert (star.get_xdata()[0], star.get_ydata()[0]) == (0.0, 0.0)
+    edges = [line for line in ax.get_lines() if line.get_gid() == "linpred-margin"]
+    vertical = [line.get_xdata()[0] for line in edges if line.get_xdata()[0] == line.get_xdata()[1]]
+    horizontal = [line.get_ydata()[0] for line in edges if line.get_ydata()[0] == line.get_ydata()[1]]
+    assert vertical == [margins[0].lower, margins[0].upper] and horizontal == [margins[1].lower, margins[1].upper]
+    # The channels are decoupled: a cell is stable iff both channels are, each inside its margin is, and the
+    # grid points just past each edge are not (further out the loop may recover: the margin is the first edge).
+    row, column = grid.stable[errors[:-2] == 0.0][0], grid.stable[:, errors == 0.0][:, 0]
+    np.testing.assert_array_equal(grid.stable, np.outer(column, row))
+    for stable, values, margin in ((row, errors, margins[0]), (column, errors[:-2], margins[1])):
+        inside = (margin.lower < values) & (values < margin.upper)
+        assert np.all(stable[inside]) and not stable[np.argmax(inside) - 1] and not stable[inside.size
+                                                                                        - np.argmax(inside[::-1])]
+    assert "$D_1$" in ax.get_xlabel() and "$D_2$" in ax.get_ylabel() and len(ax.figure.axes) == 2  # + colorbar
+
+    common = linpred.mismatch_margin(sys, K, 0.05)
+    with pytest.raises(ValueError, match=r"`margin` concerns the error of 'delay' but the map's axes are 'delay\[0\]' "
+                                         r"and 'delay\[1\]'"):
+        plot.plot_stability_map(grid, margin=common)
+    with pytest.raises(ValueError, match=r"`margin` was computed at dt=0.1 but the map at dt=0.05"):
+        plot.plot_stability_map(grid, margin=linpred.mismatch_margin(sys, K, 0.1, channel=0))
+    with pytest.raises(TypeError, match=r"`margin` must be a MismatchMargin; found float"):
+        plot.plot_stability_map(grid, margin=[margins[0], 0.3])
+    with pytest.raises(TypeError, match=r"`map_result` must be a StabilityMap; found ndarray"):
+        plot.plot_stability_map(grid.radius)
+    one_row = linpred.stability_map(sys, K, 0.05, ("delay", errors), ("A", [0.0]))
+    ax = plot.plot_stability_map(one_row, margin=common, colorbar=False)
+    np.testing.assert_array_equal(ax.collections[0].get_array(), one_row.radius)
+    assert len(ax.figure.axes) == 1
+
+
+def test_mismatch_margin_draws_the_interval_the_edges_and_the_curve(decoupled, tmp_path):
+    sys, K, margins = decoupled
+    margin = margins[0]
+    ctrl = linpred.PredictorFeedback(sys, K, 0.05)
+    errors = np.linspace(-0.6, 0.6, 9)
+    rho = [linpred.loop_stability(sys.with_delays(sys.delays * [1 + e, 1.0]), ctrl) for e in errors]
+    ax = plot.plot_mismatch_margin(margin, errors, rho, label="channel 0")
+    render(ax, tmp_path / "margin.png")
+    curve = ax.get_lines()[0]
+    np.testing.assert_array_equal(curve.get_xdata(), errors)
+    np.testing.assert_array_equal(curve.get_ydata(), [r.spectral_radius for r in rho])
+    edges = [line.get_xdata()[0] for line in ax.get_lines() if line.get_gid() == "linpred-margin"]
+    assert edges == [margin.lower, margin.upper]
+    (span,) = [patch for patch in ax.patches if patch.get_gid() == "linpred-stable-interval"]
+    assert span.get_x() == margin.lower and span.get_x() + span.get_width() == pytest.approx(margin.upper, abs=1e-15)
+    # The curve crosses rho = 1 between the grid points that bracket each edge.
+    radius = np.array(curve.get_ydata())
+    assert np.all((radius < 1) == ((margin.lower < errors) & (errors < margin.upper)))
+    assert "channel 0" in ax.get_xlabel() and ax.get_ylabel().startswith("spectral radius")
+
+    alone = plot.plot_mismatch_margin(linpred.mismatch_margin(sys, K, 0.05, channel=0, limit=0.2))
+    assert [line.get_xdata()[0] for line in alone.get_lines() if line.get_gid() == "linpred-margin"] == [margin.lower]
+    with pytest.raises(ValueError, match=r"`errors` and `radius` go together"):
+        plot.plot_mismatch_margin(margin, errors)
+    with pytest.raises(ValueError, match=r"`radius` must have shape \(9,\); found \(2,\)"):
+        plot.plot_mismatch_margin(margin, errors, [0.9, 1.1])
+    with pytest.raises(TypeError, match=r"`radius` must hold numbers or results that convert with float\(\)"):
+        plot.plot_mismatch_margin(margin, errors, ["a"] * 9)
+    with pytest.raises(TypeError, match=r"`margin` must be a MismatchMargin; found float"):
+        plot.plot_mismatch_margin(0.3)
+
+
+def test_controller_poles_are_the_eigenvalues_of_the_realization(tmp_path):
+    """DESIGN.md's scalar example (a = b = D = 1, K = -2): internal poles just outside the unit circle."""
+    sys = linpred.DelaySystem([[1.0]], [[1.0]], [1.0])
+    ctrl = linpred.PredictorFeedback(sys, [[-2.0]], 0.05)
+    inner = ctrl.to_statespace()
+    poles = np.linalg.eigvals(inner.A)
+    for drawn in (plot.plot_controller_poles(inner), plot.plot_controller_poles(ctrl)):
+        render(drawn, tmp_path / "poles.png")
+        crosses = drawn.collections[0].get_offsets()
+        np.testing.assert_allclose(np.sort_complex(crosses[:, 0] + 1j * crosses[:, 1]), np.sort_complex(poles),
+                                   rtol=0, atol=1e-14)
+        outside = int(np.sum(np.abs(poles) > 1))
+        assert outside >= 2  # the pair near exp((0.0751 +- 4.927i) dt)
+        assert drawn.collections[0].get_label() == f"{poles.size} controller poles, {outside} outside the unit circle"
+        circle = [line for line in drawn.get_lines() if line.get_label() == "unit circle"][0]
+        np.testing.assert_allclose(np.hypot(circle.get_xdata(), circle.get_ydata()), 1.0, rtol=1e-14)
+        assert "dt = 0.05 s" in drawn.get_title()
+    static = linpred.controller_statespace(linpred.NominalFeedback([[-2.0]], dt=0.05))  # no history, no poles
+    assert plot.plot_controller_poles(static).collections[0].get_offsets().shape[0] == 0
+    import control
+    with pytest.raises(ValueError, match=r"`realization` must be discrete-time \(a sampled controller\); found dt=0"):
+        plot.plot_controller_poles(control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]))
+    with pytest.raises(TypeError, match=r"`realization` must be a StateSpace; found str"):
+        plot.plot_controller_poles("ctrl")

@@ -10,6 +10,7 @@ from ..analysis.compare import Comparison
 from ..analysis.decay import NORMS, DecayReport
 from ..analysis.margin import DelayMargin
 from ..analysis.roots import CharacteristicRoots
+from ..analysis.worst_case import WorstCaseDecay
 from ._axes import check_type, finish, new_axes
 
 __all__ = ["plot_roots", "plot_decay", "plot_margin_sweep"]
@@ -84,13 +85,16 @@ def plot_roots(roots, eigenvalues=None, ax=None, *, title=None):
     return finish(ax, "Re s [1/s]", "Im s [rad/s]", "Characteristic roots with and without prediction" if title is None else title)
 
 
-def plot_decay(report, certificate=None, ax=None, *, title=None):
-    """Plot ``Gamma(t)`` on a log scale with the measured bound and, optionally, the certified one.
+def plot_decay(report, certificate=None, ax=None, *, worst=None, title=None):
+    """Plot ``Gamma(t)`` on a log scale with the measured bound and, optionally, the exact worst case and the certified bound.
 
     The measured bound is ``mu Gamma(0) e^{-rate t}`` with the constants of
     the :class:`~linpred.DecayReport`; the certified bound is
-    ``certificate.bound(t, Gamma(0))``. A certificate bounds the quadratic
-    norm ``Gamma_2``, so it is compared only with a report measured with
+    ``certificate.bound(t, Gamma(0))``. The exact worst case of the sampled
+    loop, ``worst.ratio[k] Gamma_2(0)`` at ``worst.t[k]``, is the largest
+    ``Gamma_2(t_k)`` any initial data of the run's size can reach: the run
+    lies below it and the certificate above it. Both concern the quadratic
+    norm ``Gamma_2``, so they are compared only with a report measured with
     ``norm="quadratic"``.
 
     Parameters
@@ -101,18 +105,23 @@ def plot_decay(report, certificate=None, ax=None, *, title=None):
         From :func:`~linpred.decay_certificate` for the same plant and gain.
     ax : matplotlib.axes.Axes, optional
         Where to draw (default: a new figure).
+    worst : WorstCaseDecay, optional
+        From :func:`~linpred.worst_case_decay` for the run's plant and
+        controller.
     title : str, optional
         Default: a title naming what is drawn; ``""`` for none.
 
     Returns
     -------
     matplotlib.axes.Axes
+        Lines in order: the run, the measured bound, then the worst case
+        and the certified bound when given.
 
     Raises
     ------
     ValueError
-        If a certificate is given with a report of another norm than
-        ``"quadratic"``.
+        If a certificate or a worst case is given with a report of another
+        norm than ``"quadratic"``, or a worst case at another sample period.
 
     Examples
     --------
@@ -126,24 +135,39 @@ def plot_decay(report, certificate=None, ax=None, *, title=None):
     >>> gamma, measured, certified = ax.get_lines()
     >>> bool(np.allclose(measured.get_ydata(), report.mu * report.gamma[0] * np.exp(-report.rate * report.t)))
     True
+    >>> worst = linpred.worst_case_decay(sys, run.controller, 5.0)
+    >>> ax = plot_decay(report, worst=worst)
+    >>> bool(np.allclose(ax.get_lines()[2].get_ydata(), worst.ratio * report.gamma[0]))
+    True
     >>> plot_decay(linpred.verify_decay(run), linpred.decay_certificate(sys, K))  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     ValueError: `certificate` bounds the quadratic norm ... but `report` measured norm='paper' ...
     """
     check_type(report, DecayReport, "report", "Pass the result of linpred.verify_decay.")
-    if certificate is not None:
-        check_type(certificate, DecayCertificate, "certificate", "Pass the result of linpred.decay_certificate.")
+    for value, kind, name, verb, source in ((certificate, DecayCertificate, "certificate", "bounds",
+                                             "linpred.decay_certificate"),
+                                            (worst, WorstCaseDecay, "worst", "is the worst case of",
+                                             "linpred.worst_case_decay")):
+        if value is None:
+            continue
+        check_type(value, kind, name, f"Pass the result of {source}.")
         if report.norm != "quadratic":
-            raise ValueError(f"`certificate` bounds the quadratic norm {NORMS['quadratic']} but `report` measured "
+            raise ValueError(f"`{name}` {verb} the quadratic norm {NORMS['quadratic']} but `report` measured "
                              f"norm={report.norm!r} ({NORMS[report.norm]}); compare like with like: "
                              "verify_decay(run, norm='quadratic').")
+    if worst is not None and report.t.size > 1 and not np.isclose(worst.dt, report.t[1] - report.t[0], rtol=1e-9):
+        raise ValueError(f"`worst` samples the loop every {worst.dt:g} s but the run every "
+                         f"{report.t[1] - report.t[0]:g} s: compute worst_case_decay with the run's controller.")
     name = r"\Gamma_2" if report.norm == "quadratic" else r"\Gamma"
     t, gamma = report.t, report.gamma
     ax = new_axes(ax)
     ax.plot(t, gamma, label=f"${name}(t)$, simulated")
     ax.plot(t, report.mu * gamma[0] * np.exp(-report.rate * t), linestyle="--",
             label=rf"measured: ${report.mu:.3g}\,{name}(0)\,e^{{-{report.rate:.3g}\,t}}$")
+    if worst is not None:
+        ax.plot(worst.t, worst.ratio * gamma[0], color="tab:red",
+                label=rf"exact worst case: $\sup\,{name}(t_k)$ over data with this ${name}(0)$")
     if certificate is not None:
         ax.plot(t, certificate.bound(t, gamma[0]), linestyle=":", color="black",
                 label=rf"certified: ${certificate.mu:.3g}\,{name}(0)\,e^{{-{certificate.rate:.3g}\,t}}$")
