@@ -18,7 +18,8 @@ BUDGET = 60
 
 def test_the_notebooks_are_there():
     assert [path.name for path in PATHS] == ["01_gain_design.ipynb", "02_exponential_decay.ipynb",
-                                             "03_uncompensated_comparison.ipynb", "04_unicycle.ipynb"]
+                                             "03_uncompensated_comparison.ipynb", "04_unicycle.ipynb",
+                                             "05_robustness.ipynb"]
 
 
 @pytest.mark.parametrize("path", PATHS, ids=[path.stem for path in PATHS])
