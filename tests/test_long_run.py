@@ -93,3 +93,19 @@ def test_peak_memory_is_flat_beyond_the_result_arrays(memory):
     (_, short, data_short), (_, long, data_long) = memory
     growth = (long - data_long) - (short - data_short)
     assert abs(growth) < 4096, growth
+
+
+def test_history_memory_is_the_data_and_loading_is_vectorized():
+    """10^6 held samples of 3 channels: the buffer is 2 * 8 * m bytes a sample and nothing per sample besides."""
+    length, m = 10**6, 3
+    past = np.random.default_rng(7).standard_normal((m, length))
+    tracemalloc.start()
+    history = linpred.InputHistory.from_samples(past, state_size=4)
+    retained, _ = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    data = 8 * (4 + 2 * length * m)
+    assert history._flat.nbytes == data and retained < data + 64 * 1024
+    np.testing.assert_array_equal(history.window(), past)   # lag order in, lag order out
+    history.push([1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(history.lag(1), [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(history.lag(length), past[:, -2])
