@@ -91,6 +91,7 @@ def blow_up_plant():
     return nl.NonlinearDelaySystem(lambda t, x, u: [x[0] * x[0] + u[0]], 1, [0.1])
 
 
+@pytest.mark.filterwarnings("ignore::linpred.IntegrationAccuracyWarning")  # a blow-up is inaccurate near its end
 @pytest.mark.parametrize("kind", ["predictor", "nominal"])
 def test_a_diverged_trace_is_nan_from_its_first_non_finite_sample(kind):
     plant, laws = blow_up_plant(), [lambda t, x: -x[0]]

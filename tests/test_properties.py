@@ -170,6 +170,8 @@ def _nonlinear_run(sys, K, x0, T, dt, history):
     return getattr(nl, "simulate", linpred.simulate)(plant, ctrl, x0, T, dt, u_history=history)
 
 
+# The coarsest step is coarse on purpose (the order is fitted over dt, 2 dt, 4 dt); its estimate may pass 1e-6.
+@pytest.mark.filterwarnings("ignore::linpred.IntegrationAccuracyWarning")
 @settings(settings_here, max_examples=max(3, settings().max_examples // 4))
 @given(st.one_of(cases(on_grid=False, m=1), cases(on_grid=False, equal=True)))
 def test_nonlinear_module_on_a_linear_plant_converges_to_the_linear_predictor(case):

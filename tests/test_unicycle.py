@@ -98,7 +98,8 @@ def test_uncompensated_laws_do_not_stabilize():
     """What happens (checked at dt = 0.02, 0.01, 0.005): |X| grows past 5 near t = 13 s and the
     loop leaves the floating-point range a few seconds later; the predictor loop decays meanwhile."""
     dt = 0.01
-    nominal = linpred.simulate(CASE.plant, nl.NominalFeedback(CASE.kappas), CASE.x0, 25.0, dt)
+    with pytest.warns(linpred.DivergenceWarning), pytest.warns(linpred.IntegrationAccuracyWarning):
+        nominal = linpred.simulate(CASE.plant, nl.NominalFeedback(CASE.kappas), CASE.x0, 25.0, dt)
     predictor = linpred.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, dt), CASE.x0, 14.0, dt)
     assert np.abs(nominal.x[:, nominal.t <= 14.0]).max() > 5.0
     assert nominal.status == "diverged" and nominal.t[-1] < 25.0, nominal.message
