@@ -415,3 +415,19 @@ def test_controller_poles_are_the_eigenvalues_of_the_realization(tmp_path):
         plot.plot_controller_poles(control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]))
     with pytest.raises(TypeError, match=r"`realization` must be a StateSpace; found str"):
         plot.plot_controller_poles("ctrl")
+
+
+def test_states_and_inputs_default_to_the_signal_names_and_draw_every_trace(tmp_path):
+    sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.2], states=["p", "v"], inputs=["F"])
+    ctrl = linpred.PredictorFeedback(sys, [[-1.0, -1.5]], 0.05)
+    run = linpred.simulate(sys, ctrl, [1.0, 0.0], 2.0)
+    ax = plot.plot_states(run)
+    assert [line.get_label() for line in ax.get_lines()] == ["p", "v"]
+    assert plot.plot_inputs(run).get_legend().get_texts()[0].get_text() == "F"
+    batch = linpred.simulate(sys, ctrl, [[1.0, 0.5, -1.0], [0.0, 0.0, 0.0]], 2.0)
+    ax = plot.plot_states(batch, states=[0])
+    render(ax, tmp_path / "batch.png")
+    lines = ax.get_lines()
+    assert len(lines) == 3 and len({line.get_color() for line in lines}) == 1
+    np.testing.assert_array_equal(np.array([line.get_ydata() for line in lines]), batch.x[0])
+    assert [text.get_text() for text in ax.get_legend().get_texts()] == ["p"]

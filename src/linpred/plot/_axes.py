@@ -70,11 +70,11 @@ def finish(ax, xlabel, ylabel, title=None, *, legend=True):
     return ax
 
 
-def labels_for(labels, count, default):
-    """`labels` as a list of `count` names, or ``default.format(1), ...``."""
-    labels = [default.format(i + 1) for i in range(count)] if labels is None else list(labels)
-    if len(labels) != count:
-        raise ValueError(f"`labels` must hold one name per plotted signal, {count} in all; found {len(labels)}.")
+def labels_for(labels, names):
+    """`labels` as a list, one per plotted signal, or the signals' own `names` when it is None."""
+    labels = list(names) if labels is None else list(labels)
+    if len(labels) != len(names):
+        raise ValueError(f"`labels` must hold one name per plotted signal, {len(names)} in all; found {len(labels)}.")
     return labels
 
 

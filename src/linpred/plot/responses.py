@@ -28,19 +28,31 @@ def _finish_run(ax, result, ylabel, title, yscale, ylim, *, legend=True):
     return finish(ax, TIME, ylabel, title, legend=legend)
 
 
+def _draw(method, t, values, label, **style):
+    """One signal: a line, or for a batch (traces, time) one thin line per trace in one colour, labelled once."""
+    if values.ndim == 1:
+        return method(t, values, label=label, **style)
+    lines = method(t, values.T, linewidth=0.8, alpha=0.6, **style)
+    for line in lines[1:]:
+        line.set_color(lines[0].get_color())
+    lines[0].set_label(label)
+    return lines
+
+
 def plot_states(result, ax=None, *, states=None, labels=None, ylabel="state", title=None, yscale=None, ylim=None):
     """Plot the sampled states of a run against time.
 
     Parameters
     ----------
     result : SimulationResult
+        A run, or a batch (every trace drawn, one colour per state).
     ax : matplotlib.axes.Axes, optional
         Where to draw (default: a new figure).
     states : sequence of int, optional
         Which states (default: all).
     labels : sequence of str, optional
         Legend entries, one per plotted state, with units if known
-        (default ``X_1, X_2, ...``).
+        (default: the plant's state names).
     ylabel : str, optional
         Vertical axis label.
     title : str, optional
@@ -67,8 +79,8 @@ def plot_states(result, ax=None, *, states=None, labels=None, ylabel="state", ti
     _check_result(result)
     ax = new_axes(ax)
     states = indices(states, result.x.shape[0], "states")
-    for i, label in zip(states, labels_for(labels, len(states), "$X_{}$")):
-        ax.plot(result.t, result.x[i], label=label)
+    for i, label in zip(states, labels_for(labels, [result.state_labels[i] for i in states])):
+        _draw(ax.plot, result.t, result.x[i], label)
     return _finish_run(ax, result, ylabel, title, yscale, ylim)
 
 
@@ -86,7 +98,7 @@ def plot_inputs(result, ax=None, *, channels=None, labels=None, ylabel="input", 
     channels : sequence of int, optional
         Which input channels (default: all).
     labels : sequence of str, optional
-        Legend entries, one per plotted channel (default ``U_1, U_2, ...``).
+        Legend entries, one per plotted channel (default: the plant's input names).
     ylabel : str, optional
         Vertical axis label.
     title : str, optional
@@ -112,8 +124,8 @@ def plot_inputs(result, ax=None, *, channels=None, labels=None, ylabel="input", 
     _check_result(result)
     ax = new_axes(ax)
     channels = indices(channels, result.u.shape[0], "channels")
-    for i, label in zip(channels, labels_for(labels, len(channels), "$U_{}$")):
-        ax.step(result.t, result.u[i], where="post", label=label)
+    for i, label in zip(channels, labels_for(labels, [result.input_labels[i] for i in channels])):
+        _draw(ax.step, result.t, result.u[i], label, where="post")
     return _finish_run(ax, result, ylabel, title, yscale, ylim)
 
 
@@ -127,7 +139,7 @@ def plot_input_panels(result, *, channels=None, labels=None, title=None):
         Which input channels (default: all), one panel each.
     labels : sequence of str, optional
         One name per plotted channel, with units: the panel's vertical
-        label and legend entry (default ``U_1, U_2, ...``).
+        label and legend entry (default: the plant's input names).
     title : str, optional
         Title of the top panel.
 
@@ -148,7 +160,7 @@ def plot_input_panels(result, *, channels=None, labels=None, title=None):
     """
     _check_result(result)
     channels = indices(channels, result.u.shape[0], "channels")
-    labels = labels_for(labels, len(channels), "$U_{}$")
+    labels = labels_for(labels, [result.input_labels[i] for i in channels])
     fig, axes = subplots(len(channels))
     for k, (ax, i, label) in enumerate(zip(axes, channels, labels)):
         plot_inputs(result, ax, channels=[i], labels=[label], ylabel=label, title=title if k == 0 else None)
@@ -183,7 +195,7 @@ def plot_predictions(result, ax=None, *, channel=0, delays=None, states=None, la
     states : sequence of int, optional
         Which states (default: all).
     labels : sequence of str, optional
-        Names of the plotted states, with units (default ``X_1, X_2, ...``).
+        Names of the plotted states, with units (default: the plant's state names).
     title : str, optional
         Default: names the channel and its delay; ``""`` for none.
     markers : int, optional
@@ -224,7 +236,7 @@ def plot_predictions(result, ax=None, *, channel=0, delays=None, states=None, la
     channel = indices(channel, m, "channel")[0]
     delays = result.delays if delays is None else check_delays(delays, m)
     states = indices(states, n, "states")
-    labels = labels_for(labels, len(states), "$X_{}$")
+    labels = labels_for(labels, [result.state_labels[i] for i in states])
     D = float(delays[channel])
     shift = int(np.count_nonzero(result.t + D <= result.t[-1] + 1e-9 * result.dt))
     every = max(1, shift // max(1, int(markers)))
@@ -261,9 +273,9 @@ def plot_comparison(comparison, *, states=None, labels=None, input_labels=None, 
     states : sequence of int, optional
         Which states (default: all).
     labels : sequence of str, optional
-        Names of the plotted states, with units (default ``X_1, X_2, ...``).
+        Names of the plotted states, with units (default: the plant's state names).
     input_labels : sequence of str, optional
-        Names of the input channels, with units (default ``U_1, U_2, ...``).
+        Names of the input channels, with units (default: the plant's input names).
     ylim, input_ylim : (float, float), optional
         Vertical limits of the state row and of the input row (both columns):
         an uncompensated loop that blows up is clipped instead of squashing
