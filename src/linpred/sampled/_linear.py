@@ -75,12 +75,12 @@ def _loop(sampled, controller, x0, past, d, steps):
         if traces and d.ndim == 2:
             d = d[:, None, :]
         loads = np.moveaxis(np.tensordot(sampled.G, d, axes=(1, 0)), -1, 0)
-    dot, take, stacked, push = np.dot, np.take, history.stacked, history.push
+    dot, stacked, push = np.dot, history.stacked, history.push
     with np.errstate(over="ignore", invalid="ignore"):
         for k in range(steps):
             data = stacked(x[k])
             dot(kernel, data, out=u_k)
-            take(data, gather, axis=0, out=head)
+            data.take(gather, axis=0, out=head)  # the method: np.take's wrapper costs a microsecond a step
             dot(matrix, work, out=x[k + 1])
             if loads is not None:
                 x[k + 1] += loads[k]

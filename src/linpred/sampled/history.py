@@ -159,7 +159,7 @@ class InputHistory:
         u : array_like, shape (m,) or (m, traces)
             The input just computed.
         """
-        if np.shape(u) != self._shape:
+        if getattr(u, "shape", None) != self._shape and np.shape(u) != self._shape:  # arrays: no conversion
             raise ValueError(f"`u` must have shape {self._shape} (one entry per channel"
                              + ("" if self.traces is None else ", per trace") + f"); found {np.shape(u)}.")
         if self.length:
