@@ -66,26 +66,26 @@ def _unicycle_f(t, x, u):
     return [u[1] * np.cos(x[2]), u[1] * np.sin(x[2]), u[0]]
 
 
-def _frame(x):
-    """``(M, Q)``: the position in the unicycle's frame, ``M = X1 cos X3 + X2 sin X3``, ``Q = X1 sin X3 - X2 cos X3``.
+def turning_rate(t, x):
+    """``kappa_1(t, X) = -M^2 cos t - M Q (1 + cos^2 t) - X_3`` (Pomet's time-varying law).
 
-    `x` is a list of floats (:mod:`math`) or an array of shape (3, B) (NumPy, a batch).
+    `x` is a list of floats (:mod:`math`) or an array of shape (3, B) (NumPy, a batch). The frame
+    ``M, Q`` is computed inline in both laws: they run at every RK4 stage of every prediction, where
+    one more Python call per law costs a fifth of the prediction's time.
     """
     c3, s3 = (cos(x[2]), sin(x[2])) if x.__class__ is list else (np.cos(x[2]), np.sin(x[2]))
-    return x[0] * c3 + x[1] * s3, x[0] * s3 - x[1] * c3
-
-
-def turning_rate(t, x):
-    """``kappa_1(t, X) = -M^2 cos t - M Q (1 + cos^2 t) - X_3`` (Pomet's time-varying law); `x` as for :func:`_frame`."""
-    M, Q = _frame(x)
     ct = cos(t)
+    M = x[0] * c3 + x[1] * s3
+    Q = x[0] * s3 - x[1] * c3
     return -M * M * ct - M * Q * (1.0 + ct * ct) - x[2]
 
 
 def speed(t, x):
-    """``kappa_2(t, X) = -M + Q (sin t - cos t) + Q kappa_1(t, X)``; `x` as for :func:`_frame`."""
-    M, Q = _frame(x)
+    """``kappa_2(t, X) = -M + Q (sin t - cos t) + Q kappa_1(t, X)``; `x` as for :func:`turning_rate`."""
+    c3, s3 = (cos(x[2]), sin(x[2])) if x.__class__ is list else (np.cos(x[2]), np.sin(x[2]))
     ct = cos(t)
+    M = x[0] * c3 + x[1] * s3
+    Q = x[0] * s3 - x[1] * c3
     return -M + Q * (sin(t) - ct) + Q * (-M * M * ct - M * Q * (1.0 + ct * ct) - x[2])
 
 

@@ -7,9 +7,11 @@ covers a piece of time on which the held inputs are constant (the callers
 split the time axis where a delayed input switches), so the scheme keeps its
 order 4 across switches.
 
-An output of ``f`` whose length differs from the state's raises (strict
-``zip`` in every stage), so a vector field that changes its output length
-after the checked first call is caught rather than truncated.
+An output of ``f`` whose length differs from the state's raises (the last
+combination of a step zips the state with all four stage outputs strictly;
+the stages before it need not, since a short or long stage output reaches
+that zip), so a vector field that changes its output length after the
+checked first call is caught rather than truncated.
 
 Both steppers turn an error that the user's functions raise on non-finite
 arguments (``math.cos(inf)``) or on float overflow into :class:`Diverged`,
@@ -50,7 +52,7 @@ def _check_outputs(exc, n, t, outputs):
     """Raise a clear error if `exc` came from an output of ``f`` that is not a sequence of `n` numbers.
 
     ``f`` is checked in full on first use only; afterwards the strict ``zip``
-    of every stage catches an output whose length changed, at no extra cost.
+    that ends every step catches an output whose length changed.
     """
     for value in outputs:
         try:
@@ -92,12 +94,12 @@ def held(f, t, x, u, h, steps):
     try:
         for _ in range(steps):
             a = f(t, x, u)
-            s = [xi + h2 * ai for xi, ai in zip(x, a, strict=True)]
+            s = [xi + h2 * ai for xi, ai in zip(x, a)]
             b = f(t + h2, s, u)
-            s = [xi + h2 * bi for xi, bi in zip(x, b, strict=True)]
+            s = [xi + h2 * bi for xi, bi in zip(x, b)]
             c = f(t + h2, s, u)
             t = t + h
-            s = [xi + h * ci for xi, ci in zip(x, c, strict=True)]
+            s = [xi + h * ci for xi, ci in zip(x, c)]
             d = f(t, s, u)
             x = s = [xi + h6 * (ai + 2.0 * (bi + ci) + di) for xi, ai, bi, ci, di in zip(x, a, b, c, d, strict=True)]
     except (ArithmeticError, ValueError, TypeError) as exc:
@@ -141,18 +143,18 @@ def with_laws(f, t, x, u, laws, h, steps):
                 v[j] = law(t, x)
             a = f(t, x, v)
             tm = t + h2
-            s = [xi + h2 * ai for xi, ai in zip(x, a, strict=True)]
+            s = [xi + h2 * ai for xi, ai in zip(x, a)]
             v = u[:]
             for j, law in laws:
                 v[j] = law(tm, s)
             b = f(tm, s, v)
-            s = [xi + h2 * bi for xi, bi in zip(x, b, strict=True)]
+            s = [xi + h2 * bi for xi, bi in zip(x, b)]
             v = u[:]
             for j, law in laws:
                 v[j] = law(tm, s)
             c = f(tm, s, v)
             t = t + h
-            s = [xi + h * ci for xi, ci in zip(x, c, strict=True)]
+            s = [xi + h * ci for xi, ci in zip(x, c)]
             v = u[:]
             for j, law in laws:
                 v[j] = law(t, s)
