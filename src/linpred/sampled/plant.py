@@ -54,11 +54,17 @@ class SampledPlant:
                   for offset, length, take in schedule.step_pieces()]
         self.max_lag = max((lag for _, _, lags in pieces for lag in lags), default=0)
         self.lag_matrices = np.zeros((self.max_lag + 1, n, m))
+        # A piece [a, a + h] of the step weighs its input by the integral of e^{A tau} B over tau in
+        # [dt - a - h, dt - a]: Gamma(dt - a) - Gamma(dt - a - h), Gamma(tau) = integral_0^tau e^{A s} ds B.
+        # One exponential per switch instant (not two per piece); a difference loses at most eps |G| absolutely.
+        gamma = {0.0: np.zeros((n, m)), dt: self.G}
         for offset, length, lags in pieces:
-            carry, _ = flow(sys.A, sys.B, dt - offset - length)   # from the end of the piece to t_{k+1}
-            _, weight = flow(sys.A, sys.B, length)
+            for tau in (dt - offset, dt - offset - length):
+                if tau not in gamma:
+                    gamma[tau] = flow(sys.A, sys.B, tau)[1]
+            weight = gamma[dt - offset] - gamma[dt - offset - length]
             for j, lag in enumerate(lags):
-                self.lag_matrices[lag, :, j] += carry @ weight[:, j]
+                self.lag_matrices[lag, :, j] += weight[:, j]
         self._gather()
 
     def _gather(self):
