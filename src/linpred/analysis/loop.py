@@ -25,6 +25,9 @@ from ..system import DelaySystem
 
 __all__ = ["LiftedLoop", "lifted_loop", "closed_loop", "controller_statespace"]
 
+#: Largest lifted order: ``M`` is dense (200 MB here) and its spectrum costs ``O(N^3)`` (about a minute).
+MAX_ORDER = 5000
+
 
 def _is_linear(controller):
     """A controller of the form ``u_k = kernel @ [x_k; u_{k-1}; ...]`` (the protocol's linear ones)."""
@@ -97,6 +100,11 @@ class LiftedLoop:
         lags = np.maximum(cells, deepest)
         offsets = n + np.concatenate([[0], np.cumsum(lags)[:-1]]).astype(int)
         size = n + int(lags.sum())
+        if size > MAX_ORDER:
+            raise ValueError(f"The lifted loop at `dt` = {dt:g} would have order {size} (n = {n} states plus "
+                             f"{int(lags.sum())} held inputs for the delays {list(plant.delays)} and the controller's "
+                             f"history), more than {MAX_ORDER}: its dense matrix would not fit in memory or take "
+                             "minutes to analyse. Use a larger `dt` (the order is about n + sum_i D_i / dt).")
         c = np.zeros((m, size))
         c[:, :n] = controller.kernel[:, :n]
         plant_rows = np.zeros((n, size))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .._validation import positive_scalar
+from .._validation import positive_scalar, real_array
 from ..errors import IncompleteAnalysisWarning
 from ..sampled.controllers import PredictorFeedback
 from ..system import DelaySystem
@@ -22,6 +22,8 @@ from .loop import LiftedLoop
 from .stability import outside_count, refine_mode, spectrum
 
 __all__ = ["MismatchMargin", "mismatch_margin", "StabilityMap", "stability_map"]
+
+_MAX_POINTS = 10 ** 4  # grid points of the margin search (one stability test each)
 
 
 def _plant(sys, factor, a_scale=0.0):
@@ -159,6 +161,10 @@ def mismatch_margin(sys, K, dt, *, method="discrete", channel=None, step=0.02, l
     """
     dt = positive_scalar(dt, "dt")
     step, limit, xtol = (positive_scalar(v, name) for v, name in ((step, "step"), (limit, "limit"), (xtol, "xtol")))
+    points = (1 + limit) / step
+    if points > _MAX_POINTS:
+        raise ValueError(f"`step` = {step:g} over [-1, `limit` = {limit:g}] is {points:.3g} grid points, more than "
+                         f"{_MAX_POINTS}: the search could take hours. Use a larger `step` or a smaller `limit`.")
     ctrl = PredictorFeedback(sys, K, dt, method=method)
     channel = _check_channel(channel, sys.m)
 
@@ -274,9 +280,12 @@ def _axis(axis, m, name):
     allowed = ["delay", "A"] + [f"delay[{i}]" for i in range(m)]
     if parameter not in allowed:
         raise ValueError(f"`{name}` parameter must be one of {allowed}; found {parameter!r}.")
-    values = np.asarray(values, dtype=float)
-    if values.ndim != 1 or values.size == 0 or not np.all(np.isfinite(values)):
-        raise ValueError(f"`{name}` values must be a nonempty 1-D array of finite numbers; found {values!r}.")
+    values = real_array(values, f"{name}[1]", (None,), fix="Give the values of the parameter as a 1-D sequence.")
+    if values.size == 0:
+        raise ValueError(f"`{name}` values must be a nonempty 1-D array of finite numbers; found none.")
+    if parameter.startswith("delay") and values.min() < -1:
+        raise ValueError(f"`{name}` values are relative delay errors and must be >= -1 (a delay D (1 + delta) >= 0); "
+                         f"found {values.min():g}.")
     return parameter, values
 
 

@@ -27,6 +27,9 @@ from .stability import spectrum
 
 __all__ = ["WorstCaseDecay", "worst_case_decay"]
 
+_BUDGET = 5e10  # operations (about N^3 per sample, ~1e9 a second) beyond which the analysis takes minutes
+_OVERHEAD = 3e4  # per-sample cost of the Python loop and the LAPACK calls, in the same units
+
 
 @dataclass(frozen=True, repr=False)
 class WorstCaseDecay:
@@ -117,20 +120,35 @@ def worst_case_decay(plant, controller, T, dt=None):
     scaled = loop.M * scale[:, None] / scale[None, :]
     size = scaled.shape[0]
     steps = sample_count(T, loop.dt)
+    if (steps + 1) * (size ** 3 + _OVERHEAD) > _BUDGET:
+        raise ValueError(f"`T` = {T:g} at `dt` = {loop.dt:g} is {steps + 1} samples of a lifted loop of order {size}: "
+                         f"about {(steps + 1) * (size ** 3 + _OVERHEAD):.2g} operations of dense linear algebra, more "
+                         f"than {_BUDGET:.0e} (minutes). Shorten `T`, or use a larger `dt` (the order is about "
+                         "n + sum_i D_i / dt).")
+    # Rows of M that only shift a register hold one entry: copy them instead of a full product.
+    shifts = np.concatenate([np.arange(o + 1, o + l) for o, l in zip(loop.offsets, loop.lags)]).astype(int)
+    dense = np.setdiff1d(np.arange(size), shifts)
+    factor = scaled[shifts, shifts - 1][:, None]
+    dense_rows = scaled[dense]
     ratio = np.empty(steps + 1)
     data = np.empty((steps + 1, size))
-    power = np.eye(size)
+    power, following, gram = np.eye(size), np.empty((size, size)), np.empty((size, size))
     for k in range(steps + 1):
-        value, vector = eigh(power.T @ power, subset_by_index=[size - 1, size - 1])
+        np.matmul(power.T, power, out=gram)
+        value, vector = eigh(gram, subset_by_index=[size - 1, size - 1], driver="evx", overwrite_a=True,
+                             check_finite=False)
         ratio[k], data[k] = value[0], vector[:, 0] / scale
-        power = scaled @ power
+        following[shifts] = power[shifts - 1] * factor
+        following[dense] = dense_rows @ power
+        power, following = following, power
     ratio[0] = 1.0  # exactly: the eigenvalue of the identity
     lead = np.argmax(np.abs(data) > 1e-12 * np.abs(data).max(axis=1, keepdims=True), axis=1)
     data *= np.sign(data[np.arange(steps + 1), lead])[:, None]  # a definite sign for the maximizer
     radius = spectrum(loop, 1).spectral_radius
     rate = -2 * np.log(radius) / loop.dt if radius > 0 else np.inf
     t = loop.dt * np.arange(steps + 1)
-    mu = float(np.max(ratio * np.exp(rate * t))) if np.isfinite(rate) else np.inf
+    with np.errstate(divide="ignore"):  # in logs: exp(rate t) overflows on long horizons; ratio may underflow to 0
+        mu = float(np.exp(np.max(np.log(ratio) + rate * t))) if np.isfinite(rate) else np.inf
     x0 = data[:, :loop.n]
     u_history = np.stack([loop.split(z)[1] for z in data])
     return WorstCaseDecay(t, ratio, mu, float(rate), x0, u_history, loop.dt)

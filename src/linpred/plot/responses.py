@@ -227,6 +227,9 @@ def plot_predictions(result, ax=None, *, channel=0, delays=None, states=None, la
     True
     """
     _check_result(result)
+    if result.traces is not None:
+        raise ValueError(f"`result` is a batch of {result.traces} traces; plot_predictions draws one trajectory. "
+                         "Pass result.trace(b) for trace b.")
     if result.predictions is None:
         raise ValueError("`result` holds no predictions: it was simulated with a controller that does not predict "
                          "(NominalFeedback). Simulate with a PredictorFeedback to plot its predictions.")

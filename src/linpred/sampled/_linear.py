@@ -88,9 +88,9 @@ def _loop(sampled, controller, x0, past, d, steps):
             u[k] = u_k
         u[steps] = kernel @ stacked(x[steps])
     x, u = np.moveaxis(x, 0, -1), np.moveaxis(u, 0, -1)
+    if traces:  # the batch marks its diverged traces (_mark_diverged)
+        return x, u, None, OVERFLOW
     finite = np.isfinite(x).all(axis=0) & np.isfinite(u).all(axis=0)
-    if traces:
-        return x, u, finite, OVERFLOW
     if finite.all():
         return x, u, steps, ""
     return x, u, int(np.argmin(finite)) - 1, OVERFLOW
@@ -113,6 +113,8 @@ def _superposed(sampled, controller, x0, past, d, steps):
     if last < steps:  # a basis run overflowed: every trace is NaN from then on
         x[..., last + 1:], u[..., last + 1:] = np.nan, np.nan
         why = {b: f"{OVERFLOW} after t_{last}" for b in range(x0.shape[1])}
+    else:  # finite basis runs, but a large x0 can still overflow the combination
+        why = _mark_diverged(x, u, OVERFLOW)
     predictions = None
     if controller.predicts:
         predictions = functools.partial(_superposed_predictions, controller.prediction_kernel, X, U, x0,
@@ -132,16 +134,23 @@ def _superposed_predictions(kernel, X, U, x0, x_free, u_free, past, last):
 
 def _batched(sampled, controller, x0, past, d, steps):
     """A batch with a history or a disturbance per trace: the loop on (., B) blocks."""
-    x, u, finite, reason = _loop(sampled, controller, x0, past, d, steps)
-    why = {}
-    for b in np.flatnonzero(~finite.all(axis=1)):  # NaN from a diverged trace's first non-finite sample on
-        first = int(np.argmin(finite[b]))
-        x[:, b, first:], u[:, b, first:] = np.nan, np.nan
-        why[int(b)] = f"{reason} after t_{first - 1}"
+    x, u, _, reason = _loop(sampled, controller, x0, past, d, steps)
+    why = _mark_diverged(x, u, reason)
     predictions = None
     if controller.predicts:
         predictions = functools.partial(_batched_predictions, controller.prediction_kernel, x, u, past)
     return x, u, steps, why, predictions
+
+
+def _mark_diverged(x, u, reason):
+    """NaN from each diverged trace's first non-finite sample on (in place); the reasons, trace -> text."""
+    finite = np.isfinite(x).all(axis=0) & np.isfinite(u).all(axis=0)  # (B, N + 1)
+    why = {}
+    for b in np.flatnonzero(~finite.all(axis=1)):
+        first = int(np.argmin(finite[b]))
+        x[:, b, first:], u[:, b, first:] = np.nan, np.nan
+        why[int(b)] = f"{reason} after t_{first - 1}"
+    return why
 
 
 def _batched_predictions(kernel, x, u, past):

@@ -179,7 +179,10 @@ class SimulationResult:
         """
         if self.traces is None:
             raise ValueError("`trace` applies to a batch run (x0 of shape (n, B)); this run has one trajectory.")
-        if isinstance(b, bool) or not isinstance(b, (int, np.integer)) or not -self.traces <= b < self.traces:
+        if isinstance(b, bool) or not isinstance(b, (int, np.integer)):
+            raise TypeError(f"`b` must be an integer trace index in [0, {self.traces}); found {b!r} of type "
+                            f"{type(b).__name__}.")
+        if not -self.traces <= b < self.traces:
             raise IndexError(f"`b` must be an integer trace index in [0, {self.traces}); found {b!r}.")
         past = self.u_past[:, b] if self.u_past.ndim == 3 else self.u_past
         d = None if self.disturbance is None else (self.disturbance[:, b] if self.disturbance.ndim == 3
