@@ -108,7 +108,7 @@ def test_bad_input(design):
         linpred.stability_map(sys, K, DT, ("delay[5]", [0.0]), ("A", [0.0]))
     with pytest.raises(TypeError, match=r"`second` must be a pair \(parameter, values\)"):
         linpred.stability_map(sys, K, DT, ("A", [0.0]), [0.0, 0.1])
-    with pytest.raises(ValueError, match=r"`second` values must be a nonempty 1-D array"):
+    with pytest.raises(ValueError, match=r"`second\[1\]` must be finite; found nan at index 0"):
         linpred.stability_map(sys, K, DT, ("A", [0.0]), ("delay", [np.nan]))
 
 
