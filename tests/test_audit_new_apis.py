@@ -84,3 +84,10 @@ def test_plot_predictions_of_a_batch_says_which_trace():
     runs = linpred.simulate(SYS, CTRL, [[1.0, 2.0, -1.0]], 1.0)
     with pytest.raises(ValueError, match=r"batch of 3 traces.*result.trace\(b\)"):
         linpred.plot.plot_predictions(runs)
+
+
+def test_a_plant_whose_step_overflows_is_named():
+    sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.2])
+    K = [[-2.0]]
+    with pytest.raises(ValueError, match=r"e\^\(A dt\) of the plant overflows at dt=0.1 .*Use a smaller dt or rescale A"):
+        linpred.stability_map(sys, K, 0.1, ("A", [1e300]), ("delay", [0.0]))

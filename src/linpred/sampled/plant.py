@@ -49,7 +49,12 @@ class SampledPlant:
     def __init__(self, sys, dt):
         n, m = sys.n, sys.m
         schedule = Schedule(sys.delays, dt)
-        self.F, self.G = flow(sys.A, sys.B, dt)
+        with np.errstate(all="ignore"):
+            self.F, self.G = flow(sys.A, sys.B, dt)
+        if not (np.all(np.isfinite(self.F)) and np.all(np.isfinite(self.G))):
+            growth = float(np.abs(np.linalg.eigvals(sys.A)).max(initial=0.0) * dt) if np.all(np.isfinite(sys.A)) else np.inf
+            raise ValueError(f"e^(A dt) of the plant overflows at dt={dt:g} (|eig(A)| dt = {growth:.3g}): the sampled "
+                             "plant cannot be represented in floating point. Use a smaller dt or rescale A.")
         pieces = [(offset, length, [schedule.held.lag_channel(index)[0] for index in take])
                   for offset, length, take in schedule.step_pieces()]
         self.max_lag = max((lag for _, _, lags in pieces for lag in lags), default=0)
