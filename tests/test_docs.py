@@ -30,7 +30,6 @@ import json
 import linecache
 import pkgutil
 import textwrap
-import types
 import warnings
 from importlib import metadata
 from pathlib import Path
@@ -40,9 +39,9 @@ import pytest
 from numpydoc.docscrape import ClassDoc, FunctionDoc
 
 import linpred
+from linpred._public import public_objects
 
 MODULES = sorted(name for _, name, _ in pkgutil.walk_packages(linpred.__path__, "linpred."))
-PUBLIC_MODULES = ("linpred", "linpred.nonlinear", "linpred.plot")
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -57,25 +56,6 @@ def test_doctests_pass(name):
 def _is_linpred(obj):
     module = getattr(obj, "__module__", None) or ""
     return module == "linpred" or module.startswith("linpred.")
-
-
-def _public_names():
-    """``(qualified name, object)`` for every public function and class, each once."""
-    seen, found = set(), []
-    modules = [importlib.import_module(name) for name in PUBLIC_MODULES]
-    while modules:
-        module = modules.pop(0)
-        for name in module.__all__:
-            obj = getattr(module, name)
-            if isinstance(obj, types.ModuleType):
-                if hasattr(obj, "__all__") and obj.__name__ not in PUBLIC_MODULES:
-                    modules.append(obj)
-                continue
-            if id(obj) in seen or not (inspect.isfunction(obj) or inspect.isclass(obj)):
-                continue
-            seen.add(id(obj))
-            found.append((f"{module.__name__}.{name}", obj))
-    return found
 
 
 def _members(cls):
@@ -104,7 +84,7 @@ def _targets():
     A method inherited by several public classes is checked once, under the first of them.
     """
     seen = set()
-    for qualname, obj in _public_names():
+    for qualname, obj in public_objects():
         if inspect.isclass(obj):
             yield qualname, "class", obj, None
             for name, kind, func in _members(obj):

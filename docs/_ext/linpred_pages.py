@@ -18,11 +18,11 @@ Files are rewritten only when their text changes, so incremental builds stay
 incremental. The three directories are build products (see ``docs/.gitignore``).
 """
 
-import importlib
 import inspect
 import re
-import types
 from pathlib import Path
+
+from linpred._public import public_objects
 
 # (file stem, title, module prefixes, introduction). Order: the page order; first match wins.
 LAYERS = [
@@ -43,7 +43,6 @@ LAYERS = [
     ("08-errors", "Errors and warnings", ("linpred.errors",), None),
 ]
 OTHER = ("99-other", "Other", (), "Public names whose module belongs to none of the layers above.")
-PUBLIC_MODULES = ("linpred", "linpred.nonlinear", "linpred.plot")
 
 
 def _write(path, text):
@@ -110,24 +109,6 @@ def place_notebooks(srcdir, notebooks):
         _write(srcdir / "notebooks" / notebook.name, notebook.read_bytes())
         wanted.add(notebook.name)
     _remove_stale(srcdir / "notebooks", "*.ipynb", wanted)
-
-
-def public_objects():
-    """``(public path, object)`` of every public function and class, in ``__all__`` order, each once."""
-    seen, found = set(), []
-    modules = [importlib.import_module(name) for name in PUBLIC_MODULES]
-    while modules:
-        module = modules.pop(0)
-        for name in module.__all__:
-            obj = getattr(module, name)
-            if isinstance(obj, types.ModuleType):
-                if hasattr(obj, "__all__") and obj.__name__ not in PUBLIC_MODULES:
-                    modules.append(obj)
-                continue
-            if id(obj) not in seen and (inspect.isclass(obj) or callable(obj)):
-                seen.add(id(obj))
-                found.append((f"{module.__name__}.{name}", obj))
-    return found
 
 
 def _layer(obj):
