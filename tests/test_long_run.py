@@ -75,6 +75,7 @@ SHORT, LONG = 10**4, 5 * 10**4
 @pytest.fixture(scope="module")
 def memory():
     sys, ctrl, _ = _loop()
+    linpred.simulate(sys, ctrl, [1.0, 0.0], 100 * DT, DT)  # one-time allocations (caches) stay out of the figures
     return [_traced(sys, ctrl, steps) for steps in (SHORT, LONG)]
 
 
@@ -85,9 +86,6 @@ def test_memory_is_flat_beyond_the_result_arrays(memory):
     assert abs(growth) < 4096, growth
 
 
-@pytest.mark.xfail(strict=True, reason="sampled/simulate: post-processing temporaries proportional to the run "
-                                       "(isfinite masks of x and u, the int arange behind t, the input record) "
-                                       "raise the peak by about 17 bytes a sample beyond the result arrays")
 def test_peak_memory_is_flat_beyond_the_result_arrays(memory):
     """The high-water mark of one simulate beyond its result arrays does not grow with the run length."""
     (_, short, data_short), (_, long, data_long) = memory

@@ -90,9 +90,11 @@ def _loop(sampled, controller, x0, past, d, steps):
     x, u = np.moveaxis(x, 0, -1), np.moveaxis(u, 0, -1)
     if traces:  # the batch marks its diverged traces (_mark_diverged)
         return x, u, None, OVERFLOW
-    finite = np.isfinite(x).all(axis=0) & np.isfinite(u).all(axis=0)
-    if finite.all():
+    # A loop that left the floating-point range stays out (inf and NaN propagate through every product), so
+    # the last sample tells; the full mask, an array as long as the run, is only built when it did.
+    if np.isfinite(x[:, -1]).all() and np.isfinite(u[:, -1]).all():
         return x, u, steps, ""
+    finite = np.isfinite(x).all(axis=0) & np.isfinite(u).all(axis=0)
     return x, u, int(np.argmin(finite)) - 1, OVERFLOW
 
 

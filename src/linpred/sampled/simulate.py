@@ -151,7 +151,9 @@ def simulate(plant, controller, x0, T, dt=None, *, u_history=None, disturbance=N
         message = reason if batch else (
             f"The loop diverged after t = {last * dt:g} ({reason}); the arrays stop at the last sample where "
             "the state and the inputs are finite. Shorten T, or check the gain, the laws and the delays.")
-    result = SimulationResult(dt * np.arange(last + 1), x, u, past, dt=dt, system=plant,
+    t = np.arange(last + 1, dtype=float)
+    t *= dt  # in place: no second array as long as the run
+    result = SimulationResult(t, x, u, past, dt=dt, system=plant,
                               controller=controller, predictions=predictions, label=label, status=status,
                               message=message, disturbance=None if d is None else d[..., :last + 1])
     if reason and on_divergence == "raise":
