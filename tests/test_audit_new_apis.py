@@ -25,6 +25,7 @@ def test_superposed_batch_that_overflows_is_reported_as_diverged():
     with pytest.warns(linpred.DivergenceWarning) as single:  # the same sample as the single run
         alone = linpred.simulate(SYS, unstable, [1e300], 50.0)
     assert alone.t[alone.x.shape[1] - 1] == pytest.approx(run.t[first - 1]) and single
+    assert np.all(np.isnan(run.predictions[:, :, 1, first:])) and np.all(np.isfinite(run.predictions[:, :, [0, 2]]))
 
 
 def test_lifted_order_is_capped_with_a_clear_error():

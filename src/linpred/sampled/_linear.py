@@ -120,17 +120,17 @@ def _superposed(sampled, controller, x0, past, d, steps):
     predictions = None
     if controller.predicts:
         predictions = functools.partial(_superposed_predictions, controller.prediction_kernel, X, U, x0,
-                                        free[0], free[1], past, last)
+                                        free[0], free[1], past, x)
     return x, u, steps, why, predictions
 
 
-def _superposed_predictions(kernel, X, U, x0, x_free, u_free, past, last):
-    """Predictions of a superposed batch: the same combination of the basis runs' predictions."""
+def _superposed_predictions(kernel, X, U, x0, x_free, u_free, past, x):
+    """Predictions of a superposed batch: the same combination of the basis runs' predictions (NaN where `x` is)."""
     zero = np.zeros_like(past)
     with np.errstate(over="ignore", invalid="ignore"):
         P = np.stack([replay_predictions(kernel, X[:, i], U[:, i], zero) for i in range(X.shape[1])], axis=2)
         P = np.matmul(x0.T, P) + replay_predictions(kernel, x_free, u_free, past)[:, :, None]
-    P[..., last + 1:] = np.nan
+    P[:, :, np.isnan(x).any(axis=0)] = np.nan  # a diverged trace, from its first non-finite sample on
     return P
 
 
