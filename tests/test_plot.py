@@ -413,7 +413,8 @@ def test_controller_poles_are_the_eigenvalues_of_the_realization(tmp_path):
     import control
     with pytest.raises(ValueError, match=r"`realization` must be discrete-time \(a sampled controller\); found dt=0"):
         plot.plot_controller_poles(control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]))
-    with pytest.raises(TypeError, match=r"`realization` must be a StateSpace; found str"):
+    with pytest.raises(TypeError, match=r"`realization` must be a StateSpace; found str\. Pass a PredictorFeedback or "
+                                        r"its to_statespace\(\); a NominalFeedback has no internal dynamics"):
         plot.plot_controller_poles("ctrl")
 
 

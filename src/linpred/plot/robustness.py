@@ -248,7 +248,7 @@ def plot_controller_poles(realization, ax=None, *, title=None):
     if hasattr(realization, "to_statespace") and not isinstance(realization, control.StateSpace):
         realization = realization.to_statespace()
     check_type(realization, control.StateSpace, "realization",
-               "Pass ctrl.to_statespace() or linpred.controller_statespace(ctrl).")
+               "Pass a PredictorFeedback or its to_statespace(); a NominalFeedback has no internal dynamics to draw.")
     if not realization.isdtime(strict=True):
         raise ValueError(f"`realization` must be discrete-time (a sampled controller); found dt={realization.dt!r}.")
     poles = np.linalg.eigvals(realization.A) if realization.nstates else np.zeros(0, complex)
