@@ -243,3 +243,13 @@ def test_bad_disturbance_is_named(disturbance, error, match):
     sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
     with pytest.raises(error, match=match):
         linpred.simulate(sys, linpred.NominalFeedback([[-1.0]], dt=0.1), [1.0], 1.0, disturbance=disturbance)
+
+
+def test_a_float32_sample_period_means_its_decimal_everywhere():
+    """np.float32(0.1) is read as 0.1 by every entry point (one validator), so 0.2 is two whole samples."""
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    dt = np.float32(0.1)
+    for ctrl in (linpred.NominalFeedback([[-1.0]], dt=dt), linpred.PredictorFeedback(sys, [[-1.0]], dt)):
+        assert ctrl.dt == 0.1
+        run = linpred.simulate(sys, ctrl, [1.0], 1.0)
+        assert run.t.size == 11 and run.dt == 0.1

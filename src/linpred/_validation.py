@@ -84,11 +84,16 @@ def positive_scalar(value, name, *, allow_zero=False):
     """Return `value` as a finite positive float (or nonnegative if `allow_zero`).
 
     Python and NumPy real numbers and 0-d arrays are accepted; booleans,
-    strings and complex numbers are refused with :class:`TypeError`.
+    strings and complex numbers are refused with :class:`TypeError`. A
+    lower-precision NumPy float is read as the decimal it prints as:
+    ``float(np.float32(0.1))`` is ``0.10000000149011612``, of which no delay of
+    0.2 is a whole multiple; the user meant 0.1.
     """
     value = _scalar(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"`{name}` must be a real number; found {value!r} of type {type(value).__name__}.")
+    if isinstance(value, np.floating) and np.finfo(value.dtype).precision < np.finfo(float).precision:
+        value = np.format_float_positional(value, unique=True, trim="0")
     value = float(value)
     if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
         expected = ">= 0" if allow_zero else "> 0"

@@ -197,7 +197,7 @@ class PredictorFeedback(_LinearFeedback):
                             "Build one with DelaySystem(A, B, delays) or DelaySystem.from_statespace(sys, delays).")
         if method not in METHODS:
             raise ValueError(f"`method` must be one of {METHODS}; found {method!r}.")
-        dt = _sample_period(dt)
+        dt = positive_scalar(dt, "dt")
         K = check_gain(K, sys.n, sys.m)
         warn_if_not_hurwitz(sys.A + sys.B @ K, stacklevel=3)
         tau, whole, frac = delay_in_samples(sys.delays, dt)
@@ -274,18 +274,6 @@ class PredictorFeedback(_LinearFeedback):
 
     def __repr__(self):
         return f"PredictorFeedback({self.system!r}, dt={self.dt:g}, method={self.method!r})"
-
-
-def _sample_period(dt):
-    """`dt` as a float64; a lower-precision NumPy float is read as the decimal it prints as.
-
-    ``float(np.float32(0.1))`` is ``0.10000000149011612``, which no delay of
-    0.2 is a whole multiple of; the user meant 0.1, the shortest decimal
-    that rounds to the same float32.
-    """
-    if isinstance(dt, np.floating) and np.finfo(dt.dtype).precision < np.finfo(float).precision:
-        dt = float(np.format_float_positional(dt, unique=True, trim="0"))
-    return positive_scalar(dt, "dt")
 
 
 def _refuse_overflow(sys, total, channels=()):
