@@ -211,3 +211,11 @@ def test_marginal_closed_loop_summary_does_not_divide_by_zero():
     report = linpred.verify_decay(run)
     assert report.expected_rate == pytest.approx(0.0, abs=1e-12) and not report.holds
     assert "A + B K" in report.summary
+
+
+def test_a_loop_that_neither_decays_nor_grows_is_not_called_growing():
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.3])
+    report = linpred.verify_decay(linpred.simulate(sys, linpred.NominalFeedback([[0.0]], dt=0.1), [1.0], 5.0))
+    assert not report.holds
+    assert report.summary.startswith("Gamma(t) = |X(t)| + sum_i int_{t-D_i}^t U_i^2 neither decays nor grows")
+    assert "not exponentially stable" in report.summary and "grows:" not in report.summary

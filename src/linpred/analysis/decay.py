@@ -126,10 +126,12 @@ class DecayReport:
         window = (f"on [{start:g}, {end:g}] the ideal loop itself fits {self.window_rate:.4g}"
                   if abs(self.window_rate - self.expected_rate) > self.rtol * abs(self.expected_rate) else "")
         promise = f"A + B K promises {self.expected_rate:.4g}" + (f" ({window})" if window else "")
-        if self.rate <= 0:
-            growth = f"multiplies by e every {1 / -self.rate:.3g} time units" if self.rate < 0 else "does not decay"
-            return (f"{name} grows: fitted rate {self.rate:.4g} (Gamma {growth}) while {promise}; the loop is "
-                    f"unstable. {bound}.")
+        if abs(self.rate) * end < 1e-6:  # Gamma changes by less than a millionth over the run
+            return (f"{name} neither decays nor grows (fitted rate {self.rate:.2g}) while {promise}; the loop is "
+                    f"not exponentially stable. {bound}.")
+        if self.rate < 0:
+            return (f"{name} grows: fitted rate {self.rate:.4g} (Gamma multiplies by e every {1 / -self.rate:.3g} "
+                    f"time units) while {promise}; the loop is unstable. {bound}.")
         if self.holds:
             return f"{name} decays at rate {self.rate:.4g}, as {promise}, rtol={self.rtol:g}: {bound}."
         if self.expected_rate <= 0:
