@@ -207,7 +207,7 @@ class PredictorFeedback(_LinearFeedback):
                 f"method='discrete' needs delays that are whole multiples of `dt`; delay {i} is "
                 f"{sys.delays[i]:.10g} = {tau[i]:.10g} samples of dt={dt:.10g}. Use method='continuous', "
                 "which handles any delay, or a dt that divides every delay.")
-        total, largest = _kernels.growth(sys.A, sys.B, K, sys.delays, sys.order)
+        total, largest, size = _kernels.horizon_sizes(sys.A, sys.B, K, sys.delays, sys.order)
         if np.any(largest > _kernels.LOG_MAX):  # certain overflow: refuse before the work
             _refuse_overflow(sys, total)
         with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, by channel
@@ -224,7 +224,7 @@ class PredictorFeedback(_LinearFeedback):
         self.system, self.gain, self.method = sys, read_only(K), method
         self.chain = tuple(read_only(M) for M in chain)
         self.transition = read_only(kernels[:, :, :sys.n].copy())
-        bound, norms = _kernels.rounding_bound(kernels, _kernels.exponent_size(sys.A, sys.B, K, sys.delays, sys.order))
+        bound, norms = _kernels.rounding_bound(kernels, size)
         self.rounding_bound = read_only(bound)
         _warn_conditioning(sys, bound, norms, total, self.transition)
 

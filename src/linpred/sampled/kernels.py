@@ -120,33 +120,31 @@ LOG_MAX = float(np.log(np.finfo(float).max))
 CONDITIONING_TOLERANCE = 1e-6
 
 
-def growth(A, B, K, delays, order):
-    """Per channel (user's order): the rate estimate ``sum_c max Re eig(A_c) (D_c - D_{c-1})`` of ``log ||Phi(D_i, 0)||``.
+def horizon_sizes(A, B, K, delays, order):
+    """What the chain's exponentials do over each channel's horizon ``[0, D_i]`` (user's order), segment by segment.
 
-    Also returns, per channel, the largest single-segment exponent
-    ``max Re eig(A_c) (D_c - D_{c-1})``: above :data:`LOG_MAX` that segment's
-    exponential overflows whatever the rest of the chain does.
+    Returns
+    -------
+    total : numpy.ndarray, shape (m,)
+        ``sum_c max Re eig(A_c) (D_c - D_{c-1})``: the rate estimate of ``log ||Phi(D_i, 0)||``.
+    largest : numpy.ndarray, shape (m,)
+        The largest single-segment exponent: above :data:`LOG_MAX` that
+        segment's exponential overflows whatever the rest of the chain does.
+    size : numpy.ndarray, shape (m,)
+        ``s_i = sum_c ||A_c||_1 (D_c - D_{c-1})``, the exponents' size (see :func:`rounding_bound`).
     """
     chain_matrices = chain(A, B, K, order)
-    total, largest = np.zeros(B.shape[1]), np.zeros(B.shape[1])
-    running, worst, start = 0.0, -np.inf, 0.0
+    total, largest, size = (np.zeros(B.shape[1]) for _ in range(3))
+    running, worst, norm, start = 0.0, -np.inf, 0.0, 0.0
     for c, i in enumerate(order):
         span = delays[i] - start
         if span > 0:
             exponent = np.linalg.eigvals(chain_matrices[c]).real.max() * span
             running, worst = running + exponent, max(worst, exponent)
-        total[i], largest[i], start = running, worst, delays[i]
-    return total, largest
-
-
-def exponent_size(A, B, K, delays, order):
-    """Per channel: ``s_i = sum_c ||A_c||_1 (D_c - D_{c-1})`` over the segments of ``[0, D_i]`` (see :func:`rounding_bound`)."""
-    chain_matrices = chain(A, B, K, order)
-    size, running, start = np.zeros(B.shape[1]), 0.0, 0.0
-    for c, i in enumerate(order):
-        running += np.linalg.norm(chain_matrices[c], 1) * (delays[i] - start)
-        size[i], start = running, delays[i]
-    return size
+            with np.errstate(over="ignore"):  # an infinite size makes an infinite bound, which reads so
+                norm += np.linalg.norm(chain_matrices[c], 1) * span
+        total[i], largest[i], size[i], start = running, worst, norm, delays[i]
+    return total, largest, size
 
 
 def rounding_bound(kernels, sizes):
@@ -159,7 +157,7 @@ def rounding_bound(kernels, sizes):
     at most ``(L + s_i) u |H|``: each of the up to ``L`` carried cell weights
     adds one rounding, and a relative rounding of the exponent
     ``A_c (D_c - D_{c-1})`` changes its exponential by that much times the
-    exponent's size, summed into ``s_i`` (:func:`exponent_size`). Both are
+    exponent's size, summed into ``s_i`` (:func:`horizon_sizes`). Both are
     below ``eps (w + s_i) / 2 ||H_i||_inf ||z||_inf``, so the bound has a
     factor 2 to spare. First order in ``eps``; the kernel part is exact to
     first order for a scalar or normal ``A_c`` (a strongly non-normal chain
