@@ -15,9 +15,11 @@ from .analysis.certificate import DecayCertificate, decay_certificate
 from .analysis.compare import Comparison, compare
 from .analysis.decay import DecayReport, verify_decay
 from .analysis.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
+from .analysis.observer_loop import ObserverLoop
 from .analysis.margin import DelayMargin, abscissa_sweep, delay_margin
 from .analysis.norms import H2Norm, HinfNorm, h2_norm, hinf_norm
-from .analysis.robustness import MismatchMargin, StabilityMap, mismatch_margin, stability_map
+from .analysis.robustness import MismatchMargin, mismatch_margin
+from .analysis.stability_map import StabilityMap, stability_map
 from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
 from .analysis.stability import LoopStability, loop_stability
 from .analysis.worst_case import WorstCaseDecay, worst_case_decay
@@ -28,6 +30,7 @@ from .errors import (ConditioningWarning, DesignAccuracyWarning, DesignInfeasibl
                      IncompleteAnalysisWarning, IntegrationAccuracyWarning, NotStabilizableError, SimulationDivergedError, UnstableGainWarning,
                      VectorizationWarning)
 from .linear.controllers import NominalFeedback, PredictorFeedback
+from .linear.observer import ObserverPredictorFeedback
 from .loop.history import InputHistory
 from .loop.protocol import Controller
 from .loop.result import SimulationResult
@@ -48,6 +51,7 @@ __all__ = [
     "Controller",
     "PredictorFeedback",
     "NominalFeedback",
+    "ObserverPredictorFeedback",
     "SimulationResult",
     "simulate",
     "linearize",
@@ -86,6 +90,7 @@ __all__ = [
     "ConditioningWarning",
     "lifted_loop",
     "LiftedLoop",
+    "ObserverLoop",
     "closed_loop",
     "controller_statespace",
     "loop_stability",
