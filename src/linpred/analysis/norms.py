@@ -83,11 +83,11 @@ class H2Norm(Result):
 
     _repr_fields = ("value", "per_sqrt_dt", "dt")
 
-    def __float__(self):
+    def __float__(self) -> float:
         return float(self.value)
 
     @property
-    def summary(self):
+    def summary(self) -> str:
         """The norm in words."""
         if not np.isfinite(self.value):
             return (f"H2 norm from the load disturbance to {', '.join(self.outputs)}: infinite, the sampled loop "
@@ -135,11 +135,11 @@ class HinfNorm(Result):
 
     _repr_fields = ("value", "upper", "frequency", "dt")
 
-    def __float__(self):
+    def __float__(self) -> float:
         return float(self.value)
 
     @property
-    def summary(self):
+    def summary(self) -> str:
         """The norm, its bounds and where the peak is, in words."""
         if not np.isfinite(self.value):
             return (f"H-infinity norm from the load disturbance to {', '.join(self.outputs)}: infinite, the sampled "

@@ -100,14 +100,14 @@ class AbscissaDesign(Result):
 
     _repr_fields = ("abscissa", "hurwitz", "converged")
 
-    def __float__(self):
+    def __float__(self) -> float:
         return float(self.abscissa)
 
     def _value(self, name):
         return None if name == "seconds" else getattr(self, name)  # wall time is not part of what was found
 
     @property
-    def summary(self):
+    def summary(self) -> str:
         """The gain's rightmost root, what its delay-free loop does, the starts, and how the optimizer ended."""
         rate = (f"the loop without prediction decays like exp({self.abscissa:.4g} t)" if self.abscissa < 0 else
                 "the loop without prediction is NOT stable: no gain found stabilizes it")

@@ -126,7 +126,7 @@ class RobustDesign(Result):
 
     _repr_fields = ("margin", "decay", "dt", "converged")
 
-    def __float__(self):
+    def __float__(self) -> float:
         return float(self.margin)
 
     def _value(self, name):
@@ -156,7 +156,7 @@ class RobustDesign(Result):
         return PredictorFeedback(self.plant, self.K, self.dt if dt is None else dt, method=self.method)
 
     @property
-    def summary(self):
+    def summary(self) -> str:
         """The design in words: margin, decay, starts, and how the optimizer ended."""
         which = ("every channel's delay (one factor)" if self.delay_error is None else
                  "each channel's delay alone" if self.delay_error == "each" else

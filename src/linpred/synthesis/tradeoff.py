@@ -62,7 +62,7 @@ class RobustTradeoff(Result):
     _repr_fields = ("dt", "method")
 
     @property
-    def summary(self):
+    def summary(self) -> str:
         """One line per decay: the robust margin, and those of placement and LQR."""
         lines = [f"Best delay-mismatch margin against the required decay (dt={self.dt:g}, {self.method} predictor):"]
         for decay, margin, place, lqr_decay, lqr in zip(self.decays, self.margins, self.place_margins,
