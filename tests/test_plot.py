@@ -337,8 +337,8 @@ def _every_plot(run, comparison):
             linpred.stability_map(sys, ctrl, ("delay", [0.0, 0.1]), ("A", [0.0]))),
         "plot_mismatch_margin": lambda: plot.plot_mismatch_margin(margin),
         "plot_controller_poles": lambda: plot.plot_controller_poles(ctrl),
-        "plot_tradeoff": lambda: plot.plot_tradeoff(linpred.robust_tradeoff(linpred.DelaySystem([[0.0]], [[1.0]], [0.1]),
-                                                                             0.1, [0.5])),
+        "plot_tradeoff": lambda: plot.plot_tradeoff(
+            linpred.robust_tradeoff(linpred.DelaySystem([[0.0]], [[1.0]], [0.1]), 0.1, [0.5])),
         "subplots": lambda: plot.subplots(2)[1], "SimulationResult.plot": run.plot,
     }
 
