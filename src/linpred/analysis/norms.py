@@ -23,15 +23,16 @@ the plant input (after the delay line) held over each sample.
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.linalg import eigvals, solve_discrete_lyapunov
 
 from .._result import Result
 from .._validation import positive_scalar
 from ..linear.system import DelaySystem
-from ..loop.protocol import Controller
-from .loop import closed_loop
+from .loop import LinearLaw, closed_loop
 from .stability import loop_stability
 
 __all__ = ["H2Norm", "HinfNorm", "h2_norm", "hinf_norm"]
@@ -149,7 +150,7 @@ class HinfNorm(Result):
                 f"pencil, {self.iterations} steps; dt={self.dt:g}, lifted order {self.order}).")
 
 
-def _outputs(outputs, names, n):
+def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int) -> tuple[list[int], tuple[str, ...]]:
     """Indices and names of the chosen outputs: "x", "u", "xu", or a sequence of names or indices."""
     if isinstance(outputs, str) and outputs in ("x", "u", "xu"):
         chosen = list({"x": range(n), "u": range(n, len(names)), "xu": range(len(names))}[outputs])
@@ -169,7 +170,8 @@ def _outputs(outputs, names, n):
     return index, tuple(names[i] for i in index)
 
 
-def _selected(plant, controller, outputs):
+def _selected(plant: DelaySystem, controller: LinearLaw,
+              outputs: str | Sequence[str | int]) -> tuple[Any, tuple[str, ...], bool]:
     """The loop as ``control.StateSpace`` restricted to the chosen outputs, their names, and whether it is stable."""
     system = closed_loop(plant, controller)
     rows, names = _outputs(outputs, list(system.output_labels), plant.n)
@@ -177,7 +179,7 @@ def _selected(plant, controller, outputs):
     return system[rows, :], names, stable
 
 
-def h2_norm(plant: DelaySystem, controller: Controller, *, outputs: str | Sequence[str | int] = "x") -> H2Norm:
+def h2_norm(plant: DelaySystem, controller: LinearLaw, *, outputs: str | Sequence[str | int] = "x") -> H2Norm:
     """H2 norm of the exact sampled loop from the load disturbance ``d`` to the chosen outputs.
 
     ``sqrt(sum_k ||h_k||_F^2)`` over the loop's impulse response ``h_k =
@@ -228,13 +230,14 @@ def h2_norm(plant: DelaySystem, controller: Controller, *, outputs: str | Sequen
     return H2Norm(value, value / np.sqrt(dt), names, dt, order, method)
 
 
-def _gain(M, E, C, theta):
+def _gain(M: NDArray[np.float64], E: NDArray[np.float64], C: NDArray[np.float64], theta: float) -> float:
     """``sigma_max(C (e^{i theta} I - M)^{-1} E)``."""
     z = np.exp(1j * theta)
     return float(np.linalg.svd(C @ np.linalg.solve(z * np.eye(M.shape[0]) - M, E), compute_uv=False)[0])
 
 
-def _level_set(M, E, C, gamma):
+def _level_set(M: NDArray[np.float64], E: NDArray[np.float64], C: NDArray[np.float64],
+               gamma: float) -> NDArray[np.float64]:
     """The angles in ``[0, pi]`` where ``sigma_max(G(e^{i theta})) = gamma``: the pencil's eigenvalues on the circle."""
     N = M.shape[0]
     S = np.block([[M, E @ E.T / gamma ** 2], [np.zeros((N, N)), np.eye(N)]])
@@ -246,7 +249,7 @@ def _level_set(M, E, C, gamma):
     return np.unique(np.round(np.abs(np.angle(on)), 12))
 
 
-def hinf_norm(plant: DelaySystem, controller: Controller, *, outputs: str | Sequence[str | int] = "x",
+def hinf_norm(plant: DelaySystem, controller: LinearLaw, *, outputs: str | Sequence[str | int] = "x",
               rtol: float = 1e-6) -> HinfNorm:
     """H-infinity norm of the exact sampled loop from the load disturbance ``d`` to the chosen outputs, certified.
 

@@ -17,8 +17,10 @@ nonsmooth points HIFOO and HANSO treat by gradient sampling).
 """
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.optimize import linprog
 
 #: Weight of the elastic slack against the objective's unit.
@@ -33,15 +35,16 @@ MIN_RADIUS = 1e-4
 class Run:
     """What one ascent did: its best point, the merit after each evaluation, its radius and why it stopped."""
 
-    point: object
+    point: Any
     radius: float
-    merits: list = field(default_factory=list)
+    merits: list[float] = field(default_factory=list)
     iterations: int = 0
     converged: bool = False
     reason: str = ""
 
 
-def ascend(problem, start, *, radius=0.05, max_iterations=50, max_evaluations=None, run=None):
+def ascend(problem: Any, start: Any, *, radius: float = 0.05, max_iterations: int = 50,
+           max_evaluations: int | None = None, run: Run | None = None) -> Run:
     """Maximize ``problem.merit`` from `start` (a point of `problem`) by trust-region linear programs.
 
     `problem` provides ``linearize(point) -> (c, G, upper)`` (constraints
@@ -102,7 +105,8 @@ def ascend(problem, start, *, radius=0.05, max_iterations=50, max_evaluations=No
     return run
 
 
-def _step(c, G, upper, bound):
+def _step(c: NDArray[np.float64], G: NDArray[np.float64], upper: float,
+          bound: float) -> tuple[NDArray[np.float64] | None, float]:
     """The linear program's step ``(dx, dt)`` (None if it failed) and its predicted ``dt``."""
     keep = np.isfinite(c) & np.all(np.isfinite(G), axis=1)  # a defective eigenvalue has no gradient
     c, G = c[keep], G[keep]

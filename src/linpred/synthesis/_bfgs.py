@@ -10,12 +10,17 @@ the quadratic model no longer describes), when the gradient is tiny, or
 when the value stops decreasing.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 #: Sufficient decrease and curvature constants of the weak Wolfe conditions.
 ARMIJO, CURVATURE = 1e-4, 0.9
+
+#: ``f(x) -> (value, gradient)``.
+Objective = Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64]]]
 #: Trial steps of one line search, and how many of them may double the step.
 LINE_STEPS, DOUBLINGS = 15, 5
 
@@ -33,7 +38,12 @@ class Minimum:
     reason: str
 
 
-def _weak_wolfe(func, x, value, slope, direction, verify):
+#: A step of the line search: ``(t, x_t, f_t, g_t, evaluations, wolfe)``.
+Step = tuple[float, NDArray[np.float64], float, NDArray[np.float64], int, bool]
+
+
+def _weak_wolfe(func: Objective, x: NDArray[np.float64], value: float, slope: float, direction: NDArray[np.float64],
+                verify: Objective | None) -> Step | None:
     """A step along `direction`: ``(t, x_t, f_t, g_t, evaluations, wolfe)`` or None if nothing decreases.
 
     ``wolfe`` is False when only the sufficient decrease holds (the slope
@@ -64,7 +74,8 @@ def _weak_wolfe(func, x, value, slope, direction, verify):
     return (best[0], best[1], f, g, count + 1, False) if f <= value + ARMIJO * best[0] * slope else None
 
 
-def minimize(func, x0, *, verify=None, max_iterations=100, gtol=1e-8, ftol=1e-7):
+def minimize(func: Objective, x0: ArrayLike, *, verify: Objective | None = None, max_iterations: int = 100,
+             gtol: float = 1e-8, ftol: float = 1e-7) -> Minimum:
     """Minimize ``func(x) -> (value, gradient)`` from `x0` by BFGS with a weak Wolfe line search.
 
     `verify(x) -> (value, gradient)`, if given, is the exact function: `func`
@@ -85,10 +96,10 @@ def minimize(func, x0, *, verify=None, max_iterations=100, gtol=1e-8, ftol=1e-7)
         if np.linalg.norm(gradient) <= gtol:
             return Minimum(x, value, gradient, iteration - 1, evaluations, True, "the gradient vanished")
         direction = -H @ gradient
-        slope = gradient @ direction
+        slope = float(gradient @ direction)
         if slope >= 0:  # H lost positive definiteness to rounding: restart it
             H = np.eye(x.size) / max(float(np.linalg.norm(gradient)), 1.0)
-            direction, slope = -H @ gradient, -(H @ gradient) @ gradient
+            direction, slope = -H @ gradient, -float((H @ gradient) @ gradient)
         found = _weak_wolfe(func, x, value, slope, direction, verify)
         if found is None:
             return Minimum(x, value, gradient, iteration, evaluations + LINE_STEPS, True,

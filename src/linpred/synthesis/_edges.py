@@ -10,10 +10,12 @@ is recomputed by :func:`~linpred.mismatch_margin` all the same.
 """
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.optimize import brentq
 
-from ..analysis.loop import lifted_loop
+from ..analysis.loop import LiftedLoop, LinearLaw, lifted_loop
 from ..analysis.stability import loop_stability, outside_count, refine_mode, spectrum
+from ..linear.system import DelaySystem
 
 #: Grid spacing of the outward search, as in mismatch_margin.
 STEP = 0.02
@@ -31,26 +33,27 @@ class ErrorDirection:
         The channel whose delay is wrong; None for all by the same factor.
     """
 
-    def __init__(self, model, channel):
+    def __init__(self, model: DelaySystem, channel: int | None) -> None:
         self.model, self.channel = model, channel
         self.weights = np.ones(model.m) if channel is None else np.eye(model.m)[channel]
 
-    def plant(self, delta):
+    def plant(self, delta: float) -> DelaySystem:
         """The plant with the delay error `delta` (``-1 <= delta``)."""
         return self.model.with_delays(self.model.delays * np.maximum(1 + delta * self.weights, 0.0))
 
-    def loop(self, controller, delta):
+    def loop(self, controller: LinearLaw, delta: float) -> LiftedLoop:
         """The lifted loop of `controller` on :meth:`plant` (`delta`)."""
         return lifted_loop(self.plant(delta), controller)
 
 
-def is_unstable(loop):
+def is_unstable(loop: LiftedLoop) -> bool:
     """``rho(M) >= 1``: by the argument principle, or by the dense spectrum where that cannot decide."""
     count = outside_count(loop)
     return count > 0 if count is not None else spectrum(loop, 1).spectral_radius >= 1
 
 
-def first_crossing(direction, controller, sign, end):
+def first_crossing(direction: ErrorDirection, controller: LinearLaw, sign: float,
+                   end: float) -> tuple[float, bool]:
     """Distance ``e`` in ``(0, end]`` to the first error of sign `sign` where the loop loses stability, or `end`.
 
     Returns
@@ -69,7 +72,7 @@ def first_crossing(direction, controller, sign, end):
     return float(end), False
 
 
-def _unstable_modes(direction, controller, delta):
+def _unstable_modes(direction: ErrorDirection, controller: LinearLaw, delta: float) -> NDArray[np.complex128]:
     """Every eigenvalue with ``|z| >= 1`` (one per conjugate pair) of the loop at `delta`, certified or dense."""
     found = loop_stability(direction.plant(delta), controller, count=8)
     if found.certified_radius >= 1:  # more modes outside than were kept: take them all
@@ -78,7 +81,8 @@ def _unstable_modes(direction, controller, delta):
     return modes[(np.abs(modes) >= 1) & (modes.imag >= 0)]
 
 
-def _crossing(direction, controller, sign, inside, outside):
+def _crossing(direction: ErrorDirection, controller: LinearLaw, sign: float, inside: float,
+              outside: float) -> float:
     """The distance in ``(inside, outside)`` where the radius first reaches 1.
 
     Stable at `inside` and not at `outside`: every mode outside the circle at
@@ -87,14 +91,14 @@ def _crossing(direction, controller, sign, inside, outside):
     (followed by Newton's method). Where a mode is lost, Brent's method on
     the dense spectral radius instead.
     """
-    def radius(distance):
+    def radius(distance: float) -> float:
         return spectrum(direction.loop(controller, sign * distance), 1).spectral_radius - 1
 
     edges = []
     for start in _unstable_modes(direction, controller, sign * outside):
         tracked = [start]
 
-        def modulus(distance, tracked=tracked):
+        def modulus(distance: float, tracked: list[complex] = tracked) -> float:
             z = refine_mode(direction.loop(controller, sign * distance), tracked[0])
             if z is None:
                 raise ArithmeticError("Newton lost the mode")

@@ -17,14 +17,18 @@ exactly at every accepted gain (a violated eigenvalue is moved back by
 Newton steps before the margin is computed).
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..analysis.loop import lifted_loop
+from ..analysis.loop import LiftedLoop, lifted_loop
 from ..analysis.stability import loop_stability, refine_mode
-from ._edges import STEP, first_crossing
-from ._sensitivity import closed_loop_eigenvalues, mode_gradient
+from ..linear.controllers import PredictorFeedback
+from ..linear.system import DelaySystem
+from ._edges import STEP, ErrorDirection, first_crossing
+from ._sensitivity import GainFamily, closed_loop_eigenvalues, mode_gradient
 
 #: Modes per point whose rate is a constraint (two modes crossing at once make the optimum nonsmooth).
 MODES = 3
@@ -41,18 +45,18 @@ class Point:
     """A gain with its controller, margin (searched as far as needed), decay and extra-plant verdicts."""
 
     K: np.ndarray
-    controller: object
+    controller: PredictorFeedback
     margin: float
-    edges: dict
+    edges: dict[tuple[int, int], float]
     violation: float
 
     @property
-    def merit(self):
+    def merit(self) -> float:
         """The margin where every extra plant is stable; below -1 (by the worst rate of growth) otherwise."""
         return self.margin if self.violation <= 0 else -1.0 - self.violation
 
 
-def _top_modes(plant, controller):
+def _top_modes(plant: DelaySystem, controller: PredictorFeedback) -> NDArray[np.complex128]:
     """The `MODES` largest nonzero eigenvalues of the lifted loop, one per conjugate pair (certified or dense)."""
     z = loop_stability(plant, controller, count=2 * MODES).modes
     return z[(z.imag >= 0) & (np.abs(z) > 1e-12)][:MODES]
@@ -69,18 +73,19 @@ class RobustProblem:
     plants : tuple of DelaySystem
     """
 
-    def __init__(self, family, directions, decay, plants):
+    def __init__(self, family: GainFamily, directions: Sequence[ErrorDirection], decay: float,
+                 plants: Sequence[DelaySystem]) -> None:
         self.family, self.directions, self.decay, self.plants = family, directions, decay, plants
         self.dt = family.dt
         self.cap = 1.0  # the margin's largest value: delta = -1 is a zero delay, and +1 the search limit
-        self.inner = []  # (delta, direction) where a refused step had lost stability
+        self.inner: list[tuple[float, int]] = []  # (delta, direction) where a refused step had lost stability
         self.evaluations = 0
         self.scale = 1.0
         self.target = -decay - BACKOFF * max(1.0, decay)
 
     # The true functions ------------------------------------------------------------------------------------
 
-    def evaluate(self, K, order=None):
+    def evaluate(self, K: NDArray[np.float64], order: dict[tuple[int, int], float] | None = None) -> Point | None:
         """The :class:`Point` of gain `K`, or None if its predictor cannot be built (an overflowing horizon)."""
         self.evaluations += 1
         try:
@@ -94,7 +99,8 @@ class RobustProblem:
         sides = [(index, sign) for index in range(len(self.directions)) for sign in (1, -1)]
         if order is not None:  # the side that bound last time first: its edge cuts the others' search
             sides.sort(key=lambda side: order.get(side, np.inf))
-        margin, edges = self.cap, {}
+        margin = self.cap
+        edges: dict[tuple[int, int], float] = {}
         for index, sign in sides:
             distance, found = first_crossing(self.directions[index], controller, sign, margin)
             if found:
@@ -102,7 +108,7 @@ class RobustProblem:
                 margin = min(margin, distance)
         return Point(K, controller, margin, edges, violation)
 
-    def repair(self, K, iterations=6):
+    def repair(self, K: NDArray[np.float64], iterations: int = 6) -> NDArray[np.float64] | None:
         """`K` moved by Newton steps until ``max Re eig(A + B K) <= -decay``; None if that fails."""
         A, B = self.family.model.A, self.family.model.B
         for _ in range(iterations):
@@ -117,15 +123,15 @@ class RobustProblem:
             K = K + step.reshape(K.shape)
         return K if np.linalg.eigvals(A + B @ K).real.max() <= -self.decay else None
 
-    def candidate(self, point, step):
+    def candidate(self, point: Point, step: NDArray[np.float64]) -> Point | None:
         """The point after `step` (decay restored), or None if the decay cannot be restored or the law overflows."""
         K = self.repair(point.K + step.reshape(point.K.shape))
         return None if K is None else self.evaluate(K, order=point.edges)
 
-    def at_cap(self, point):
+    def at_cap(self, point: Point) -> bool:
         return point.violation <= 0 and point.margin >= self.cap - CAP_TOL
 
-    def refused(self, point, candidate):
+    def refused(self, point: Point, candidate: Point) -> bool:
         """Remember where a refused candidate lost stability well inside the margin; True if a point was added."""
         added = False
         for (index, sign), edge in candidate.edges.items():  # the edges found (not the ends of a search)
@@ -136,19 +142,21 @@ class RobustProblem:
 
     # The linearization -------------------------------------------------------------------------------------
 
-    def linearize(self, point):
+    def linearize(self, point: Point) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
         """``(c, G, upper)``: the constraints ``c + G @ [dK; dt] >= 0`` at `point`, and the largest ``dt``."""
         K, t, controller = point.K, point.margin, point.controller
         jacobian = self.family.jacobian(K)
-        rows, values = [], []
+        rows: list[NDArray[np.float64]] = []
+        values: list[float] = []
 
-        def add(loop, plant, sign=0, direction=None, delta=0.0):
+        def add(loop: LiftedLoop, plant: DelaySystem, sign: int = 0, direction: ErrorDirection | None = None,
+                delta: float = 0.0) -> None:
             for z in _top_modes(plant, controller):
                 rate_gradient = -mode_gradient(loop, plant, jacobian, z) / (abs(z) * self.dt)
                 if not np.all(np.isfinite(rate_gradient)):  # a defective eigenvalue: no gradient to follow
                     continue
                 slope = 0.0
-                if sign:  # the endpoint moves with t: d rate / dt = sign * d rate / d delta
+                if sign and direction is not None:  # the endpoint moves with t: d rate / dt = sign * d rate / d delta
                     hi, lo = min(delta + DELTA_STEP, 1.0), max(delta - DELTA_STEP, -1.0)
                     up, down = (refine_mode(direction.loop(controller, d), z) for d in (hi, lo))
                     if up is not None and down is not None:

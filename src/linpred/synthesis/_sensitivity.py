@@ -23,13 +23,17 @@ The theory page (docs/theory.md) derives both.
 """
 
 import warnings
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eig, lu_factor, lu_solve
 
+from ..analysis.loop import LiftedLoop
 from ..linear import kernels as _kernels
 from ..linear.controllers import PredictorFeedback
 from ..linear.plant import SampledPlant
+from ..linear.system import DelaySystem
 from ..loop.schedule import Schedule
 
 #: Imaginary step of the complex-step derivative (any tiny value: no subtraction, no cancellation).
@@ -49,19 +53,19 @@ class GainFamily:
         Predictor law.
     """
 
-    def __init__(self, model, dt, method):
+    def __init__(self, model: DelaySystem, dt: float, method: str) -> None:
         self.model, self.dt, self.method = model, dt, method
         self.schedule = Schedule(model.delays, dt)
         sampled = SampledPlant(model, dt)
         self._F, self._G = sampled.F, sampled.G
 
-    def controller(self, K):
+    def controller(self, K: NDArray[np.float64]) -> PredictorFeedback:
         """The :class:`~linpred.PredictorFeedback` with gain `K` (its construction warnings silenced)."""
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return PredictorFeedback(self.model, K, self.dt, method=self.method)
 
-    def kernel(self, K):
+    def kernel(self, K: NDArray[Any]) -> NDArray[Any]:
         """``u_k = kernel @ [x_k; u_{k-1}; ...]`` for a real or complex `K`, shape (m, n + L m)."""
         model = self.model
         if self.method == "discrete":
@@ -70,7 +74,7 @@ class GainFamily:
             H, _ = _kernels.continuous_kernel(model.A, model.B, K, self.schedule, model.order)
         return np.einsum("in,inw->iw", K, H)
 
-    def jacobian(self, K):
+    def jacobian(self, K: NDArray[np.float64]) -> NDArray[np.float64]:
         """``d kernel[i, c] / d K[a, b]``, shape (m, n + L m, m, n), by complex steps."""
         m, n = K.shape
         columns = []
@@ -82,7 +86,7 @@ class GainFamily:
         return np.stack(columns, axis=-1).reshape(columns[0].shape + (m, n))
 
 
-def eigenvectors(M, z):
+def eigenvectors(M: NDArray[np.float64], z: complex) -> tuple[NDArray[Any], NDArray[Any]]:
     """Right and left eigenvectors of `M` for its (simple) eigenvalue `z`.
 
     Two steps of inverse iteration from a fixed start (deterministic), with
@@ -110,7 +114,7 @@ def eigenvectors(M, z):
     return v, w
 
 
-def _input_rows(loop, plant):
+def _input_rows(loop: LiftedLoop, plant: DelaySystem) -> NDArray[np.float64]:
     """``P`` of ``dM = P dc``, shape (N, m): ``G_0`` on the state rows, 1 at the head of each register."""
     P = np.zeros((loop.M.shape[0], loop.m))
     P[:loop.n] = SampledPlant(plant, loop.dt).lag_matrices[0]
@@ -120,7 +124,7 @@ def _input_rows(loop, plant):
     return P
 
 
-def _kernel_layout(loop, vector, width):
+def _kernel_layout(loop: LiftedLoop, vector: NDArray[np.complex128], width: int) -> NDArray[np.complex128]:
     """A lifted vector read in the kernel's layout ``[x; u_{k-1}; ...; u_{k-L}]`` (lags it does not keep: 0)."""
     n, m = loop.n, loop.m
     out = np.zeros(width, vector.dtype)
@@ -132,7 +136,8 @@ def _kernel_layout(loop, vector, width):
     return out
 
 
-def mode_gradient(loop, plant, jacobian, z):
+def mode_gradient(loop: LiftedLoop, plant: DelaySystem, jacobian: NDArray[np.float64],
+                  z: complex) -> NDArray[np.float64]:
     """``d|z| / dK``, shape (m, n), for a simple eigenvalue `z` of the lifted loop `loop` on `plant`.
 
     Parameters
@@ -152,7 +157,8 @@ def mode_gradient(loop, plant, jacobian, z):
     return (np.conj(z) * dz).real / abs(z)
 
 
-def closed_loop_eigenvalues(A, B, K):
+def closed_loop_eigenvalues(A: NDArray[np.float64], B: NDArray[np.float64],
+                            K: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Eigenvalues of ``A + B K`` with ``Im >= 0`` (one per conjugate pair) and the gradients of their real parts.
 
     Returns
@@ -171,7 +177,8 @@ def closed_loop_eigenvalues(A, B, K):
     return lam.real[keep], gradient
 
 
-def root_gradient(A, B, delays, K, s):
+def root_gradient(A: NDArray[np.float64], B: NDArray[np.float64], delays: NDArray[np.float64], K: NDArray[np.float64],
+                  s: complex) -> NDArray[np.complex128]:
     """``ds / dK``, shape (m, n) complex, for a simple root `s` of ``det(s I - A - sum_i b_i k_i^T e^{-s D_i})``."""
     n = A.shape[0]
     phase = np.exp(-s * delays)
@@ -182,7 +189,9 @@ def root_gradient(A, B, delays, K, s):
     return np.outer((w.conj() @ B) * phase, v) / (w.conj() @ slope @ v)
 
 
-def characteristic_matrix(A, B, delays, K, s):
+def characteristic_matrix(A: NDArray[np.float64], B: NDArray[np.float64], delays: NDArray[np.float64],
+                          K: NDArray[np.float64],
+                          s: NDArray[np.complex128]) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
     """``Delta(s)`` and ``Delta'(s)`` at the points `s` (shape (q,)), each of shape (q, n, n)."""
     n = A.shape[0]
     phase = np.exp(-np.multiply.outer(s, delays))  # (q, m)
@@ -192,7 +201,8 @@ def characteristic_matrix(A, B, delays, K, s):
     return Delta, slope
 
 
-def refine_roots(A, B, delays, K, s, *, iterations=20, rtol=1e-13):
+def refine_roots(A: NDArray[np.float64], B: NDArray[np.float64], delays: NDArray[np.float64], K: NDArray[np.float64],
+                 s: ArrayLike, *, iterations: int = 20, rtol: float = 1e-13) -> NDArray[np.complex128]:
     """Roots of ``det Delta`` near the points `s`, by Newton's method (step ``1 / trace(Delta^-1 Delta')``).
 
     NaN where Newton's method does not converge.

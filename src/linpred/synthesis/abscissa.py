@@ -13,9 +13,10 @@ TDS-CONTROL and HANSO do.
 import time
 import warnings
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
 from .._threads import limited
@@ -103,7 +104,7 @@ class AbscissaDesign(Result):
     def __float__(self) -> float:
         return float(self.abscissa)
 
-    def _value(self, name):
+    def _value(self, name: str) -> Any:
         return None if name == "seconds" else getattr(self, name)  # wall time is not part of what was found
 
     @property
@@ -138,25 +139,25 @@ class _Abscissa:
     so a root that overtakes the followed ones is seen.
     """
 
-    def __init__(self, plant, mask):
+    def __init__(self, plant: DelaySystem, mask: NDArray[np.bool_]) -> None:
         self.plant, self.mask = plant, mask
         self.free = np.flatnonzero(mask.ravel())
         self.followed = np.zeros(0, complex)
         self.evaluations = 0
 
-    def gain(self, x):
+    def gain(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         K = np.zeros(self.mask.size)
         K[self.free] = x
         return K.reshape(self.mask.shape)
 
-    def _result(self, K, root):
+    def _result(self, K: NDArray[np.float64], root: complex) -> tuple[float, NDArray[np.float64]]:
         plant = self.plant
         with np.errstate(all="ignore"):
             gradient = root_gradient(plant.A, plant.B, plant.delays, K, root).real.ravel()[self.free]
         # A multiple root has no gradient: a zero one makes BFGS stop there, at the kink it is.
         return float(root.real), gradient if np.all(np.isfinite(gradient)) else np.zeros(self.free.size)
 
-    def exact(self, x):
+    def exact(self, x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         self.evaluations += 1
         K = self.gain(x)
         try:
@@ -168,7 +169,7 @@ class _Abscissa:
         self.followed = roots[roots.imag >= 0]
         return self._result(K, roots[0])
 
-    def __call__(self, x):
+    def __call__(self, x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         if self.followed.size == 0:
             return self.exact(x)
         K = self.gain(x)
@@ -179,7 +180,7 @@ class _Abscissa:
         return self._result(K, roots[np.argmax(roots.real)])
 
 
-def _check_mask(mask, plant):
+def _check_mask(mask: ArrayLike | None, plant: DelaySystem) -> NDArray[np.bool_]:
     if mask is None:
         return np.ones((plant.m, plant.n), bool)
     array = np.asarray(mask)
@@ -194,7 +195,7 @@ def _check_mask(mask, plant):
     return array.copy()
 
 
-def _check_mask_stabilizes(plant, mask):
+def _check_mask_stabilizes(plant: DelaySystem, mask: NDArray[np.bool_]) -> None:
     """Refuse a pattern under which an unstable mode of ``A`` stays put for every gain (a fixed mode)."""
     A, B = plant.A, plant.B
     rng = np.random.default_rng(0)
@@ -214,7 +215,7 @@ def _check_mask_stabilizes(plant, mask):
                          "an input to these modes.")
 
 
-def _starts(plant, mask, count):
+def _starts(plant: DelaySystem, mask: NDArray[np.bool_], count: int) -> list[tuple[str, NDArray[np.float64]]]:
     """``[(name, K)]``: LQR with input weights 1, 10, 100, the zero gain, then seeded random gains, on the pattern."""
     starts = []
     with warnings.catch_warnings():
@@ -308,7 +309,7 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
     return result
 
 
-def _minimize(plant, mask, count):
+def _minimize(plant: DelaySystem, mask: NDArray[np.bool_], count: int) -> AbscissaDesign:
     """The BFGS runs from every start and the best (see :func:`minimize_abscissa`)."""
     objective = _Abscissa(plant, mask)
     names, before, after, runs = [], [], [], []

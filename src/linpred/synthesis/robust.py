@@ -16,9 +16,10 @@ import time
 from collections.abc import Sequence
 import warnings
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
 from .._threads import limited
@@ -129,7 +130,7 @@ class RobustDesign(Result):
     def __float__(self) -> float:
         return float(self.margin)
 
-    def _value(self, name):
+    def _value(self, name: str) -> Any:
         return None if name == "seconds" else getattr(self, name)  # wall time is not part of what was found
 
     def controller(self, dt: float | None = None) -> PredictorFeedback:
@@ -181,14 +182,14 @@ class RobustDesign(Result):
         return "\n".join(lines)
 
 
-def _check_plant(plant):
+def _check_plant(plant: object) -> DelaySystem:
     if not isinstance(plant, DelaySystem):
         raise TypeError(f"`plant` must be a linpred.DelaySystem (the model the predictor is built on); found "
                         f"{type(plant).__name__}. Build one with DelaySystem(A, B, delays).")
     return plant
 
 
-def _check_plants(plants, model):
+def _check_plants(plants: Any, model: DelaySystem) -> tuple[DelaySystem, ...]:
     if isinstance(plants, DelaySystem):
         plants = (plants,)
     try:
@@ -205,7 +206,7 @@ def _check_plants(plants, model):
     return plants
 
 
-def _check_delay_error(delay_error, m):
+def _check_delay_error(delay_error: object, m: int) -> list[int | None]:
     """The error directions: all channels by one factor (None), one channel (int) or each channel alone ("each")."""
     if delay_error is None:
         return [None]
@@ -221,7 +222,7 @@ def _check_delay_error(delay_error, m):
     return [int(delay_error)]
 
 
-def _check_decay(plant, decay):
+def _check_decay(plant: DelaySystem, decay: float) -> None:
     """Refuse a decay no gain reaches: the uncontrollable modes stay where they are."""
     modes = uncontrollable_modes(plant)
     if modes.size == 0:
@@ -239,7 +240,7 @@ def _check_decay(plant, decay):
                          f"max Re eig(A + B K) >= {slowest:.6g}. The largest reachable decay is {-slowest:.6g}.")
 
 
-def _starts(plant, decay, start):
+def _starts(plant: DelaySystem, decay: float, start: Any) -> list[tuple[str, NDArray[np.float64]]]:
     """``[(name, K)]``: the user's starts, pole placement at ``-decay (1, 1.5, 2, ...)`` and clustered at
     ``-decay (1, 1.1, 1.2, ...)``, and LQR on ``A + decay I``."""
     starts = []
@@ -344,7 +345,9 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
     return _robust_gain(plant, dt, decay, delay_error, plants, method, start, strict=True)
 
 
-def _robust_gain(plant, dt, decay, delay_error, plants, method, start, strict, stacklevel=3):
+def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int | str | None,
+                 plants: Sequence[DelaySystem] | DelaySystem, method: str,
+                 start: ArrayLike | Sequence[ArrayLike] | None, strict: bool, stacklevel: int = 3) -> RobustDesign:
     """:func:`robust_gain`; with ``strict=False`` a start that cannot meet the decay is dropped, not refused."""
     began = time.perf_counter()
     plant = _check_plant(plant)
@@ -366,7 +369,9 @@ def _robust_gain(plant, dt, decay, delay_error, plants, method, start, strict, s
     return result
 
 
-def _design(plant, dt, decay, delay_error, channels, plants, method, start, strict):
+def _design(plant: DelaySystem, dt: float, decay: float, delay_error: int | str | None, channels: list[int | None],
+            plants: tuple[DelaySystem, ...], method: str, start: ArrayLike | Sequence[ArrayLike] | None,
+            strict: bool) -> RobustDesign:
     """The ascents from every start and the certified best (see :func:`robust_gain`)."""
     family = GainFamily(plant, dt, method)
     family.controller(np.zeros((plant.m, plant.n)))  # a dt that does not divide the delays is named here

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 from .._result import Result
 from .._validation import positive_scalar, real_array
 from ..linear.system import DelaySystem
-from .robust import _robust_gain
+from .robust import RobustDesign, _robust_gain
 
 __all__ = ["RobustTradeoff", "robust_tradeoff"]
 
@@ -72,7 +72,7 @@ class RobustTradeoff(Result):
         return "\n".join(lines)
 
 
-def _start_margin(design, name):
+def _start_margin(design: RobustDesign, name: str) -> float:
     """The margin of the named start of a design, or NaN if it had none."""
     return float(design.start_margins[design.start_names.index(name)]) if name in design.start_names else np.nan
 
