@@ -8,7 +8,7 @@ compensation. Conventions: ``u = K x``; channels in the user's order; time
 series indexed ``(signal, time)``.
 """
 
-from ._version import __version__
+from ._version import __version__ as __version__
 from ._result import Result
 from ._threads import blas_threads, set_blas_threads
 from .analysis.certificate import DecayCertificate, decay_certificate
@@ -27,8 +27,8 @@ from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_
 from .design.lmi import lmi_gain
 from .export import CExport, export_c, load_design, save_design
 from .errors import (ConditioningWarning, DesignAccuracyWarning, DesignInfeasibleError, DivergenceWarning,
-                     IncompleteAnalysisWarning, IntegrationAccuracyWarning, NotStabilizableError, SimulationDivergedError, UnstableGainWarning,
-                     VectorizationWarning)
+                     IncompleteAnalysisWarning, IntegrationAccuracyWarning, NotStabilizableError,
+                     SimulationDivergedError, UnstableGainWarning, VectorizationWarning)
 from .linear.controllers import NominalFeedback, PredictorFeedback
 from .linear.observer import ObserverPredictorFeedback
 from .loop.history import InputHistory

@@ -60,7 +60,7 @@ from ..errors import IncompleteAnalysisWarning
 from ..linear.system import DelaySystem, loop_terms
 from ._characteristic import check_terms
 from ._crossings import Branches, crossings_in, period_of, track
-from ._gain import read_gain
+from ._gain import GainOrController, read_gain
 from .roots import characteristic_roots
 
 __all__ = ["DelayMargin", "delay_margin", "abscissa_sweep"]
@@ -112,7 +112,8 @@ class DelayMargin(Result):
     >>> result.critical_delays.round(6)
     array([1.570796])
     >>> print(result.summary)
-    delay margin 1571: the loop without prediction is stable for delays c D_i with c < 1571, that is up to the critical delays 1.571 s (nominal 0.001 s).
+    delay margin 1571: the loop without prediction is stable for delays c D_i with c < 1571,
+    that is up to the critical delays 1.571 s (nominal 0.001 s).
     At that scale a root crosses the imaginary axis at s = +-1j (omega = 1 rad/s).
     Complete: every scale up to the margin was examined (phases theta in [0, 6283]).
     >>> result
@@ -122,25 +123,25 @@ class DelayMargin(Result):
     margin: float
     frequency: float
     delays: np.ndarray
-    phase_range: tuple
+    phase_range: tuple[float, float]
     examined_scale: float
     complete: bool
     note: str
 
     @property
-    def critical_delays(self) -> NDArray:
+    def critical_delays(self) -> NDArray[np.float64]:
         """``margin * D_i`` [s]: the delays at which the loop loses stability (inf without a crossing)."""
         with np.errstate(invalid="ignore"):
             return read_only(np.where(self.delays == 0, 0.0, self.margin * self.delays))
 
-    def __float__(self):
+    def __float__(self) -> float:
         return float(self.margin)
 
-    def __format__(self, spec):
+    def __format__(self, spec: str) -> str:
         return format(self.margin, spec)
 
     @property
-    def summary(self):
+    def summary(self) -> str:
         """A few lines: the margin, the crossing, what was examined."""
         c = self.margin
         if c == 0:
@@ -164,19 +165,20 @@ class DelayMargin(Result):
             lines.append(f"INCOMPLETE: scales above {self.examined_scale:.4g} were not all examined ({self.note}).")
         return "\n".join(lines)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         delays = "[" + ", ".join(f"{d:.4g}" for d in self.critical_delays[:6]) + (", ...]" if self.delays.size > 6
                                                                                    else "]")
         return (f"DelayMargin(margin={self.margin:.6g}, critical_delays={delays} s, frequency={self.frequency:.6g}, "
                 f"complete={self.complete})")
 
 
-def _seconds(delays):
+def _seconds(delays: NDArray[np.float64]) -> str:
     """Delays as ``0.4, 0.9 s`` (at most six, then ``...``)."""
     return ", ".join(f"{d:.4g}" for d in delays[:6]) + (", ..." if delays.size > 6 else "") + " s"
 
 
-def delay_margin(plant: DelaySystem, gain_or_controller, *, max_scale: float | None = None) -> DelayMargin:
+def delay_margin(plant: DelaySystem, gain_or_controller: GainOrController, *,
+                 max_scale: float | None = None) -> DelayMargin:
     """Largest common scale ``c`` of the delays for which the uncompensated loop stays stable.
 
     The loop ``U_i(t) = k_i^T X(t)`` with delays ``c D_i`` is
@@ -235,7 +237,8 @@ def delay_margin(plant: DelaySystem, gain_or_controller, *, max_scale: float | N
 
     A controller's gain is read:
 
-    >>> float(linpred.delay_margin(plant, linpred.NominalFeedback([[-1.0]]))) == float(linpred.delay_margin(plant, [[-1.0]]))
+    >>> read = linpred.delay_margin(plant, linpred.NominalFeedback([[-1.0]]))
+    >>> float(read) == float(linpred.delay_margin(plant, [[-1.0]]))
     True
     """
     plant, K = read_gain(plant, gain_or_controller, "delay_margin")
@@ -246,7 +249,7 @@ def delay_margin(plant: DelaySystem, gain_or_controller, *, max_scale: float | N
     nominal = read_only(np.array(plant.delays, dtype=float))
     closed = A0 + matrices.sum(axis=0)
     abscissa = np.linalg.eigvals(closed).real.max()
-    if abscissa >= -1e-12 * max(1.0, np.linalg.norm(closed, 2)):
+    if abscissa >= -1e-12 * max(1.0, float(np.linalg.norm(closed, 2))):
         hint = sign_hint(plant.A, plant.B, K).strip()
         return DelayMargin(0.0, math.nan, nominal, (0.0, 0.0), math.inf, True,
                            f"A + B K is not Hurwitz (spectral abscissa {abscissa:.3g}"
@@ -263,9 +266,9 @@ def delay_margin(plant: DelaySystem, gain_or_controller, *, max_scale: float | N
     turns = end * delays.max() / (2 * np.pi)
     if turns > MAX_ASKED_TURNS:
         largest = MAX_ASKED_TURNS * 2 * np.pi / (delays.max() * Omega)
-        raise ValueError(f"delay_margin: `max_scale` = {max_scale:g} asks for a scan of {turns:.3g} turns of the longest "
-                         f"delay's phase ({64 * turns:.3g} eigenvalue problems), more than {MAX_ASKED_TURNS}: hours of "
-                         f"work. Pass max_scale <= {largest:.4g}, or leave it out (automatic range).")
+        raise ValueError(f"delay_margin: `max_scale` = {max_scale:g} asks for a scan of {turns:.3g} turns of the "
+                         f"longest delay's phase ({64 * turns:.3g} eigenvalue problems), more than {MAX_ASKED_TURNS}: "
+                         f"hours of work. Pass max_scale <= {largest:.4g}, or leave it out (automatic range).")
     step = 1.0 / (POINTS_PER_RADIAN * delays.max())
     margin, omega, start = math.inf, math.nan, 0.0
     tracked = branches.eigenvalues(0.0)  # last two rows of the grid, tracked
@@ -289,14 +292,16 @@ def delay_margin(plant: DelaySystem, gain_or_controller, *, max_scale: float | N
         why = "not commensurate" if math.isinf(period) else f"commensurate with a period theta = {period:.4g}"
         note = f"the delays are {why}; the scan stopped at theta = {start:.4g}, scale {start / Omega:.4g}"
     if not complete:
-        found = f"the first crossing found is at scale {margin:.6g}" if math.isfinite(margin) else "no crossing was found"
+        found = (f"the first crossing found is at scale {margin:.6g}" if math.isfinite(margin) else
+                 "no crossing was found")
         warnings.warn(f"delay_margin: {note}, and {found}: the margin may be smaller, between {examined:.6g} and "
                       f"{margin:.6g}. Pass a larger `max_scale` to examine more.", IncompleteAnalysisWarning,
                       stacklevel=2)
     return DelayMargin(float(margin), float(omega), nominal, (0.0, float(start)), examined, bool(complete), note)
 
 
-def abscissa_sweep(plant: DelaySystem, gain_or_controller, scales: ArrayLike, *, N: int | None = None) -> NDArray:
+def abscissa_sweep(plant: DelaySystem, gain_or_controller: GainOrController, scales: ArrayLike, *,
+                   N: int | None = None) -> NDArray[np.float64]:
     """Spectral abscissa of the uncompensated loop when every delay is scaled by ``c``, for each ``c`` in `scales`.
 
     The loop with delays ``c D_i`` is ``X'(t) = A X(t) + sum_i b_i k_i^T X(t - c D_i)``;

@@ -15,9 +15,9 @@ from __future__ import annotations
 import numbers
 import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
 from .._result import Result
@@ -26,11 +26,8 @@ from .._validation import positive_scalar
 from ..errors import IncompleteAnalysisWarning
 from ..linear.system import DelaySystem
 from ._winding import Characteristic
-from .loop import _check, is_observer
+from .loop import AnalyzedLaw, _check, is_observer
 from .stability import Engine
-
-if TYPE_CHECKING:
-    from ..loop.protocol import Controller
 
 __all__ = ["MismatchMargin", "mismatch_margin"]
 
@@ -41,7 +38,7 @@ _MAX_POINTS = 10 ** 4  # grid points of the margin search (one stability test ea
 ERRORS = ("input", "output", "both")
 
 
-def _check_channel(channel, plant, delays="input"):
+def _check_channel(channel: int | None, plant: DelaySystem, delays: str = "input") -> int | None:
     """The channel whose delay is wrong (None: all); refused if its delay is zero (a relative error means nothing).
 
     With ``delays="output"`` the channel is an output and the delays are the sensor delays.
@@ -108,21 +105,21 @@ class MismatchMargin(Result):
     margin: float
     lower: float
     upper: float
-    lower_mode: object
-    upper_mode: object
-    channel: object
+    lower_mode: complex | None
+    upper_mode: complex | None
+    channel: int | None
     dt: float
     step: float = 0.02
-    undelayed: tuple = ()
+    undelayed: tuple[int, ...] = ()
     delays: str = "input"
 
     _repr_fields = ("margin", "lower", "upper", "channel")
 
-    def __float__(self):
+    def __float__(self) -> float:
         return float(self.margin)
 
     @property
-    def summary(self):
+    def summary(self) -> str:
         """The margin and its edges in words."""
         which = {"input": ("every channel's delay", f"the delay of channel {self.channel}"),
                  "output": ("every sensor delay", f"the sensor delay of output {self.channel}"),
@@ -143,7 +140,7 @@ class MismatchMargin(Result):
         return " ".join(parts)
 
 
-def mismatch_margin(plant: DelaySystem, controller: Controller, *, channel: int | None = None, step: float = 0.02,
+def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int | None = None, step: float = 0.02,
                     limit: float = 1.0, xtol: float = 1e-8, delays: str = "input") -> MismatchMargin:
     """Largest ``eps`` such that the loop stays stable for every delay error ``delta`` in ``[-eps, eps]``.
 
@@ -264,22 +261,22 @@ class _Lost(Exception):
 class _Search:
     """The plants ``D (1 + delta wrong)`` of one search, tested by one engine (its coarse controller kept)."""
 
-    def __init__(self, plant, controller, wrong, xtol):
+    def __init__(self, plant: DelaySystem, controller: LinearLaw, wrong: NDArray[np.float64], xtol: float) -> None:
         self.plant, self.wrong, self.xtol = plant, wrong, xtol
         self.engine = Engine(controller)
 
-    def plant_at(self, delta):
+    def plant_at(self, delta: float) -> DelaySystem:
         inputs, outputs = self.wrong
         return self.plant.with_delays(self.plant.delays * (1 + delta * inputs)).with_output_delays(
             self.plant.output_delays * (1 + delta * outputs))
 
-    def loop(self, delta):
+    def loop(self, delta: float) -> LiftedLoop:
         return self.engine.loop(self.plant_at(delta))
 
-    def unstable(self, delta):
+    def unstable(self, delta: float) -> bool:
         return self.engine.unstable(self.loop(delta))
 
-    def crossing(self, inside, outside):
+    def crossing(self, inside: float, outside: float) -> tuple[float, complex]:
         """The error in ``(inside, outside)`` where the loop loses stability, and the mode on the unit circle.
 
         Fast path (see :func:`mismatch_margin`), then, on any failure of it,
@@ -288,7 +285,7 @@ class _Search:
         """
         try:
             return self._tracked(inside, outside)
-        except Exception:  # whatever failed in the fast path (_Lost, SciPy, LAPACK): bisection
+        except Exception:  # noqa: BLE001 - whatever failed in the fast path (_Lost, SciPy, LAPACK): bisection
             pass
         stable, unstable = inside, outside
         while abs(unstable - stable) > self.xtol:
@@ -301,11 +298,11 @@ class _Search:
         mode = self.engine.stability(loop, self.plant_at(unstable), 1).modes[0]
         return float(unstable), complex(mode)
 
-    def _tracked(self, inside, outside):
+    def _tracked(self, inside: float, outside: float) -> tuple[float, complex]:
         loop = self.loop(outside)
         tracked = [self.engine.stability(loop, self.plant_at(outside), 1).modes[0]]
 
-        def modulus(delta):
+        def modulus(delta: float) -> float:
             lifted = self.loop(delta)
             z = Characteristic(lifted.characteristic_coefficients(), lifted.dynamic).newton([tracked[0]])[0]
             if not np.isfinite(z):

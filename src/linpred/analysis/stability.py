@@ -18,6 +18,7 @@ import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._threads import limited
 from .._validation import positive_integer
@@ -26,10 +27,10 @@ from ..linear.controllers import NominalFeedback, PredictorFeedback
 from ..linear.observer import ObserverPredictorFeedback
 from ._spectrum import LoopStability, _result, _sorted_modes, spectrum
 from ._winding import Characteristic
-from .loop import LiftedLoop, _check, make_loop
+from .loop import AnalyzedLaw, LiftedLoop, _check, make_loop
+from .observer_loop import ObserverLoop
 
 if TYPE_CHECKING:
-    from ..loop.protocol import Controller
     from ..linear.system import DelaySystem
 
 __all__ = ["LoopStability", "loop_stability", "outside_count", "refine_mode", "spectrum"]
@@ -43,12 +44,12 @@ _GRIDS = 4  # a certified attempt costs about this many first grids of the count
 _ABOVE = 1e-10  # the circle that proves the spectral radius lies this far (relative) above the largest mode
 
 
-def dense_work(order):
+def dense_work(order: int) -> float:
     """Modelled work of all eigenvalues of an ``order x order`` lifted matrix (ns of one core, as in ``_winding``)."""
     return _DENSE_NS * float(order) ** 3
 
 
-def loop_stability(plant: DelaySystem, controller: Controller, *, count: int = 10) -> LoopStability:
+def loop_stability(plant: DelaySystem, controller: AnalyzedLaw, *, count: int = 10) -> LoopStability:
     """Exact stability of the sampled loop of `controller` on `plant`, for any mismatch.
 
     The loop and why no Krylov method is used: :ref:`theory-lifted-loop`, :ref:`theory-pitfalls`.
@@ -127,15 +128,17 @@ class Engine:
         Checked by the caller.
     """
 
-    def __init__(self, controller):
+    def __init__(self, controller: AnalyzedLaw) -> None:
+        assert controller.dt is not None, "the caller checks the controller (it has a sample period)"
         self.controller, self.dt = controller, float(controller.dt)
-        self._coarse = {}  # q -> the coarse controller (its construction is the expensive part of seeding)
+        # q -> the coarse controller (its construction is the expensive part of seeding)
+        self._coarse: dict[int, AnalyzedLaw | None] = {}
 
-    def loop(self, plant):
+    def loop(self, plant: DelaySystem) -> LiftedLoop | ObserverLoop:
         """The lifted loop of the controller on `plant` (:func:`~linpred.lifted_loop`'s)."""
         return make_loop(plant, self.controller)
 
-    def _coarse_controller(self, deepest):
+    def _coarse_controller(self, deepest: int) -> tuple[int, AnalyzedLaw | None]:
         """``(q, controller sampled every q dt)`` whose loop seeds Newton, or ``(0, None)``."""
         controller = self.controller
         if isinstance(controller, PredictorFeedback):
@@ -161,8 +164,8 @@ class Engine:
                         model.with_delays(np.round(samples / q) * q * self.dt), controller.gain, q * self.dt)
         return (q, self._coarse[q]) if self._coarse[q] is not None else (0, None)
 
-    def seeds(self, loop, plant, char):
-        """Starting points for Newton: the nonzero spectrum of the loop sampled ``q`` times more coarsely, mapped by ``z^(1/q)``.
+    def seeds(self, loop: LiftedLoop | ObserverLoop, plant: DelaySystem, char: Characteristic) -> NDArray[np.complex128]:
+        """Starts for Newton: the nonzero spectrum of the loop sampled ``q`` times more coarsely, mapped by ``z^(1/q)``.
 
         The coarse predictor is the discrete law on the model with its delays on
         the coarse grid (exactly when a divisor ``q`` of every model delay in
@@ -185,29 +188,29 @@ class Engine:
         z = z[np.abs(z) > 1e-8]
         return np.concatenate([np.exp(np.log(z.astype(complex)) / q), extra])  # the same s = ln(z) / dt
 
-    def stability(self, loop, plant, count):
+    def stability(self, loop: LiftedLoop, plant: DelaySystem, count: int) -> LoopStability:
         """:class:`LoopStability` of `loop`: certified when that is cheaper and decides, else dense."""
         result = None
         if loop.order >= _DENSE_ORDER:
             try:
                 result = self._certified(loop, plant, count)
-            except Exception:  # any failure of the fast path, whatever its type: the dense spectrum
+            except Exception:  # noqa: BLE001 - any failure of the fast path, whatever its type: the dense spectrum
                 result = None
         return result if result is not None else spectrum(loop, count)
 
-    def unstable(self, loop):
+    def unstable(self, loop: LiftedLoop) -> bool:
         """Whether `loop` has an eigenvalue on or outside the unit circle: counted, or from the dense spectrum."""
         if loop.order >= _DENSE_ORDER:
             try:
                 found = Characteristic(loop.characteristic_coefficients(), loop.dynamic).outside_count(
                     1.0, _SHARE * dense_work(loop.order))
-            except Exception:  # the count failed (whatever the type): the dense spectrum decides
+            except Exception:  # noqa: BLE001 - the count failed (whatever the type): the dense spectrum decides
                 found = None
             if found is not None:
                 return found > 0
         return spectrum(loop, 1).spectral_radius >= 1
 
-    def _certified(self, loop, plant, count):
+    def _certified(self, loop: LiftedLoop, plant: DelaySystem, count: int) -> LoopStability | None:
         """The certified :class:`LoopStability` (see :func:`loop_stability`), or None to compute all eigenvalues."""
         budget = _SHARE * dense_work(loop.order)
         char = Characteristic(loop.characteristic_coefficients(), loop.dynamic)

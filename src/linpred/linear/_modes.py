@@ -5,11 +5,12 @@ observers (unobservable modes of ``(F, C)``, the dual pair ``(F^T, C^T)``).
 """
 
 import numpy as np
+from numpy.typing import NDArray
 
 __all__ = ["balancing", "unreachable"]
 
 
-def balancing(M):
+def balancing(M: NDArray[np.float64]) -> NDArray[np.float64]:
     """Diagonal ``d`` with ``diag(d)^{-1} M diag(d)`` balanced (LAPACK gebal, scaling only, powers of 2)."""
     from scipy.linalg import matrix_balance
 
@@ -17,7 +18,7 @@ def balancing(M):
     return d
 
 
-def unreachable(A, B, tol):
+def unreachable(A: NDArray[np.float64], B: NDArray[np.float64], tol: float) -> NDArray[np.complex128]:
     """Eigenvalues ``lambda`` of ``A`` with ``sigma_min([lambda I - A, B]) <= tol ||[A, B]||_2``, A balanced first."""
     d = balancing(A)
     A, B = A * d / d[:, None], B / d[:, None]

@@ -28,7 +28,7 @@ _EDGE = "linpred-margin"
 _STABLE = "linpred-stable-interval"
 
 
-def _parameter(margin):
+def _parameter(margin: MismatchMargin) -> str:
     """The stability-map axis name of the delay error a margin is about."""
     errors = getattr(margin, "delays", "input")
     if errors == "both":
@@ -37,7 +37,7 @@ def _parameter(margin):
     return name if margin.channel is None else f"{name}[{margin.channel}]"
 
 
-def _error_label(parameter):
+def _error_label(parameter: str) -> str:
     """Axis label for a stability-map parameter."""
     if parameter == "A":
         return "model error of A, a (plant (1 + a) A) [-]"
@@ -52,16 +52,16 @@ def _error_label(parameter):
     return f"relative error of $D_{channel + 1}$ (channel {channel}) [-]"
 
 
-def _edges(margin):
+def _edges(margin: MismatchMargin) -> list[tuple[float, str]]:
     """The edges where stability is lost (those the search found), with their side."""
     return [(edge, side) for edge, mode, side in ((margin.lower, margin.lower_mode, "shorter"),
                                                  (margin.upper, margin.upper_mode, "longer")) if mode is not None]
 
 
-def _margins(margin):
+def _margins(margin: object) -> list[MismatchMargin]:
     """`margin` as a list of MismatchMargin (one result or a sequence of them)."""
-    margins = [margin] if isinstance(margin, MismatchMargin) else list(margin) if isinstance(margin, (list, tuple)) \
-        else [margin]
+    margins: list[Any] = ([margin] if isinstance(margin, MismatchMargin) else
+                          list(margin) if isinstance(margin, (list, tuple)) else [margin])
     for item in margins:
         check_type(item, MismatchMargin, "margin",
                    "Pass linpred.mismatch_margin(plant, controller, ...) or a list of them.")
@@ -71,7 +71,7 @@ def _margins(margin):
 def plot_stability_map(map_result: StabilityMap, ax: Axes | None = None, *,
                        margin: MismatchMargin | Sequence[MismatchMargin] | None = None, colorbar: bool = True,
                        title: str | None = None) -> Axes:
-    """Draw the spectral radius of the loop over a grid of two model errors, the boundary ``rho = 1`` and the nominal point.
+    """Draw the loop's spectral radius over a grid of two model errors, the boundary ``rho = 1`` and the nominal point.
 
     Cells are colored by the spectral radius of the sampled loop (blue
     below 1: stable, red above: unstable, white at 1), the contour
@@ -263,7 +263,8 @@ def plot_controller_poles(realization: Any, ax: Axes | None = None, *, title: st
     >>> inner = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1).to_statespace()
     >>> ax = plot_controller_poles(inner)
     >>> crosses = ax.collections[0].get_offsets()
-    >>> bool(np.allclose(np.sort_complex(crosses[:, 0] + 1j * crosses[:, 1]), np.sort_complex(np.linalg.eigvals(inner.A))))
+    >>> drawn = np.sort_complex(crosses[:, 0] + 1j * crosses[:, 1])
+    >>> bool(np.allclose(drawn, np.sort_complex(np.linalg.eigvals(inner.A))))
     True
     """
     import control
