@@ -15,8 +15,11 @@ inputs. :class:`Layout` owns that indexing. Arrays of held inputs are in
 """
 
 import numbers
+from collections.abc import Callable
+from typing import Any, overload
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import positive_integer, real_array
 
@@ -49,12 +52,12 @@ class Layout:
     (14, 2, 6)
     """
 
-    def __init__(self, n, m, length):
+    def __init__(self, n: int, m: int, length: int) -> None:
         self.n, self.m, self.length = int(n), int(m), int(length)
         self.width = self.n + self.length * self.m
 
     @classmethod
-    def held_inputs(cls, m, length):
+    def held_inputs(cls, m: int, length: int) -> "Layout":
         """The layout of ``[u_k; u_{k-1}; ...; u_{k-L}]``: the slot in front holds ``u_k``, so lag 0 is valid.
 
         The nonlinear integrator and the switching schedule address held
@@ -79,22 +82,34 @@ class Layout:
         """
         return cls(m, m, length)
 
-    def column(self, lag, channel):
+    @overload
+    def column(self, lag: int, channel: int) -> int: ...
+
+    @overload
+    def column(self, lag: ArrayLike, channel: ArrayLike) -> NDArray[np.int_]: ...
+
+    def column(self, lag: Any, channel: Any) -> Any:
         """Entry of ``u_{k-lag}[channel]`` (``1 <= lag <= L``); works elementwise on integer arrays."""
         return self.n + (lag - 1) * self.m + channel
 
-    def lag_channel(self, column):
+    @overload
+    def lag_channel(self, column: int) -> tuple[int, int]: ...
+
+    @overload
+    def lag_channel(self, column: ArrayLike) -> tuple[NDArray[np.int_], NDArray[np.int_]]: ...
+
+    def lag_channel(self, column: Any) -> Any:
         """``(lag, channel)`` of a history entry: the inverse of :meth:`column`."""
         lag, channel = divmod(column - self.n, self.m)
         return lag + 1, channel
 
-    def history_block(self, matrix):
+    def history_block(self, matrix: ArrayLike) -> NDArray[Any]:
         """The history columns of `matrix` (..., width) as a view of shape (..., m, L) in lag order."""
         matrix = np.asarray(matrix)
         block = matrix[..., self.n:self.width].reshape(matrix.shape[:-1] + (self.length, self.m))
         return np.swapaxes(block, -1, -2)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"Layout(n={self.n}, m={self.m}, length={self.length})"
 
 
@@ -137,21 +152,21 @@ class InputHistory:
     array([ 1., 10.])
     """
 
-    def __init__(self, m, length, *, state_size=0, traces=None):
+    def __init__(self, m: int, length: int, *, state_size: int = 0, traces: int | None = None) -> None:
         m, length = positive_integer(m, "m"), positive_integer(length, "length", allow_zero=True)
         state_size = positive_integer(state_size, "state_size", allow_zero=True)
         traces = None if traces is None else positive_integer(traces, "traces")
         self.layout = Layout(state_size, m, length)
         self.m, self.length, self.state_size = self.layout.m, self.layout.length, self.layout.n
-        self.traces = None if traces is None else int(traces)
+        self.traces: int | None = traces
         m, L, s = self.m, self.length, self.state_size
-        batch = () if traces is None else (self.traces,)
+        batch: tuple[int, ...] = () if traces is None else (traces,)
         self._flat = np.zeros((s + 2 * L * m,) + batch)
         self._rows = self._flat[s:].reshape((2, L, m) + batch)  # row p and its mirror p + L
         self._position = 0
         self._shape = (m,) + batch
 
-    def push(self, u):
+    def push(self, u: ArrayLike) -> None:
         """Append the newest input ``u_k``; the oldest one drops out.
 
         Parameters
@@ -167,7 +182,7 @@ class InputHistory:
             self._position = p
             self._rows[:, p] = u
 
-    def window(self):
+    def window(self) -> NDArray[np.float64]:
         """The stored inputs in lag order: ``[..., l - 1]`` is ``u_{k-l}``.
 
         Returns
@@ -177,7 +192,7 @@ class InputHistory:
         """
         return np.moveaxis(self.vector().reshape((self.length, self.m) + self._flat.shape[1:]), 0, -1)
 
-    def vector(self):
+    def vector(self) -> NDArray[np.float64]:
         """The stored inputs as one vector in the layout order ``[u_{k-1}; u_{k-2}; ...]``.
 
         Returns
@@ -188,7 +203,7 @@ class InputHistory:
         start = self.state_size + self._position * self.m
         return self._flat[start:start + self.length * self.m]
 
-    def lag(self, lag):
+    def lag(self, lag: int) -> NDArray[np.float64]:
         """The input held ``lag`` samples ago, ``u_{k-lag}``.
 
         Parameters
@@ -208,7 +223,7 @@ class InputHistory:
             raise IndexError(f"`lag` must be in [1, {self.length}]; found {lag}.")
         return self.window()[..., lag - 1].copy()
 
-    def stacked(self, x):
+    def stacked(self, x: ArrayLike) -> NDArray[np.float64]:
         """The vector ``[x; u_{k-1}; ...; u_{k-L}]``: `x` is written into the state slot, the history is not copied.
 
         Parameters
@@ -226,7 +241,7 @@ class InputHistory:
         view[:self.state_size] = x
         return view
 
-    def fill(self, past):
+    def fill(self, past: ArrayLike) -> None:
         """Load held inputs from before the first sample.
 
         Parameters
@@ -246,7 +261,7 @@ class InputHistory:
             self._rows[:] = past.T[(...,) + (None,) * (self._flat.ndim - 1)]
 
     @classmethod
-    def from_samples(cls, past, *, state_size=0, traces=None):
+    def from_samples(cls, past: ArrayLike, *, state_size: int = 0, traces: int | None = None) -> "InputHistory":
         """A buffer holding the samples `past` in lag order (see :meth:`fill`).
 
         Parameters
@@ -280,7 +295,7 @@ class InputHistory:
         return f"InputHistory(m={self.m}, length={self.length}{traces})"
 
 
-def _samples(past):
+def _samples(past: ArrayLike) -> NDArray[np.float64]:
     """`past` as a finite float array of 2 or 3 dimensions, or a clear error (ragged, complex, NaN, 1-D)."""
     try:
         ndim = np.ndim(past)
@@ -290,7 +305,7 @@ def _samples(past):
                       fix="Give held inputs as an (m, length) array in lag order, or (m, traces, length).")
 
 
-def initial_history(u_history, m, dt, length, traces=None):
+def initial_history(u_history: Any, m: int, dt: float, length: int, traces: int | None = None) -> NDArray[np.float64]:
     """Held input samples before ``t = 0``, shape ``(m, length)`` in lag order.
 
     Parameters
@@ -333,14 +348,14 @@ def initial_history(u_history, m, dt, length, traces=None):
             for column, lag in enumerate(lags):
                 past[i, column] = _sample(entry, -lag * dt, i)
         else:
-            past[i] = _number(entry, f"u_history[{i}]", "a number or a callable theta -> U_{i}(theta)".format(i=i))
+            past[i] = _number(entry, f"u_history[{i}]", f"a number or a callable theta -> U_{i}(theta)")
     if not np.all(np.isfinite(past)):
         i, column = np.argwhere(~np.isfinite(past))[0]
         raise ValueError(f"`u_history[{i}]` must be finite; found {past[i, column]} at theta={-lags[column] * dt:g}.")
     return past
 
 
-def _is_array(u_history):
+def _is_array(u_history: Any) -> bool:
     """Whether `u_history` is a 2-D array of samples rather than a list of per-channel entries."""
     if callable(u_history) or any(callable(entry) for entry in np.atleast_1d(np.asarray(u_history, dtype=object))):
         return False
@@ -350,7 +365,8 @@ def _is_array(u_history):
         return True
 
 
-def _history_array(u_history, m, past, traces):
+def _history_array(u_history: ArrayLike, m: int, past: NDArray[np.float64],
+                   traces: int | None) -> NDArray[np.float64]:
     if traces is None:
         samples = real_array(u_history, "u_history", (m, None),
                              fix=f"An array history has one row per channel ({m}) and one column per lag; one "
@@ -367,7 +383,7 @@ def _history_array(u_history, m, past, traces):
     return past
 
 
-def _sample(entry, theta, i):
+def _sample(entry: Callable[[float], Any], theta: float, i: int) -> float:
     value = entry(theta)
     array = np.asarray(value)
     expected = f"`u_history[{i}]` must return one real number U_{i}(theta); at theta={theta:g} it returned"
@@ -378,7 +394,7 @@ def _sample(entry, theta, i):
     return float(array.item())
 
 
-def _number(entry, name, expected):
+def _number(entry: Any, name: str, expected: str) -> float:
     if isinstance(entry, (bool, np.bool_, str, bytes)) or np.ndim(entry) != 0:
         raise TypeError(f"`{name}` must be {expected}; found {type(entry).__name__}.")
     try:

@@ -20,7 +20,8 @@ has one, pushes each input into it, and reads ``estimate(t, y, history)``
 """
 
 import numbers
-from typing import Any, Optional, Protocol, runtime_checkable
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -107,7 +108,7 @@ class Controller(Protocol):
     True
     """
 
-    dt: Optional[float]
+    dt: float | None
     m: int
     history_length: int
 
@@ -182,7 +183,7 @@ def measures_outputs(controller: Any) -> bool:
     return getattr(controller, "measures", "state") == "output"
 
 
-def sample_period(dt: Optional[float], controller: Any) -> float:
+def sample_period(dt: float | None, controller: Any) -> float:
     """`dt` checked against the controller's own sample period; the controller's when `dt` is None.
 
     Parameters
@@ -248,6 +249,12 @@ class SampledController:
     longer matches its gain cannot arise). Equality and hashing are by
     identity.
     """
+
+    # Declared for the methods below; every subclass sets the first three in __init__ and defines `control`.
+    dt: float | None
+    m: int
+    history_length: int
+    control: Callable[[float, Any, InputHistory], NDArray[np.float64]]
 
     def _set(self, **values: Any) -> None:
         for name, value in values.items():

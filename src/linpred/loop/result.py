@@ -1,9 +1,17 @@
 """The result of a closed-loop simulation: one immutable, self-describing type for every plant and controller."""
 
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, Any, Protocol
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
 from .._validation import read_only
+from .protocol import Controller
+
+if TYPE_CHECKING:  # python-control is imported by to_timeresponse, not with linpred
+    import control
 
 __all__ = ["SimulationResult", "diverged_traces", "mark_diverged", "OVERFLOW"]
 
@@ -16,14 +24,15 @@ LISTED = 5
 OVERFLOW = "the state or an input left the floating-point range"
 
 
-def mark_diverged(x, u, reason=OVERFLOW, more=()):
+def mark_diverged(x: NDArray[np.float64], u: NDArray[np.float64], reason: str = OVERFLOW,
+                  more: tuple[NDArray[np.float64] | None, ...] = ()) -> dict[int, str]:
     """NaN from each diverged trace's first non-finite sample on (in place); the reasons, trace -> text.
 
     `x` (n, B, N + 1) and `u` (m, B, N + 1): a batch whose traces run to the end. The arrays in `more`
     (signal, B, N + 1), or None (the measurements and estimates of an output-feedback run), get the same NaN.
     """
-    finite = np.isfinite(x).all(axis=0) & np.isfinite(u).all(axis=0)  # (B, N + 1)
-    why = {}
+    finite: NDArray[np.bool_] = np.all(np.isfinite(x), axis=0) & np.all(np.isfinite(u), axis=0)  # (B, N + 1)
+    why: dict[int, str] = {}
     for b in np.flatnonzero(~finite.all(axis=1)):
         first = int(np.argmin(finite[b]))
         for record in (x, u) + tuple(more):
@@ -33,7 +42,7 @@ def mark_diverged(x, u, reason=OVERFLOW, more=()):
     return why
 
 
-def diverged_traces(why, size):
+def diverged_traces(why: dict[int, str], size: int) -> str:
     """The message of a batch whose traces in `why` (trace -> reason) diverged; "" when none did."""
     if not why:
         return ""
@@ -41,6 +50,19 @@ def diverged_traces(why, size):
     more = f"; and {len(why) - LISTED} more" if len(why) > LISTED else ""
     return (f"{len(why)} of {size} traces diverged ({listed}{more}). Their states, inputs and predictions are NaN "
             f"from that sample on; the other traces ran to the end. Diverged traces: {sorted(why)}.")
+
+
+class SimulatedPlant(Protocol):
+    """What a result reads from the plant it ran (:class:`~linpred.DelaySystem` and the nonlinear one have it)."""
+
+    @property
+    def delays(self) -> NDArray[np.float64]: ...  # pragma: no cover
+
+    @property
+    def state_labels(self) -> tuple[str, ...]: ...  # pragma: no cover
+
+    @property
+    def input_labels(self) -> tuple[str, ...]: ...  # pragma: no cover
 
 
 class SimulationResult(Result):
@@ -124,66 +146,86 @@ class SimulationResult(Result):
     __slots__ = ("t", "x", "u", "u_past", "dt", "system", "controller", "disturbance", "status", "message",
                  "label", "_predictions", "y", "estimates")
 
-    def __init__(self, t, x, u, u_past, *, dt, system, controller, predictions=None, disturbance=None,
-                 status="success", message="", label=None, y=None, estimates=None):
+    t: NDArray[np.float64]
+    x: NDArray[np.float64]
+    u: NDArray[np.float64]
+    u_past: NDArray[np.float64]
+    dt: float
+    system: SimulatedPlant
+    controller: Controller
+    disturbance: NDArray[np.float64] | None
+    status: str
+    message: str
+    label: str | None
+    #: The predictions, or the function that computes them on first access (see `predictions`).
+    _predictions: NDArray[np.float64] | Callable[[], NDArray[np.float64]] | None
+    y: NDArray[np.float64] | None
+    estimates: NDArray[np.float64] | None
+
+    def __init__(self, t: ArrayLike, x: ArrayLike, u: ArrayLike, u_past: ArrayLike, *, dt: float,
+                 system: SimulatedPlant, controller: Controller,
+                 predictions: NDArray[np.float64] | Callable[[], NDArray[np.float64]] | None = None,
+                 disturbance: ArrayLike | None = None, status: str = "success", message: str = "",
+                 label: str | None = None, y: ArrayLike | None = None, estimates: ArrayLike | None = None) -> None:
         if status not in STATUSES:
             raise ValueError(f"`status` must be one of {STATUSES}; found {status!r}.")
         arrays = (read_only(np.asarray(a, dtype=float)) for a in (t, x, u, u_past))
-        for name, value in zip(("t", "x", "u", "u_past"), arrays):
-            object.__setattr__(self, name, value)
-        disturbance, y, estimates = (None if a is None else read_only(np.asarray(a, dtype=float))
-                                     for a in (disturbance, y, estimates))
+        for name, array in zip(("t", "x", "u", "u_past"), arrays):
+            object.__setattr__(self, name, array)
+        optional = (None if a is None else read_only(np.asarray(a, dtype=float)) for a in (disturbance, y, estimates))
         if isinstance(predictions, np.ndarray):  # the generic loop's (a fast path's are computed on first access)
             predictions = read_only(predictions)
         for name, value in (("dt", float(dt)), ("system", system), ("controller", controller),
-                            ("disturbance", disturbance), ("status", status), ("message", message),
-                            ("label", label), ("_predictions", predictions), ("y", y), ("estimates", estimates)):
+                            ("status", status), ("message", message), ("label", label),
+                            ("_predictions", predictions), *zip(("disturbance", "y", "estimates"), optional)):
             object.__setattr__(self, name, value)
 
-    def __setattr__(self, name, value):
+    def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"SimulationResult is immutable; `{name}` cannot be set. Simulate again instead.")
 
-    def _value(self, name):
+    def _value(self, name: str) -> Any:
         return self.predictions if name == "_predictions" else getattr(self, name)
 
     @property
-    def predictions(self):
+    def predictions(self) -> NDArray[np.float64] | None:
         """``predictions[i, :, k] = P_i(t_k)``, shape (m, n, N + 1), or None for a controller that does not predict."""
-        if callable(self._predictions):
-            object.__setattr__(self, "_predictions", read_only(self._predictions()))
-        return self._predictions
+        predictions = self._predictions
+        if callable(predictions):
+            predictions = read_only(predictions())
+            object.__setattr__(self, "_predictions", predictions)
+        return predictions
 
     @property
-    def delays(self):
+    def delays(self) -> NDArray[np.float64]:
         """Delays of the simulated plant, shape (m,)."""
         return self.system.delays
 
     @property
-    def state_labels(self):
+    def state_labels(self) -> tuple[str, ...]:
         """Names of the states, from the plant."""
         return self.system.state_labels
 
     @property
-    def input_labels(self):
+    def input_labels(self) -> tuple[str, ...]:
         """Names of the inputs, from the plant."""
         return self.system.input_labels
 
     @property
-    def output_labels(self):
+    def output_labels(self) -> tuple[str, ...]:
         """Names of the measured outputs, from the plant (empty for a plant without outputs)."""
         return tuple(getattr(self.system, "output_labels", ()))
 
     @property
-    def success(self):
+    def success(self) -> bool:
         """Whether the run reached the final time."""
         return self.status == "success"
 
     @property
-    def traces(self):
+    def traces(self) -> int | None:
         """Number of trajectories of a batch, None for a single run."""
         return self.x.shape[1] if self.x.ndim == 3 else None
 
-    def trace(self, b):
+    def trace(self, b: int) -> "SimulationResult":
         """Trace `b` of a batch as a single-run result (its arrays are views).
 
         Parameters
@@ -225,17 +267,17 @@ class SimulationResult(Result):
                                 message="" if status == "success" else self.message, label=self.label, y=y,
                                 estimates=estimates)
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[NDArray[np.float64]]:
         return iter((self.t, self.x, self.u))
 
-    def __getitem__(self, index):
+    def __getitem__(self, index: Any) -> Any:  # an int gives one array, a slice a tuple of them
         return (self.t, self.x, self.u)[index]
 
-    def __len__(self):
+    def __len__(self) -> int:
         return 3
 
     @property
-    def summary(self):
+    def summary(self) -> str:
         """A few lines on what was run and how it went.
 
         Examples
@@ -259,7 +301,8 @@ class SimulationResult(Result):
                  f"[0, {self.t[-1]:g}], dt = {self.dt:g}; {self.status}",
                  f"  {worst}|x| {state[0]:.3g} at t = 0, {state[-1]:.3g} at t = {self.t[-1]:g} "
                  f"(largest {np.nanmax(state):.3g})",
-                 "  |u_i| largest: " + ", ".join(f"{label} {peak:.3g}" for label, peak in zip(self.input_labels, peaks))]
+                 "  |u_i| largest: " + ", ".join(f"{label} {peak:.3g}"
+                                                 for label, peak in zip(self.input_labels, peaks))]
         if self.estimates is not None:
             with np.errstate(invalid="ignore"):
                 error = np.linalg.norm(self.estimates - self.x, axis=0)
@@ -270,7 +313,7 @@ class SimulationResult(Result):
             lines.append(f"  {self.message}")
         return "\n".join(lines)
 
-    def to_timeresponse(self):
+    def to_timeresponse(self) -> "control.TimeResponseData":
         """The run as a :class:`control.TimeResponseData`: states ``x``, inputs ``u``, outputs ``y`` (or ``x``).
 
         The outputs are the measurements of an output-feedback run, else the
@@ -303,7 +346,7 @@ class SimulationResult(Result):
             success=self.success, message=self.message or None, multi_trace=self.traces is not None,
         )
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         traces = "" if self.traces is None else f", traces={self.traces}"
         return (f"SimulationResult(n={self.x.shape[0]}, m={self.u.shape[0]}, steps={self.t.size - 1}{traces}, "
                 f"dt={self.dt:g}, status={self.status!r})")

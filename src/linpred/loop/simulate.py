@@ -176,7 +176,7 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
             x, u, predictions, last, why = fast(start, past, d, steps)
         else:
             x, u, predictions, last, why = _generic.run(sampled, controller, start, past, d, steps, dt)
-    reason = diverged_traces(why, traces) if batch else why.get(0, "")
+    reason = why.get(0, "") if traces is None else diverged_traces(why, traces)
     status, message = "success", ""
     if reason:
         status = "diverged"
