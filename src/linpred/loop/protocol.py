@@ -250,11 +250,12 @@ class SampledController:
     identity.
     """
 
-    # Declared for the methods below; every subclass sets the first three in __init__ and defines `control`.
+    # Declared for the methods below; every subclass sets the first three in __init__ and defines `control`
+    # (its own signature: an output-feedback law reads y and its own history type).
     dt: float | None
     m: int
     history_length: int
-    control: Callable[[float, Any, InputHistory], NDArray[np.float64]]
+    control: Callable[..., NDArray[np.float64]]
 
     def _set(self, **values: Any) -> None:
         for name, value in values.items():
