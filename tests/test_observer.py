@@ -187,8 +187,9 @@ def test_asymmetric_covariances_and_unobservable_modes_are_named():
         linpred.ObserverPredictorFeedback(two, -np.eye(2), 0.05, noise=(np.eye(2), [[1.0, 0.5], [0.0, 1.0]]))
     # x2 is unstable and unmeasured; x1 is measured
     blind = linpred.DelaySystem([[-1.0, 0.0], [0.0, 2.0]], np.eye(2), [0.1, 0.2], C=[[1.0, 0.0]])
-    with pytest.raises(ValueError, match=r"\(observer_poles\): the modes s = \[2\.\+0\.j\] of A \(z = \[1\.105171\+0\.j\] "
-                                         r"of the sampled plant\) are unobservable from the outputs C"):
+    with pytest.raises(ValueError, match=r"\(observer_poles\): the modes s = \[2\.\+0\.j\] of A "
+                                         r"\(z = \[1\.105171\+0\.j\] of the sampled plant\) are unobservable "
+                                         r"from the outputs C"):
         linpred.ObserverPredictorFeedback(blind, -3 * np.eye(2), 0.05, observer_poles=[-3.0, -4.0])
     with pytest.raises(ValueError, match=r"\(noise\): the modes s = \[2\.\+0\.j\] .* are undetectable"):
         linpred.ObserverPredictorFeedback(blind, -3 * np.eye(2), 0.05, noise=(np.eye(2), [[1.0]]))
@@ -258,7 +259,8 @@ def test_the_fused_loop_is_the_generic_loop(case):
     plant, K = plant_and_gain(5, delays, output_delays)
     ctrl = linpred.ObserverPredictorFeedback(plant, K, dt, observer_poles=[-3.0, -4.0, -5.0])
     rng = np.random.default_rng(8)
-    options = {"disturbance": 0.1 * rng.standard_normal((2, 41)), "measurement_noise": 0.01 * rng.standard_normal((2, 41)),
+    options = {"disturbance": 0.1 * rng.standard_normal((2, 41)),
+               "measurement_noise": 0.01 * rng.standard_normal((2, 41)),
                "initial_estimate": [0.1, 0.2, 0.3], "u_history": rng.standard_normal((2, 3)),
                "x_history": lambda theta: np.array([1.0, theta, theta ** 2])}
     x0 = np.array([1.0, -0.5, 0.3])

@@ -8,8 +8,11 @@ exponential or quadrature runs in the time loop. Both implement the
 """
 
 import warnings
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import check_gain, positive_scalar, read_only, real_array, warn_if_not_hurwitz
 from ..errors import ConditioningWarning
@@ -20,6 +23,9 @@ from ._flow import flow
 from ..loop.history import InputHistory, Layout
 from ..loop.protocol import SampledController
 from ..loop.schedule import Schedule
+
+if TYPE_CHECKING:
+    from control import StateSpace  # by name: inside the classes `control` is the method
 
 __all__ = ["LinearFeedback", "PredictorFeedback", "NominalFeedback", "kernel_statespace"]
 
@@ -37,36 +43,48 @@ class LinearFeedback(SampledController):
     #: A linear law takes a batch: ``x`` of shape (n, B) and a history with B traces.
     batched = True
 
-    def __init__(self, kernel, n, m, length, dt, prediction_kernel=None):
+    # Set once in ``__init__`` (through ``_set``: the controller is immutable).
+    n: int
+    m: int
+    history_length: int
+    dt: float | None
+    layout: Layout
+    kernel: NDArray[np.float64]
+    prediction_kernel: NDArray[np.float64] | None
+    gain: NDArray[np.float64]
+
+    def __init__(self, kernel: NDArray[np.float64], n: int, m: int, length: int, dt: float | None,
+                 prediction_kernel: NDArray[np.float64] | None = None) -> None:
         self._set(n=n, m=m, history_length=length, dt=dt, layout=Layout(n, m, length), kernel=read_only(kernel),
                   prediction_kernel=None if prediction_kernel is None else read_only(prediction_kernel))
 
-    def _configuration(self):
+    def _configuration(self) -> tuple[Any, ...]:
         """What the controller is made of (equality and hashing compare it)."""
         return (self.dt, self.gain.shape, self.gain.tobytes())
 
-    def __eq__(self, other):
-        return type(other) is type(self) and self._configuration() == other._configuration()
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, LinearFeedback) and type(other) is type(self)
+                and self._configuration() == other._configuration())
 
-    def __hash__(self):
+    def __hash__(self) -> int:
         return hash((type(self).__name__,) + self._configuration())
 
     @property
-    def predicts(self):
+    def predicts(self) -> bool:
         """Whether the controller computes predictions."""
         return self.prediction_kernel is not None
 
     @property
-    def state_gain(self):
+    def state_gain(self) -> NDArray[np.float64]:
         """``Kx``, shape (m, n): the weight of the current state."""
         return self.kernel[:, :self.n]
 
     @property
-    def history_gain(self):
+    def history_gain(self) -> NDArray[np.float64]:
         """``Kz``, shape (m, m, L) in lag order: ``history_gain[i, j, l - 1]`` weighs ``u_{k-l, j}`` in ``u_{k, i}``."""
         return self.layout.history_block(self.kernel)
 
-    def _data(self, x, history):
+    def _data(self, x: ArrayLike, history: InputHistory) -> NDArray[np.float64]:
         """``[x_k; u_{k-1}; ...; u_{k-L}]`` (light checks only: this runs once per sample in a real-time loop)."""
         x = np.asarray(x, dtype=float)
         traces = getattr(history, "traces", None)
@@ -81,7 +99,7 @@ class LinearFeedback(SampledController):
             return history.stacked(x)[:width]
         return np.concatenate([x, history.vector()[:width - self.n]])
 
-    def control(self, t, x, history):
+    def control(self, t: float, x: ArrayLike, history: InputHistory) -> NDArray[np.float64]:
         """The input ``u_k`` for the state `x` and the held inputs in `history`.
 
         Parameters
@@ -109,7 +127,7 @@ class LinearFeedback(SampledController):
         """
         return self.kernel @ self._data(x, history)
 
-    def to_statespace(self):
+    def to_statespace(self) -> "StateSpace":
         """The controller alone as a discrete-time :class:`control.StateSpace` from ``x_k`` to ``u_k``.
 
         Its state is the input history ``[u_{k-1}; ...; u_{k-L}]`` (lag-major,
@@ -138,7 +156,8 @@ class LinearFeedback(SampledController):
         return kernel_statespace(self.kernel, self.n, self.m, self.history_length, self.dt)
 
 
-def kernel_statespace(kernel, n, m, length, dt):
+def kernel_statespace(kernel: NDArray[np.float64], n: int, m: int, length: int,
+                      dt: float) -> "StateSpace":
     """The law ``u_k = kernel @ [x_k; u_{k-1}; ...; u_{k-L}]`` as a discrete-time :class:`control.StateSpace`.
 
     Parameters
@@ -250,7 +269,16 @@ class PredictorFeedback(LinearFeedback):
     True
     """
 
-    def __init__(self, sys, K, dt, *, method="discrete"):
+    # Set once in ``__init__``, besides those of every linear law.
+    dt: float
+    prediction_kernel: NDArray[np.float64]
+    model: DelaySystem
+    method: str
+    chain: tuple[NDArray[np.float64], ...]
+    transition: NDArray[np.float64]
+    rounding_bound: NDArray[np.float64]
+
+    def __init__(self, sys: DelaySystem, K: ArrayLike, dt: float, *, method: str = "discrete") -> None:
         if not isinstance(sys, DelaySystem):
             raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}. "
                             "Build one with DelaySystem(A, B, delays) or DelaySystem.from_statespace(sys, delays).")
@@ -285,10 +313,10 @@ class PredictorFeedback(LinearFeedback):
                   transition=read_only(kernels[:, :, :sys.n].copy()), rounding_bound=read_only(bound))
         _warn_conditioning(sys, bound, norms, total, self.transition)
 
-    def _configuration(self):
+    def _configuration(self) -> tuple[Any, ...]:
         return super()._configuration() + (self.method, self.model)
 
-    def predict(self, t, x, history):
+    def predict(self, t: float, x: ArrayLike, history: InputHistory) -> NDArray[np.float64]:
         """Predictions ``P_i(t_k)`` of the state ``D_i`` ahead, shape (m, n), user's channel order.
 
         Parameters
@@ -307,11 +335,12 @@ class PredictorFeedback(LinearFeedback):
         """
         return self.prediction_kernel @ self._data(x, history)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"PredictorFeedback({self.model!r}, dt={self.dt:g}, method={self.method!r})"
 
 
-def _refuse_overflow(sys, total, channels=()):
+def _refuse_overflow(sys: DelaySystem, total: NDArray[np.float64],
+                     channels: Sequence[int] | NDArray[np.intp] = ()) -> NoReturn:
     """Raise the ValueError of a prediction horizon too long for floating point."""
     channels = list(channels) or [int(np.argmax(total))]
     i = min(channels, key=lambda c: sys.delays[c])  # the shortest horizon that overflows
@@ -326,7 +355,8 @@ def _refuse_overflow(sys, total, channels=()):
         "a faster sample rate does not help, the horizon is the same.")
 
 
-def _warn_conditioning(sys, bound, norms, total, transition):
+def _warn_conditioning(sys: DelaySystem, bound: NDArray[np.float64], norms: NDArray[np.float64],
+                       total: NDArray[np.float64], transition: NDArray[np.float64]) -> None:
     """Warn with ConditioningWarning when rounding in a prediction exceeds CONDITIONING_TOLERANCE."""
     worst = int(np.argmax(bound))
     if not bound[worst] > _kernels.CONDITIONING_TOLERANCE:
@@ -335,7 +365,8 @@ def _warn_conditioning(sys, bound, norms, total, transition):
     warnings.warn(
         f"PredictorFeedback: rounding limits the prediction of channel {worst} (delay {sys.delays[worst]:g}) to a "
         f"relative error of about {bound[worst]:.2g} (bound; tolerance {_kernels.CONDITIONING_TOLERANCE:g}). Its "
-        f"kernel has norm ||H||_inf = {norms[worst]:.3g} (||Phi(D, 0)||_inf = {phi:.3g}, growth exp({total[worst]:.3g})), "
+        f"kernel has norm ||H||_inf = {norms[worst]:.3g} (||Phi(D, 0)||_inf = {phi:.3g}, "
+        f"growth exp({total[worst]:.3g})), "
         "and the bound eps (n + L m + s) ||H||_inf is relative to the size of the data (state and held inputs): "
         "relative to the prediction itself the error is larger by ||data|| / ||prediction||, which is large when "
         "a fast gain makes the prediction much smaller than the past inputs. To improve it: shorter delays, a gain "
@@ -362,7 +393,7 @@ class NominalFeedback(LinearFeedback):
     array([-3.])
     """
 
-    def __init__(self, K, *, dt=None):
+    def __init__(self, K: ArrayLike, *, dt: float | None = None) -> None:
         K = real_array(K, "K", (None, None), fix="linpred uses u = K x with K of shape (m, n).")
         if K.size == 0:
             raise ValueError(f"`K` must have at least one row and one column; found shape {K.shape}.")
@@ -370,5 +401,5 @@ class NominalFeedback(LinearFeedback):
         super().__init__(K, K.shape[1], K.shape[0], 0, dt)
         self._set(gain=self.kernel)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"NominalFeedback(m={self.m}, n={self.n}" + ("" if self.dt is None else f", dt={self.dt:g}") + ")"

@@ -293,7 +293,7 @@ class ObserverPredictorFeedback(SampledController):
         return hash((type(self).__name__,) + self._configuration())
 
     def load_history(self, past: NDArray[np.float64], *, traces: int | None = None,
-                     estimate: ArrayLike | None = None) -> "ObserverHistory":
+                     estimate: ArrayLike | None = None) -> ObserverHistory:
         """The memory the loop keeps for this controller: held inputs `past` (lag order) and the estimate.
 
         Parameters
@@ -320,7 +320,7 @@ class ObserverPredictorFeedback(SampledController):
         return ObserverHistory(self, past, traces, estimate)
 
     def new_history(self, u_history: ArrayLike | None = None, *,
-                    estimate: ArrayLike | None = None) -> "ObserverHistory":
+                    estimate: ArrayLike | None = None) -> ObserverHistory:
         """An ``ObserverHistory`` for a loop of your own: held inputs `u_history` and the initial `estimate`.
 
         Parameters
@@ -359,7 +359,7 @@ class ObserverPredictorFeedback(SampledController):
                              f"{y.shape}.")
         return y, history.stacked(history.estimate)[:self.n + self.history_length * self.m]
 
-    def control(self, t: float, y: ArrayLike, history: "ObserverHistory") -> NDArray[np.float64]:
+    def control(self, t: float, y: ArrayLike, history: ObserverHistory) -> NDArray[np.float64]:
         """The input ``u_k`` from the estimate in `history`; the measurement `y` corrects it at the next push.
 
         Parameters
@@ -390,7 +390,7 @@ class ObserverPredictorFeedback(SampledController):
         history._prepare(out[self.m:] + self.observer_gain @ measured)
         return out[:self.m]
 
-    def estimate(self, t: float, y: ArrayLike, history: "ObserverHistory") -> NDArray[np.float64]:
+    def estimate(self, t: float, y: ArrayLike, history: ObserverHistory) -> NDArray[np.float64]:
         """The estimate of the state ``x(t_k)`` now, from the observer's estimate and the held inputs.
 
         Parameters
@@ -407,7 +407,7 @@ class ObserverPredictorFeedback(SampledController):
         """
         return self.estimate_kernel @ self._data(y, history)[1]
 
-    def predict(self, t: float, y: ArrayLike, history: "ObserverHistory") -> NDArray[np.float64]:
+    def predict(self, t: float, y: ArrayLike, history: ObserverHistory) -> NDArray[np.float64]:
         """Predictions ``P_i(t_k)`` of ``x(t_k + D_i)``, shape (m, n) (a batch: (m, n, B)).
 
         Parameters
@@ -495,7 +495,9 @@ class ObserverHistory(InputHistory):
         self._next = upcoming
 
     def push(self, u):
-        """Store ``u_k`` and step the observer to the next sample (after :meth:`ObserverPredictorFeedback.control <linpred.ObserverPredictorFeedback.control>`).
+        """Store ``u_k`` and step the observer to the next sample.
+
+        Call it after :meth:`~linpred.ObserverPredictorFeedback.control`, which reads the measurement ``y_k``.
 
         Parameters
         ----------
@@ -606,7 +608,9 @@ def _kalman(F, G, C_eff, dt, noise):
             warnings.simplefilter("ignore")
             L, P, _ = control.dlqe(F, G, C_eff, W, V)
         L, P = np.asarray(L, dtype=float), np.asarray(P, dtype=float)
-    except Exception as exc:  # python-control and scipy raise several kinds: none may leave linpred
+    # What dlqe can raise, none of which may leave linpred: LinAlgError and ControlDimension are ValueErrors,
+    # ControlArgument a TypeError; slycot's errors (when installed) are ArithmeticError, ValueError, RuntimeError.
+    except (ValueError, TypeError, ArithmeticError, RuntimeError) as exc:
         raise ValueError(f"ObserverPredictorFeedback (noise): the steady-state Kalman filter does not exist "
                          f"({type(exc).__name__}: {exc}). Usually a mode on the unit circle that the disturbance "
                          "does not excite: give W a small weight on every input, or place the poles with "

@@ -63,7 +63,8 @@ class SampledPlant:
         with np.errstate(all="ignore"):
             self.F, self.G = flow(sys.A, sys.B, dt)
         if not (np.all(np.isfinite(self.F)) and np.all(np.isfinite(self.G))):
-            growth = float(np.abs(np.linalg.eigvals(sys.A)).max(initial=0.0) * dt) if np.all(np.isfinite(sys.A)) else np.inf
+            growth = (float(np.abs(np.linalg.eigvals(sys.A)).max(initial=0.0) * dt) if np.all(np.isfinite(sys.A))
+                      else np.inf)
             raise ValueError(f"e^(A dt) of the plant overflows at dt={dt:g} (|eig(A)| dt = {growth:.3g}): the sampled "
                              "plant cannot be represented in floating point. Use a smaller dt or rescale A.")
         self.system, self.n, self.m, self.dt = sys, sys.n, sys.m, float(dt)

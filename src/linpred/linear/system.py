@@ -1,10 +1,10 @@
 """The plant: ``X'(t) = A X(t) + sum_i b_i U_i(t - D_i)``, measured as ``y_j(t) = c_j^T X(t - Dy_j)``."""
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from .._validation import check_delays, check_gain, check_plant_matrices, read_only, real_array, signal_names
 from .plant import SampledPlant
@@ -171,20 +171,67 @@ class DelaySystem:
                              "feedthrough is negligible, or model it as a state.")
         return plant
 
-    A = property(lambda self: self._A, doc="State matrix, shape (n, n).")
-    B = property(lambda self: self._B, doc="Input matrix, shape (n, m).")
-    delays = property(lambda self: self._delays, doc="Channel delays in the user's order, shape (m,).")
-    order = property(lambda self: self._order, doc="Stable permutation sorting channels by delay.")
-    C = property(lambda self: self._C, doc="Output matrix, shape (p, n).")
-    output_delays = property(lambda self: self._output_delays, doc="Sensor delays, one per row of C, shape (p,).")
-    n = property(lambda self: self._A.shape[0], doc="Number of states.")
-    m = property(lambda self: self._B.shape[1], doc="Number of input channels.")
-    p = property(lambda self: self._C.shape[0], doc="Number of measured outputs.")
-    state_labels = property(lambda self: self._states, doc="Names of the states.")
-    input_labels = property(lambda self: self._inputs, doc="Names of the inputs.")
-    output_labels = property(lambda self: self._outputs, doc="Names of the measured outputs.")
+    @property
+    def A(self) -> NDArray[np.float64]:
+        """State matrix, shape (n, n)."""
+        return self._A
 
-    def _rebuilt(self, delays, output_delays):
+    @property
+    def B(self) -> NDArray[np.float64]:
+        """Input matrix, shape (n, m)."""
+        return self._B
+
+    @property
+    def delays(self) -> NDArray[np.float64]:
+        """Channel delays in the user's order, shape (m,)."""
+        return self._delays
+
+    @property
+    def order(self) -> NDArray[np.intp]:
+        """Stable permutation sorting channels by delay."""
+        return self._order
+
+    @property
+    def C(self) -> NDArray[np.float64]:
+        """Output matrix, shape (p, n)."""
+        return self._C
+
+    @property
+    def output_delays(self) -> NDArray[np.float64]:
+        """Sensor delays, one per row of C, shape (p,)."""
+        return self._output_delays
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return self._A.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of input channels."""
+        return self._B.shape[1]
+
+    @property
+    def p(self) -> int:
+        """Number of measured outputs."""
+        return self._C.shape[0]
+
+    @property
+    def state_labels(self) -> tuple[str, ...]:
+        """Names of the states."""
+        return self._states
+
+    @property
+    def input_labels(self) -> tuple[str, ...]:
+        """Names of the inputs."""
+        return self._inputs
+
+    @property
+    def output_labels(self) -> tuple[str, ...]:
+        """Names of the measured outputs."""
+        return self._outputs
+
+    def _rebuilt(self, delays: ArrayLike, output_delays: ArrayLike) -> "DelaySystem":
         return DelaySystem(self._A, self._B, delays, C=self._C, output_delays=output_delays, states=self._states,
                            inputs=self._inputs, outputs=self._outputs)
 
@@ -258,28 +305,28 @@ class DelaySystem:
                              "for a linear plant, which is integrated exactly. Leave it at 1.")
         return SampledPlant(self, dt)
 
-    def _key(self):
+    def _key(self) -> tuple[Any, ...]:
         return (self._A.shape, self._A.tobytes(), self._B.tobytes(), self._delays.tobytes(), self._states,
                 self._inputs, self._C.shape, self._C.tobytes(), self._output_delays.tobytes(), self._outputs)
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         """Equal plants have the same matrices, input and sensor delays, and signal names."""
-        return type(other) is type(self) and self._key() == other._key()
+        return isinstance(other, DelaySystem) and type(other) is type(self) and self._key() == other._key()
 
-    def __hash__(self):
+    def __hash__(self) -> int:
         return hash(self._key())
 
-    def _measures_state(self):
+    def _measures_state(self) -> bool:
         """Whether the outputs are the whole state, undelayed (the default)."""
         return self._C.shape == (self.n, self.n) and np.array_equal(self._C, np.eye(self.n)) and \
             not np.any(self._output_delays)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         outputs = "" if self._measures_state() else f", p={self.p}, output_delays={self._output_delays.tolist()}"
         return f"DelaySystem(n={self.n}, m={self.m}, delays={self._delays.tolist()}{outputs})"
 
-    def __str__(self):
-        def block(name, matrix):
+    def __str__(self) -> str:
+        def block(name: str, matrix: NDArray[np.float64]) -> str:
             rows = np.array2string(matrix, precision=6, suppress_small=True, max_line_width=100).splitlines()
             return "\n".join([f"{name} = {rows[0]}"] + [" " * (len(name) + 3) + row for row in rows[1:]])
 
@@ -293,7 +340,7 @@ class DelaySystem:
                           block("C", self._C)])
 
 
-def loop_terms(sys, K):
+def loop_terms(sys: DelaySystem, K: ArrayLike) -> tuple[NDArray[np.float64], list[tuple[NDArray[np.float64], float]]]:
     """``(A, [(b_i k_i^T, D_i), ...])`` of the uncompensated loop ``U_i(t) = k_i^T X(t)``."""
     if not isinstance(sys, DelaySystem):
         raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}. "
@@ -302,7 +349,7 @@ def loop_terms(sys, K):
     return sys.A, [(np.outer(sys.B[:, i], K[i]), sys.delays[i]) for i in range(sys.m)]
 
 
-def plant_matrices(plant, name="plant"):
+def plant_matrices(plant: Any, name: str = "plant") -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Return the checked ``A`` (n, n) and ``B`` (n, m) of a plant given in any of the accepted forms.
 
     Parameters
