@@ -31,7 +31,7 @@ itself stays immutable.
 from __future__ import annotations
 
 import warnings
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -283,13 +283,14 @@ class ObserverPredictorFeedback(SampledController):
                           "the observer's poles in the left half-plane with observer_poles=..., or use "
                           "noise=(W, V).", UnstableGainWarning, stacklevel=level)
 
-    def _configuration(self):
+    def _configuration(self) -> tuple[Any, ...]:
         return (self.model, self.gain.tobytes(), self.dt, self.method, self.observer_gain.tobytes())
 
-    def __eq__(self, other):
-        return type(other) is type(self) and self._configuration() == other._configuration()
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, ObserverPredictorFeedback) and type(other) is type(self)
+                and self._configuration() == other._configuration())
 
-    def __hash__(self):
+    def __hash__(self) -> int:
         return hash((type(self).__name__,) + self._configuration())
 
     def load_history(self, past: NDArray[np.float64], *, traces: int | None = None,
@@ -346,7 +347,7 @@ class ObserverPredictorFeedback(SampledController):
         return self.load_history(initial_history(u_history, self.m, self.dt, self.history_length),
                                  estimate=estimate)
 
-    def _data(self, y, history):
+    def _data(self, y: ArrayLike, history: InputHistory) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``[xi_k; u_{k-1}; ...; u_{k-L}]`` (light checks: this runs every sample)."""
         if not isinstance(history, ObserverHistory) or (history.controller is not self and history.controller != self):
             raise ValueError(f"`history` must be the ObserverHistory of this controller; found {history!r}. "
@@ -459,7 +460,7 @@ class ObserverPredictorFeedback(SampledController):
         return control.ss(A, B, self.control_kernel, np.zeros((m, self.p)), self.dt,
                           inputs=list(self.model.output_labels), outputs=list(self.model.input_labels))
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"ObserverPredictorFeedback({self.model!r}, dt={self.dt:g}, method={self.method!r})"
 
 
@@ -478,7 +479,8 @@ class ObserverHistory(InputHistory):
         ``xi_k``, the estimate of ``x(t_k - observer_delay)``.
     """
 
-    def __init__(self, controller, past, traces=None, estimate=None):
+    def __init__(self, controller: ObserverPredictorFeedback, past: ArrayLike, traces: int | None = None,
+                 estimate: ArrayLike | None = None) -> None:
         past = np.asarray(past, dtype=float)
         if traces is None and past.ndim == 3:
             traces = past.shape[1]
@@ -489,12 +491,12 @@ class ObserverHistory(InputHistory):
         self.estimate = np.zeros(shape) if estimate is None else np.broadcast_to(
             real_array(estimate, "estimate", (controller.n, None) if np.ndim(estimate) == 2 else (controller.n,),
                        fix=f"One estimated value per state ({controller.n})."), shape).copy()
-        self._next = None
+        self._next: NDArray[np.float64] | None = None
 
-    def _prepare(self, upcoming):
+    def _prepare(self, upcoming: NDArray[np.float64]) -> None:
         self._next = upcoming
 
-    def push(self, u):
+    def push(self, u: ArrayLike) -> None:
         """Store ``u_k`` and step the observer to the next sample.
 
         Call it after :meth:`~linpred.ObserverPredictorFeedback.control`, which reads the measurement ``y_k``.
@@ -513,12 +515,14 @@ class ObserverHistory(InputHistory):
         super().push(u)
         self.estimate = upcoming
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         traces = "" if self.traces is None else f", traces={self.traces}"
         return f"ObserverHistory(m={self.m}, length={self.length}{traces})"
 
 
-def _observer_gain(F, G, C_eff, dt, observer_poles, L, noise, level):
+def _observer_gain(F: NDArray[np.float64], G: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
+                   observer_poles: ArrayLike | None, L: ArrayLike | None, noise: object,
+                   level: int) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
     """``(L, P)``: the observer gain of the chosen design, and the Kalman error covariance (None otherwise)."""
     n, p = F.shape[0], C_eff.shape[0]
     if L is not None:
@@ -530,7 +534,7 @@ def _observer_gain(F, G, C_eff, dt, observer_poles, L, noise, level):
     return _kalman(F, G, C_eff, dt, noise)
 
 
-def _unobservable(F, C_eff, dt, func, stable_ok):
+def _unobservable(F: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float, func: str, stable_ok: bool) -> None:
     """Raise naming the modes of the sampled plant that the measurements do not see (unstable ones, if `stable_ok`)."""
     modes = unreachable(F.T, C_eff.T, PBH_TOL)
     if stable_ok:
@@ -546,7 +550,8 @@ def _unobservable(F, C_eff, dt, func, stable_ok):
                          f"outputs C (PBH test on (F, C)): no observer gain moves them. {fix}")
 
 
-def _placed(F, C_eff, dt, observer_poles):
+def _placed(F: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
+            observer_poles: object) -> NDArray[np.float64]:
     import control
 
     n = F.shape[0]
@@ -575,7 +580,7 @@ def _placed(F, C_eff, dt, observer_poles):
                      "placement is not defined. Move the repeated poles apart slightly (for example by 1e-3 relative).")
 
 
-def _covariance(value, name, size, definite):
+def _covariance(value: ArrayLike, name: str, size: int, definite: bool) -> NDArray[np.float64]:
     array = real_array(value, name, (size, size), fix=f"`{name}` is a covariance: {size} x {size}.")
     scale = max(np.abs(array).max(), np.finfo(float).tiny)
     asymmetry = np.abs(array - array.T).max()
@@ -593,7 +598,8 @@ def _covariance(value, name, size, definite):
     return (array + array.T) / 2
 
 
-def _kalman(F, G, C_eff, dt, noise):
+def _kalman(F: NDArray[np.float64], G: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
+            noise: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     import control
 
     if not isinstance(noise, (tuple, list)) or len(noise) != 2:

@@ -1,8 +1,11 @@
 """The delayed linear plant over one sample period, exactly: ``x_{k+1} = F x_k + sum_l G_l u_{k-l} + G d_k``."""
 
 import functools
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..loop._sampling import SNAP
 from ..loop.history import Layout
@@ -10,6 +13,9 @@ from ..loop.schedule import Schedule
 from . import _loop, _observed
 from ._flow import flow
 from .sensor import Sensor, SensorMatrices
+
+if TYPE_CHECKING:
+    from .system import DelaySystem  # system.py imports this module
 
 __all__ = ["SampledPlant"]
 
@@ -58,7 +64,7 @@ class SampledPlant:
     #: The step takes a batch: ``x`` (n, B) and held inputs (..., B).
     batched = True
 
-    def __init__(self, sys, dt):
+    def __init__(self, sys: "DelaySystem", dt: float) -> None:
         self.schedule = Schedule(sys.delays, dt)
         with np.errstate(all="ignore"):
             self.F, self.G = flow(sys.A, sys.B, dt)
@@ -73,9 +79,9 @@ class SampledPlant:
         # The held inputs [u_k; u_{k-1}; ...] in the layout of Layout.held_inputs: one product per step.
         self.input_matrix = self.lag_matrices.transpose(1, 0, 2).reshape(self.n, -1)
         self._gather()
-        self._sensor = None
+        self._sensor: SensorMatrices | None = None
 
-    def part(self, stop):
+    def part(self, stop: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """The step from ``t_k`` to ``t_k + stop``, ``0 < stop <= dt``: ``F_s x_k + sum_l lags[l] u_{k-l} + G_s d_k``.
 
         Parameters
@@ -116,11 +122,11 @@ class SampledPlant:
         return F_s, lags, G_s
 
     @property
-    def history_length(self):
+    def history_length(self) -> int:
         """Oldest held input the step reads (``max_lag``)."""
         return self.max_lag
 
-    def _gather(self):
+    def _gather(self) -> None:
         """The form the fused loop uses: ``x_{k+1} = matrix @ [data[gather]; u_k]``, data ``[x_k; u_{k-1}; ...]``."""
         n, m = self.n, self.m
         layout = Layout(n, m, self.max_lag)
@@ -128,7 +134,8 @@ class SampledPlant:
         self.gather = np.concatenate([np.arange(n), layout.column(lags + 1, channels)]).astype(int)
         self.matrix = np.hstack([self.F, self.lag_matrices[lags + 1, :, channels].T, self.lag_matrices[0]])
 
-    def advance(self, t, x, held, d=None):
+    def advance(self, t: float, x: NDArray[np.float64], held: NDArray[np.float64],
+                d: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """The state at ``t_{k+1}`` from the state `x` at ``t_k``, the held inputs and the load.
 
         Parameters
@@ -156,7 +163,8 @@ class SampledPlant:
         step = self.F @ x + self.input_matrix @ held[:self.input_matrix.shape[1]]
         return step if d is None else step + self.G @ d
 
-    def sensor(self, x0, before=None):
+    def sensor(self, x0: NDArray[np.float64],
+               before: Callable[[float], NDArray[np.float64]] | None = None) -> Sensor:
         """The plant's measured outputs over a run from `x0`: ``y_j(t_k) = c_j^T x(t_k - Dy_j)``, exactly.
 
         Parameters
@@ -186,7 +194,7 @@ class SampledPlant:
             self._sensor = SensorMatrices(self)
         return Sensor(self._sensor, x0, before)
 
-    def runner(self, controller, sensing=None):
+    def runner(self, controller: Any, sensing: Any = None) -> Callable[..., Any] | None:
         """The fused time loop for a controller this family knows by its attributes, or None.
 
         A controller with a ``kernel`` (``u_k = kernel @ [x_k; u_{k-1}; ...]``)
@@ -227,5 +235,5 @@ class SampledPlant:
             return None
         return functools.partial(_loop.run, self, controller)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"SampledPlant(n={self.n}, m={self.m}, max_lag={self.max_lag})"

@@ -15,9 +15,16 @@ inputs and the load. Before ``t = 0`` the plant's state is the given history
 (the state held at ``x0`` by default).
 """
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import NDArray
 
 from ..loop._sampling import delay_in_samples
+
+if TYPE_CHECKING:
+    from .plant import SampledPlant  # plant.py imports this module
 
 __all__ = ["Sensor", "SensorMatrices"]
 
@@ -40,7 +47,7 @@ class SensorMatrices:
         Shapes (p, n), (p, (max_lag + 1) m) and (p, m).
     """
 
-    def __init__(self, sampled):
+    def __init__(self, sampled: "SampledPlant") -> None:
         sys, dt = sampled.system, sampled.dt
         _, whole, frac = delay_in_samples(sys.output_delays, dt)
         p, n, m = sys.p, sys.n, sys.m
@@ -67,7 +74,8 @@ class Sensor:
     :meth:`record` adds the part of the step just taken, once its input is known.
     """
 
-    def __init__(self, matrices, x0, before=None):
+    def __init__(self, matrices: SensorMatrices, x0: NDArray[np.float64],
+                 before: Callable[[float], NDArray[np.float64]] | None = None) -> None:
         self.matrices = matrices
         depth, p = matrices.depth, matrices.C.shape[0]
         # Entry (position + l - 1) p + j holds s_j(k - l); stored twice, depth rows apart, so that no index wraps.
@@ -82,11 +90,11 @@ class Sensor:
                 rows[lag - 1, j] = rows[lag - 1 + depth, j] = matrices.C[j] @ state
         self._rows = rows
 
-    def output(self):
+    def output(self) -> NDArray[np.float64]:
         """The measurements ``y_j(t_k) = c_j^T x(t_k - Dy_j)`` at the current sample, shape (p,) or (p, B)."""
         return self._flat.take(self._delivered + self._position * self._delivered.size, axis=0)
 
-    def record(self, x, held, d=None):
+    def record(self, x: NDArray[np.float64], held: NDArray[np.float64], d: NDArray[np.float64] | None = None) -> None:
         """Add ``s(k)`` from the state `x` at ``t_k``, the held inputs ``[u_k; u_{k-1}; ...]`` and the load `d`."""
         matrices = self.matrices
         s = matrices.Sx @ x + matrices.Su_used @ held.take(matrices.columns, axis=0)
