@@ -15,15 +15,25 @@ with ``T_c`` the flow of the chain matrix over segment ``c``. Only the
 segment flow and the weights differ between the two laws.
 """
 
+from collections.abc import Callable, Sequence
+from typing import Any
+
 import numpy as np
+from numpy.typing import DTypeLike, NDArray
 from scipy.linalg import expm
 
 from ..loop._sampling import SNAP
 from ._flow import flow
 from ..loop.history import Layout
+from ..loop.schedule import Schedule
+
+#: The arrays here are real, or complex for a complex gain (a complex-step derivative in `K`).
+Array = NDArray[Any]
+#: ``segment(c, start, stop, channels, kernel)``: one step of the recursion, updating `kernel` in place.
+Segment = Callable[[int, Any, Any, NDArray[np.intp], Array], None]
 
 
-def chain(base, inputs, K, order):
+def chain(base: Array, inputs: Array, K: Array, order: NDArray[np.intp]) -> list[Array]:
     """``[M_0, ..., M_m]`` with ``M_0 = base``, ``M_c = M_{c-1} + inputs[:, i] K[i]`` in `order`."""
     matrices = [base]
     for i in order:
@@ -31,7 +41,8 @@ def chain(base, inputs, K, order):
     return matrices
 
 
-def _assemble(n, m, length, order, stops, segment, dtype=float):
+def _assemble(n: int, m: int, length: int, order: NDArray[np.intp], stops: Array, segment: Segment,
+              dtype: DTypeLike = float) -> Array:
     """Run the segment recursion; `segment(c, start, stop, channels, kernel)` updates `kernel` in place.
 
     `dtype` is complex for a complex gain (a complex-step derivative in `K`: every map here is analytic).
@@ -49,7 +60,8 @@ def _assemble(n, m, length, order, stops, segment, dtype=float):
     return kernels
 
 
-def discrete_kernel(F, G, K, steps, order):
+def discrete_kernel(F: Array, G: Array, K: Array, steps: NDArray[np.int_],
+                    order: NDArray[np.intp]) -> tuple[Array, list[Array]]:
     """Exact sampled-data predictor ``xhat_{k + d_i}`` for integer delays `steps`.
 
     On the steps ``s`` in ``[d_{c-1}, d_c)`` the prediction flows with
@@ -67,7 +79,7 @@ def discrete_kernel(F, G, K, steps, order):
     length = int(max(steps, default=0))
     layout = Layout(n, m, length)
 
-    def segment(c, start, stop, channels, kernel):
+    def segment(c: int, start: int, stop: int, channels: NDArray[np.intp], kernel: Array) -> None:
         Fc = chain_matrices[c]
         kernel[:] = np.linalg.matrix_power(Fc, stop - start) @ kernel
         powers = G[:, channels]  # Fc^q G_j, q = 0 for the last step of the segment
@@ -79,7 +91,8 @@ def discrete_kernel(F, G, K, steps, order):
     return _assemble(n, m, length, order, steps, segment, np.result_type(F, G, K)), chain_matrices
 
 
-def continuous_kernel(A, B, K, schedule, order):
+def continuous_kernel(A: Array, B: Array, K: Array, schedule: Schedule,
+                      order: NDArray[np.intp]) -> tuple[Array, list[Array]]:
     """The paper's continuous predictor evaluated exactly on zero-order-held history.
 
     `schedule` (a :class:`~linpred.loop.schedule.Schedule`) says where
@@ -100,13 +113,14 @@ def continuous_kernel(A, B, K, schedule, order):
     chain_matrices = chain(A, B, K, order)
     layout = Layout(n, m, int(np.ceil(max(schedule.tau, default=0.0))))
 
-    def segment(c, start, stop, channels, kernel):
+    def segment(c: int, start: float, stop: float, channels: NDArray[np.intp], kernel: Array) -> None:
         _held_segment(chain_matrices[c], B, schedule, layout, channels, start, stop, kernel)
 
     return _assemble(n, m, layout.length, order, schedule.tau, segment, np.result_type(A, B, K)), chain_matrices
 
 
-def _held_segment(Ac, B, schedule, layout, channels, start, stop, kernel):
+def _held_segment(Ac: Array, B: Array, schedule: Schedule, layout: Layout, channels: Sequence[int] | NDArray[np.intp],
+                  start: float, stop: float, kernel: Array) -> None:
     """Carry `kernel` (the map from the data to ``p(start)``) to ``p(stop)`` under ``p' = A_c p + sum b_j u_j``.
 
     The held inputs of `channels` act on their cells inside ``[start, stop]``
@@ -126,7 +140,7 @@ def _held_segment(Ac, B, schedule, layout, channels, start, stop, kernel):
                 kernel[:, layout.column(lag, j)] += expm(Ac * (stop - hi) * dt) @ cut[:, 0]
 
 
-def held_flow(A, B, schedule, stop, length):
+def held_flow(A: Array, B: Array, schedule: Schedule, stop: float, length: int) -> NDArray[np.float64]:
     """``x(t + stop dt)`` from ``x(t)`` and held inputs that are all known: the map ``(n, n + length m)``.
 
     The start ``t`` is where `schedule` measures from: ``u_{k-l, j}`` acts on
@@ -162,7 +176,8 @@ LOG_MAX = float(np.log(np.finfo(float).max))
 CONDITIONING_TOLERANCE = 1e-6
 
 
-def horizon_sizes(A, B, K, delays, order):
+def horizon_sizes(A: Array, B: Array, K: Array, delays: NDArray[np.float64],
+                  order: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """What the chain's exponentials do over each channel's horizon ``[0, D_i]`` (user's order), segment by segment.
 
     Returns
@@ -189,7 +204,7 @@ def horizon_sizes(A, B, K, delays, order):
     return total, largest, size
 
 
-def rounding_bound(kernels, sizes):
+def rounding_bound(kernels: Array, sizes: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``beta_i = eps (w + s_i) ||H_i||_inf``: rounding error of ``P_i = H_i z`` relative to ``||z||_inf``.
 
     ``w`` is the length of the data vector ``z = [x_k; u_{k-1}; ...]``.
