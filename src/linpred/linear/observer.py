@@ -31,7 +31,7 @@ itself stays immutable.
 from __future__ import annotations
 
 import warnings
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -283,17 +283,18 @@ class ObserverPredictorFeedback(SampledController):
                           "the observer's poles in the left half-plane with observer_poles=..., or use "
                           "noise=(W, V).", UnstableGainWarning, stacklevel=level)
 
-    def _configuration(self):
+    def _configuration(self) -> tuple[Any, ...]:
         return (self.model, self.gain.tobytes(), self.dt, self.method, self.observer_gain.tobytes())
 
-    def __eq__(self, other):
-        return type(other) is type(self) and self._configuration() == other._configuration()
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, ObserverPredictorFeedback) and type(other) is type(self)
+                and self._configuration() == other._configuration())
 
-    def __hash__(self):
+    def __hash__(self) -> int:
         return hash((type(self).__name__,) + self._configuration())
 
     def load_history(self, past: NDArray[np.float64], *, traces: int | None = None,
-                     estimate: ArrayLike | None = None) -> "ObserverHistory":
+                     estimate: ArrayLike | None = None) -> ObserverHistory:
         """The memory the loop keeps for this controller: held inputs `past` (lag order) and the estimate.
 
         Parameters
@@ -320,7 +321,7 @@ class ObserverPredictorFeedback(SampledController):
         return ObserverHistory(self, past, traces, estimate)
 
     def new_history(self, u_history: ArrayLike | None = None, *,
-                    estimate: ArrayLike | None = None) -> "ObserverHistory":
+                    estimate: ArrayLike | None = None) -> ObserverHistory:
         """An ``ObserverHistory`` for a loop of your own: held inputs `u_history` and the initial `estimate`.
 
         Parameters
@@ -346,7 +347,7 @@ class ObserverPredictorFeedback(SampledController):
         return self.load_history(initial_history(u_history, self.m, self.dt, self.history_length),
                                  estimate=estimate)
 
-    def _data(self, y, history):
+    def _data(self, y: ArrayLike, history: InputHistory) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``[xi_k; u_{k-1}; ...; u_{k-L}]`` (light checks: this runs every sample)."""
         if not isinstance(history, ObserverHistory) or (history.controller is not self and history.controller != self):
             raise ValueError(f"`history` must be the ObserverHistory of this controller; found {history!r}. "
@@ -359,7 +360,7 @@ class ObserverPredictorFeedback(SampledController):
                              f"{y.shape}.")
         return y, history.stacked(history.estimate)[:self.n + self.history_length * self.m]
 
-    def control(self, t: float, y: ArrayLike, history: "ObserverHistory") -> NDArray[np.float64]:
+    def control(self, t: float, y: ArrayLike, history: ObserverHistory) -> NDArray[np.float64]:
         """The input ``u_k`` from the estimate in `history`; the measurement `y` corrects it at the next push.
 
         Parameters
@@ -390,7 +391,7 @@ class ObserverPredictorFeedback(SampledController):
         history._prepare(out[self.m:] + self.observer_gain @ measured)
         return out[:self.m]
 
-    def estimate(self, t: float, y: ArrayLike, history: "ObserverHistory") -> NDArray[np.float64]:
+    def estimate(self, t: float, y: ArrayLike, history: ObserverHistory) -> NDArray[np.float64]:
         """The estimate of the state ``x(t_k)`` now, from the observer's estimate and the held inputs.
 
         Parameters
@@ -407,7 +408,7 @@ class ObserverPredictorFeedback(SampledController):
         """
         return self.estimate_kernel @ self._data(y, history)[1]
 
-    def predict(self, t: float, y: ArrayLike, history: "ObserverHistory") -> NDArray[np.float64]:
+    def predict(self, t: float, y: ArrayLike, history: ObserverHistory) -> NDArray[np.float64]:
         """Predictions ``P_i(t_k)`` of ``x(t_k + D_i)``, shape (m, n) (a batch: (m, n, B)).
 
         Parameters
@@ -459,7 +460,7 @@ class ObserverPredictorFeedback(SampledController):
         return control.ss(A, B, self.control_kernel, np.zeros((m, self.p)), self.dt,
                           inputs=list(self.model.output_labels), outputs=list(self.model.input_labels))
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"ObserverPredictorFeedback({self.model!r}, dt={self.dt:g}, method={self.method!r})"
 
 
@@ -478,7 +479,8 @@ class ObserverHistory(InputHistory):
         ``xi_k``, the estimate of ``x(t_k - observer_delay)``.
     """
 
-    def __init__(self, controller, past, traces=None, estimate=None):
+    def __init__(self, controller: ObserverPredictorFeedback, past: ArrayLike, traces: int | None = None,
+                 estimate: ArrayLike | None = None) -> None:
         past = np.asarray(past, dtype=float)
         if traces is None and past.ndim == 3:
             traces = past.shape[1]
@@ -489,13 +491,15 @@ class ObserverHistory(InputHistory):
         self.estimate = np.zeros(shape) if estimate is None else np.broadcast_to(
             real_array(estimate, "estimate", (controller.n, None) if np.ndim(estimate) == 2 else (controller.n,),
                        fix=f"One estimated value per state ({controller.n})."), shape).copy()
-        self._next = None
+        self._next: NDArray[np.float64] | None = None
 
-    def _prepare(self, upcoming):
+    def _prepare(self, upcoming: NDArray[np.float64]) -> None:
         self._next = upcoming
 
-    def push(self, u):
-        """Store ``u_k`` and step the observer to the next sample (after :meth:`ObserverPredictorFeedback.control <linpred.ObserverPredictorFeedback.control>`).
+    def push(self, u: ArrayLike) -> None:
+        """Store ``u_k`` and step the observer to the next sample.
+
+        Call it after :meth:`~linpred.ObserverPredictorFeedback.control`, which reads the measurement ``y_k``.
 
         Parameters
         ----------
@@ -511,12 +515,14 @@ class ObserverHistory(InputHistory):
         super().push(u)
         self.estimate = upcoming
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         traces = "" if self.traces is None else f", traces={self.traces}"
         return f"ObserverHistory(m={self.m}, length={self.length}{traces})"
 
 
-def _observer_gain(F, G, C_eff, dt, observer_poles, L, noise, level):
+def _observer_gain(F: NDArray[np.float64], G: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
+                   observer_poles: ArrayLike | None, L: ArrayLike | None, noise: object,
+                   level: int) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
     """``(L, P)``: the observer gain of the chosen design, and the Kalman error covariance (None otherwise)."""
     n, p = F.shape[0], C_eff.shape[0]
     if L is not None:
@@ -528,7 +534,7 @@ def _observer_gain(F, G, C_eff, dt, observer_poles, L, noise, level):
     return _kalman(F, G, C_eff, dt, noise)
 
 
-def _unobservable(F, C_eff, dt, func, stable_ok):
+def _unobservable(F: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float, func: str, stable_ok: bool) -> None:
     """Raise naming the modes of the sampled plant that the measurements do not see (unstable ones, if `stable_ok`)."""
     modes = unreachable(F.T, C_eff.T, PBH_TOL)
     if stable_ok:
@@ -544,7 +550,8 @@ def _unobservable(F, C_eff, dt, func, stable_ok):
                          f"outputs C (PBH test on (F, C)): no observer gain moves them. {fix}")
 
 
-def _placed(F, C_eff, dt, observer_poles):
+def _placed(F: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
+            observer_poles: object) -> NDArray[np.float64]:
     import control
 
     n = F.shape[0]
@@ -573,7 +580,7 @@ def _placed(F, C_eff, dt, observer_poles):
                      "placement is not defined. Move the repeated poles apart slightly (for example by 1e-3 relative).")
 
 
-def _covariance(value, name, size, definite):
+def _covariance(value: ArrayLike, name: str, size: int, definite: bool) -> NDArray[np.float64]:
     array = real_array(value, name, (size, size), fix=f"`{name}` is a covariance: {size} x {size}.")
     scale = max(np.abs(array).max(), np.finfo(float).tiny)
     asymmetry = np.abs(array - array.T).max()
@@ -591,7 +598,8 @@ def _covariance(value, name, size, definite):
     return (array + array.T) / 2
 
 
-def _kalman(F, G, C_eff, dt, noise):
+def _kalman(F: NDArray[np.float64], G: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
+            noise: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     import control
 
     if not isinstance(noise, (tuple, list)) or len(noise) != 2:
@@ -606,7 +614,9 @@ def _kalman(F, G, C_eff, dt, noise):
             warnings.simplefilter("ignore")
             L, P, _ = control.dlqe(F, G, C_eff, W, V)
         L, P = np.asarray(L, dtype=float), np.asarray(P, dtype=float)
-    except Exception as exc:  # python-control and scipy raise several kinds: none may leave linpred
+    # What dlqe can raise, none of which may leave linpred: LinAlgError and ControlDimension are ValueErrors,
+    # ControlArgument a TypeError; slycot's errors (when installed) are ArithmeticError, ValueError, RuntimeError.
+    except (ValueError, TypeError, ArithmeticError, RuntimeError) as exc:
         raise ValueError(f"ObserverPredictorFeedback (noise): the steady-state Kalman filter does not exist "
                          f"({type(exc).__name__}: {exc}). Usually a mode on the unit circle that the disturbance "
                          "does not excite: give W a small weight on every input, or place the poles with "
