@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from .._result import Result
 from .._threads import limited
 from ._winding import Characteristic
-from .loop import LiftedLoop
+from .loop import AnalyzedLoop
 
 __all__ = ["LoopStability", "spectrum"]
 
@@ -115,12 +115,12 @@ def _sorted_modes(eigenvalues: NDArray[Any]) -> NDArray[Any]:
     return eigenvalues[np.lexsort((-eigenvalues.imag, -np.round(np.abs(eigenvalues), 13)))]
 
 
-def spectrum(loop: LiftedLoop, count: int = 10) -> LoopStability:
+def spectrum(loop: AnalyzedLoop, count: int = 10) -> LoopStability:
     """:class:`LoopStability` of a :class:`LiftedLoop` from all eigenvalues of ``M`` (see :func:`loop_stability`).
 
     Parameters
     ----------
-    loop : LiftedLoop
+    loop : LiftedLoop or ObserverLoop
     count : int, optional
         Number of dominant modes kept.
 
@@ -142,7 +142,7 @@ def spectrum(loop: LiftedLoop, count: int = 10) -> LoopStability:
     return _result(eigenvalues[:count], loop, "dense", float(rest.max(initial=0.0)))
 
 
-def _result(modes: NDArray[np.complex128], loop: LiftedLoop, method: str, certified_radius: float,
+def _result(modes: NDArray[np.complex128], loop: AnalyzedLoop, method: str, certified_radius: float,
             char: Characteristic | None = None) -> LoopStability:
     radius = float(np.abs(modes[0]))
     rate = float(np.log(radius) / loop.dt) if radius > 0 else -np.inf
@@ -151,7 +151,7 @@ def _result(modes: NDArray[np.complex128], loop: LiftedLoop, method: str, certif
                          _conditions(loop, char, modes))
 
 
-def _conditions(loop: LiftedLoop, char: Characteristic, modes: NDArray[np.complex128]) -> NDArray[np.float64]:
+def _conditions(loop: AnalyzedLoop, char: Characteristic, modes: NDArray[np.complex128]) -> NDArray[np.float64]:
     """Eigenvalue condition numbers of `modes`, from the null vectors of ``T`` (``O(N (n + m))`` each).
 
     With ``T(z) [x; u] = 0`` the right eigenvector of ``M`` is ``x`` then

@@ -18,7 +18,7 @@ needs, and no more (:ref:`theory-lifted-loop`).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Protocol, Union
+from typing import TYPE_CHECKING, Any, Protocol, Union, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,10 +32,12 @@ from .observer_loop import ObserverLoop
 
 if TYPE_CHECKING:
     import control
+    from typing_extensions import TypeIs
 
     from ..linear.observer import ObserverPredictorFeedback
 
-__all__ = ["AnalyzedLaw", "LiftedLoop", "LinearLaw", "closed_loop", "controller_statespace", "lifted_loop"]
+__all__ = ["AnalyzedLaw", "AnalyzedLoop", "LiftedLoop", "LinearLaw", "closed_loop", "controller_statespace",
+           "lifted_loop"]
 
 
 class LinearLaw(Protocol):
@@ -61,6 +63,9 @@ class LinearLaw(Protocol):
 #: What the exact analyses take: a linear state-feedback law, or an observer-based controller.
 AnalyzedLaw = Union[LinearLaw, "ObserverPredictorFeedback"]
 
+#: The exact loop of an analysed law (:func:`make_loop`): on the lifted state, or with the observer's state too.
+AnalyzedLoop = Union["LiftedLoop", ObserverLoop]
+
 #: Largest lifted order: ``M`` is dense (200 MB here) and its spectrum costs ``O(N^3)`` (about a minute).
 MAX_ORDER = 5000
 
@@ -75,8 +80,12 @@ def _is_linear(controller: object) -> bool:
 OBSERVER_PARTS = ("control_kernel", "observer_kernel", "observer_gain", "observer_input", "p")
 
 
-def is_observer(controller: object) -> bool:
-    """An output-feedback controller whose observer and law are linear maps the loop can read."""
+def is_observer(controller: object) -> TypeIs[ObserverPredictorFeedback]:
+    """An output-feedback controller whose observer and law are linear maps the loop can read.
+
+    Every :class:`~linpred.ObserverPredictorFeedback` is one; an object with its
+    parts (:data:`OBSERVER_PARTS`) is read as one.
+    """
     return getattr(controller, "measures", "state") == "output" and all(
         getattr(controller, name, None) is not None for name in OBSERVER_PARTS + ("n", "m", "history_length"))
 
@@ -123,7 +132,12 @@ def _check(plant: object, controller: Any) -> float:
     return dt
 
 
-def make_loop(plant: DelaySystem, controller: Any, sampled: SampledPlant | None = None) -> LiftedLoop | ObserverLoop:
+@overload
+def make_loop(plant: DelaySystem, controller: LinearLaw, sampled: SampledPlant | None = None) -> LiftedLoop: ...
+@overload
+def make_loop(plant: DelaySystem, controller: ObserverPredictorFeedback,
+              sampled: SampledPlant | None = None) -> ObserverLoop: ...
+def make_loop(plant: DelaySystem, controller: AnalyzedLaw, sampled: SampledPlant | None = None) -> AnalyzedLoop:
     """The lifted loop of a checked pair: :class:`LiftedLoop`, or :class:`~.observer_loop.ObserverLoop`."""
     if is_observer(controller):
         return ObserverLoop(plant, controller)
@@ -318,7 +332,11 @@ class LiftedLoop:
         return z[:self.n].copy(), history
 
 
-def lifted_loop(plant: DelaySystem, controller: AnalyzedLaw) -> LiftedLoop | ObserverLoop:
+@overload
+def lifted_loop(plant: DelaySystem, controller: LinearLaw) -> LiftedLoop: ...
+@overload
+def lifted_loop(plant: DelaySystem, controller: ObserverPredictorFeedback) -> ObserverLoop: ...
+def lifted_loop(plant: DelaySystem, controller: AnalyzedLaw) -> AnalyzedLoop:
     """The sampled loop of `controller` on `plant` as matrices on the minimal lifted state.
 
     The lifted state and what the loop matrix says: :ref:`theory-lifted-loop`.
@@ -457,8 +475,7 @@ def controller_statespace(controller: AnalyzedLaw) -> control.StateSpace:
     >>> inner.nstates, inner.ninputs, inner.noutputs
     (3, 1, 1)
     """
-    linear_controller(controller)
+    dt = linear_controller(controller)
     if is_observer(controller):
         return controller.to_statespace()
-    return kernel_statespace(np.asarray(controller.kernel), controller.n, controller.m, controller.history_length,
-                             float(controller.dt))
+    return kernel_statespace(np.asarray(controller.kernel), controller.n, controller.m, controller.history_length, dt)

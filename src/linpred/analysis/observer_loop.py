@@ -21,16 +21,26 @@ and ``xi``): ``det(z I - M) = z^S det T(z)``, ``S`` the number of register
 entries. Matched, it is ``eig(F + G K)`` together with ``eig(F - L C_eff)``.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..linear.plant import SampledPlant
 from ..linear.sensor import SensorMatrices
 from ..loop.schedule import Schedule
 
+if TYPE_CHECKING:
+    from ..linear.observer import ObserverPredictorFeedback
+    from ..linear.system import DelaySystem
+
 __all__ = ["ObserverLoop"]
 
 
-def _reach(columns, m):
+def _reach(columns: NDArray[np.float64], m: int) -> NDArray[np.int_]:
     """Deepest lag (>= 1) each channel's columns of a lag-major block ``[u_{k-1}; u_{k-2}; ...]`` read, shape (m,)."""
     used = np.flatnonzero(np.any(columns != 0, axis=0))
     deepest = np.zeros(m, dtype=int)
@@ -90,7 +100,19 @@ class ObserverLoop:
     True
     """
 
-    def __init__(self, plant, controller):
+    n: int
+    m: int
+    p: int
+    dt: float
+    order: int
+    dynamic: int
+    lags: NDArray[np.int_]
+    offsets: NDArray[np.int_]
+    memory: NDArray[np.float64]
+    window: NDArray[np.float64]
+    C: NDArray[np.float64]
+
+    def __init__(self, plant: DelaySystem, controller: ObserverPredictorFeedback) -> None:
         n, m, p, dt = plant.n, plant.m, plant.p, float(controller.dt)
         sampled = SampledPlant(plant, dt)
         sensor = SensorMatrices(sampled)
@@ -109,7 +131,7 @@ class ObserverLoop:
         self.lags, self.offsets = lags, offsets
         self.memory = np.array(plant.delays, dtype=float)
 
-        def place(row_block, weights, layout_m, first_lag):
+        def place(row_block: NDArray[np.float64], weights: NDArray[np.float64], layout_m: int, first_lag: int) -> None:
             """Add the lag-major `weights` (rows, lags m) into `row_block`'s register columns from lag `first_lag`."""
             for column in np.flatnonzero(np.any(weights != 0, axis=0)):
                 lag, j = divmod(int(column), layout_m)
@@ -136,8 +158,9 @@ class ObserverLoop:
         sensor_rows = np.zeros((p, size))
         sensor_rows[:, :n] = sensor.Sx
         place(sensor_rows, sensor.Su[:, m:], m, 1)
-        self._rows = {"x": plant_rows, "xi": observer_rows, "u": c, "s": sensor_rows}
-        self._now = {"x": sampled.lag_matrices[0], "xi": controller.observer_input, "s": sensor.Su[:, :m]}
+        self._rows: dict[str, NDArray[np.float64]] = {"x": plant_rows, "xi": observer_rows, "u": c, "s": sensor_rows}
+        self._now: dict[str, NDArray[np.float64]] = {"x": sampled.lag_matrices[0], "xi": controller.observer_input,
+                                                     "s": sensor.Su[:, :m]}
         self.C = np.vstack([np.eye(n, size), c])
         self._E = np.zeros((size, m))
         self._E[:n] = sampled.G
@@ -155,10 +178,10 @@ class ObserverLoop:
         for j in range(p):
             window[offsets[m + j]:offsets[m + j] + lags[m + j]] = dt
         self.window = window
-        self._M = None
+        self._M: NDArray[np.float64] | None = None
 
     @property
-    def M(self):
+    def M(self) -> NDArray[np.float64]:
         """The lifted loop matrix, shape (N, N) (dense; built on first use, then kept)."""
         if self._M is None:
             n, m, rows, now = self.n, self.m, self._rows, self._now
@@ -175,7 +198,7 @@ class ObserverLoop:
         return self._M
 
     @property
-    def rows(self):
+    def rows(self) -> NDArray[np.float64]:
         """``[P; Gamma]``, shape (2 n + m + p, N): the dynamic rows without the current values, then the current values.
 
         ``[x_{k+1}; xi_{k+1}] = P z_k + (weights of u_k)`` and ``[u_k; s(k)] =
@@ -186,11 +209,11 @@ class ObserverLoop:
         return np.vstack([rows["x"], rows["xi"], rows["u"], rows["s"]])
 
     @property
-    def E(self):
+    def E(self) -> NDArray[np.float64]:
         """Disturbance input, shape (N, m): ``G`` on ``x``, the sensor's weight of the load on its newest values."""
         return self._E.copy()
 
-    def characteristic_coefficients(self):
+    def characteristic_coefficients(self) -> NDArray[np.float64]:
         """``T(z) = z E_xi + sum_l T_l z^{-l}`` on ``[x; xi; u_k; s(k)]``: the spectrum without the registers.
 
         An eigenvector of ``M`` holds ``u_{k-l}[j] = z^{-l} u[j]`` and ``s_j(k
@@ -217,7 +240,8 @@ class ObserverLoop:
         T[0, blocks["s"], blocks["s"]] += np.eye(p)
         return T
 
-    def state(self, x0, u_history=None, estimate=None, x_history=None):
+    def state(self, x0: ArrayLike, u_history: ArrayLike | None = None, estimate: ArrayLike | None = None,
+              x_history: Callable[[float], ArrayLike] | None = None) -> NDArray[np.float64]:
         """The lifted state ``z_0`` for the initial data of :func:`~linpred.simulate`.
 
         Parameters
@@ -235,25 +259,25 @@ class ObserverLoop:
         numpy.ndarray, shape (N,)
         """
         n, m = self.n, self.m
-        x0 = np.asarray(x0, dtype=float)
+        x = np.asarray(x0, dtype=float)
         z = np.zeros(self.order)
-        z[:n] = x0
+        z[:n] = x
         if estimate is not None:
             z[n:2 * n] = estimate
         if u_history is not None:
-            u_history = np.asarray(u_history, dtype=float)
+            held = np.asarray(u_history, dtype=float)
             for j in range(m):
-                keep = min(self.lags[j], u_history.shape[1])
-                z[self.offsets[j]:self.offsets[j] + keep] = u_history[j, :keep]
+                keep = min(self.lags[j], held.shape[1])
+                z[self.offsets[j]:self.offsets[j] + keep] = held[j, :keep]
         sensor = self._sensor
         for j in range(self.p):
             for lag in range(1, self.lags[m + j] + 1):
                 theta = (sensor.fraction[j] - lag) * self.dt
-                value = x0 if theta >= 0 or x_history is None else np.asarray(x_history(theta), dtype=float)
+                value = x if theta >= 0 or x_history is None else np.asarray(x_history(theta), dtype=float)
                 z[self.offsets[m + j] + lag - 1] = sensor.C[j] @ value
         return z
 
-    def split(self, z):
+    def split(self, z: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(x0, u_history)`` of a lifted state (the estimate is ``z[n:2 n]``, the stored measurements follow).
 
         Parameters

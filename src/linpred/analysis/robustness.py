@@ -17,7 +17,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 from scipy.optimize import brentq
 
 from .._result import Result
@@ -26,7 +26,7 @@ from .._validation import positive_scalar
 from ..errors import IncompleteAnalysisWarning
 from ..linear.system import DelaySystem
 from ._winding import Characteristic
-from .loop import AnalyzedLaw, _check, is_observer
+from .loop import AnalyzedLaw, AnalyzedLoop, _check, is_observer
 from .stability import Engine
 
 __all__ = ["MismatchMargin", "mismatch_margin"]
@@ -261,7 +261,8 @@ class _Lost(Exception):
 class _Search:
     """The plants ``D (1 + delta wrong)`` of one search, tested by one engine (its coarse controller kept)."""
 
-    def __init__(self, plant: DelaySystem, controller: LinearLaw, wrong: NDArray[np.float64], xtol: float) -> None:
+    def __init__(self, plant: DelaySystem, controller: AnalyzedLaw,
+                 wrong: tuple[NDArray[np.float64], NDArray[np.float64]], xtol: float) -> None:
         self.plant, self.wrong, self.xtol = plant, wrong, xtol
         self.engine = Engine(controller)
 
@@ -270,7 +271,7 @@ class _Search:
         return self.plant.with_delays(self.plant.delays * (1 + delta * inputs)).with_output_delays(
             self.plant.output_delays * (1 + delta * outputs))
 
-    def loop(self, delta: float) -> LiftedLoop:
+    def loop(self, delta: float) -> AnalyzedLoop:
         return self.engine.loop(self.plant_at(delta))
 
     def unstable(self, delta: float) -> bool:

@@ -27,8 +27,7 @@ from ..linear.controllers import NominalFeedback, PredictorFeedback
 from ..linear.observer import ObserverPredictorFeedback
 from ._spectrum import LoopStability, _result, _sorted_modes, spectrum
 from ._winding import Characteristic
-from .loop import AnalyzedLaw, LiftedLoop, _check, make_loop
-from .observer_loop import ObserverLoop
+from .loop import AnalyzedLaw, AnalyzedLoop, _check, make_loop
 
 if TYPE_CHECKING:
     from ..linear.system import DelaySystem
@@ -134,7 +133,7 @@ class Engine:
         # q -> the coarse controller (its construction is the expensive part of seeding)
         self._coarse: dict[int, AnalyzedLaw | None] = {}
 
-    def loop(self, plant: DelaySystem) -> LiftedLoop | ObserverLoop:
+    def loop(self, plant: DelaySystem) -> AnalyzedLoop:
         """The lifted loop of the controller on `plant` (:func:`~linpred.lifted_loop`'s)."""
         return make_loop(plant, self.controller)
 
@@ -156,7 +155,7 @@ class Engine:
                 self._coarse[q] = NominalFeedback(controller.gain, dt=q * self.dt)
             elif isinstance(controller, ObserverPredictorFeedback):
                 self._coarse[q] = _coarse_observer(controller, q)
-            else:
+            elif isinstance(controller, PredictorFeedback):
                 model = controller.model
                 with warnings.catch_warnings():  # the controller's own construction has warned already
                     warnings.simplefilter("ignore", UnstableGainWarning)
@@ -164,7 +163,7 @@ class Engine:
                         model.with_delays(np.round(samples / q) * q * self.dt), controller.gain, q * self.dt)
         return (q, self._coarse[q]) if self._coarse[q] is not None else (0, None)
 
-    def seeds(self, loop: LiftedLoop | ObserverLoop, plant: DelaySystem, char: Characteristic) -> NDArray[np.complex128]:
+    def seeds(self, loop: AnalyzedLoop, plant: DelaySystem, char: Characteristic) -> NDArray[np.complex128]:
         """Starts for Newton: the nonzero spectrum of the loop sampled ``q`` times more coarsely, mapped by ``z^(1/q)``.
 
         The coarse predictor is the discrete law on the model with its delays on
@@ -188,7 +187,7 @@ class Engine:
         z = z[np.abs(z) > 1e-8]
         return np.concatenate([np.exp(np.log(z.astype(complex)) / q), extra])  # the same s = ln(z) / dt
 
-    def stability(self, loop: LiftedLoop, plant: DelaySystem, count: int) -> LoopStability:
+    def stability(self, loop: AnalyzedLoop, plant: DelaySystem, count: int) -> LoopStability:
         """:class:`LoopStability` of `loop`: certified when that is cheaper and decides, else dense."""
         result = None
         if loop.order >= _DENSE_ORDER:
@@ -198,7 +197,7 @@ class Engine:
                 result = None
         return result if result is not None else spectrum(loop, count)
 
-    def unstable(self, loop: LiftedLoop) -> bool:
+    def unstable(self, loop: AnalyzedLoop) -> bool:
         """Whether `loop` has an eigenvalue on or outside the unit circle: counted, or from the dense spectrum."""
         if loop.order >= _DENSE_ORDER:
             try:
@@ -210,7 +209,7 @@ class Engine:
                 return found > 0
         return spectrum(loop, 1).spectral_radius >= 1
 
-    def _certified(self, loop: LiftedLoop, plant: DelaySystem, count: int) -> LoopStability | None:
+    def _certified(self, loop: AnalyzedLoop, plant: DelaySystem, count: int) -> LoopStability | None:
         """The certified :class:`LoopStability` (see :func:`loop_stability`), or None to compute all eigenvalues."""
         budget = _SHARE * dense_work(loop.order)
         char = Characteristic(loop.characteristic_coefficients(), loop.dynamic)
@@ -255,7 +254,7 @@ class Engine:
         return _result(dominant, loop, "certified", top, char)
 
 
-def _coarse_observer(controller, q):
+def _coarse_observer(controller: ObserverPredictorFeedback, q: int) -> ObserverPredictorFeedback | None:
     """The observer-based controller sampled every ``q dt`` on the model's delays rounded to that grid, its
     observer poles the continuous images ``ln(z) / dt`` of the fine one's; None if it cannot be built (seeds only)."""
     dt = controller.dt * q
@@ -270,11 +269,11 @@ def _coarse_observer(controller, q):
             return ObserverPredictorFeedback(model.with_delays(np.round(model.delays / dt) * dt)
                                              .with_output_delays(np.round(model.output_delays / dt) * dt),
                                              controller.gain, dt, observer_poles=s)
-    except Exception:  # only seeds: whatever fails, the matched modes still seed Newton
-        return None
+    except (ValueError, ArithmeticError):  # no observer on the coarse grid (placement, LinAlgError: a ValueError):
+        return None  # only seeds, the matched modes still seed Newton; anything else: Engine.stability falls back
 
 
-def outside_count(loop: LiftedLoop, radius: float = 1.0, *, max_points: int | None = None) -> int | None:
+def outside_count(loop: AnalyzedLoop, radius: float = 1.0, *, max_points: int | None = None) -> int | None:
     """Number of eigenvalues of ``M`` with ``|z| > radius``, by the argument principle; None if unresolved.
 
     ``det(z I - M) = z^S det T(z)`` (:meth:`LiftedLoop.characteristic_coefficients`),
@@ -291,7 +290,7 @@ def outside_count(loop: LiftedLoop, radius: float = 1.0, *, max_points: int | No
 
     Parameters
     ----------
-    loop : LiftedLoop
+    loop : LiftedLoop or ObserverLoop
     radius : float, optional
         Radius of the circle (> 0).
     max_points : int, optional
@@ -317,7 +316,7 @@ def outside_count(loop: LiftedLoop, radius: float = 1.0, *, max_points: int | No
         return char.outside_count(float(radius), max(dense_work(loop.order), 1e8), max_points)
 
 
-def refine_mode(loop: LiftedLoop, z: complex, *, rtol: float = 1e-14, max_iterations: int = 50) -> complex | None:
+def refine_mode(loop: AnalyzedLoop, z: complex, *, rtol: float = 1e-14, max_iterations: int = 50) -> complex | None:
     """An eigenvalue of ``M`` near `z`, by Newton's method on ``det T(z)``; None if it does not converge.
 
     The step is ``-1 / trace(T(z)^{-1} T'(z))``, on the ``(n + m)``
@@ -326,7 +325,7 @@ def refine_mode(loop: LiftedLoop, z: complex, *, rtol: float = 1e-14, max_iterat
 
     Parameters
     ----------
-    loop : LiftedLoop
+    loop : LiftedLoop or ObserverLoop
     z : complex
         Starting point (nonzero).
     rtol : float, optional

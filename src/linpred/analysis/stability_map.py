@@ -9,19 +9,19 @@ engine of :func:`~linpred.loop_stability`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
 from .._threads import limited
 from .._validation import real_array
 from ..linear.system import DelaySystem
-from .loop import _check, is_observer
+from .loop import AnalyzedLaw, _check, is_observer
 from .stability import Engine
 
-if TYPE_CHECKING:
-    from ..loop.protocol import Controller
+#: One axis of a map: a parameter name and its values.
+Axis = tuple[str, NDArray[np.float64]]
 
 __all__ = ["StabilityMap", "stability_map"]
 
@@ -53,30 +53,30 @@ class StabilityMap(Result):
     array([[ True, False]])
     """
 
-    first: tuple
-    second: tuple
-    radius: np.ndarray
-    stable: np.ndarray
+    first: Axis
+    second: Axis
+    radius: NDArray[np.float64]
+    stable: NDArray[np.bool_]
     dt: float
-    methods: np.ndarray | None = None
+    methods: NDArray[np.str_] | None = None
 
     @property
-    def summary(self):
+    def summary(self) -> str:
         """The map in words."""
         return (f"Stability over {self.first[0]} x {self.second[0]} ({self.radius.size} plants, dt={self.dt:g}): "
                 f"{int(self.stable.sum())} stable, {int((~self.stable).sum())} unstable; spectral radius from "
                 f"{self.radius.min():.4g} to {self.radius.max():.4g}.")
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"StabilityMap({self.first[0]!r} x {self.second[0]!r}, shape={self.radius.shape}, dt={self.dt:g})"
 
 
-def _axis(axis, plant, controller, name):
+def _axis(axis: object, plant: DelaySystem, controller: AnalyzedLaw, name: str) -> Axis:
     """``(parameter, values)`` checked: parameter "delay", "delay[i]", "A", "output_delay" or "output_delay[j]"."""
     if not (isinstance(axis, tuple) and len(axis) == 2 and isinstance(axis[0], str)):
         raise TypeError(f"`{name}` must be a pair (parameter, values), e.g. ('delay[0]', np.linspace(-0.2, 0.2, 21)); "
                         f"found {axis!r}.")
-    parameter, values = axis
+    parameter, given = axis
     allowed = ["delay", "A"] + [f"delay[{i}]" for i in range(plant.m)]
     sensors = ["output_delay"] + [f"output_delay[{j}]" for j in range(plant.p)]
     if parameter in sensors and not is_observer(controller):
@@ -85,7 +85,7 @@ def _axis(axis, plant, controller, name):
                          "output-feedback controller (linpred.ObserverPredictorFeedback) or an input-delay axis.")
     if parameter not in allowed + sensors:
         raise ValueError(f"`{name}` parameter must be one of {allowed + sensors}; found {parameter!r}.")
-    values = real_array(values, f"{name}[1]", (None,), fix="Give the values of the parameter as a 1-D sequence.")
+    values = real_array(given, f"{name}[1]", (None,), fix="Give the values of the parameter as a 1-D sequence.")
     if values.size == 0:
         raise ValueError(f"`{name}` values must be a nonempty 1-D array of finite numbers; found none.")
     if "delay" in parameter and values.min() < -1:
@@ -94,7 +94,8 @@ def _axis(axis, plant, controller, name):
     return parameter, values
 
 
-def stability_map(plant: DelaySystem, controller: Controller, first: tuple, second: tuple) -> StabilityMap:
+def stability_map(plant: DelaySystem, controller: AnalyzedLaw, first: tuple[str, ArrayLike],
+                  second: tuple[str, ArrayLike]) -> StabilityMap:
     """Spectral radius of the exact sampled loop over a grid of two errors of `plant`, the controller as built.
 
     Each axis is ``(parameter, values)``: ``"delay"`` (relative error of every

@@ -42,8 +42,7 @@ from .._result import Result
 from .._threads import limited
 from .._validation import positive_scalar
 from ..loop._sampling import sample_count
-from .loop import AnalyzedLaw, LiftedLoop, _check, make_loop
-from .observer_loop import ObserverLoop
+from .loop import AnalyzedLaw, AnalyzedLoop, _check, make_loop
 from .stability import Engine
 
 if TYPE_CHECKING:
@@ -208,7 +207,7 @@ def worst_case_decay(plant: DelaySystem, controller: AnalyzedLaw, T: float) -> W
                           np.array(plant.delays, dtype=float))
 
 
-def _gram_sequence(loop: LiftedLoop, steps: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _gram_sequence(loop: AnalyzedLoop, steps: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(log lambda_max(G_k), top eigenvector of G_k)`` for ``k = 0 .. steps`` (see the module documentation)."""
     size = loop.order
     scale = np.sqrt(loop.window)
@@ -235,7 +234,7 @@ def _gram_sequence(loop: LiftedLoop, steps: int) -> tuple[NDArray[np.float64], N
 class _Congruence:
     """``G -> S^T G S`` for ``S`` = shift rows (``S[q, q - 1] = f_q``) plus dense rows ``D``, in ``O(p N^2)``."""
 
-    def __init__(self, S: NDArray[np.float64], loop: LiftedLoop) -> None:
+    def __init__(self, S: NDArray[np.float64], loop: AnalyzedLoop) -> None:
         size = S.shape[0]
         self.shifts = np.concatenate([np.arange(o + 1, o + l) for o, l in zip(loop.offsets, loop.lags)]).astype(int)
         self.dense = np.setdiff1d(np.arange(size), self.shifts)
