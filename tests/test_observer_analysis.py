@@ -134,7 +134,8 @@ def test_a_stability_map_over_sensor_and_input_delays_agrees_with_loop_stability
             assert grid.radius[row, column] == pytest.approx(linpred.loop_stability(plant, ctrl).spectral_radius,
                                                              rel=1e-10)
     both = linpred.stability_map(model, ctrl, ("output_delay", [0.5]), ("A", [0.1]))
-    plant = linpred.DelaySystem(model.A * 1.1, model.B, model.delays, C=model.C, output_delays=model.output_delays * 1.5)
+    plant = linpred.DelaySystem(model.A * 1.1, model.B, model.delays, C=model.C,
+                                output_delays=model.output_delays * 1.5)
     assert both.radius[0, 0] == pytest.approx(linpred.loop_stability(plant, ctrl).spectral_radius, rel=1e-10)
 
 

@@ -83,9 +83,9 @@ class Comparison(Result):
     uncompensated: SimulationResult
     roots: CharacteristicRoots
     delay_margin: DelayMargin
-    closed_loop_eigenvalues: np.ndarray
-    gain: np.ndarray
-    uncompensated_gain: np.ndarray
+    closed_loop_eigenvalues: NDArray[np.complex128]
+    gain: NDArray[np.float64]
+    uncompensated_gain: NDArray[np.float64]
     note: str = ""
 
     @property
@@ -122,6 +122,7 @@ class Comparison(Result):
 
     def _delay_free_abscissa(self) -> float:
         plant = self.uncompensated.system
+        assert isinstance(plant, DelaySystem), "compare runs both loops on its DelaySystem `plant`"
         return float(np.linalg.eigvals(plant.A + plant.B @ self.uncompensated_gain).real.max())
 
     def __repr__(self) -> str:

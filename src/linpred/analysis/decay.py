@@ -170,7 +170,8 @@ def linear_run(run: object, func: str) -> tuple[DelaySystem, NDArray[np.float64]
     if not isinstance(run, SimulationResult):
         raise TypeError(f"{func}: `run` must be a linpred.SimulationResult (from linpred.simulate); "
                         f"found {type(run).__name__}.")
-    if not isinstance(run.system, DelaySystem) or getattr(run.controller, "gain", None) is None:
+    gain = getattr(run.controller, "gain", None)  # the Controller protocol has no gain: linear laws add it
+    if not isinstance(run.system, DelaySystem) or gain is None:
         raise TypeError(f"{func}: `run` must be a run of a linear plant (DelaySystem) under a linear controller "
                         f"with a gain (PredictorFeedback or NominalFeedback); found a {type(run.system).__name__} "
                         f"under {type(run.controller).__name__}. Exponential decay at the rate of A + B K is a "
@@ -178,7 +179,7 @@ def linear_run(run: object, func: str) -> tuple[DelaySystem, NDArray[np.float64]
     if run.traces is not None:
         raise ValueError(f"{func}: `run` is a batch of {run.traces} traces; the analysis reads one trajectory. "
                          "Pass run.trace(b) for trace b.")
-    return run.system, np.asarray(run.controller.gain, dtype=np.float64)
+    return run.system, np.asarray(gain, dtype=np.float64)
 
 
 def input_energy(u: NDArray[np.float64], u_past: NDArray[np.float64], dt: float,
