@@ -63,7 +63,7 @@ class LinearLaw(Protocol):
 #: What the exact analyses take: a linear state-feedback law, or an observer-based controller.
 AnalyzedLaw = Union[LinearLaw, "ObserverPredictorFeedback"]
 
-#: The exact loop of an analysed law (:func:`make_loop`): on the lifted state, or with the observer's state too.
+#: The exact loop of an analysed law (:func:`~linpred.lifted_loop`'s): the lifted state, the observer's added.
 AnalyzedLoop = Union["LiftedLoop", ObserverLoop]
 
 #: Largest lifted order: ``M`` is dense (200 MB here) and its spectrum costs ``O(N^3)`` (about a minute).
@@ -84,7 +84,7 @@ def is_observer(controller: object) -> TypeIs[ObserverPredictorFeedback]:
     """An output-feedback controller whose observer and law are linear maps the loop can read.
 
     Every :class:`~linpred.ObserverPredictorFeedback` is one; an object with its
-    parts (:data:`OBSERVER_PARTS`) is read as one.
+    parts (``OBSERVER_PARTS``) is read as one.
     """
     return getattr(controller, "measures", "state") == "output" and all(
         getattr(controller, name, None) is not None for name in OBSERVER_PARTS + ("n", "m", "history_length"))
