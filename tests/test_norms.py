@@ -88,3 +88,23 @@ def test_bad_outputs_are_named():
         linpred.hinf_norm(plant, ctrl, outputs=[])
     with pytest.raises(ValueError, match="`rtol` must be finite and > 0"):
         linpred.hinf_norm(plant, ctrl, rtol=0)
+
+
+def test_h2_norm_of_an_output_feedback_loop_where_python_control_answers_inf():
+    """A stable observer loop whose Gramian python-control finds indefinite by rounding: the Lyapunov solution."""
+    plant = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.2], C=[[1.0, 0.0]], output_delays=[0.1])
+    ctrl = linpred.ObserverPredictorFeedback(plant, linpred.place_gain(plant, [-1.0, -2.0]), 0.01,
+                                             observer_poles=[-3.0, -4.0])
+    assert linpred.loop_stability(plant, ctrl).stable
+    norm = linpred.h2_norm(plant, ctrl)
+    reference = _markov_h2(linpred.closed_loop(plant, ctrl)[0:2, :])
+    assert norm.method == "lyapunov" and abs(norm.value - reference) <= 1e-10 * reference
+
+
+def test_hinf_norm_of_an_output_feedback_loop_lies_above_the_grid():
+    plant = linpred.DelaySystem([[0.0, 1.0], [-1.0, 0.2]], [[0.0], [1.0]], [0.3], C=[[1.0, 0.0]], output_delays=[0.2])
+    ctrl = linpred.ObserverPredictorFeedback(plant, linpred.place_gain(plant, [-1.0, -1.5]), 0.05,
+                                             observer_poles=[-2.0, -2.5])
+    norm = linpred.hinf_norm(plant, ctrl)
+    grid, _ = _grid_max(linpred.closed_loop(plant, ctrl)[0:2, :])
+    assert grid <= norm.value * (1 + 1e-9) and norm.value <= grid * 1.01

@@ -181,6 +181,13 @@ def test_bad_observer_designs_are_named(options, error, match):
         linpred.ObserverPredictorFeedback(plant, [[-1.0, -2.0]], 0.05, **options)
 
 
+def test_a_sensor_delay_too_long_for_the_history_is_named():
+    plant = linpred.DelaySystem(DOUBLE_A, DOUBLE_B, [0.2], C=[[1.0, 0.0]], output_delays=[1e7])
+    with pytest.raises(ValueError, match=r"input plus sensor delay 0 \(1e\+07\) spans 1e\+09 samples of dt=0\.01, "
+                                         r"more than 1e\+08: the history would not fit in memory"):
+        linpred.ObserverPredictorFeedback(plant, [[-1.0, -2.0]], 0.01, observer_poles=[-3.0, -4.0])
+
+
 def test_asymmetric_covariances_and_unobservable_modes_are_named():
     two = linpred.DelaySystem(DOUBLE_A, np.eye(2), [0.1, 0.2], C=np.eye(2))
     with pytest.raises(ValueError, match=r"`V` must be symmetric; found asymmetry 0.5"):

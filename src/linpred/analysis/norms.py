@@ -32,7 +32,7 @@ from scipy.linalg import eigvals, solve_discrete_lyapunov
 from .._result import Result
 from .._validation import positive_scalar
 from ..linear.system import DelaySystem
-from .loop import LinearLaw, closed_loop
+from .loop import AnalyzedLaw, closed_loop
 from .stability import loop_stability
 
 __all__ = ["H2Norm", "HinfNorm", "h2_norm", "hinf_norm"]
@@ -64,7 +64,9 @@ class H2Norm(Result):
     method : str
         ``"python-control"`` (:func:`control.system_norm`, alias ``control.norm``, on
         :func:`~linpred.closed_loop`) or
-        ``"lyapunov"`` (the discrete Lyapunov equation on the lifted loop).
+        ``"lyapunov"`` (the discrete Lyapunov equation on the lifted loop: beyond
+        lifted order 400, or where python-control answers ``inf`` for a loop
+        proved stable).
 
     Examples
     --------
@@ -170,7 +172,7 @@ def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int) -
     return index, tuple(names[i] for i in index)
 
 
-def _selected(plant: DelaySystem, controller: LinearLaw,
+def _selected(plant: DelaySystem, controller: AnalyzedLaw,
               outputs: str | Sequence[str | int]) -> tuple[Any, tuple[str, ...], bool]:
     """The loop as ``control.StateSpace`` restricted to the chosen outputs, their names, and whether it is stable."""
     system = closed_loop(plant, controller)
@@ -179,7 +181,7 @@ def _selected(plant: DelaySystem, controller: LinearLaw,
     return system[rows, :], names, stable
 
 
-def h2_norm(plant: DelaySystem, controller: LinearLaw, *, outputs: str | Sequence[str | int] = "x") -> H2Norm:
+def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Sequence[str | int] = "x") -> H2Norm:
     """H2 norm of the exact sampled loop from the load disturbance ``d`` to the chosen outputs.
 
     ``sqrt(sum_k ||h_k||_F^2)`` over the loop's impulse response ``h_k =
@@ -194,7 +196,7 @@ def h2_norm(plant: DelaySystem, controller: LinearLaw, *, outputs: str | Sequenc
     ----------
     plant : DelaySystem
         The plant (may differ from the controller's model).
-    controller : PredictorFeedback or NominalFeedback
+    controller : PredictorFeedback, NominalFeedback or ObserverPredictorFeedback
         Linear sampled controller (its own ``dt``).
     outputs : str or sequence, optional
         ``"x"`` (the states, default), ``"u"`` (the inputs), ``"xu"`` (both),
@@ -220,11 +222,15 @@ def h2_norm(plant: DelaySystem, controller: LinearLaw, *, outputs: str | Sequenc
     dt, order = float(system.dt), system.nstates
     if not stable:
         return H2Norm(np.inf, np.inf, names, dt, order, "unstable")
+    value, method = np.inf, "lyapunov"
     if order <= CONTROL_ORDER:
         import control
 
         value, method = float(control.norm(system, p=2, method="scipy", print_warning=False)), "python-control"
-    else:
+    if not np.isfinite(value):
+        # Beyond CONTROL_ORDER, or python-control gave up on a loop proved stable: it answers inf when a pole's
+        # modulus is within 1e-5 of 1 or when rounding leaves the Gramian of a non-minimal loop (the lifted loop's
+        # unreachable registers) an eigenvalue of -1e-18. The same Lyapunov equation, without those checks.
         P = solve_discrete_lyapunov(system.A, system.B @ system.B.T)
         value, method = float(np.sqrt(max(np.trace(system.C @ P @ system.C.T), 0.0))), "lyapunov"
     return H2Norm(value, value / np.sqrt(dt), names, dt, order, method)
@@ -249,7 +255,7 @@ def _level_set(M: NDArray[np.float64], E: NDArray[np.float64], C: NDArray[np.flo
     return np.unique(np.round(np.abs(np.angle(on)), 12))
 
 
-def hinf_norm(plant: DelaySystem, controller: LinearLaw, *, outputs: str | Sequence[str | int] = "x",
+def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Sequence[str | int] = "x",
               rtol: float = 1e-6) -> HinfNorm:
     """H-infinity norm of the exact sampled loop from the load disturbance ``d`` to the chosen outputs, certified.
 
@@ -267,7 +273,7 @@ def hinf_norm(plant: DelaySystem, controller: LinearLaw, *, outputs: str | Seque
     ----------
     plant : DelaySystem
         The plant (may differ from the controller's model).
-    controller : PredictorFeedback or NominalFeedback
+    controller : PredictorFeedback, NominalFeedback or ObserverPredictorFeedback
         Linear sampled controller.
     outputs : str or sequence, optional
         As for :func:`h2_norm`.

@@ -237,7 +237,8 @@ class ObserverPredictorFeedback(SampledController):
         delayed = DelaySystem(model.A, model.B, model.delays + lag, states=model.state_labels,
                               inputs=model.input_labels)
         if method is None:
-            method = "continuous" if np.any(delay_in_samples(delayed.delays, dt)[2] > 0) else "discrete"
+            method = "continuous" if np.any(delay_in_samples(delayed.delays, dt, "input plus sensor delay")[2] > 0) \
+                else "discrete"
         with warnings.catch_warnings(record=True) as caught:  # said again below, at the user's line
             warnings.simplefilter("always")
             predictor = PredictorFeedback(delayed, K, dt, method=method)

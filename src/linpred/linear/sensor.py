@@ -49,7 +49,7 @@ class SensorMatrices:
 
     def __init__(self, sampled: "SampledPlant") -> None:
         sys, dt = sampled.system, sampled.dt
-        _, whole, frac = delay_in_samples(sys.output_delays, dt)
+        _, whole, frac = delay_in_samples(sys.output_delays, dt, "sensor delay")
         p, n, m = sys.p, sys.n, sys.m
         self.whole, self.fraction, self.C, self.dt = whole, 1.0 - frac, sys.C, dt
         self.Sx = np.zeros((p, n))

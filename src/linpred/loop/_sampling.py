@@ -15,17 +15,18 @@ def snap(ratio):
     return np.where(np.abs(ratio - nearest) <= SNAP * np.maximum(1.0, np.abs(nearest)), nearest, ratio)
 
 
-def delay_in_samples(delays, dt):
+def delay_in_samples(delays, dt, what="delay"):
     """Delays in units of `dt`: ``(tau, whole, frac)`` with ``tau = whole + frac``, ``0 <= frac < 1``.
 
     A delay within `SNAP` (relative) of a whole number of samples is taken
     as exactly that many, so that ``0.3 / 1e-3`` counts as 300 samples.
+    `what` names the delays in the error (``"sensor delay"``, ...).
     """
     tau = snap(np.asarray(delays, dtype=float) / dt)
     if np.any(tau > MAX_SAMPLES):
         i = int(np.argmax(tau))
-        raise ValueError(f"delay {i} ({float(np.asarray(delays)[i]):g}) spans {tau[i]:.3g} samples of dt={dt:g}, more "
-                         f"than {MAX_SAMPLES:.0e}: the input history would not fit in memory. Use a larger `dt`.")
+        raise ValueError(f"{what} {i} ({float(np.asarray(delays)[i]):g}) spans {tau[i]:.3g} samples of dt={dt:g}, more "
+                         f"than {MAX_SAMPLES:.0e}: the history would not fit in memory. Use a larger `dt`.")
     whole = np.floor(tau).astype(int)
     return tau, whole, tau - whole
 
