@@ -195,6 +195,21 @@ def test_certificate_reads_plant_and_gain_from_a_run(rng):
         linpred.decay_certificate(run, K)
     with pytest.raises(TypeError, match=r"with a DelaySystem, pass the gain too"):
         linpred.decay_certificate(sys)
+
+
+def test_a_certificate_is_refused_for_a_run_it_does_not_describe(rng):
+    """An uncompensated run (here unstable), a predictor on another plant, an observer: not the certified loop."""
+    sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [1.5], C=[[1.0, 0.0]], output_delays=[0.1])
+    K = linpred.place_gain(sys, [-1.0, -2.0])
+    runs = {"NominalFeedback on its own model": linpred.NominalFeedback(K, dt=0.01),
+            "PredictorFeedback built on a model other": linpred.PredictorFeedback(sys.with_delays([1.2]), K, 0.01),
+            "ObserverPredictorFeedback on its own model": linpred.ObserverPredictorFeedback(
+                sys, K, 0.01, observer_poles=[-3.0, -4.0])}
+    for what, ctrl in runs.items():
+        run = linpred.simulate(sys, ctrl, [1.0, 0.0], 1.0, on_divergence="ignore")
+        with pytest.raises(ValueError, match=rf"this run is {what}.* decay_certificate\(run.system, "
+                                             r"run.controller.gain\); to measure this run's decay, call verify_decay"):
+            linpred.decay_certificate(run)
     with pytest.raises(TypeError, match=r"`run_or_plant` must be a linpred.SimulationResult or a linpred.DelaySystem"):
         linpred.decay_certificate((sys.A, sys.B), K)
 

@@ -235,13 +235,23 @@ def test_nonlinear_plant_receives_input_plus_disturbance():
     (np.zeros((2, 11)), ValueError, r"`disturbance` must have shape \(1, 11\); found \(2, 11\)\. Give one value per "
                                     r"channel and sample, 1 x 11 for T = 1"),
     (np.full((1, 11), np.nan), ValueError, r"`disturbance` must be finite; found nan"),
-    (lambda t: [1.0, 2.0], ValueError, r"`disturbance` must return 1 real numbers d\(t\); at t=0"),
-    (lambda t: ["a"], ValueError, r"`disturbance` must return 1 real numbers"),
+    (lambda t: [1.0, 2.0], ValueError, r"`disturbance` must return 1 real number d\(t\); at t=0"),
+    (lambda t: ["a"], ValueError, r"`disturbance` must return 1 real number d"),
+    (lambda t: "a", ValueError, r"`disturbance` must return 1 real number d"),
 ])
 def test_bad_disturbance_is_named(disturbance, error, match):
     sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
     with pytest.raises(error, match=match):
         linpred.simulate(sys, linpred.NominalFeedback([[-1.0]], dt=0.1), [1.0], 1.0, disturbance=disturbance)
+
+
+def test_a_one_channel_disturbance_may_return_a_number():
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    ctrl = linpred.NominalFeedback([[-1.0]], dt=0.1)
+    number = linpred.simulate(sys, ctrl, [1.0], 1.0, disturbance=lambda t: np.sin(t))
+    vector = linpred.simulate(sys, ctrl, [1.0], 1.0, disturbance=lambda t: [np.sin(t)])
+    np.testing.assert_array_equal(number.x, vector.x)
+    assert np.any(number.x != linpred.simulate(sys, ctrl, [1.0], 1.0).x)
 
 
 def test_a_float32_sample_period_means_its_decimal_everywhere():

@@ -63,6 +63,7 @@ from .._result import Result
 from .._validation import positive_scalar, read_only, sign_hint
 from ..errors import DesignInfeasibleError
 from ..loop.result import SimulationResult
+from ..linear.controllers import PredictorFeedback
 from ..linear.system import DelaySystem
 from ._gain import GainOrController, read_gain
 from .decay import NORMS, linear_run
@@ -225,7 +226,16 @@ def _plant_and_gain(run_or_plant: SimulationResult | DelaySystem,
             raise TypeError("decay_certificate: pass `gain_or_controller` only with a DelaySystem; a run carries its "
                             "own gain (run.controller.gain). Call decay_certificate(run) or "
                             "decay_certificate(plant, K).")
-        return linear_run(run_or_plant, "decay_certificate")
+        plant, gain = linear_run(run_or_plant, "decay_certificate")
+        controller = run_or_plant.controller
+        if not isinstance(controller, PredictorFeedback) or controller.model != plant:
+            what = (f"{type(controller).__name__} on its own model" if not isinstance(controller, PredictorFeedback)
+                    else "PredictorFeedback built on a model other than the run's plant")
+            raise ValueError(f"decay_certificate: the certificate bounds the predictor loop of a plant and its gain; "
+                             f"this run is {what}, a loop the certificate does not describe. For the bound the "
+                             "predictor would give, call decay_certificate(run.system, run.controller.gain); to "
+                             "measure this run's decay, call verify_decay(run).")
+        return plant, gain
     if not isinstance(run_or_plant, DelaySystem):
         raise TypeError(f"decay_certificate: `run_or_plant` must be a linpred.SimulationResult or a "
                         f"linpred.DelaySystem; found {type(run_or_plant).__name__}. Call decay_certificate(run) or "
@@ -249,8 +259,8 @@ def decay_certificate(run_or_plant: SimulationResult | DelaySystem, gain_or_cont
     Parameters
     ----------
     run_or_plant : SimulationResult or DelaySystem
-        A linear run (its plant and its controller's gain are used) or a
-        plant.
+        A run of a :class:`~linpred.PredictorFeedback` on the plant it was
+        built for (its plant and gain are used), or a plant.
     gain_or_controller : array_like, shape (m, n), or controller, optional
         With a plant (not with a run): the nominal gain ``K`` (``u = K x``),
         or a linear controller whose ``gain`` is read; ``A + B K`` must be

@@ -240,9 +240,12 @@ def _samples(signal, name, rows, steps, dt, traces, symbol="d"):
         samples = []
         for k in range(steps + 1):
             value = np.asarray(signal(k * dt))
+            if rows == 1 and value.shape == ():  # one channel or output: a number is its value
+                value = value.reshape(1)
             if value.shape not in shapes or value.dtype.kind not in "biuf":
                 note = "" if traces is None else f" (or ({rows}, {traces}), one per trace)"
-                raise ValueError(f"`{name}` must return {rows} real numbers {symbol}(t){note}; at t={k * dt:g} it "
+                count = "1 real number" if rows == 1 else f"{rows} real numbers"
+                raise ValueError(f"`{name}` must return {count} {symbol}(t){note}; at t={k * dt:g} it "
                                  f"returned {value!r:.80} (shape {value.shape}).")
             samples.append(value)
         signal = np.moveaxis(np.array(samples, dtype=float), 0, -1)
