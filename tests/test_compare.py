@@ -71,6 +71,14 @@ def test_a_controller_on_another_model_is_noted():
     assert same.note == ""
 
 
+def test_an_output_feedback_controller_is_noted():
+    plant = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.2], C=[[1.0, 0.0]], output_delays=[0.1])
+    K = linpred.place_gain(plant, [-1.0, -2.0])
+    both = linpred.compare(plant, linpred.ObserverPredictorFeedback(plant, K, 0.05, observer_poles=[-3.0, -4.0]),
+                           [1.0, 0.0], 2.0, count=2)
+    assert "estimates the state from delayed outputs" in both.note and "built on another model" not in both.note
+
+
 class _NoGain:
     dt, m, history_length = 0.1, 1, 0
 

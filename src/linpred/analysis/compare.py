@@ -209,6 +209,10 @@ def compare(plant: DelaySystem, controller: PredictorFeedback, x0: ArrayLike, T:
     note = "" if model is None or _same_model(model, plant) else (
         "The controller was built on another model than `plant`: its loop is not exactly A + B K after the longest "
         "delay; linpred.loop_stability(plant, controller) gives the exact spectrum of the sampled loop.")
+    if getattr(controller, "measures", "state") == "output":
+        note = " ".join(filter(None, [note, (
+            "The controller estimates the state from delayed outputs: its loop also has the observer's error "
+            "dynamics, beside A + B K; linpred.loop_stability(plant, controller) gives the exact spectrum.")]))
     return Comparison(predictor, uncompensated, uncompensated_roots(plant, Ku, count=count, N=N),
                       delay_margin(plant, Ku, max_scale=max_scale), read_only(eigenvalues),
                       read_only(K.copy()), read_only(np.array(Ku, dtype=float)), note)
