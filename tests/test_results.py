@@ -207,3 +207,21 @@ def test_survives_pickling(pair):
     back = pickle.loads(pickle.dumps(result))
     assert back == result
     assert all(not array.flags.writeable for array in _arrays(back))
+
+
+def _subclasses(cls):
+    for sub in cls.__subclasses__():
+        yield sub
+        yield from _subclasses(sub)
+
+
+def test_every_result_type_has_an_example_above():
+    """A new result type cannot skip these promises: each subclass of the base, in any module, is listed."""
+    import importlib
+    import pkgutil
+
+    for module in pkgutil.walk_packages(linpred.__path__, "linpred."):
+        importlib.import_module(module.name)
+    listed = {name.split(" ")[0] for name in EXAMPLES}
+    missing = {cls.__name__ for cls in _subclasses(linpred.Result)} - listed
+    assert not missing, f"result types without an example in EXAMPLES: {sorted(missing)}"
