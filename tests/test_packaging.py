@@ -31,6 +31,7 @@ def test_citation_names_the_package_and_the_paper():
     citation = yaml.safe_load((ROOT / "CITATION.cff").read_text(encoding="utf-8"))
     assert citation["cff-version"] == "1.2.0" and citation["type"] == "software"
     assert citation["license"] == PYPROJECT["project"]["license"]
+    assert linpred.__version__.startswith(f"{citation['version']}.")  # the version cited is the one installed
     paper = citation["preferred-citation"]
     assert paper["journal"] == "IEEE Transactions on Automatic Control"
     assert [author["family-names"] for author in paper["authors"]] == ["Bekiaris-Liberis", "Krstic"]
@@ -41,7 +42,8 @@ def test_citation_names_the_package_and_the_paper():
 def test_changelog_has_every_version_and_an_unreleased_section():
     headings = re.findall(r"^## (.+)$", (ROOT / "CHANGELOG.md").read_text(encoding="utf-8"), flags=re.M)
     assert headings[0] == "Unreleased"
-    assert [heading.split()[0] for heading in headings[1:]] == ["0.2", "0.1"]
+    assert [heading.split()[0] for heading in headings[1:]] == ["0.3", "0.2", "0.1"]
+    assert linpred.__version__.startswith(headings[1].split()[0] + ".")  # the newest entry is this version's
 
 
 def test_the_package_is_typed():
