@@ -53,6 +53,7 @@ class Plan:
     weights: NDArray[np.float64]
     depths: NDArray[np.int_]
     offsets: NDArray[np.int_]
+    rows: int  # outputs of the kernel: m for a law; more when several maps share the rings (an observer)
 
     @property
     def held(self) -> int:
@@ -66,8 +67,8 @@ class Plan:
 
     @property
     def terms(self) -> NDArray[np.int_]:
-        """Number of products in each output's sum, shape (m,)."""
-        terms = np.zeros(self.m, dtype=int)
+        """Number of products in each output's sum, shape (rows,)."""
+        terms = np.zeros(self.rows, dtype=int)
         for segment in self.segments:
             terms[segment.row] += segment.count
         return terms
@@ -95,7 +96,7 @@ def _band(values: NDArray[np.float64]) -> tuple[int, int] | None:
 
 
 def plan(kernel: NDArray[np.float64], n: int, m: int, length: int) -> Plan:
-    """The :class:`Plan` of the kernel ``W`` of shape (m, n + L m)."""
+    """The :class:`Plan` of the kernel ``W`` of shape (rows, n + L m): a law's (rows = m), or maps stacked."""
     layout = Layout(n, m, length)
     history = layout.history_block(kernel)  # [row, channel, lag - 1]
     read = np.any(history != 0, axis=0)
@@ -103,7 +104,7 @@ def plan(kernel: NDArray[np.float64], n: int, m: int, length: int) -> Plan:
     offsets = np.concatenate([[0], np.cumsum(depths)[:-1]]).astype(int)
     segments: list[Segment] = []
     weights: list[float] = []
-    for i in range(m):
+    for i in range(kernel.shape[0]):
         sources = [(None, kernel[i, :n])] + [(j, history[i, j, :depths[j]]) for j in range(m)]
         for source, values in sources:
             band = _band(values)
@@ -112,7 +113,7 @@ def plan(kernel: NDArray[np.float64], n: int, m: int, length: int) -> Plan:
             first, count = band
             segments.append(Segment(i, source, first if source is None else first + 1, count, len(weights)))
             weights.extend(values[first:first + count])
-    return Plan(n, m, length, tuple(segments), np.array(weights, dtype=float), depths, offsets)
+    return Plan(n, m, length, tuple(segments), np.array(weights, dtype=float), depths, offsets, kernel.shape[0])
 
 
 def gamma(count: int, unit: float) -> float:

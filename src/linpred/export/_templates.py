@@ -7,6 +7,7 @@ recursion. Static helpers are emitted only when used, so that
 """
 
 import textwrap
+from collections.abc import Sequence
 from string import Template
 
 import numpy as np
@@ -141,29 +142,32 @@ def header_text(name: str, guard: str, plan: Plan, real: str, dt: float, comment
                              state=state_text(name, guard, plan, real))
 
 
-def _weights(name: str, plan: Plan, real: str, dtype: str) -> str:
+def weights_text(name: str, plan: Plan, real: str, dtype: str, outputs: Sequence[str] | None = None,
+                 state: str = "x") -> str:
+    """The ``static const`` weights of `plan`; `outputs` names each row in the comments (default ``u[i]``)."""
     if not plan.weights.size:
         return ""
     lines = []
     for segment in plan.segments:
-        where = (f"x[{segment.first}..{segment.first + segment.count - 1}]" if segment.source is None else
+        where = (f"{state}[{segment.first}..{segment.first + segment.count - 1}]" if segment.source is None else
                  f"u_(k-{segment.first}..k-{segment.first + segment.count - 1})[{segment.source}]")
         values = ", ".join(literal(v, dtype) for v in plan.weights[segment.offset:segment.offset + segment.count])
         body = textwrap.fill(values, 100, initial_indent="    ", subsequent_indent="    ")
-        lines.append(f"    /* u[{segment.row}] <- {where}, weights {segment.offset}.. */\n{body},")
+        row = f"u[{segment.row}]" if outputs is None else outputs[segment.row]
+        lines.append(f"    /* {row} <- {where}, weights {segment.offset}.. */\n{body},")
     return (f"\n/* The kernel, output by output, one segment per source; structural zeros skipped. */\n"
             f"static const {real} {name}_weight[{plan.weights.size}] = {{\n" + "\n".join(lines) + "\n};\n")
 
 
-def _sum(name: str, plan: Plan, row: int) -> str:
-    """The expression of ``u_k[row]``."""
+def sum_text(name: str, plan: Plan, row: int, state: str = "x") -> str:
+    """The expression of output `row` (``u_k[row]`` for a law); `state` is the C array the state columns read."""
     terms = []
     for segment in plan.segments:
         if segment.row != row:
             continue
         weights = f"{name}_weight + {segment.offset}"
         if segment.source is None:
-            terms.append(f"{name}_dot({weights}, x + {segment.first}, {segment.count}u)")
+            terms.append(f"{name}_dot({weights}, {state} + {segment.first}, {segment.count}u)")
         else:
             r = plan.rings.index(segment.source)
             depth, offset = plan.depths[segment.source], plan.offsets[segment.source]
@@ -174,9 +178,29 @@ def _sum(name: str, plan: Plan, row: int) -> str:
 
 def source_text(name: str, guard: str, plan: Plan, real: str, dtype: str, version: str) -> str:
     """``NAME.c``."""
+    helpers = helpers_text(name, plan, real)
+    init, load, push = history_text(guard, plan)
+    step = f"    {real} v[{guard}_M];  /* u_k, kept apart until every output is computed */\n    unsigned int i;\n"
+    step += "".join(f"    v[{i}] = {sum_text(name, plan, i)};\n" for i in range(plan.m))
+    step += push
+    step += f"    for (i = 0; i < {guard}_M; ++i) {{\n        u[i] = v[i];\n    }}\n"
+    if not any(s.source is None for s in plan.segments):
+        unused = "    unsigned int i;\n    (void)x;  /* no output reads the state */\n"
+        step = step.replace("    unsigned int i;\n", unused, 1)
+    return SOURCE.substitute(name=name, version=version, weights=weights_text(name, plan, real, dtype),
+                             helpers=helpers, real=real, init=init, load=load, step=step)
+
+
+def helpers_text(name: str, plan: Plan, real: str) -> str:
+    """The static dot-product helpers that `plan`'s sums use (only those: an unused static function warns)."""
     helpers = DOT.substitute(name=name, real=real) if plan.segments else ""
     if any(s.source is not None for s in plan.segments):
         helpers += RING.substitute(name=name, real=real)
+    return helpers
+
+
+def history_text(guard: str, plan: Plan) -> tuple[str, str, str]:
+    """The bodies that zero and load the rings, and the statements that push ``v`` (``u_k``) into them."""
     if plan.held:
         init = (f"    unsigned int i;\n    for (i = 0; i < {guard}_HELD; ++i) {{\n        s->past[i] = 0;\n    }}\n"
                 f"    for (i = 0; i < {len(plan.rings)}u; ++i) {{\n        s->head[i] = 0;\n    }}\n")
@@ -193,12 +217,4 @@ def source_text(name: str, guard: str, plan: Plan, real: str, dtype: str, versio
         init = "    s->unused = 0;\n"
         load = "    (void)u_past;  /* the law reads no past input */\n    s->unused = 0;\n"
         push = "    (void)s;\n"
-    step = f"    {real} v[{guard}_M];  /* u_k, kept apart until every output is computed */\n    unsigned int i;\n"
-    step += "".join(f"    v[{i}] = {_sum(name, plan, i)};\n" for i in range(plan.m))
-    step += push
-    step += f"    for (i = 0; i < {guard}_M; ++i) {{\n        u[i] = v[i];\n    }}\n"
-    if not any(s.source is None for s in plan.segments):
-        unused = "    unsigned int i;\n    (void)x;  /* no output reads the state */\n"
-        step = step.replace("    unsigned int i;\n", unused, 1)
-    return SOURCE.substitute(name=name, version=version, weights=_weights(name, plan, real, dtype), helpers=helpers,
-                             real=real, init=init, load=load, step=step)
+    return init, load, push
