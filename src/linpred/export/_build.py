@@ -52,8 +52,34 @@ def find_compiler() -> str | None:
     return None
 
 
+OBSERVER_DRIVER = Template("""\
+#include <stddef.h>
+#include "${name}.h"
+
+size_t ${name}_state_size(void);
+void ${name}_run(${name}_state *s, const ${name}_real *y, ${name}_real *u, ${name}_real *xi, long steps);
+
+size_t ${name}_state_size(void)
+{
+    return sizeof(${name}_state);
+}
+
+/* NAME_step over the measurements y (steps, P); u_k and the estimate after each step, xi_(k+1), recorded */
+void ${name}_run(${name}_state *s, const ${name}_real *y, ${name}_real *u, ${name}_real *xi, long steps)
+{
+    long k;
+    for (k = 0; k < steps; ++k) {
+        ${name}_step(s, y + k * ${GUARD}_P, u + k * ${GUARD}_M);
+        ${name}_estimate(s, xi + k * ${GUARD}_N);
+    }
+}
+""")
+
+
 class Compiled:
     """The code of a :class:`~linpred.export.CExport`, compiled with :data:`FLAGS` and loaded with ctypes."""
+
+    driver: Template = DRIVER
 
     def __init__(self, export: CExport, build: pathlib.Path, *, compiler: str | None = None,
                  optimize: str = "-O2") -> None:
@@ -62,7 +88,7 @@ class Compiled:
             raise RuntimeError("No C compiler found (looked for $CC, cc and gcc).")
         name = export.name
         driver = build / f"{name}_driver.c"
-        driver.write_text(DRIVER.substitute(name=name, GUARD=name.upper()))
+        driver.write_text(self.driver.substitute(name=name, GUARD=name.upper()))
         library = build / f"lib{name}.so"
         command = [compiler, *FLAGS, optimize, "-fPIC", "-shared", f"-I{export.header.parent}",
                    str(export.source), str(driver), "-o", str(library)]
@@ -104,3 +130,38 @@ class Compiled:
         us = np.empty((xs.shape[0], self.m), dtype=self.real)
         self._run(state, xs.ctypes.data, us.ctypes.data, xs.shape[0])
         return us
+
+
+class CompiledObserver(Compiled):
+    """The code of an observer-based controller's export: steps take measurements, the estimate can be set and read."""
+
+    driver = OBSERVER_DRIVER
+
+    def __init__(self, export: CExport, build: pathlib.Path, *, compiler: str | None = None,
+                 optimize: str = "-O2") -> None:
+        super().__init__(export, build, compiler=compiler, optimize=optimize)
+        self.p = int(getattr(export, "p"))
+        self._set, self._get = self._lib[f"{export.name}_load_estimate"], self._lib[f"{export.name}_estimate"]
+        self._set.argtypes = self._get.argtypes = [ctypes.c_void_p] * 2
+        self._run.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_long]
+
+    def new_state(self, u_past: ArrayLike | None = None, estimate: ArrayLike | None = None) -> Any:
+        """``NAME_init`` or ``NAME_load_history(u_past)``, then ``NAME_load_estimate(estimate)`` if given."""
+        state = super().new_state(u_past)
+        if estimate is not None:
+            self._set(state, np.ascontiguousarray(estimate, dtype=self.real).ctypes.data)
+        return state
+
+    def estimate(self, state: Any) -> NDArray[Any]:
+        """``NAME_estimate``: the estimate ``xi_k`` held in `state`."""
+        xi = np.empty(self.n, dtype=self.real)
+        self._get(state, xi.ctypes.data)
+        return xi
+
+    def run_observer(self, state: Any, ys: ArrayLike) -> tuple[NDArray[Any], NDArray[Any]]:
+        """``NAME_step`` over the rows of `ys` (steps, p) in one C loop: the inputs (steps, m), the next estimates (steps, n)."""
+        ys = np.ascontiguousarray(ys, dtype=self.real)
+        us = np.empty((ys.shape[0], self.m), dtype=self.real)
+        xis = np.empty((ys.shape[0], self.n), dtype=self.real)
+        self._run(state, ys.ctypes.data, us.ctypes.data, xis.ctypes.data, ys.shape[0])
+        return us, xis

@@ -24,6 +24,7 @@ from .._version import __version__
 from ..analysis.stability import LoopStability, loop_stability
 from ..errors import ConditioningWarning
 from ..loop.history import Layout
+from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
 from . import _checks, _plan, _templates
 
@@ -150,13 +151,15 @@ class CExport(Result):
         return "\n".join(lines)
 
 
-def _stability(plant: DelaySystem, controller: Any, stored: NDArray[np.float64],
-               dtype: str) -> tuple[LoopStability, LoopStability]:
-    """The loop with the kernel as stored, and with the double kernel (the same object in double)."""
+def _stability(plant: DelaySystem, controller: Any, stored: Any, dtype: str) -> tuple[LoopStability, LoopStability]:
+    """The loop with the maps as stored (`stored`: a law the analysis reads), and with the double ones.
+
+    In double both are the same object.
+    """
     double = loop_stability(plant, controller)
     if dtype == "double":
         return double, double
-    rounded = loop_stability(plant, _Law(stored, controller.dt, controller.n, controller.m, controller.history_length))
+    rounded = loop_stability(plant, stored)
     if double.stable and not rounded.stable:
         warnings.warn(f"export_c: the loop with the kernel rounded to {dtype} is unstable (spectral radius "
                       f"{rounded.spectral_radius:.10g}) while the double kernel's is stable "
@@ -253,7 +256,12 @@ def _comment(name: str, controller: Any, plant: DelaySystem | None, plan: _plan.
         paragraphs.append(f"Exact sampled loop with this kernel: spectral radius {stability.spectral_radius:.12g} "
                           f"({'stable' if stability.stable else 'UNSTABLE'}); with the double kernel "
                           f"{stability_double.spectral_radius:.12g}.")
-    lines = []
+    return _comment_block(paragraphs)
+
+
+def _comment_block(paragraphs: list[str]) -> str:
+    """`paragraphs` as one C comment, lines wrapped at 96 columns, a blank comment line between paragraphs."""
+    lines: list[str] = []
     for paragraph in paragraphs:
         for line in paragraph.split("\n"):
             lines += textwrap.wrap(line, 96, subsequent_indent="  ", break_long_words=False) if len(line) > 96 \
@@ -353,10 +361,12 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
         raise ValueError(f"`dtype` must be one of {DTYPES}; found {dtype!r}.")
     if not isinstance(stability, (bool, np.bool_)):
         raise TypeError(f"`stability` must be True or False; found {stability!r}.")
+    if isinstance(controller, ObserverPredictorFeedback):  # the one dispatch on the kind of law
+        from ._observer import export_observer  # it builds on this module's pieces: imported when used
+
+        return export_observer(controller, directory, name, dtype, plant, stability)
     kernel = _checks.check_controller(controller)
     plant = _checks.check_plant(getattr(controller, "model", None) if plant is None else plant, controller)
-    # The one dispatch on the kind of law: an observer-based controller will add its observer's state and
-    # update to NAME_state and NAME_step here, beside the kernel's plan.
     layout_plan = _plan.plan(kernel, controller.n, controller.m, controller.history_length)
     construction = _construction(controller)
     bound, norms = _plan.rounding_bound(kernel, layout_plan, construction, dtype)
@@ -368,19 +378,25 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     stored = kernel.astype(_plan.PRECISIONS[dtype][0]).astype(float)
     loop = loop_double = None
     if stability and plant is not None:
-        loop, loop_double = _stability(plant, controller, stored, dtype)
+        law = _Law(stored, controller.dt, controller.n, controller.m, controller.history_length)
+        loop, loop_double = _stability(plant, controller, law, dtype)
     guard = name.upper()
     comment = _comment(name, controller, plant, layout_plan, dtype, real_size, bound, norms, loop, loop_double)
     files = {path / f"{name}.h": _templates.header_text(name, guard, layout_plan, real, controller.dt, comment),
              path / f"{name}.c": _templates.source_text(name, guard, layout_plan, real, dtype, __version__)}
+    _write(files, path)
+    header, source = files
+    return CExport(name, dtype, header, source, controller.n, controller.m, controller.history_length,
+                   layout_plan.depths.copy(), int(layout_plan.weights.size), layout_plan.flops,
+                   layout_plan.state_bytes(real_size), int(layout_plan.weights.size) * real_size, bound, norms,
+                   loop, loop_double)
+
+
+def _write(files: dict[pathlib.Path, str], path: pathlib.Path) -> None:
+    """Write each file's text (ASCII); a failure names `directory` and says what to do."""
     for file, text in files.items():
         try:
             file.write_text(text, encoding="ascii")
         except OSError as error:
             raise type(error)(f"`directory` {path}: cannot write {file.name} ({error.strerror or error}). "
                               "Give a directory you can write to.") from None
-    header, source = files
-    return CExport(name, dtype, header, source, controller.n, controller.m, controller.history_length,
-                   layout_plan.depths.copy(), int(layout_plan.weights.size), layout_plan.flops,
-                   layout_plan.state_bytes(real_size), int(layout_plan.weights.size) * real_size, bound, norms,
-                   loop, loop_double)

@@ -2,7 +2,10 @@
 
 What a build step needs to regenerate the controller (``linpred export --out
 DIR DESIGN.npz``): the file holds plain arrays (no pickled objects), so it
-can also be written by hand, with NumPy or another tool.
+can also be written by hand, with NumPy or another tool. An observer-based
+design adds its observer gain ``L`` (with the plant's ``C`` and
+``output_delays``): the gain itself, whichever design produced it, so the
+controller is rebuilt to the same maps.
 """
 
 import os
@@ -12,6 +15,7 @@ import zipfile
 import numpy as np
 
 from ..linear.controllers import METHODS, PredictorFeedback
+from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
 
 __all__ = ["load_design", "save_design"]
@@ -20,7 +24,8 @@ __all__ = ["load_design", "save_design"]
 KEYS = ("A", "B", "delays", "K", "dt")
 
 
-def save_design(file: str | os.PathLike[str], controller: PredictorFeedback) -> pathlib.Path:
+def save_design(file: str | os.PathLike[str],
+                controller: PredictorFeedback | ObserverPredictorFeedback) -> pathlib.Path:
     """Save the design of a predictor feedback: ``A``, ``B``, ``delays``, ``K``, ``dt``, ``method``.
 
     Parameters
@@ -28,9 +33,11 @@ def save_design(file: str | os.PathLike[str], controller: PredictorFeedback) -> 
     file : str or os.PathLike
         The ``.npz`` file to write (the suffix is added if missing, as
         :func:`numpy.savez` does); its directory must exist.
-    controller : PredictorFeedback
-        The design: its model, gain, sample period and method. The signal
-        names of the model are kept too (``states``, ``inputs``).
+    controller : PredictorFeedback or ObserverPredictorFeedback
+        The design: its model, gain, sample period and method; for output
+        feedback also the observer gain ``L`` (saved as the gain, whether it
+        was placed, given or the Kalman gain). The model's outputs (``C``,
+        ``output_delays``) and signal names are kept too.
 
     Returns
     -------
@@ -48,23 +55,24 @@ def save_design(file: str | os.PathLike[str], controller: PredictorFeedback) -> 
     >>> path.name, again.method, bool((again.kernel == ctrl.kernel).all())
     ('pitch.npz', 'discrete', True)
     """
-    if not isinstance(controller, PredictorFeedback):
-        raise TypeError(f"`controller` must be a linpred.PredictorFeedback (a design: model, gain, dt, method); "
-                        f"found {type(controller).__name__}. An uncompensated law is its gain: save it with "
-                        "numpy.save; export it with linpred.export_c.")
+    if not isinstance(controller, (PredictorFeedback, ObserverPredictorFeedback)):
+        raise TypeError(f"`controller` must be a linpred.PredictorFeedback or linpred.ObserverPredictorFeedback (a "
+                        f"design: model, gain, dt, method); found {type(controller).__name__}. An uncompensated law "
+                        "is its gain: save it with numpy.save; export it with linpred.export_c.")
     path = pathlib.Path(file)
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
     model = controller.model
+    observer = {"L": controller.observer_gain} if isinstance(controller, ObserverPredictorFeedback) else {}
     np.savez(path, A=model.A, B=model.B, delays=model.delays, K=controller.gain, dt=np.float64(controller.dt),
              method=np.str_(controller.method), states=np.array(model.state_labels),
              inputs=np.array(model.input_labels), C=model.C, output_delays=model.output_delays,
-             outputs=np.array(model.output_labels))
+             outputs=np.array(model.output_labels), **observer)
     return path
 
 
-def load_design(file: str | os.PathLike[str]) -> PredictorFeedback:
-    """The :class:`~linpred.PredictorFeedback` of a design file written by :func:`save_design` (or by hand).
+def load_design(file: str | os.PathLike[str]) -> PredictorFeedback | ObserverPredictorFeedback:
+    """The controller of a design file written by :func:`save_design` (or by hand).
 
     Parameters
     ----------
@@ -72,13 +80,15 @@ def load_design(file: str | os.PathLike[str]) -> PredictorFeedback:
         An ``.npz`` file with the arrays ``A`` (n, n), ``B`` (n, m),
         ``delays`` (m,), ``K`` (m, n) and ``dt`` (a scalar); optionally
         ``method`` ("discrete", the default, or "continuous"), the plant's
-        outputs ``C`` and ``output_delays``, and the signal names ``states``,
-        ``inputs`` and ``outputs``.
+        outputs ``C`` and ``output_delays``, the signal names ``states``,
+        ``inputs`` and ``outputs``, and the observer gain ``L`` (n, p) of an
+        output-feedback design.
 
     Returns
     -------
-    PredictorFeedback
-        Built anew from the arrays: the same kernel as the saved controller's.
+    PredictorFeedback or ObserverPredictorFeedback
+        Built anew from the arrays: the same kernel (and, with ``L``, the
+        same observer) as the saved controller's.
 
     Examples
     --------
@@ -111,4 +121,9 @@ def load_design(file: str | os.PathLike[str]) -> PredictorFeedback:
     names = {key: [str(s) for s in arrays[key]] for key in ("states", "inputs", "outputs") if key in arrays}
     sensors = {key: arrays[key] for key in ("C", "output_delays") if key in arrays}
     model = DelaySystem(arrays["A"], arrays["B"], arrays["delays"], **sensors, **names)
-    return PredictorFeedback(model, arrays["K"], arrays["dt"][()], method=method)
+    if "L" not in arrays:
+        return PredictorFeedback(model, arrays["K"], arrays["dt"][()], method=method)
+    try:
+        return ObserverPredictorFeedback(model, arrays["K"], arrays["dt"][()], L=arrays["L"], method=method)
+    except ValueError as error:  # the observer's own message, said of the file
+        raise ValueError(f"`file` {path}: {error}") from None
