@@ -4,8 +4,11 @@ The C step is timed inside a C loop over many states (one ctypes call for
 all of them), so the call overhead is not what is measured. Two sizes of the
 plant of bench_linear (n = 4, m = 3, delays 0.3/0.7/1.2): dt = 0.05 (a
 kernel of 76 columns, typical of a microcontroller) and dt = 1e-3 (3604
-columns, where both sides are dominated by the same multiply-adds). Without
-a C compiler the rows are left out.
+columns, where both sides are dominated by the same multiply-adds). The
+observer-based controller of bench_observer (n = 4, m = 3, p = 2, sensor
+delays 0.05/0.1) at the same two dt: the compiled ``NAME_step(s, y, u)`` against its Python
+``step``, and the C state (estimate and rings) against ``8 (n + L m)``.
+Without a C compiler the rows are left out.
 """
 
 import sys
@@ -15,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 from bench_linear import case
+from bench_observer import case as observer_case
 from run import Row, median_time
 
 import linpred
@@ -48,6 +52,25 @@ def _rows_for(dt, quick, build):
                   "8 (n + L m)")
 
 
+def _observer_rows(dt, quick, build):
+    plant, _, ctrl, x0 = observer_case(dt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = linpred.export_c(ctrl, build / f"observer_{dt:g}", name="obs", stability=False)
+    history = ctrl.new_history()
+    y = plant.C @ x0
+    python = median_time(lambda: ctrl.step(0.0, y, history), repeat=5, number=2000 if quick else 20000)
+    steps = 10_000 if quick else 100_000
+    ys = np.random.default_rng(16).standard_normal((steps, plant.p)) * 1e-3
+    code = _build.CompiledObserver(out, out.header.parent)  # a library path of its own: dlopen caches by path
+    state = code.new_state()
+    compiled = median_time(lambda: code.run_observer(state, ys), repeat=3 if quick else 5) / steps
+    label = f"observer n=4 m=3 p=2 L={ctrl.history_length} ({out.nonzeros} weights)"
+    yield Row(f"C step (double), {label}", compiled, python, "s", "<= 0.01 (100x)", "controller.step")
+    yield Row(f"C state (double), {label}", code.state_size, 8 * (plant.n + ctrl.history_length * plant.m), "B",
+              "< 1", "8 (n + L m)")
+
+
 def rows(quick):
     if _build.find_compiler() is None:
         print("bench_export: no C compiler (cc or gcc): rows left out", file=sys.stderr)
@@ -55,3 +78,4 @@ def rows(quick):
     with tempfile.TemporaryDirectory() as tmp:
         for dt in (0.05, 1e-3):
             yield from _rows_for(dt, quick, Path(tmp))
+            yield from _observer_rows(dt, quick, Path(tmp))
