@@ -90,6 +90,16 @@ def _c_export():
     return linpred.export_c(_scalar_loop()[1], directory, dtype="float")
 
 
+def _observer_c_export():
+    import pathlib
+    import tempfile
+
+    plant = linpred.DelaySystem([[0.5]], [[1.0]], [0.2], C=[[1.0]], output_delays=[0.1])
+    ctrl = linpred.ObserverPredictorFeedback(plant, [[-2.0]], dt=0.1, observer_poles=[-4.0])
+    directory = pathlib.Path(tempfile.gettempdir()) / "linpred-test-results-observer"  # one path: equal by value
+    return linpred.export_c(ctrl, directory, dtype="float")
+
+
 def _integrator():
     return linpred.DelaySystem([[0.0]], [[1.0]], [0.1])
 
@@ -138,6 +148,7 @@ EXAMPLES = {
     "SimulationResult (output feedback)": _output_feedback,
     "Jacobians": _jacobians,
     "CExport": _c_export,
+    "ObserverCExport": _observer_c_export,
     "RobustDesign": _robust_design,
     "RobustTradeoff": _robust_tradeoff,
     "AbscissaDesign": _abscissa_design,

@@ -25,7 +25,7 @@ from .analysis.stability import LoopStability, loop_stability
 from .analysis.worst_case import WorstCaseDecay, worst_case_decay
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
-from .export import CExport, export_c, load_design, save_design
+from .export import CExport, ObserverCExport, export_c, load_design, save_design
 from .errors import (ConditioningWarning, DesignAccuracyWarning, DesignInfeasibleError, DivergenceWarning,
                      IncompleteAnalysisWarning, IntegrationAccuracyWarning, NotStabilizableError,
                      SimulationDivergedError, UnstableGainWarning, VectorizationWarning)
@@ -115,6 +115,7 @@ __all__ = [
     "AbscissaDesign",
     "export_c",
     "CExport",
+    "ObserverCExport",
     "save_design",
     "load_design",
     "nonlinear",

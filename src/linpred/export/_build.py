@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._observer import ObserverCExport
 from .c import CExport
 
 #: The strict flags the generated code must pass.
@@ -140,7 +141,8 @@ class CompiledObserver(Compiled):
     def __init__(self, export: CExport, build: pathlib.Path, *, compiler: str | None = None,
                  optimize: str = "-O2") -> None:
         super().__init__(export, build, compiler=compiler, optimize=optimize)
-        self.p = int(getattr(export, "p"))
+        assert isinstance(export, ObserverCExport), "an observer-based controller's export"
+        self.p = export.p
         self._set, self._get = self._lib[f"{export.name}_load_estimate"], self._lib[f"{export.name}_estimate"]
         self._set.argtypes = self._get.argtypes = [ctypes.c_void_p] * 2
         self._run.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_long]
@@ -159,7 +161,10 @@ class CompiledObserver(Compiled):
         return xi
 
     def run_observer(self, state: Any, ys: ArrayLike) -> tuple[NDArray[Any], NDArray[Any]]:
-        """``NAME_step`` over the rows of `ys` (steps, p) in one C loop: the inputs (steps, m), the next estimates (steps, n)."""
+        """``NAME_step`` over the rows of `ys` (steps, p) in one C loop.
+
+        Returns the inputs (steps, m) and the estimate after each step (steps, n).
+        """
         ys = np.ascontiguousarray(ys, dtype=self.real)
         us = np.empty((ys.shape[0], self.m), dtype=self.real)
         xis = np.empty((ys.shape[0], self.n), dtype=self.real)

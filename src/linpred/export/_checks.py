@@ -40,7 +40,8 @@ def check_controller(controller: Any) -> NDArray[np.float64]:
     if kernel is None or not hasattr(controller, "history_length"):
         raise TypeError(
             f"`controller` must be a linear sampled law u_k = kernel @ [x_k; u_(k-1); ...; u_(k-L)] "
-            f"(linpred.PredictorFeedback or linpred.NominalFeedback); found {type(controller).__module__}."
+            f"(linpred.PredictorFeedback or linpred.NominalFeedback; linpred.ObserverPredictorFeedback for output "
+            f"feedback); found {type(controller).__module__}."
             f"{type(controller).__name__}. Only linear sampled laws export to C: a nonlinear law's input is not a "
             "fixed linear map of the sampled data, so there is no kernel to write.")
     if controller.dt is None:

@@ -43,12 +43,24 @@ __all__ = ["ObserverCExport", "export_observer"]
 class ObserverCExport(CExport):
     """What :func:`~linpred.export_c` wrote for an :class:`~linpred.ObserverPredictorFeedback`.
 
-    The attributes of :class:`~linpred.CExport` (``rounding_bound`` and
-    ``kernel_norm`` are those of ``u_k``; ``nonzeros`` and ``flops`` count the
-    observer too; ``state_bytes`` includes the estimate), and:
+    A :class:`~linpred.CExport` whose counts include the observer, with the
+    bound of the next estimate beside that of ``u_k``.
 
     Attributes
     ----------
+    name, dtype, header, source, n, m, history_length, depths
+        As :class:`~linpred.CExport` (``depths``: per channel the deepest
+        lag either map reads).
+    nonzeros, flops, kernel_bytes : int
+        Stored weights of both maps, ``L`` and ``B_0``; their flops per
+        step; their size.
+    state_bytes : int
+        ``sizeof(NAME_state)``: the estimate, the rings and their heads.
+    rounding_bound, kernel_norm : numpy.ndarray, shape (m,)
+        ``beta_i`` and ``||W_u,i||_1``, of ``u_k`` (as :class:`~linpred.CExport`, with ``xi_k`` for ``x_k``).
+    stability, stability_double : LoopStability or None
+        The exact loop of the plant (sensors included) with the maps as
+        stored, and with the double maps; None with ``stability=False``.
     p : int
         Measured outputs, the length of ``y`` in ``NAME_step``.
     observer_delay : float
@@ -84,6 +96,7 @@ class ObserverCExport(CExport):
         lines = super().summary.split("\n")
         lines[0] = (f"Output feedback (observer of x(t - {self.observer_delay:g}) from p={self.p} measured "
                     f"output(s), then predictor feedback): " + lines[0])
+        lines[1] = lines[1].replace("), kernel ", "), maps ")
         lines[2] = lines[2].replace("[x_k;", "[xi_k;")
         lines.insert(3, f"Next estimate: |xi_i - xi_i^exact| <= eta_i ||[xi_k; u_(k-1); ...; y_k]||_inf, eta = "
                         f"{np.array2string(self.estimate_bound, precision=3)} (map size "
@@ -116,7 +129,8 @@ class _Bands:
 
     @classmethod
     def of(cls, matrix: NDArray[np.float64]) -> "_Bands":
-        rows, weights = [], []
+        rows: list[tuple[int, int, int, int]] = []
+        weights: list[float] = []
         for i, values in enumerate(matrix):
             band = _plan._band(values)
             if band is not None:
@@ -134,7 +148,7 @@ class _Bands:
 def _observer_construction(controller: ObserverPredictorFeedback) -> NDArray[np.float64]:
     """Per row of ``W_xi``, the error of the double-precision observer map itself (the module notes)."""
     model, dt, lag, length = controller.model, controller.dt, controller.observer_delay, controller.history_length
-    schedule = Schedule(controller.predictor.model.delays, dt)
+    schedule = Schedule(model.delays + lag, dt)  # the predictor's model: the input delays seen from x(t - Dy)
     measured = np.vstack([model.C[j] @ held_flow(model.A, model.B, schedule, (lag - model.output_delays[j]) / dt,
                                                  length) for j in range(controller.p)])
     gain = np.asarray(controller.observer_gain)
@@ -261,7 +275,8 @@ def _band_array(name: str, what: str, bands: _Bands, real: str, dtype: str) -> s
         return ""
     values = ", ".join(_templates.literal(v, dtype) for v in bands.weights)
     body = textwrap.fill(values, 100, initial_indent="    ", subsequent_indent="    ")
-    return f"\n/* {what}, row by row, nonzero bands only. */\nstatic const {real} {name}[{bands.weights.size}] = {{\n{body}\n}};\n"
+    return (f"\n/* {what}, row by row, nonzero bands only. */\n"
+            f"static const {real} {name}[{bands.weights.size}] = {{\n{body}\n}};\n")
 
 
 def _source(name: str, guard: str, layout_plan: _plan.Plan, gain: _Bands, feed: _Bands, real: str, dtype: str) -> str:
@@ -354,9 +369,9 @@ def export_observer(controller: ObserverPredictorFeedback, directory: Any, name:
     if dtype == "float" and np.any(bound >= np.where(norms > 0, norms, np.inf)):
         construction = np.concatenate([_construction(controller.predictor), _observer_construction(controller)])
         small = np.hstack([controller.observer_gain, controller.observer_input])  # their weights count for the reason
-        weights = np.hstack([stacked, np.vstack([np.zeros((m, small.shape[1])), small])])
+        matrix = np.hstack([stacked, np.vstack([np.zeros((m, small.shape[1])), small])])
         try:
-            _refuse_float(bound, norms, weights, construction)
+            _refuse_float(bound, norms, matrix, construction)
         except ValueError as error:
             raise ValueError(f"{error} (Outputs 0..{m - 1} are u_k, {m}.. the next estimate.)") from None
     path = _checks.check_directory(directory, name)
@@ -365,10 +380,10 @@ def export_observer(controller: ObserverPredictorFeedback, directory: Any, name:
     real, real_size = C_TYPES[dtype], np.dtype(real_type).itemsize
     loop = loop_double = None
     if stability:
-        rounded = [np.asarray(a).astype(real_type).astype(float) for a in (
+        control, observer, gain_l, feed_b = (np.asarray(a).astype(real_type).astype(float) for a in (
             controller.control_kernel, controller.observer_kernel, controller.observer_gain,
-            controller.observer_input)]
-        law = _Maps(*rounded, dt=controller.dt, n=n, m=m, p=controller.p, history_length=length)
+            controller.observer_input))
+        law = _Maps(control, observer, gain_l, feed_b, controller.dt, n, m, controller.p, length)
         loop, loop_double = _stability(plant, controller, law, dtype)
     rings = len(layout_plan.rings)
     size = real_size * (n + layout_plan.held) + 4 * rings

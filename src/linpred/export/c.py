@@ -292,12 +292,24 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     version, the memory and flop counts, the rounding bound and the loop's
     spectral radius.
 
+    An :class:`~linpred.ObserverPredictorFeedback` (output feedback with
+    sensor delays) exports with its estimate: ``NAME_state`` holds
+    ``xi_k`` (the estimate of ``x(t_k - Dy)``) and the past inputs both its
+    maps read; ``void NAME_step(NAME_state *s, const REAL *y, REAL *u)``
+    takes the measurements ``y_k`` (``NAME_P`` values) and does what
+    ``controller.step`` does: ``u_k`` from the estimate, then the corrected
+    estimate ``xi_{k+1}`` and the push. ``NAME_load_estimate`` sets
+    ``xi_0`` and ``NAME_estimate`` reads ``xi_k``. The header adds the
+    outputs, the sensor delays and the observer design; the result is an
+    :class:`~linpred.ObserverCExport`, whose ``estimate_bound`` bounds the
+    rounding of the next estimate.
+
     Parameters
     ----------
-    controller : PredictorFeedback or NominalFeedback
+    controller : PredictorFeedback, NominalFeedback or ObserverPredictorFeedback
         A linear sampled law (any object with ``kernel``, ``dt``, ``n``,
-        ``m``, ``history_length``). A :class:`~linpred.NominalFeedback` needs
-        its ``dt``.
+        ``m``, ``history_length``), or an observer-based controller. A
+        :class:`~linpred.NominalFeedback` needs its ``dt``.
     directory : str or os.PathLike
         Where to write; created if missing.
     name : str, optional
@@ -307,7 +319,8 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
         rounded to single precision and is refused when its rounding bound
         exceeds the kernel's own size.
     plant : DelaySystem, optional
-        The plant of the loop whose stability is reported; default the
+        The plant of the loop whose stability is reported (for output
+        feedback, with the outputs the controller reads); default the
         controller's ``model`` (a :class:`~linpred.NominalFeedback` has none:
         without `plant` the stability is not computed).
     stability : bool, optional
@@ -319,10 +332,11 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
 
     Returns
     -------
-    CExport
+    CExport or ObserverCExport
         The files, sizes, ``rounding_bound`` (in `dtype`), and
         ``stability`` (the plant with the kernel as stored) beside
-        ``stability_double``.
+        ``stability_double``; an :class:`~linpred.ObserverCExport` for an
+        observer-based controller.
 
     Raises
     ------
@@ -330,8 +344,9 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
         A nonlinear controller (only linear sampled laws export).
     ValueError
         A `name` that is not a C identifier or is a keyword; an unknown
-        `dtype`; ``dtype="float"`` for a kernel whose single-precision rounding
-        bound exceeds its size.
+        `dtype`; ``dtype="float"`` for a kernel (or an observer map) whose
+        single-precision rounding bound exceeds its size; a `plant` with
+        other dimensions (``n``, ``m``, and for output feedback ``p``).
     NotADirectoryError, PermissionError
         A `directory` that is a file, or not writable.
 
@@ -355,6 +370,18 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     True
     >>> out.stability.stable
     True
+
+    Output feedback: the position measured 0.1 s late, the estimate in the state.
+
+    >>> sensed = linpred.DelaySystem([[0, 1], [0, 0]], [[0], [1]], [0.3], C=[[1, 0]], output_delays=[0.1])
+    >>> observer = linpred.ObserverPredictorFeedback(sensed, [[-2.0, -3.0]], dt=0.1, observer_poles=[-4, -5])
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     out = linpred.export_c(observer, tmp, name="cam")
+    ...     header = out.header.read_text()
+    >>> "void cam_step(cam_state *s, const double *y, double *u);" in header, "#define CAM_P 1" in header
+    (True, True)
+    >>> out.p, out.depths, out.stability.stable
+    (1, array([4]), True)
     """
     _checks.check_name(name)
     if dtype not in DTYPES:

@@ -11,6 +11,7 @@ controller is rebuilt to the same maps.
 import os
 import pathlib
 import zipfile
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,9 @@ def save_design(file: str | os.PathLike[str],
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
     model = controller.model
-    observer = {"L": controller.observer_gain} if isinstance(controller, ObserverPredictorFeedback) else {}
+    observer: dict[str, Any] = {}
+    if isinstance(controller, ObserverPredictorFeedback):
+        observer["L"] = controller.observer_gain
     np.savez(path, A=model.A, B=model.B, delays=model.delays, K=controller.gain, dt=np.float64(controller.dt),
              method=np.str_(controller.method), states=np.array(model.state_labels),
              inputs=np.array(model.input_labels), C=model.C, output_delays=model.output_delays,
