@@ -34,7 +34,8 @@ from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
 from ..loop.schedule import Schedule
 from . import _checks, _plan, _templates
-from .c import C_TYPES, CExport, _comment_block, _construction, _matrix, _refuse_float, _stability, _up, _write
+from .c import (C_TYPES, CExport, _comment_block, _construction, _matrix, _refuse_float, _stability,
+                _stability_paragraph, _up, _write)
 
 __all__ = ["ObserverCExport", "export_observer"]
 
@@ -343,12 +344,8 @@ def _comment(name: str, controller: ObserverPredictorFeedback, plant: DelaySyste
         "  |xi_(k+1),i - exact| <= eta_i ||[xi_k; u_(k-1); ...; u_(k-L); y_k]||_inf,\n"
         f"    eta = [{', '.join(f'{v:.4g}' for v in _up(out.estimate_bound))}] (rounded up; "
         f"map size {np.array2string(out.estimate_norm, precision=4, separator=', ')})"]
-    if out.stability is None or out.stability_double is None:
-        paragraphs.append("Loop stability: not computed.")
-    else:
-        paragraphs.append(f"Exact sampled loop (plant, sensors, observer, predictor) with these maps: spectral radius "
-                          f"{out.stability.spectral_radius:.12g} ({'stable' if out.stability.stable else 'UNSTABLE'}); "
-                          f"with the double maps {out.stability_double.spectral_radius:.12g}.")
+    paragraphs.append(_stability_paragraph("Exact sampled loop (plant, sensors, observer, predictor) with these maps",
+                                           "the double maps", out.stability, out.stability_double))
     return _comment_block(paragraphs)
 
 

@@ -250,13 +250,19 @@ def _comment(name: str, controller: Any, plant: DelaySystem | None, plan: _plan.
         "Rounding: |u_i - u_i^exact| <= beta_i ||[x_k; u_(k-1); ...; u_(k-L)]||_inf with\n"
         f"  beta = [{', '.join(f'{v:.4g}' for v in _up(bound))}] (rounded up)\n"
         f"  (kernel size ||W_i||_1 = {np.array2string(norms, precision=4, separator=', ')})"]
-    if stability is None or stability_double is None:  # both, or neither, are computed
-        paragraphs.append("Loop stability: not computed.")
-    else:
-        paragraphs.append(f"Exact sampled loop with this kernel: spectral radius {stability.spectral_radius:.12g} "
-                          f"({'stable' if stability.stable else 'UNSTABLE'}); with the double kernel "
-                          f"{stability_double.spectral_radius:.12g}.")
+    paragraphs.append(_stability_paragraph("Exact sampled loop with this kernel", "the double kernel", stability,
+                                           stability_double))
     return _comment_block(paragraphs)
+
+
+def _stability_paragraph(loop: str, double: str, stability: LoopStability | None,
+                         stability_double: LoopStability | None) -> str:
+    """The header's stability paragraph: the loop with the maps as stored, beside `double`."""
+    if stability is None or stability_double is None:  # both, or neither, are computed
+        return "Loop stability: not computed."
+    return (f"{loop}: spectral radius {stability.spectral_radius:.12g} "
+            f"({'stable' if stability.stable else 'UNSTABLE'}); with {double} "
+            f"{stability_double.spectral_radius:.12g}.")
 
 
 def _comment_block(paragraphs: list[str]) -> str:
