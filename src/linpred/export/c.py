@@ -24,6 +24,7 @@ from .._version import __version__
 from ..analysis.stability import LoopStability, loop_stability
 from ..errors import ConditioningWarning
 from ..loop.history import Layout
+from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
 from . import _checks, _plan, _templates
 
@@ -150,13 +151,15 @@ class CExport(Result):
         return "\n".join(lines)
 
 
-def _stability(plant: DelaySystem, controller: Any, stored: NDArray[np.float64],
-               dtype: str) -> tuple[LoopStability, LoopStability]:
-    """The loop with the kernel as stored, and with the double kernel (the same object in double)."""
+def _stability(plant: DelaySystem, controller: Any, stored: Any, dtype: str) -> tuple[LoopStability, LoopStability]:
+    """The loop with the maps as stored (`stored`: a law the analysis reads), and with the double ones.
+
+    In double both are the same object.
+    """
     double = loop_stability(plant, controller)
     if dtype == "double":
         return double, double
-    rounded = loop_stability(plant, _Law(stored, controller.dt, controller.n, controller.m, controller.history_length))
+    rounded = loop_stability(plant, stored)
     if double.stable and not rounded.stable:
         warnings.warn(f"export_c: the loop with the kernel rounded to {dtype} is unstable (spectral radius "
                       f"{rounded.spectral_radius:.10g}) while the double kernel's is stable "
@@ -247,13 +250,24 @@ def _comment(name: str, controller: Any, plant: DelaySystem | None, plan: _plan.
         "Rounding: |u_i - u_i^exact| <= beta_i ||[x_k; u_(k-1); ...; u_(k-L)]||_inf with\n"
         f"  beta = [{', '.join(f'{v:.4g}' for v in _up(bound))}] (rounded up)\n"
         f"  (kernel size ||W_i||_1 = {np.array2string(norms, precision=4, separator=', ')})"]
+    paragraphs.append(_stability_paragraph("Exact sampled loop with this kernel", "the double kernel", stability,
+                                           stability_double))
+    return _comment_block(paragraphs)
+
+
+def _stability_paragraph(loop: str, double: str, stability: LoopStability | None,
+                         stability_double: LoopStability | None) -> str:
+    """The header's stability paragraph: the loop with the maps as stored, beside `double`."""
     if stability is None or stability_double is None:  # both, or neither, are computed
-        paragraphs.append("Loop stability: not computed.")
-    else:
-        paragraphs.append(f"Exact sampled loop with this kernel: spectral radius {stability.spectral_radius:.12g} "
-                          f"({'stable' if stability.stable else 'UNSTABLE'}); with the double kernel "
-                          f"{stability_double.spectral_radius:.12g}.")
-    lines = []
+        return "Loop stability: not computed."
+    return (f"{loop}: spectral radius {stability.spectral_radius:.12g} "
+            f"({'stable' if stability.stable else 'UNSTABLE'}); with {double} "
+            f"{stability_double.spectral_radius:.12g}.")
+
+
+def _comment_block(paragraphs: list[str]) -> str:
+    """`paragraphs` as one C comment, lines wrapped at 96 columns, a blank comment line between paragraphs."""
+    lines: list[str] = []
     for paragraph in paragraphs:
         for line in paragraph.split("\n"):
             lines += textwrap.wrap(line, 96, subsequent_indent="  ", break_long_words=False) if len(line) > 96 \
@@ -284,12 +298,24 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     version, the memory and flop counts, the rounding bound and the loop's
     spectral radius.
 
+    An :class:`~linpred.ObserverPredictorFeedback` (output feedback with
+    sensor delays) exports with its estimate: ``NAME_state`` holds
+    ``xi_k`` (the estimate of ``x(t_k - Dy)``) and the past inputs both its
+    maps read; ``void NAME_step(NAME_state *s, const REAL *y, REAL *u)``
+    takes the measurements ``y_k`` (``NAME_P`` values) and does what
+    ``controller.step`` does: ``u_k`` from the estimate, then the corrected
+    estimate ``xi_{k+1}`` and the push. ``NAME_load_estimate`` sets
+    ``xi_0`` and ``NAME_estimate`` reads ``xi_k``. The header adds the
+    outputs, the sensor delays and the observer design; the result is an
+    :class:`~linpred.ObserverCExport`, whose ``estimate_bound`` bounds the
+    rounding of the next estimate.
+
     Parameters
     ----------
-    controller : PredictorFeedback or NominalFeedback
+    controller : PredictorFeedback, NominalFeedback or ObserverPredictorFeedback
         A linear sampled law (any object with ``kernel``, ``dt``, ``n``,
-        ``m``, ``history_length``). A :class:`~linpred.NominalFeedback` needs
-        its ``dt``.
+        ``m``, ``history_length``), or an observer-based controller. A
+        :class:`~linpred.NominalFeedback` needs its ``dt``.
     directory : str or os.PathLike
         Where to write; created if missing.
     name : str, optional
@@ -299,7 +325,8 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
         rounded to single precision and is refused when its rounding bound
         exceeds the kernel's own size.
     plant : DelaySystem, optional
-        The plant of the loop whose stability is reported; default the
+        The plant of the loop whose stability is reported (for output
+        feedback, with the outputs the controller reads); default the
         controller's ``model`` (a :class:`~linpred.NominalFeedback` has none:
         without `plant` the stability is not computed).
     stability : bool, optional
@@ -311,10 +338,11 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
 
     Returns
     -------
-    CExport
+    CExport or ObserverCExport
         The files, sizes, ``rounding_bound`` (in `dtype`), and
         ``stability`` (the plant with the kernel as stored) beside
-        ``stability_double``.
+        ``stability_double``; an :class:`~linpred.ObserverCExport` for an
+        observer-based controller.
 
     Raises
     ------
@@ -322,8 +350,9 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
         A nonlinear controller (only linear sampled laws export).
     ValueError
         A `name` that is not a C identifier or is a keyword; an unknown
-        `dtype`; ``dtype="float"`` for a kernel whose single-precision rounding
-        bound exceeds its size.
+        `dtype`; ``dtype="float"`` for a kernel (or an observer map) whose
+        single-precision rounding bound exceeds its size; a `plant` with
+        other dimensions (``n``, ``m``, and for output feedback ``p``).
     NotADirectoryError, PermissionError
         A `directory` that is a file, or not writable.
 
@@ -347,16 +376,30 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     True
     >>> out.stability.stable
     True
+
+    Output feedback: the position measured 0.1 s late, the estimate in the state.
+
+    >>> sensed = linpred.DelaySystem([[0, 1], [0, 0]], [[0], [1]], [0.3], C=[[1, 0]], output_delays=[0.1])
+    >>> observer = linpred.ObserverPredictorFeedback(sensed, [[-2.0, -3.0]], dt=0.1, observer_poles=[-4, -5])
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     out = linpred.export_c(observer, tmp, name="cam")
+    ...     header = out.header.read_text()
+    >>> "void cam_step(cam_state *s, const double *y, double *u);" in header, "#define CAM_P 1" in header
+    (True, True)
+    >>> out.p, out.depths, out.stability.stable
+    (1, array([4]), True)
     """
     _checks.check_name(name)
     if dtype not in DTYPES:
         raise ValueError(f"`dtype` must be one of {DTYPES}; found {dtype!r}.")
     if not isinstance(stability, (bool, np.bool_)):
         raise TypeError(f"`stability` must be True or False; found {stability!r}.")
+    if isinstance(controller, ObserverPredictorFeedback):  # the one dispatch on the kind of law
+        from ._observer import export_observer  # it builds on this module's pieces: imported when used
+
+        return export_observer(controller, directory, name, dtype, plant, stability)
     kernel = _checks.check_controller(controller)
     plant = _checks.check_plant(getattr(controller, "model", None) if plant is None else plant, controller)
-    # The one dispatch on the kind of law: an observer-based controller will add its observer's state and
-    # update to NAME_state and NAME_step here, beside the kernel's plan.
     layout_plan = _plan.plan(kernel, controller.n, controller.m, controller.history_length)
     construction = _construction(controller)
     bound, norms = _plan.rounding_bound(kernel, layout_plan, construction, dtype)
@@ -368,19 +411,25 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     stored = kernel.astype(_plan.PRECISIONS[dtype][0]).astype(float)
     loop = loop_double = None
     if stability and plant is not None:
-        loop, loop_double = _stability(plant, controller, stored, dtype)
+        law = _Law(stored, controller.dt, controller.n, controller.m, controller.history_length)
+        loop, loop_double = _stability(plant, controller, law, dtype)
     guard = name.upper()
     comment = _comment(name, controller, plant, layout_plan, dtype, real_size, bound, norms, loop, loop_double)
     files = {path / f"{name}.h": _templates.header_text(name, guard, layout_plan, real, controller.dt, comment),
              path / f"{name}.c": _templates.source_text(name, guard, layout_plan, real, dtype, __version__)}
+    _write(files, path)
+    header, source = files
+    return CExport(name, dtype, header, source, controller.n, controller.m, controller.history_length,
+                   layout_plan.depths.copy(), int(layout_plan.weights.size), layout_plan.flops,
+                   layout_plan.state_bytes(real_size), int(layout_plan.weights.size) * real_size, bound, norms,
+                   loop, loop_double)
+
+
+def _write(files: dict[pathlib.Path, str], path: pathlib.Path) -> None:
+    """Write each file's text (ASCII); a failure names `directory` and says what to do."""
     for file, text in files.items():
         try:
             file.write_text(text, encoding="ascii")
         except OSError as error:
             raise type(error)(f"`directory` {path}: cannot write {file.name} ({error.strerror or error}). "
                               "Give a directory you can write to.") from None
-    header, source = files
-    return CExport(name, dtype, header, source, controller.n, controller.m, controller.history_length,
-                   layout_plan.depths.copy(), int(layout_plan.weights.size), layout_plan.flops,
-                   layout_plan.state_bytes(real_size), int(layout_plan.weights.size) * real_size, bound, norms,
-                   loop, loop_double)
