@@ -104,6 +104,17 @@ def executed_notebooks(tmp_path_factory):
     return ExecutedNotebooks(tmp_path_factory.mktemp("executed-notebooks"))
 
 
+@pytest.fixture(scope="session")
+def compiler():
+    """The C compiler the export tests build with; the test is skipped (with the reason) where there is none."""
+    from linpred.export import _build
+
+    found = _build.find_compiler()
+    if found is None:
+        pytest.skip("no C compiler (cc or gcc) found: the generated code cannot be compiled here (CI has gcc)")
+    return found
+
+
 @pytest.fixture(autouse=True)
 def _close_figures():
     """Plots create pyplot figures: close them after each test (matplotlib warns past 20 open figures)."""

@@ -56,14 +56,6 @@ def _case(label):
 CASES = ["discrete", "continuous-fractional", "three-channels", "m1", "zero-delay", "nominal"]
 
 
-@pytest.fixture(scope="module")
-def compiler():
-    found = _build.find_compiler()
-    if found is None:
-        pytest.skip("no C compiler (cc or gcc) found: the generated code cannot be compiled here (CI has gcc)")
-    return found
-
-
 def _export(label, tmp_path, dtype):
     controller, plant = _case(label)
     out = linpred.export_c(controller, tmp_path / "code", name="ctl", dtype=dtype, plant=plant)

@@ -49,14 +49,6 @@ def _case(label):
 CASES = ["m1", "fractional", "kalman", "zero-sensor-delay", "feedthrough"]
 
 
-@pytest.fixture(scope="module")
-def compiler():
-    found = _build.find_compiler()
-    if found is None:
-        pytest.skip("no C compiler (cc or gcc) found: the generated code cannot be compiled here (CI has gcc)")
-    return found
-
-
 def _data(controller, estimate, past):
     """``z_k = [xi_k; u_{k-1}; ...; u_{k-L}]`` from the estimate and the past inputs, newest first (L, m)."""
     return np.concatenate([estimate, past.ravel()])
@@ -87,6 +79,7 @@ def test_double_matches_python_step(label, tmp_path, compiler):
         assert np.all(np.abs(u_c[k] - u) <= 1e-13 * scale_u), (k, u_c[k], u)
         assert np.all(np.abs(xi_c[k] - history.estimate) <= 1e-13 * scale_xi), (k, xi_c[k], history.estimate)
     assert code.state_size == out.state_bytes
+    np.testing.assert_array_equal(code.run(code.new_state(), ys[:50]), u_c[:50])  # the inputs alone, as for x
 
 
 @pytest.mark.parametrize("label", CASES)

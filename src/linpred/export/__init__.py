@@ -7,8 +7,8 @@ design (``A``, ``B``, delays, ``K``, ``dt``, method) in an ``.npz`` file, which
 ``linpred export --out DIR DESIGN.npz`` turns into code.
 """
 
-from ._observer import ObserverCExport
-from .c import CExport, export_c
+from ._results import CExport, ObserverCExport
+from .c import export_c
 from .design import load_design, save_design
 
 __all__ = ["CExport", "ObserverCExport", "export_c", "load_design", "save_design"]

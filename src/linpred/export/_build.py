@@ -160,6 +160,10 @@ class CompiledObserver(Compiled):
         self._get(state, xi.ctypes.data)
         return xi
 
+    def run(self, state: Any, ys: ArrayLike) -> NDArray[Any]:
+        """``NAME_step`` over the rows of `ys` (steps, p) in one C loop; the inputs, shape (steps, m)."""
+        return self.run_observer(state, ys)[0]
+
     def run_observer(self, state: Any, ys: ArrayLike) -> tuple[NDArray[Any], NDArray[Any]]:
         """``NAME_step`` over the rows of `ys` (steps, p) in one C loop.
 

@@ -34,75 +34,11 @@ from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
 from ..loop.schedule import Schedule
 from . import _checks, _plan, _templates
-from .c import (C_TYPES, CExport, _comment_block, _construction, _matrix, _refuse_float, _stability,
+from ._results import ObserverCExport
+from .c import (C_TYPES, _comment_block, _construction, _matrix, _refuse_float, _stability,
                 _stability_paragraph, _up, _write)
 
-__all__ = ["ObserverCExport", "export_observer"]
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class ObserverCExport(CExport):
-    """What :func:`~linpred.export_c` wrote for an :class:`~linpred.ObserverPredictorFeedback`.
-
-    A :class:`~linpred.CExport` whose counts include the observer, with the
-    bound of the next estimate beside that of ``u_k``.
-
-    Attributes
-    ----------
-    name, dtype, header, source, n, m, history_length, depths
-        As :class:`~linpred.CExport` (``depths``: per channel the deepest
-        lag either map reads).
-    nonzeros, flops, kernel_bytes : int
-        Stored weights of both maps, ``L`` and ``B_0``; their flops per
-        step; their size.
-    state_bytes : int
-        ``sizeof(NAME_state)``: the estimate, the rings and their heads.
-    rounding_bound, kernel_norm : numpy.ndarray, shape (m,)
-        ``beta_i`` and ``||W_u,i||_1``, of ``u_k`` (as :class:`~linpred.CExport`, with ``xi_k`` for ``x_k``).
-    stability, stability_double : LoopStability or None
-        The exact loop of the plant (sensors included) with the maps as
-        stored, and with the double maps; None with ``stability=False``.
-    p : int
-        Measured outputs, the length of ``y`` in ``NAME_step``.
-    observer_delay : float
-        ``Dy``: the estimate is of ``x(t_k - Dy)``.
-    estimate_bound : numpy.ndarray, shape (n,)
-        ``eta_i``: the code's next estimate is within ``eta_i ||[xi_k;
-        u_{k-1}; ...; u_{k-L}; y_k]||_inf`` of the exact one from the same
-        data (one step; the double maps' own error included).
-    estimate_norm : numpy.ndarray, shape (n,)
-        The size of that map per row (``||W_xi,i||_1 + ||L_i||_1 + ||B_0,i||_1 max_j ||W_u,j||_1``).
-
-    Examples
-    --------
-    >>> import tempfile, linpred
-    >>> plant = linpred.DelaySystem([[0.5]], [[1.0]], [0.2], C=[[1.0]], output_delays=[0.1])
-    >>> ctrl = linpred.ObserverPredictorFeedback(plant, [[-2.0]], dt=0.1, observer_poles=[-4.0])
-    >>> with tempfile.TemporaryDirectory() as tmp:
-    ...     out = linpred.export_c(ctrl, tmp, name="obs", dtype="float")
-    >>> out.p, out.depths, out.state_bytes            # the estimate and 3 past inputs, one ring head
-    (1, array([3]), 20)
-    >>> bool(out.estimate_bound[0] < 1e-5 * out.estimate_norm[0]), out.stability.stable
-    (True, True)
-    """
-
-    p: int
-    observer_delay: float
-    estimate_bound: NDArray[np.float64]
-    estimate_norm: NDArray[np.float64]
-
-    @property
-    def summary(self) -> str:
-        """What was written, its size, its accuracy (input and estimate) and the loop's stability."""
-        lines = super().summary.split("\n")
-        lines[0] = (f"Output feedback (observer of x(t - {self.observer_delay:g}) from p={self.p} measured "
-                    f"output(s), then predictor feedback): " + lines[0])
-        lines[1] = lines[1].replace("), kernel ", "), maps ")
-        lines[2] = lines[2].replace("[x_k;", "[xi_k;")
-        lines.insert(3, f"Next estimate: |xi_i - xi_i^exact| <= eta_i ||[xi_k; u_(k-1); ...; y_k]||_inf, eta = "
-                        f"{np.array2string(self.estimate_bound, precision=3)} (map size "
-                        f"{np.array2string(self.estimate_norm, precision=3)}).")
-        return "\n".join(lines)
+__all__ = ["export_observer"]
 
 
 @dataclass(frozen=True, eq=False)

@@ -19,7 +19,6 @@ from typing import Any, NoReturn
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._result import Result
 from .._version import __version__
 from ..analysis.stability import LoopStability, loop_stability
 from ..errors import ConditioningWarning
@@ -27,8 +26,9 @@ from ..loop.history import Layout
 from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
 from . import _checks, _plan, _templates
+from ._results import CExport
 
-__all__ = ["CExport", "export_c"]
+__all__ = ["export_c"]
 
 DTYPES = tuple(_plan.PRECISIONS)
 C_TYPES = {"double": "double", "float": "float"}
@@ -47,108 +47,6 @@ class _Law:
     @property
     def history_gain(self) -> NDArray[np.float64]:
         return Layout(self.n, self.m, self.history_length).history_block(self.kernel)
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class CExport(Result):
-    """What :func:`export_c` wrote, and what the code costs and guarantees.
-
-    Attributes
-    ----------
-    name : str
-        The C prefix: ``NAME_state``, ``NAME_init``, ``NAME_load_history``,
-        ``NAME_step``; the macros are ``NAME_N`` etc. in upper case.
-    dtype : str
-        ``"double"`` or ``"float"``.
-    header, source : pathlib.Path
-        ``NAME.h`` and ``NAME.c``.
-    n, m, history_length : int
-        States, inputs, and ``L``, the lags per channel of ``NAME_load_history``'s array.
-    depths : numpy.ndarray of int, shape (m,)
-        Past inputs kept per channel (the deepest lag its kernel reads).
-    nonzeros : int
-        Stored kernel weights (structural zeros skipped).
-    flops : int
-        Floating-point operations per step (a multiply and an add per weight).
-    state_bytes : int
-        ``sizeof(NAME_state)`` with a 4-byte ``unsigned int``, padding included.
-    kernel_bytes : int
-        Size of the stored weights.
-    rounding_bound : numpy.ndarray, shape (m,)
-        ``beta_i``: the code's ``|u_i - u_i^exact| <= beta_i ||[x_k; u_{k-1}; ...; u_{k-L}]||_inf``,
-        the error of the double-precision kernel itself (the controller's
-        conditioning analysis) plus the rounding of the evaluation in `dtype`.
-    kernel_norm : numpy.ndarray, shape (m,)
-        ``||W_i||_1``, the kernel's own size (the largest ``|u_i|`` per unit
-        ``||z||_inf``): a bound beyond it leaves no correct digit.
-    stability : LoopStability or None
-        The exact sampled loop of the plant with the kernel as the code
-        stores it (rounded to ``float`` in single precision); None without a
-        plant.
-    stability_double : LoopStability or None
-        The same loop with the double-precision kernel.
-
-    Examples
-    --------
-    >>> import tempfile, linpred
-    >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
-    >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
-    >>> with tempfile.TemporaryDirectory() as tmp:
-    ...     out = linpred.export_c(ctrl, tmp, dtype="float")
-    >>> out.depths, out.nonzeros, out.state_bytes
-    (array([3]), 4, 16)
-    >>> round(out.spectral_radius, 6), round(out.spectral_radius_double, 6)
-    (0.894829, 0.894829)
-    """
-
-    name: str
-    dtype: str
-    header: pathlib.Path
-    source: pathlib.Path
-    n: int
-    m: int
-    history_length: int
-    depths: np.ndarray
-    nonzeros: int
-    flops: int
-    state_bytes: int
-    kernel_bytes: int
-    rounding_bound: np.ndarray
-    kernel_norm: np.ndarray
-    stability: LoopStability | None
-    stability_double: LoopStability | None
-
-    _repr_fields = ("name", "dtype", "nonzeros", "state_bytes", "spectral_radius")
-
-    @property
-    def spectral_radius(self) -> float:
-        """Spectral radius of the loop the code runs (NaN without a plant)."""
-        return np.nan if self.stability is None else self.stability.spectral_radius
-
-    @property
-    def spectral_radius_double(self) -> float:
-        """Spectral radius of the loop with the double-precision kernel (NaN without a plant)."""
-        return np.nan if self.stability_double is None else self.stability_double.spectral_radius
-
-    @property
-    def summary(self) -> str:
-        """What was written, its size, and its accuracy and stability."""
-        baseline = 8 * (self.n + self.history_length * self.m)
-        lines = [f"Wrote {self.header.name} and {self.source.name} ({self.dtype}) in {self.header.parent}: "
-                 f"n={self.n}, m={self.m}, held inputs per channel {self.depths.tolist()}.",
-                 f"State {self.state_bytes} B (8 (n + L m) = {baseline} B), kernel {self.nonzeros} weights "
-                 f"({self.kernel_bytes} B), {self.flops} flops per step.",
-                 f"Rounding bound |u_i - u_i^exact| <= beta_i ||[x_k; u_(k-1); ...]||_inf, beta = "
-                 f"{np.array2string(self.rounding_bound, precision=3)} (kernel size ||W_i||_1 = "
-                 f"{np.array2string(self.kernel_norm, precision=3)})."]
-        if self.stability is None:
-            lines.append("Loop stability not computed: no plant (pass plant=... for a NominalFeedback), or "
-                         "stability=False.")
-        else:
-            verdict = "stable" if self.stability.stable else "UNSTABLE"
-            lines.append(f"Sampled loop with the kernel as stored: {verdict}, spectral radius "
-                         f"{self.spectral_radius:.12g} ({self.dtype}) vs {self.spectral_radius_double:.12g} (double).")
-        return "\n".join(lines)
 
 
 def _stability(plant: DelaySystem, controller: Any, stored: Any, dtype: str) -> tuple[LoopStability, LoopStability]:
