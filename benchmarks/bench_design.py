@@ -7,7 +7,7 @@ import numpy as np
 
 import linpred
 from bench_linear import case
-from linpred.synthesis._calls import single_threaded
+from linpred._threads import limited
 from run import Row, median_time
 
 
@@ -21,7 +21,7 @@ def rows(quick):
     sys, _, _ = case()
     dt, decay = 0.02, 1.0
     place = linpred.place_gain(sys, [-1.0, -1.5, -2.0, -2.5])
-    with single_threaded():  # as robust_gain runs: the loops are small and BLAS threads only contend
+    with limited("loop"):  # as robust_gain runs: the loops are small and BLAS threads only contend
         controller = linpred.PredictorFeedback(sys, place, dt)
         baseline = median_time(lambda: linpred.mismatch_margin(sys, controller), repeat=1 if quick else 3)
         margin = float(linpred.mismatch_margin(sys, controller))
@@ -33,7 +33,7 @@ def rows(quick):
               "<= 100x", "one mismatch_margin call (placement gain, single-threaded BLAS)")
 
     gain = linpred.lqr_gain(sys, np.eye(4), np.eye(3))
-    with single_threaded():
+    with limited("loop"):
         roots = median_time(lambda: linpred.uncompensated_roots(sys, gain, count=2), repeat=3 if quick else 7)
     starts = 2 if quick else 8
     best, seconds = _once(lambda: linpred.minimize_abscissa(sys, starts=starts))
