@@ -1,4 +1,4 @@
-"""No third-party exception escapes the analysis functions, on random stable and unstable designs.
+"""No third-party exception escapes the analysis functions, on random stable and unstable designs (state and output feedback).
 
 Every exception an analysis raises must be linpred's own (its error classes),
 or a ``ValueError`` / ``TypeError`` raised from linpred's code (the last frame
@@ -29,14 +29,28 @@ def linpreds_own(error):
     return False
 
 
-def design(seed, n, delays, dt, method, flip, stretch, nominal):
-    """A random plant, a gain (LQR, possibly sign-flipped: unstable), a controller and a mismatched plant."""
+def design(seed, n, delays, dt, method, flip, stretch, kind):
+    """A random plant, a gain (LQR, possibly sign-flipped: unstable), a controller and a mismatched plant.
+
+    `kind` is the controller: ``"predictor"``, ``"nominal"`` (no compensation) or ``"observer"`` (output feedback
+    from random outputs with random sensor delays, its observer placed or Kalman).
+    """
     rng = np.random.default_rng(seed)
     m = len(delays)
-    model = linpred.DelaySystem(rng.standard_normal((n, n)) * 0.8, rng.standard_normal((n, m)), delays)
+    p = int(rng.integers(1, n + 1))
+    model = linpred.DelaySystem(rng.standard_normal((n, n)) * 0.8, rng.standard_normal((n, m)), delays,
+                                C=rng.standard_normal((p, n)), output_delays=rng.choice([0.0, 0.05, 0.2], p))
     K = linpred.lqr_gain(model, np.eye(n), np.eye(m)) * flip
-    ctrl = linpred.NominalFeedback(K, dt=dt) if nominal else linpred.PredictorFeedback(model, K, dt, method=method)
-    plant = linpred.DelaySystem(model.A * (1 + 0.05 * rng.standard_normal()), model.B, model.delays * stretch)
+    if kind == "nominal":
+        ctrl = linpred.NominalFeedback(K, dt=dt)
+    elif kind == "observer":
+        observer = ({"noise": (np.eye(m), np.eye(p))} if rng.random() < 0.5
+                    else {"observer_poles": -1.0 - rng.random(n) * 4})
+        ctrl = linpred.ObserverPredictorFeedback(model, K, dt, method=method, **observer)
+    else:
+        ctrl = linpred.PredictorFeedback(model, K, dt, method=method)
+    plant = linpred.DelaySystem(model.A * (1 + 0.05 * rng.standard_normal()), model.B, model.delays * stretch,
+                                C=model.C, output_delays=model.output_delays * stretch)
     return model, plant, K, ctrl
 
 
@@ -54,7 +68,11 @@ def analyses(model, plant, K, ctrl):
         "uncompensated_roots": lambda: linpred.uncompensated_roots(plant, K, count=3),
         "delay_margin": lambda: linpred.delay_margin(plant, K),
         "verify_decay": lambda: linpred.verify_decay(linpred.simulate(plant, ctrl, np.ones(plant.n), 2.0)),
-    }
+        "h2_norm": lambda: linpred.h2_norm(plant, ctrl),
+        "hinf_norm": lambda: linpred.hinf_norm(plant, ctrl, outputs="u", rtol=1e-4),
+    } | ({"mismatch_margin[output]": lambda: linpred.mismatch_margin(plant, ctrl, delays="output", step=0.3,
+                                                                      limit=0.6)}
+         if getattr(ctrl, "measures", "state") == "output" else {})
 
 
 @settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)
@@ -62,12 +80,12 @@ def analyses(model, plant, K, ctrl):
        delays=st.lists(st.sampled_from([0.0, 0.1, 0.15, 0.3, 0.45, 1.2]), min_size=1, max_size=2),
        dt=st.sampled_from([0.05, 0.1, 0.01]), method=st.sampled_from(["discrete", "continuous"]),
        flip=st.sampled_from([1.0, 1.0, -0.5, 4.0]), stretch=st.sampled_from([1.0, 0.6, 1.3, 1.9]),
-       nominal=st.booleans())
-def test_analyses_raise_only_linpreds_errors(seed, n, delays, dt, method, flip, stretch, nominal):
+       kind=st.sampled_from(["predictor", "nominal", "observer"]))
+def test_analyses_raise_only_linpreds_errors(seed, n, delays, dt, method, flip, stretch, kind):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # unstable designs warn, as they should; only exceptions matter here
         try:
-            model, plant, K, ctrl = design(seed, n, delays, dt, method, flip, stretch, nominal)
+            model, plant, K, ctrl = design(seed, n, delays, dt, method, flip, stretch, kind)
         except Exception as error:  # noqa: BLE001 - e.g. a discrete law on delays not multiples of dt: linpred says so
             assert linpreds_own(error), f"building the design raised {error!r}"
             return
