@@ -1,4 +1,4 @@
-"""No third-party exception escapes the analysis functions, on random stable and unstable designs (state and output feedback).
+"""No third-party exception escapes the analyses, on random stable and unstable state- and output-feedback designs.
 
 Every exception an analysis raises must be linpred's own (its error classes),
 or a ``ValueError`` / ``TypeError`` raised from linpred's code (the last frame
