@@ -68,6 +68,29 @@ def test_repeated_poles_beyond_rank_b_are_placed():
                                atol=1e-7)
 
 
+@pytest.mark.parametrize("B", [[[0.0, 0.0], [1.0, 1.0]], [[0.0, 0.0], [1.0, 0.0]], [[1.0, 0.0, 1.0], [0.0, 1.0, 0.0]]],
+                         ids=["repeated column", "zero column", "three columns of rank two"])
+@pytest.mark.parametrize("poles", [[-1.0, -2.0], [-1.0, -1.0], [-1.0 + 1.0j, -1.0 - 1.0j]],
+                         ids=["distinct", "double", "complex"])
+def test_an_input_matrix_without_full_column_rank_is_placed(B, poles):
+    """Tits-Yang refuses B with dependent columns ("The poles you've chosen can't be placed"): linpred places on a
+    basis of its columns, and the gain acts through B exactly as placed."""
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])
+    K = linpred.place_gain((A, B), poles)
+    achieved = np.sort_complex(np.linalg.eigvals(A + np.array(B) @ K))
+    np.testing.assert_allclose(achieved, np.sort_complex(np.array(poles, complex)), atol=1e-7)
+
+
+def test_random_rank_deficient_inputs_are_placed(rng):
+    for _ in range(20):
+        n, r = 4, 2
+        A = rng.standard_normal((n, n))
+        B = rng.standard_normal((n, r)) @ rng.standard_normal((r, 3))  # three inputs of rank two
+        poles = -np.sort(rng.uniform(0.5, 3.0, n))
+        K = linpred.place_gain((A, B), poles)
+        np.testing.assert_allclose(np.sort(np.linalg.eigvals(A + B @ K).real), np.sort(poles), rtol=1e-6)
+
+
 def test_ill_conditioned_placement_warns_with_the_achieved_error():
     n = 12  # chain of integrators, poles -1 .. -12: coefficients up to 12! and a badly conditioned eigenproblem
     A, B = np.diag(np.ones(n - 1), 1), np.eye(n)[:, -1:]

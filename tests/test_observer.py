@@ -84,6 +84,12 @@ def test_observer_poles_are_placed_at_their_sampled_images():
     two = linpred.DelaySystem(DOUBLE_A, np.eye(2), [0.1, 0.3], C=np.eye(2), output_delays=[0.05, 0.1])
     ctrl = linpred.ObserverPredictorFeedback(two, -np.eye(2), 0.05, observer_poles=[-6.0, -6.0])  # rank 2: place
     np.testing.assert_allclose(np.linalg.eigvals(ctrl.error_dynamics), np.exp(-0.3), atol=1e-12)
+    # two sensors of the same state, with the same delay (C of rank one): placed on a basis of the outputs
+    same = linpred.DelaySystem(DOUBLE_A, DOUBLE_B, [0.2], C=[[1.0, 0.0], [2.0, 0.0]], output_delays=[0.1, 0.1])
+    for poles in ([-3.0, -4.0], [-3.0, -3.0]):
+        ctrl = linpred.ObserverPredictorFeedback(same, K, 0.05, observer_poles=poles)
+        achieved = np.sort_complex(np.linalg.eigvals(ctrl.error_dynamics))
+        np.testing.assert_allclose(achieved, np.sort_complex(np.exp(np.array(poles) * 0.05)), atol=1e-7)
 
 
 def test_the_controller_is_immutable_configuration_and_compares_by_value():

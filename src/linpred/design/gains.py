@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import positive_scalar, real_array
+from ..linear._modes import place as _place
 from ..linear._modes import unreachable as _unreachable
 from ..linear.system import DelaySystem, plant_matrices
 from ..errors import DesignAccuracyWarning, NotStabilizableError, UnstableGainWarning
@@ -191,8 +192,6 @@ def place_gain(plant: PlantLike, poles: ArrayLike) -> NDArray[np.float64]:
     >>> linpred.place_gain((A, B), [-1, -1]).round(8)  # a double pole: Ackermann
     array([[-1., -2.]])
     """
-    import control
-
     A, B = plant_matrices(plant)
     n, m = B.shape
     poles = _check_poles(poles, n)
@@ -215,18 +214,13 @@ def place_gain(plant: PlantLike, poles: ArrayLike) -> NDArray[np.float64]:
     request = poles.real if np.all(poles.imag == 0) else poles
     scale = max(np.abs(poles).max(), np.linalg.norm(A, 2))
     multiplicity = (np.abs(poles[:, None] - poles[None, :]) <= 1e-12 * scale).sum(axis=1)
-    rank = np.linalg.matrix_rank(B)
-    if multiplicity.max() <= rank:
-        K = -control.place(A, B, request)
-    else:
-        # One input direction v with (A, B v) controllable carries the whole placement.
-        v = np.linalg.svd(B)[2][0]
-        if _unreachable(A, B @ v[:, None], PBH_TOL).size:
-            raise ValueError(f"place_gain: a pole of `poles` repeats {multiplicity.max()} times, more than rank(B) = "
-                             f"{rank}, and no single input direction reaches every mode. Move the repeated poles "
-                             "apart slightly (for example by 1e-3 relative).")
-        K = -np.outer(v, control.acker(A, B @ v[:, None], request))
-    error = _matching_error(np.linalg.eigvals(A + B @ K), poles, np.finfo(float).eps * scale)
+    placed = _place(A, B, request, PBH_TOL)
+    if placed is None:
+        raise ValueError(f"place_gain: a pole of `poles` repeats {multiplicity.max()} times, more than rank(B) = "
+                         f"{np.linalg.matrix_rank(B)}, and no single input direction reaches every mode. Move the "
+                         "repeated poles apart slightly (for example by 1e-3 relative).")
+    K = -placed
+    error = _matching_error(np.linalg.eigvals(A + B @ K).astype(complex), poles, np.finfo(float).eps * scale)
     allowed = np.maximum(PLACE_RTOL, (1e3 * np.finfo(float).eps) ** (1.0 / multiplicity))
     if np.any(error > allowed):
         j = int(np.argmax(error / allowed))

@@ -49,7 +49,7 @@ from ..loop.history import InputHistory, initial_history
 from ..loop.protocol import SampledController
 from ..loop.schedule import Schedule
 from . import kernels as _kernels
-from ._modes import unreachable
+from ._modes import place, unreachable
 from .controllers import PredictorFeedback
 from .plant import SampledPlant
 from .system import DelaySystem
@@ -553,8 +553,6 @@ def _unobservable(F: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
 
 def _placed(F: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
             observer_poles: object) -> NDArray[np.float64]:
-    import control
-
     n = F.shape[0]
     poles = np.atleast_1d(np.asarray(observer_poles))
     if poles.dtype.kind not in "iufc":
@@ -571,14 +569,14 @@ def _placed(F: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
     _unobservable(F, C_eff, dt, "observer_poles", stable_ok=False)
     z = np.exp(poles * dt)
     target = z.real if np.all(poles.imag == 0) else z
-    multiplicity = (np.abs(z[:, None] - z[None, :]) <= 1e-12).sum(axis=1).max()
-    rank = np.linalg.matrix_rank(C_eff)
-    if multiplicity <= rank:
-        return control.place(F.T, C_eff.T, target).T
-    if C_eff.shape[0] == 1:
-        return np.asarray(control.acker(F.T, C_eff.T, target)).reshape(1, n).T
-    raise ValueError(f"`observer_poles` repeats a pole {multiplicity} times, more than the rank {rank} of C: the "
-                     "placement is not defined. Move the repeated poles apart slightly (for example by 1e-3 relative).")
+    placed = place(F.T, C_eff.T, target, PBH_TOL)
+    if placed is None:
+        multiplicity = (np.abs(z[:, None] - z[None, :]) <= 1e-12).sum(axis=1).max()
+        raise ValueError(f"`observer_poles` repeats a pole {multiplicity} times, more than the rank "
+                         f"{np.linalg.matrix_rank(C_eff)} of C, and no single output direction sees every mode: the "
+                         "placement is not defined. Move the repeated poles apart slightly (for example by 1e-3 "
+                         "relative).")
+    return placed.T
 
 
 def _covariance(value: ArrayLike, name: str, size: int, definite: bool) -> NDArray[np.float64]:
