@@ -64,6 +64,15 @@ def test_unmovable_modes_make_the_lmi_infeasible():
         linpred.lmi_gain((np.diag([1.0, 2.0]), B), decay=0.0)  # not stabilizable
 
 
+def test_a_decay_beyond_floating_point_is_named():
+    """Reachable in exact arithmetic, but 1e8 times the plant's time scale: say so (was a Riccati message about Q)."""
+    double = ([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]])
+    assert abscissa(np.array(double[0]) + np.array(double[1]) @ linpred.lmi_gain(double, decay=1e5)) <= -1e5
+    with pytest.raises(linpred.DesignInfeasibleError, match=r"no gain reaches `decay` = 1e\+08 to working precision: "
+                                                            r"the plant's own time scale is \|\|A\|\|_2 = 1"):
+        linpred.lmi_gain(double, decay=1e8)
+
+
 def test_lmi_gain_bad_input():
     with pytest.raises(ValueError, match=r"`decay` must be a rate >= 0; found -1\. It is the decay itself, not a pole: "
                                          r"decay=1 asks for max Re eig\(A \+ B K\) <= -1"):

@@ -143,7 +143,9 @@ def lmi_gain(plant: PlantLike, *, decay: float, max_gain: float | None = None) -
         If a mode of ``A`` that no input moves has real part above
         ``-decay`` (then no gain exists), or if the smallest-norm gain the
         LMI certifies exceeds `max_gain` (the LMI is sufficient, not
-        necessary); the message says what to relax.
+        necessary), or if `decay` is so far beyond the plant's time scale
+        that no gain reaches it in floating point; the message says what to
+        relax.
 
     Warns
     -----
@@ -178,7 +180,14 @@ def lmi_gain(plant: PlantLike, *, decay: float, max_gain: float | None = None) -
             f"lmi_gain: the eigenvalues {np.array2string(stuck, precision=6)} of A cannot be moved by any input "
             f"(PBH test) and have real part above -decay = {-decay:g}. Use decay < {-stuck.real.max():.6g}, or "
             "add an input that reaches these modes.")
-    reference = _reference_gain(A, B, decay)
+    try:
+        reference = _reference_gain(A, B, decay)
+    except ValueError as error:  # the Riccati equation of A + decay I: no solution to working precision
+        scale = float(np.linalg.norm(A, 2))
+        raise DesignInfeasibleError(
+            f"lmi_gain: no gain reaches `decay` = {decay:g} to working precision: the plant's own time scale is "
+            f"||A||_2 = {scale:.3g}, and the Riccati equation of the reference design at that decay has no "
+            "solution in floating point. Ask for a smaller decay, or rescale time in the model.") from error
     d = balancing(A + B @ reference)
     K, bound = _solve(A, B, decay, d, exact=True)
     if K is None:
