@@ -114,3 +114,11 @@ def test_a_function_that_is_not_finite_is_named():
 def test_bad_arguments_are_named(args, error, match):
     with pytest.raises(error, match=match):
         linpred.linearize(*args)
+
+
+@pytest.mark.parametrize("t, match", [(math.nan, r"`t` must be finite; found nan\.$"), (math.inf, r"found inf\.$"),
+                                      ([0.0, 1.0], r"`t` must have shape \(\); found \(2,\)")])
+def test_a_bad_time_is_named(t, match):
+    """A scalar argument that is not finite was an IndexError inside the validator."""
+    with pytest.raises(ValueError, match=match):
+        linpred.linearize(nl.NonlinearDelaySystem(pendulum, 2, [0.4]), [0.0, 0.0], [0.0], t=t)

@@ -72,6 +72,8 @@ def real_array(value: object, name: str, shape: Sequence[int | None], *, fix: st
         raise ValueError(f"{message} {fix}".rstrip())
     array = array.astype(float)
     if not np.all(np.isfinite(array)):
+        if array.ndim == 0:
+            raise ValueError(f"`{name}` must be finite; found {array.item()}.")
         bad = np.argwhere(~np.isfinite(array))[0]
         where = tuple(int(b) for b in bad) if array.ndim > 1 else int(bad[0])
         raise ValueError(f"`{name}` must be finite; found {array[tuple(bad)]} at index {where}.")
