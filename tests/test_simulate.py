@@ -254,6 +254,17 @@ def test_a_one_channel_disturbance_may_return_a_number():
     assert np.any(number.x != linpred.simulate(sys, ctrl, [1.0], 1.0).x)
 
 
+def test_float32_and_float16_delays_mean_their_decimals():
+    """As for dt: np.float32(0.3) is the delay 0.3 (three samples of 0.1), not 0.30000001192092896."""
+    A, B, C = [[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]]
+    plant = linpred.DelaySystem(A, B, np.array([0.3], dtype=np.float32), C=C,
+                                output_delays=np.array([0.1], dtype=np.float16))
+    assert plant.delays[0] == 0.3 and plant.output_delays[0] == 0.1
+    ctrl = linpred.PredictorFeedback(plant, [[-1.0, -2.0]], np.float32(0.1))  # discrete: whole multiples
+    plain = linpred.PredictorFeedback(linpred.DelaySystem(A, B, [0.3]), [[-1.0, -2.0]], 0.1)
+    assert ctrl.history_length == 3 and np.array_equal(ctrl.kernel, plain.kernel)
+
+
 def test_a_float32_sample_period_means_its_decimal_everywhere():
     """np.float32(0.1) is read as 0.1 by every entry point (one validator), so 0.2 is two whole samples."""
     sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])

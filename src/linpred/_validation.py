@@ -87,6 +87,14 @@ def _scalar(value: object) -> object:
     return value
 
 
+def _as_printed(array: NDArray[Any]) -> NDArray[np.float64]:
+    """`array` as float64; a lower-precision NumPy float read as the decimal it prints as (``np.float32(0.1)``: 0.1)."""
+    if array.dtype.kind == "f" and np.finfo(array.dtype).precision < np.finfo(float).precision:
+        printed = [np.format_float_positional(v, unique=True, trim="0") for v in array.ravel()]
+        return np.array([float(v) for v in printed]).reshape(array.shape)
+    return array.astype(float)
+
+
 def positive_scalar(value: object, name: str, *, allow_zero: bool = False) -> float:
     """Return `value` as a finite positive float (or nonnegative if `allow_zero`).
 
@@ -99,9 +107,7 @@ def positive_scalar(value: object, name: str, *, allow_zero: bool = False) -> fl
     value = _scalar(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"`{name}` must be a real number; found {value!r} of type {type(value).__name__}.")
-    if isinstance(value, np.floating) and np.finfo(value.dtype).precision < np.finfo(float).precision:
-        value = np.format_float_positional(value, unique=True, trim="0")
-    value = float(value)
+    value = float(_as_printed(np.asarray(value))) if isinstance(value, np.floating) else float(value)
     if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
         expected = ">= 0" if allow_zero else "> 0"
         raise ValueError(f"`{name}` must be finite and {expected}; found {value}.")
@@ -146,7 +152,7 @@ def check_delays(delays: object, m: int | None, name: str = "delays", *,
             f"`{name}` must hold one delay per {what}, {m} in all; found shape {array.shape}. "
             f"Give a sequence of {m} nonnegative numbers in the order of the {where}."
         )
-    delays = array.astype(float)
+    delays = _as_printed(array)  # np.float32(0.3) is the delay 0.3, a whole number of samples of dt = 0.1
     bad = ~np.isfinite(delays) | (delays < 0)
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
