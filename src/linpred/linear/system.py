@@ -7,6 +7,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import check_delays, check_gain, check_plant_matrices, read_only, real_array, signal_names
+from ..loop.plant import DelayedInputs
 from .plant import SampledPlant
 
 if TYPE_CHECKING:
@@ -18,7 +19,7 @@ __all__ = ["DelaySystem", "loop_terms", "plant_matrices"]
 Labels = str | Sequence[str] | None
 
 
-class DelaySystem:
+class DelaySystem(DelayedInputs):
     """A linear plant whose input channels arrive after distinct delays, and whose outputs are measured late.
 
     Conventions (gains ``u = K x``, channel order, array shapes): :ref:`theory-conventions`.
@@ -84,7 +85,7 @@ class DelaySystem:
     (1, array([0.1]))
     """
 
-    __slots__ = ("_A", "_B", "_delays", "_order", "_states", "_inputs", "_C", "_output_delays", "_outputs")
+    __slots__ = ("_A", "_B", "_C", "_output_delays", "_outputs")
 
     def __init__(self, A: ArrayLike, B: ArrayLike, delays: ArrayLike, *, C: ArrayLike | None = None,
                  output_delays: ArrayLike | None = None, states: Labels = None, inputs: Labels = None,
@@ -98,10 +99,7 @@ class DelaySystem:
         self._A = read_only(state)
         self._B = read_only(inputs_matrix)
         n, m = state.shape[0], inputs_matrix.shape[1]
-        self._delays = check_delays(delays, m)
-        self._order = read_only(np.argsort(self._delays, kind="stable"))
-        self._states = signal_names(states, n, "x", "states")
-        self._inputs = signal_names(inputs, m, "u", "inputs")
+        self._set_inputs(delays, m, n, states, inputs)
         if C is None:
             output = np.eye(n)
         else:
@@ -182,16 +180,6 @@ class DelaySystem:
         return self._B
 
     @property
-    def delays(self) -> NDArray[np.float64]:
-        """Channel delays in the user's order, shape (m,)."""
-        return self._delays
-
-    @property
-    def order(self) -> NDArray[np.intp]:
-        """Stable permutation sorting channels by delay."""
-        return self._order
-
-    @property
     def C(self) -> NDArray[np.float64]:
         """Output matrix, shape (p, n)."""
         return self._C
@@ -207,24 +195,9 @@ class DelaySystem:
         return self._A.shape[0]
 
     @property
-    def m(self) -> int:
-        """Number of input channels."""
-        return self._B.shape[1]
-
-    @property
     def p(self) -> int:
         """Number of measured outputs."""
         return self._C.shape[0]
-
-    @property
-    def state_labels(self) -> tuple[str, ...]:
-        """Names of the states."""
-        return self._states
-
-    @property
-    def input_labels(self) -> tuple[str, ...]:
-        """Names of the inputs."""
-        return self._inputs
 
     @property
     def output_labels(self) -> tuple[str, ...]:

@@ -7,7 +7,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import check_delays, positive_integer, positive_scalar, read_only, signal_names
+from .._validation import positive_integer, positive_scalar
+from ..loop.plant import DelayedInputs
 from ._plant import SampledNonlinearPlant
 
 __all__ = ["NonlinearDelaySystem", "VectorField", "Law"]
@@ -74,7 +75,7 @@ def float_list(value: ArrayLike, name: str, length: int) -> list[float]:
     return array.tolist()
 
 
-class NonlinearDelaySystem:
+class NonlinearDelaySystem(DelayedInputs):
     """A nonlinear plant whose input channels arrive after distinct delays.
 
     ``X'(t) = f(t, X(t), [U_1(t - D_1), ..., U_m(t - D_m)])``. Instances are
@@ -139,7 +140,7 @@ class NonlinearDelaySystem:
     array([2. , 0. , 0.1])
     """
 
-    __slots__ = ("_f", "_n", "_delays", "_order", "_states", "_inputs")
+    __slots__ = ("_f", "_n")
 
     def __init__(self, f: VectorField, n: int, delays: ArrayLike, *, states: str | Sequence[str] | None = None,
                  inputs: str | Sequence[str] | None = None) -> None:
@@ -148,10 +149,7 @@ class NonlinearDelaySystem:
         check_signature(f, "f", 3, "f(t, x, u) -> dx/dt")
         self._f = f
         self._n = positive_integer(n, "n")
-        self._delays = check_delays(delays, None)
-        self._order = read_only(np.argsort(self._delays, kind="stable"))
-        self._states = signal_names(states, self._n, "x", "states")
-        self._inputs = signal_names(inputs, self._delays.size, "u", "inputs")
+        self._set_inputs(delays, None, self._n, states, inputs)
 
     @property
     def f(self) -> VectorField:
@@ -162,31 +160,6 @@ class NonlinearDelaySystem:
     def n(self) -> int:
         """Number of states."""
         return self._n
-
-    @property
-    def m(self) -> int:
-        """Number of input channels."""
-        return self._delays.size
-
-    @property
-    def delays(self) -> NDArray[np.float64]:
-        """Channel delays in the user's order, shape (m,)."""
-        return self._delays
-
-    @property
-    def order(self) -> NDArray[np.intp]:
-        """Stable permutation sorting channels by delay."""
-        return self._order
-
-    @property
-    def state_labels(self) -> tuple[str, ...]:
-        """Names of the states."""
-        return self._states
-
-    @property
-    def input_labels(self) -> tuple[str, ...]:
-        """Names of the inputs."""
-        return self._inputs
 
     def rhs(self, t: float, x: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
         """``f(t, x, u)`` with the arguments and the output checked, as an array.
