@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import check_gain, positive_scalar, read_only, real_array, warn_if_not_hurwitz
-from ..errors import ConditioningWarning
+from ..errors import ConditioningWarning, outside_stacklevel
 from .system import DelaySystem
 from . import kernels as _kernels
 from ..loop._sampling import delay_in_samples
@@ -286,7 +286,7 @@ class PredictorFeedback(LinearFeedback):
             raise ValueError(f"`method` must be one of {METHODS}; found {method!r}.")
         dt = positive_scalar(dt, "dt")
         K = check_gain(K, sys.n, sys.m)
-        warn_if_not_hurwitz(sys.A, sys.B, K, stacklevel=3)
+        warn_if_not_hurwitz(sys.A, sys.B, K, stacklevel=outside_stacklevel())
         tau, whole, frac = delay_in_samples(sys.delays, dt)
         if method == "discrete" and np.any(frac > 0):
             i = int(np.flatnonzero(frac > 0)[0])
@@ -371,7 +371,7 @@ def _warn_conditioning(sys: DelaySystem, bound: NDArray[np.float64], norms: NDAr
         "relative to the prediction itself the error is larger by ||data|| / ||prediction||, which is large when "
         "a fast gain makes the prediction much smaller than the past inputs. To improve it: shorter delays, a gain "
         "that makes A + B K less fast, or states scaled to comparable units (the bound is not scale invariant). "
-        "See PredictorFeedback.rounding_bound.", ConditioningWarning, stacklevel=3)
+        "See PredictorFeedback.rounding_bound.", ConditioningWarning, stacklevel=outside_stacklevel())
 
 
 class NominalFeedback(LinearFeedback):

@@ -41,13 +41,11 @@ from .._validation import (
     positive_scalar,
     read_only,
     real_array,
-    warn_if_not_hurwitz,
 )
 from ..errors import UnstableGainWarning, outside_stacklevel
 from ..loop._sampling import delay_in_samples
 from ..loop.history import InputHistory, initial_history
 from ..loop.protocol import SampledController
-from ..loop.schedule import Schedule
 from . import kernels as _kernels
 from ._modes import place, unreachable
 from .controllers import PredictorFeedback
@@ -239,16 +237,10 @@ class ObserverPredictorFeedback(SampledController):
         if method is None:
             method = "continuous" if np.any(delay_in_samples(delayed.delays, dt, "input plus sensor delay")[2] > 0) \
                 else "discrete"
-        with warnings.catch_warnings(record=True) as caught:  # said again below, at the user's line
-            warnings.simplefilter("always")
-            predictor = PredictorFeedback(delayed, K, dt, method=method)
-        for warning in caught:
-            if not issubclass(warning.category, UnstableGainWarning):
-                warnings.warn(warning.message, warning.category, stacklevel=level)
-        warn_if_not_hurwitz(model.A, model.B, K, stacklevel=level)
+        predictor = PredictorFeedback(delayed, K, dt, method=method)  # its warnings name the user's line
 
         sampled = SampledPlant(delayed, dt)
-        schedule = Schedule(delayed.delays, dt)
+        schedule = sampled.schedule
         length = max(predictor.history_length, sampled.max_lag)
         width = n + length * m
         # The measurements, as seen from the oldest instant: [C_eff, W_z] row j = c_j^T (flow over Dy - Dy_j).
