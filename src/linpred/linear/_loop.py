@@ -155,7 +155,7 @@ def _batched_predictions(kernel, x, u, past):
                          for b in range(x.shape[1])], axis=2)
 
 
-def replay_predictions(prediction_kernel, x, u, past, chunk=128, channels=None):
+def replay_predictions(prediction_kernel, x, u, past, chunk=128):
     """``P_i(t_k)`` for every sample, from the recorded states and inputs, with the controller's own map.
 
     Parameters
@@ -170,17 +170,13 @@ def replay_predictions(prediction_kernel, x, u, past, chunk=128, channels=None):
         Inputs before ``t = 0`` in lag order, ``L' >= L``.
     chunk : int
         Samples per matrix product: small chunks keep the windows in cache.
-    channels : int, optional
-        Number of input channels ``m`` (default: the first dimension of the
-        kernel, one prediction per channel); another stack of maps of the same
-        data (the estimate of an observer) gives it.
 
     Returns
     -------
     numpy.ndarray, shape (m, n, N + 1)
     """
     rows, n, width = prediction_kernel.shape
-    m = rows if channels is None else channels
+    m = u.shape[0]  # the input channels (the kernel may hold another number of maps of the same data)
     layout = Layout(n, m, (width - n) // m)
     samples = x.shape[1]
     flat = prediction_kernel.reshape(rows * n, width)

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..loop.history import InputHistory
 from ..loop.result import OVERFLOW, mark_diverged
-from ._loop import replay_predictions
+from ._loop import _batched_predictions, replay_predictions
 
 __all__ = ["run"]
 
@@ -91,9 +91,5 @@ def run(sampled, controller, x0, past, d, steps, sensing):
 
 def _replayed(kernel, xi, u, past, traces):
     """``kernel @ [xi_k; u_{k-1}; ...]`` for every sample (and trace), as `replay_predictions` returns it."""
-    m = u.shape[0]
-    with np.errstate(over="ignore", invalid="ignore"):
-        if not traces:
-            return replay_predictions(kernel, xi, u, past, channels=m)
-        return np.stack([replay_predictions(kernel, xi[:, b], u[:, b], past if past.ndim == 2 else past[:, b],
-                                            channels=m) for b in range(xi.shape[1])], axis=2)
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverged run's last samples may overflow
+        return _batched_predictions(kernel, xi, u, past) if traces else replay_predictions(kernel, xi, u, past)
