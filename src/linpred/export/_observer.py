@@ -35,7 +35,7 @@ from ..linear.system import DelaySystem
 from ..loop.schedule import Schedule
 from . import _checks, _plan, _templates
 from ._results import ObserverCExport
-from .c import (C_TYPES, _comment_block, _construction, _matrix, _refuse_float, _stability,
+from .c import (_comment_block, _construction, _matrix, _refuse_float, _stability,
                 _stability_paragraph, _up, _write)
 
 __all__ = ["export_observer"]
@@ -310,7 +310,7 @@ def export_observer(controller: ObserverPredictorFeedback, directory: Any, name:
     path = _checks.check_directory(directory, name)
 
     real_type = _plan.PRECISIONS[dtype][0]
-    real, real_size = C_TYPES[dtype], np.dtype(real_type).itemsize
+    real, real_size = dtype, np.dtype(real_type).itemsize
     loop = loop_double = None
     if stability:
         control, observer, gain_l, feed_b = (np.asarray(a).astype(real_type).astype(float) for a in (

@@ -13,7 +13,6 @@ import os
 import pathlib
 import textwrap
 import warnings
-from dataclasses import dataclass
 from typing import Any, NoReturn
 
 import numpy as np
@@ -22,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._version import __version__
 from ..analysis.stability import LoopStability, loop_stability
 from ..errors import ConditioningWarning
-from ..loop.history import Layout
+from ..linear.controllers import LinearFeedback
 from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
 from . import _checks, _plan, _templates
@@ -31,22 +30,6 @@ from ._results import CExport
 __all__ = ["export_c"]
 
 DTYPES = tuple(_plan.PRECISIONS)
-C_TYPES = {"double": "double", "float": "float"}
-
-
-@dataclass(frozen=True, eq=False)
-class _Law:
-    """A linear sampled law with a given kernel: the attributes the loop analysis reads of a linear controller."""
-
-    kernel: NDArray[np.float64]
-    dt: float
-    n: int
-    m: int
-    history_length: int
-
-    @property
-    def history_gain(self) -> NDArray[np.float64]:
-        return Layout(self.n, self.m, self.history_length).history_block(self.kernel)
 
 
 def _stability(plant: DelaySystem, controller: Any, stored: Any, dtype: str) -> tuple[LoopStability, LoopStability]:
@@ -305,11 +288,11 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
         _refuse_float(bound, norms, kernel, construction)
     path = _checks.check_directory(directory, name)
 
-    real, real_size = C_TYPES[dtype], np.dtype(_plan.PRECISIONS[dtype][0]).itemsize
+    real, real_size = dtype, np.dtype(_plan.PRECISIONS[dtype][0]).itemsize  # the C type is named as the dtype
     stored = kernel.astype(_plan.PRECISIONS[dtype][0]).astype(float)
     loop = loop_double = None
     if stability and plant is not None:
-        law = _Law(stored, controller.dt, controller.n, controller.m, controller.history_length)
+        law = LinearFeedback(stored, controller.n, controller.m, controller.history_length, controller.dt)
         loop, loop_double = _stability(plant, controller, law, dtype)
     guard = name.upper()
     comment = _comment(name, controller, plant, layout_plan, dtype, real_size, bound, norms, loop, loop_double)
