@@ -133,15 +133,14 @@ def _check(plant: object, controller: Any) -> float:
 
 
 @overload
-def make_loop(plant: DelaySystem, controller: LinearLaw, sampled: SampledPlant | None = None) -> LiftedLoop: ...
+def make_loop(plant: DelaySystem, controller: LinearLaw) -> LiftedLoop: ...
 @overload
-def make_loop(plant: DelaySystem, controller: ObserverPredictorFeedback,
-              sampled: SampledPlant | None = None) -> ObserverLoop: ...
-def make_loop(plant: DelaySystem, controller: AnalyzedLaw, sampled: SampledPlant | None = None) -> AnalyzedLoop:
+def make_loop(plant: DelaySystem, controller: ObserverPredictorFeedback) -> ObserverLoop: ...
+def make_loop(plant: DelaySystem, controller: AnalyzedLaw) -> AnalyzedLoop:
     """The lifted loop of a checked pair: :class:`LiftedLoop`, or :class:`~.observer_loop.ObserverLoop`."""
     if is_observer(controller):
         return ObserverLoop(plant, controller)
-    return LiftedLoop(plant, controller, sampled)
+    return LiftedLoop(plant, controller)
 
 
 class LiftedLoop:
@@ -155,9 +154,6 @@ class LiftedLoop:
         The plant.
     controller : PredictorFeedback or NominalFeedback
         Linear sampled controller with the plant's dimensions and a sample period.
-    sampled : SampledPlant, optional
-        The plant sampled at the controller's period (reused across plants
-        that share it); built when not given.
 
     Attributes
     ----------
@@ -192,10 +188,10 @@ class LiftedLoop:
     (array([3]), array([1.  , 0.1 , 0.1 , 0.05]))
     """
 
-    def __init__(self, plant: DelaySystem, controller: LinearLaw, sampled: SampledPlant | None = None) -> None:
+    def __init__(self, plant: DelaySystem, controller: LinearLaw) -> None:
         assert controller.dt is not None, "lifted_loop checks the controller (it has a sample period)"
         n, m, dt = plant.n, plant.m, float(controller.dt)
-        sampled = SampledPlant(plant, dt) if sampled is None else sampled
+        sampled = SampledPlant(plant, dt)
         schedule = Schedule(plant.delays, dt)
         windows = [schedule.cells(j, 0.0, schedule.tau[j]) for j in range(m)]  # the cells of the plant's windows
         cells = np.array([lags_j.size for lags_j, _, _ in windows], dtype=int)

@@ -76,7 +76,8 @@ def _unstable_modes(direction: ErrorDirection, controller: LinearLaw, delta: flo
     """Every eigenvalue with ``|z| >= 1`` (one per conjugate pair) of the loop at `delta`, certified or dense."""
     found = loop_stability(direction.plant(delta), controller, count=8)
     if found.certified_radius >= 1:  # more modes outside than were kept: take them all
-        found = spectrum(direction.loop(controller, delta), direction.loop(controller, delta).M.shape[0])
+        loop = direction.loop(controller, delta)
+        found = spectrum(loop, loop.order)
     modes = found.modes
     return modes[(np.abs(modes) >= 1) & (modes.imag >= 0)]
 
@@ -88,12 +89,9 @@ def _crossing(direction: ErrorDirection, controller: LinearLaw, sign: float, ins
     Stable at `inside` and not at `outside`: every mode outside the circle at
     `outside` crossed in between, and the first crossing is the earliest of
     theirs, each found by Brent's method on the modulus of that mode
-    (followed by Newton's method). Where a mode is lost, Brent's method on
-    the dense spectral radius instead.
+    (followed by Newton's method). Where a mode is lost, bisection on the
+    certified stability test instead.
     """
-    def radius(distance: float) -> float:
-        return spectrum(direction.loop(controller, sign * distance), 1).spectral_radius - 1
-
     edges = []
     for start in _unstable_modes(direction, controller, sign * outside):
         tracked = [start]
