@@ -22,8 +22,8 @@ from .._result import Result
 from .._threads import limited
 from .._validation import positive_integer
 from ..analysis.roots import uncompensated_roots
-from ..design.gains import is_stabilizable, lqr_gain, uncontrollable_modes
-from ..errors import DesignAccuracyWarning, NotStabilizableError
+from ..design.gains import _require_stabilizable, lqr_gain
+from ..errors import DesignAccuracyWarning
 from ..linear.system import DelaySystem
 from . import _bfgs
 from ._sensitivity import refine_roots, root_gradient
@@ -294,11 +294,7 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
                         "DelaySystem(A, B, delays).")
     count = positive_integer(starts, "starts")
     mask = _check_mask(mask, plant)
-    if not is_stabilizable(plant):
-        modes = uncontrollable_modes(plant)
-        raise NotStabilizableError(f"minimize_abscissa: `plant` is not stabilizable: no gain moves the eigenvalues "
-                                   f"{np.array2string(modes[modes.real >= 0], precision=6)} of A (PBH test). Add an "
-                                   "input that reaches these modes.", modes)
+    _require_stabilizable(plant.A, plant.B, "minimize_abscissa")
     _check_mask_stabilizes(plant, mask)
     with limited("loop"):
         result = _minimize(plant, mask, count)

@@ -26,8 +26,8 @@ from .._threads import limited
 from .._validation import check_gain, positive_scalar
 from ..analysis.robustness import mismatch_margin
 from ..analysis.stability import loop_stability
-from ..design.gains import lqr_gain, place_gain, uncontrollable_modes
-from ..errors import DesignAccuracyWarning, NotStabilizableError
+from ..design.gains import _require_stabilizable, lqr_gain, place_gain, uncontrollable_modes
+from ..errors import DesignAccuracyWarning
 from ..linear.controllers import METHODS, PredictorFeedback
 from ..linear.system import DelaySystem
 from ._ascent import ascend
@@ -224,16 +224,11 @@ def _check_delay_error(delay_error: object, m: int) -> list[int | None]:
 
 def _check_decay(plant: DelaySystem, decay: float) -> None:
     """Refuse a decay no gain reaches: the uncontrollable modes stay where they are."""
+    _require_stabilizable(plant.A, plant.B, "robust_gain")  # the tolerance every design function uses
     modes = uncontrollable_modes(plant)
     if modes.size == 0:
         return
     slowest = float(modes.real.max())
-    scale = max(float(np.linalg.norm(plant.A, 2)), 1.0)
-    if slowest >= -1e-9 * scale:
-        raise NotStabilizableError(
-            f"robust_gain: `plant` is not stabilizable: no gain moves the eigenvalues "
-            f"{np.array2string(modes[modes.real >= -1e-9 * scale], precision=6)} of A (PBH test). Add an input "
-            "that reaches these modes.", modes)
     if decay > -slowest:
         raise ValueError(f"`decay` = {decay:g} is not reachable: the uncontrollable eigenvalue "
                          f"{modes[np.argmax(modes.real)]:.6g} of A stays where it is for every gain, so "
