@@ -256,7 +256,8 @@ def check_terms(
 
 def circle_count(eq: Equation, center: complex, radius: float) -> int | None:
     """Roots of det M in the disc ``|s - center| < radius`` (argument principle), or None."""
-    return eq.winding(center + radius * np.exp(2j * np.pi * np.arange(16) / 16), 4)
+    vertices = center + radius * np.exp(2j * np.pi * np.arange(16) / 16)
+    return eq.winding(vertices.astype(np.complex128), 4)
 
 
 def distinct_roots(eq: Equation, values: NDArray[np.complex128]) -> tuple[list[tuple[complex, int]], bool]:
