@@ -18,6 +18,9 @@ from pathlib import Path
 
 import pytest
 
+# One worker runs the notebooks and the docs build, which reuses their outputs (pyproject.toml: loadgroup).
+pytestmark = pytest.mark.xdist_group("notebooks")
+
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 MISSING = [name for name in ("sphinx", "numpydoc", "myst_parser", "myst_nb") if importlib.util.find_spec(name) is None]

@@ -12,6 +12,9 @@ import pytest
 
 import linpred
 
+# One worker runs the notebooks and the docs build, which reuses their outputs (pyproject.toml: loadgroup).
+pytestmark = pytest.mark.xdist_group("notebooks")
+
 NOTEBOOKS = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
 PATHS = sorted(NOTEBOOKS.glob("*.ipynb"))
 

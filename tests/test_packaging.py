@@ -59,3 +59,36 @@ def test_the_root_holds_only_what_a_package_needs():
         pytest.skip("not a git checkout")
     entries = {path.split("/", 1)[0] for path in tracked.splitlines()}
     assert entries <= ROOT_ENTRIES, f"unexpected files at the root: {sorted(entries - ROOT_ENTRIES)}"
+
+
+def _requirements(names):
+    """``{name: specifier}`` of the requirement strings `names` (``"numpy>=1.24.4"`` -> ``{"numpy": ">=1.24.4"}``)."""
+    found = {}
+    for requirement in names:
+        match = re.fullmatch(r"([A-Za-z0-9_.\-]+)(\[[^\]]*\])?\s*(.*)", requirement.split(";")[0].strip())
+        assert match, requirement
+        found[match.group(1).lower()] = match.group(3).replace(" ", "")
+    return found
+
+
+def test_ci_tests_the_floors_the_package_claims():
+    """.ci/minimum.txt pins each runtime dependency at the floor pyproject.toml claims, and nothing else."""
+    floors = _requirements(PYPROJECT["project"]["dependencies"])
+    lines = (ROOT / ".ci" / "minimum.txt").read_text(encoding="utf-8").splitlines()
+    pins = dict(line.split("#")[0].strip().split("==") for line in lines if line.split("#")[0].strip())
+    assert {name: f">={version}" for name, version in pins.items()} == floors
+
+
+def test_lint_and_type_tools_are_pinned_exactly_and_tests_use_ranges():
+    test = _requirements(PYPROJECT["project"]["optional-dependencies"]["test"])
+    assert test["ruff"].startswith("==") and test["mypy"].startswith("==")
+    loose = {name: spec for name, spec in test.items() if name not in ("ruff", "mypy")}
+    assert all(spec.startswith(">=") for spec in loose.values()), loose
+
+
+def test_the_python_versions_claimed_are_the_ones_ci_runs():
+    claimed = sorted(re.findall(r"Programming Language :: Python :: (3\.\d+)$",
+                                "\n".join(PYPROJECT["project"]["classifiers"]), flags=re.M))
+    script = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    assert claimed == ["3.10", "3.11"] and "python3.10" in script  # 3.11: the machine's python3
+    assert PYPROJECT["project"]["requires-python"] == f">={claimed[0]}"

@@ -455,7 +455,7 @@ def test_stability_map_draws_the_radius_the_nominal_point_and_the_edges(decouple
     ax = plot.plot_stability_map(grid, margin=margins)
     render(ax, tmp_path / "map.png")
     mesh = ax.collections[0]
-    np.testing.assert_array_equal(mesh.get_array(), grid.radius)
+    np.testing.assert_array_equal(np.ravel(mesh.get_array()), grid.radius.ravel())  # flat before matplotlib 3.8
     centers = mesh.get_coordinates().mean(axis=(0, 1))  # shading="nearest" centres the cells on the grid
     assert np.isclose(centers[0], errors.mean()) and np.isclose(centers[1], errors[:-2].mean())
     assert mesh.norm(1.0) == pytest.approx(0.5)  # white at rho = 1, blue below, red above
@@ -506,7 +506,9 @@ def test_mismatch_margin_draws_the_interval_the_edges_and_the_curve(decoupled, t
     edges = [line.get_xdata()[0] for line in ax.get_lines() if line.get_gid() == "linpred-margin"]
     assert edges == [margin.lower, margin.upper]
     (span,) = [patch for patch in ax.patches if patch.get_gid() == "linpred-stable-interval"]
-    assert span.get_x() == margin.lower and span.get_x() + span.get_width() == pytest.approx(margin.upper, abs=1e-15)
+    # axvspan draws a Rectangle (matplotlib >= 3.9) or a Polygon: its corners in data coordinates either way
+    corners = span.get_patch_transform().transform(span.get_path().vertices)[:, 0]
+    assert corners.min() == margin.lower and corners.max() == pytest.approx(margin.upper, abs=1e-15)
     # The curve crosses rho = 1 between the grid points that bracket each edge.
     radius = np.array(curve.get_ydata())
     assert np.all((radius < 1) == ((margin.lower < errors) & (errors < margin.upper)))

@@ -174,8 +174,8 @@ def worst_case_decay(plant: DelaySystem, controller: AnalyzedLaw, T: float) -> W
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
     >>> worst = linpred.worst_case_decay(sys, ctrl, 3.0)
-    >>> worst.ratio[0], bool(np.all(worst.ratio <= worst.mu * np.exp(-worst.rate * worst.t) * (1 + 1e-12)))
-    (np.float64(1.0), True)
+    >>> float(worst.ratio[0]), bool(np.all(worst.ratio <= worst.mu * np.exp(-worst.rate * worst.t) * (1 + 1e-12)))
+    (1.0, True)
     """
     T = positive_scalar(T, "T", allow_zero=True)
     _check(plant, controller)

@@ -112,7 +112,8 @@ def plot_stability_map(map_result: StabilityMap, ax: Axes | None = None, *,
     >>> ctrl = linpred.PredictorFeedback(sys, -np.eye(2), 0.1)
     >>> grid = linpred.stability_map(sys, ctrl, ("delay[0]", [-0.5, 0.0, 0.5]), ("A", [0.0, 0.1]))
     >>> ax = plot_stability_map(grid)
-    >>> bool(np.array_equal(ax.collections[0].get_array(), grid.radius))
+    >>> shown = ax.collections[0].get_array()  # the radii, one cell each (flat before matplotlib 3.8)
+    >>> bool(np.array_equal(np.ravel(shown), np.ravel(grid.radius)))
     True
     """
     check_type(map_result, StabilityMap, "map_result", "Pass the result of linpred.stability_map.")
