@@ -488,7 +488,7 @@ def test_stability_map_draws_the_radius_the_nominal_point_and_the_edges(decouple
         plot.plot_stability_map(grid.radius)
     one_row = linpred.stability_map(sys, linpred.PredictorFeedback(sys, K, 0.05), ("delay", errors), ("A", [0.0]))
     ax = plot.plot_stability_map(one_row, margin=common, colorbar=False)
-    np.testing.assert_array_equal(ax.collections[0].get_array(), one_row.radius)
+    np.testing.assert_array_equal(np.ravel(ax.collections[0].get_array()), one_row.radius.ravel())
     assert len(ax.figure.axes) == 1
 
 
