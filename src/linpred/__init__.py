@@ -37,6 +37,7 @@ from .loop.result import SimulationResult
 from .loop.simulate import simulate
 from .nonlinear.linearize import linearize
 from .linear.system import DelaySystem
+from .loop.delay_schedule import DelaySchedule, PeriodicDelay
 from .sweep import SweepError, SweepFailure, SweepResult, grid, sweep
 from .synthesis.abscissa import AbscissaDesign, minimize_abscissa
 from .synthesis.robust import RobustDesign, robust_gain
@@ -47,6 +48,8 @@ from . import examples, nonlinear, plot  # plot imports matplotlib on first use
 __all__ = [
     "Result",
     "DelaySystem",
+    "DelaySchedule",
+    "PeriodicDelay",
     "InputHistory",
     "Controller",
     "PredictorFeedback",

@@ -278,6 +278,13 @@ class PredictorFeedback(LinearFeedback):
     transition: NDArray[np.float64]
     rounding_bound: NDArray[np.float64]
 
+    def __new__(cls, sys: Any = None, *args: Any, **kwargs: Any) -> Any:
+        if getattr(sys, "time_varying", False):  # a model with delay schedules: the predictor of varying.py
+            from .varying import VaryingPredictorFeedback
+
+            return VaryingPredictorFeedback(sys, *args, **kwargs)
+        return super().__new__(cls)
+
     def __init__(self, sys: DelaySystem, K: ArrayLike, dt: float, *, method: str = "discrete") -> None:
         if not isinstance(sys, DelaySystem):
             raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}. "

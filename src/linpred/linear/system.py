@@ -250,7 +250,7 @@ class DelaySystem(DelayedInputs):
         >>> sys.with_output_delays([0.3]).output_delays
         array([0.3])
         """
-        return self._rebuilt(self._delays, output_delays)
+        return self._rebuilt(self._delay_values(), output_delays)
 
     def sampled(self, dt: float, *, substeps: int = 1) -> SampledPlant:
         """The plant over one sample period, exactly: what :func:`~linpred.simulate` advances.
@@ -276,10 +276,14 @@ class DelaySystem(DelayedInputs):
         if substeps != 1:
             raise ValueError(f"`substeps` applies to nonlinear plants only (RK4 steps); found substeps={substeps!r} "
                              "for a linear plant, which is integrated exactly. Leave it at 1.")
+        if self.time_varying:
+            from .varying import VaryingSampledPlant  # it reads this module's class
+
+            return VaryingSampledPlant(self, dt)  # type: ignore[return-value]
         return SampledPlant(self, dt)
 
     def _key(self) -> tuple[Any, ...]:
-        return (self._A.shape, self._A.tobytes(), self._B.tobytes(), self._delays.tobytes(), self._states,
+        return (self._A.shape, self._A.tobytes(), self._B.tobytes(), self._delay_key(), self._states,
                 self._inputs, self._C.shape, self._C.tobytes(), self._output_delays.tobytes(), self._outputs)
 
     def __eq__(self, other: object) -> bool:
@@ -296,14 +300,14 @@ class DelaySystem(DelayedInputs):
 
     def __repr__(self) -> str:
         outputs = "" if self._measures_state() else f", p={self.p}, output_delays={self._output_delays.tolist()}"
-        return f"DelaySystem(n={self.n}, m={self.m}, delays={self._delays.tolist()}{outputs})"
+        return f"DelaySystem(n={self.n}, m={self.m}, delays=[{', '.join(self._delay_text())}]{outputs})"
 
     def __str__(self) -> str:
         def block(name: str, matrix: NDArray[np.float64]) -> str:
             rows = np.array2string(matrix, precision=6, suppress_small=True, max_line_width=100).splitlines()
             return "\n".join([f"{name} = {rows[0]}"] + [" " * (len(name) + 3) + row for row in rows[1:]])
 
-        delays = ", ".join(f"{label}: {delay:g}" for label, delay in zip(self._inputs, self._delays))
+        delays = ", ".join(f"{label}: {delay}" for label, delay in zip(self._inputs, self._delay_text()))
         sensed = ", ".join(f"{label}: {delay:g}" for label, delay in zip(self._outputs, self._output_delays))
         return "\n".join(["<DelaySystem>: X'(t) = A X(t) + sum_i b_i U_i(t - D_i)",
                           f"Inputs ({self.m}): {list(self._inputs)}", f"States ({self.n}): {list(self._states)}",

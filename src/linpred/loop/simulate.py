@@ -198,7 +198,7 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
 
 def _check_pair(plant, controller):
     """Raise unless `plant` is a plant and `controller` a controller of its dimensions."""
-    if not all(hasattr(plant, member) for member in ("n", "m", "delays", "sampled")):
+    if not all(member in dir(plant) for member in ("n", "m", "delays", "sampled")):  # dir: no property is read
         raise TypeError(f"`plant` must be a linpred.DelaySystem or a linpred.nonlinear.NonlinearDelaySystem; found "
                         f"{type(plant).__name__}. Build one with DelaySystem(A, B, delays).")
     check_controller(controller)

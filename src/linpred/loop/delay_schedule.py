@@ -1,0 +1,409 @@
+"""Known time-varying input delays: ``D_i(t)``, its arrival map ``sigma_i(t) = t - D_i(t)`` and ``phi_i = sigma_i^-1``.
+
+A channel's input decided at ``theta`` reaches the plant at ``phi(theta)``,
+the instant ``t`` with ``t - D(t) = theta``. That instant is unique and
+depends continuously on ``theta`` only while ``sigma`` increases strictly,
+``1 - D'(t) > 0``; the checks here say where that, ``D >= 0`` or finiteness
+fails. ``phi`` is computed by :func:`scipy.optimize.brentq` on a bracket
+whose end signs are evaluated, never assumed (:meth:`DelaySchedule.phi`).
+
+Sampled with period ``dt``, sample ``u_l`` (decided at ``l dt``) acts on the
+channel over ``[phi(l dt), phi((l + 1) dt))``: :class:`Arrivals` keeps those
+instants, once each.
+"""
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import brentq
+
+from .._validation import check_delays, positive_scalar, read_only
+from ._sampling import snap
+
+__all__ = ["DelaySchedule", "PeriodicDelay", "Arrivals", "read_delays", "require_constant", "period_samples"]
+
+#: Points per period of a periodic schedule on which its checks run.
+PERIOD_POINTS = 20000
+#: Grid spacing (seconds) of the checks of an aperiodic schedule.
+RESOLUTION = 1e-3
+
+
+class DelaySchedule:
+    """A known time-varying input delay ``D(t)``, for one channel of a plant.
+
+    Channel ``i`` of a plant whose delay is a schedule receives at ``t`` the
+    input decided at ``sigma(t) = t - D(t)``. The predictor needs
+    ``phi = sigma^-1``, which exists when ``sigma`` increases strictly:
+    ``1 - D'(t) > 0`` (the input's arrival order is its sending order). The
+    schedule is checked where it is used, over every step of a simulation
+    and every prediction horizon, and a failure names the time.
+
+    The checks, on a grid of spacing `resolution` over each span used:
+    ``D`` finite, ``0 <= D <= bound``; every secant of ``D`` has slope
+    ``< 1`` (a secant of slope ``>= 1`` on ``[t, t + h]`` proves ``D' >= 1``
+    somewhere there, by the mean value theorem, so no refusal is spurious);
+    with `derivative`, also ``1 - D'(t) > 0`` at the grid points. A
+    violation of ``1 - D' > 0`` on an interval shorter than the grid spacing
+    can pass the grid; ``phi`` stays certified regardless where it is
+    computed (its bracket's end signs are evaluated).
+
+    Parameters
+    ----------
+    delay : callable
+        ``t -> D(t)`` in seconds, vectorized: called with an array of times
+        ``t >= 0`` it returns an array of that shape (or a number, for a
+        constant).
+    bound : float
+        An upper bound of ``D(t)`` for every ``t >= 0`` (> 0). It sizes the
+        input history the plant and the predictor keep; a time where ``D``
+        exceeds it is refused.
+    derivative : callable, optional
+        ``t -> D'(t)``, vectorized as `delay`: then ``1 - D'`` is checked
+        directly as well.
+    resolution : float, optional
+        Spacing (seconds) of the grid of the checks (default ``1e-3``).
+
+    Attributes
+    ----------
+    bound, resolution : float
+    period : float or None
+        None: an aperiodic schedule (:class:`PeriodicDelay` has one).
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> D = linpred.DelaySchedule(lambda t: 0.4 + 0.2 * np.sin(3 * t), bound=0.6,
+    ...                           derivative=lambda t: 0.6 * np.cos(3 * t))
+    >>> t = D.phi(1.0)                        # the instant the input sent at 1.0 arrives
+    >>> bool(np.isclose(t - D(t), 1.0, rtol=0, atol=1e-13))
+    True
+    >>> linpred.DelaySchedule(lambda t: 0.9 + 0.8 * np.sin(2 * t), bound=1.7).check(0.0, 2.0)
+    Traceback (most recent call last):
+        ...
+    ValueError: `delays` (schedule): 1 - D'(t) must be > 0 ...
+    """
+
+    period: float | None = None
+
+    def __init__(self, delay: Callable[[Any], ArrayLike], bound: float, *,
+                 derivative: Callable[[Any], ArrayLike] | None = None, resolution: float = RESOLUTION) -> None:
+        for value, name in ((delay, "delay"), (derivative, "derivative")):
+            if value is not None and not callable(value):
+                raise TypeError(f"`{name}` must be a callable t -> {'D' if name == 'delay' else 'dD/dt'}(t), "
+                                f"vectorized over arrays of t; found {type(value).__name__}. For a constant delay "
+                                "give the number itself to the plant.")
+        self._delay, self._derivative = delay, derivative
+        self.bound = positive_scalar(bound, "bound")
+        self.resolution = positive_scalar(resolution, "resolution")
+        self.label = "`delays` (schedule)"
+
+    def _evaluate(self, function: Callable[[Any], ArrayLike], t: NDArray[np.float64], what: str) -> NDArray[np.float64]:
+        """``function(t)`` as a float array of the shape of `t`, refused (naming the time) unless finite and real."""
+        try:
+            value = np.asarray(function(t))
+        except Exception as exc:  # a user function failing is reported with the times it was given
+            raise ValueError(f"{self.label}: {what} failed on t in [{t.min():g}, {t.max():g}]: "
+                             f"{type(exc).__name__}: {exc}") from exc
+        if value.dtype.kind not in "biuf":
+            raise TypeError(f"{self.label}: {what} must return real numbers; found dtype {value.dtype}.")
+        try:
+            value = np.broadcast_to(value.astype(float), t.shape)
+        except ValueError:
+            raise ValueError(f"{self.label}: {what} must be vectorized: called with {t.size} times it returned shape "
+                             f"{value.shape}, expected {t.shape}. Write it with numpy functions (np.sin, ...)."
+                             ) from None
+        bad = ~np.isfinite(value)
+        if np.any(bad):
+            at = float(t.flat[int(np.flatnonzero(bad)[0])])
+            raise ValueError(f"{self.label}: {what} must be finite; found {value.flat[np.flatnonzero(bad)[0]]} "
+                             f"at t = {at:.10g}.")
+        return value
+
+    def __call__(self, t: ArrayLike) -> NDArray[np.float64]:
+        """``D(t)``, checked finite; the shape of `t`.
+
+        Parameters
+        ----------
+        t : array_like
+            Times (seconds), ``t >= 0``.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        return self._evaluate(self._delay, self._time(t), "D(t)")
+
+    def _time(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Where the user's functions are evaluated: `t` itself, or ``t mod period`` for a periodic schedule."""
+        t = np.asarray(t, dtype=float)
+        return np.mod(t, self.period) if self.period else t
+
+    def rate(self, t: ArrayLike) -> NDArray[np.float64] | None:
+        """``D'(t)`` by the derivative given, or None without one.
+
+        Parameters
+        ----------
+        t : array_like
+            Times (seconds).
+
+        Returns
+        -------
+        numpy.ndarray or None
+        """
+        if self._derivative is None:
+            return None
+        return self._evaluate(self._derivative, self._time(t), "D'(t)")
+
+    def sigma(self, t: ArrayLike) -> NDArray[np.float64]:
+        """``sigma(t) = t - D(t)``: when the input arriving at `t` was decided.
+
+        Parameters
+        ----------
+        t : array_like
+            Times (seconds).
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        t = np.asarray(t, dtype=float)
+        return t - self(t)
+
+    def check(self, start: float, stop: float) -> None:
+        """Check the schedule on ``[start, stop]``: ``0 <= D <= bound``, finite, ``1 - D' > 0`` (see the class).
+
+        Parameters
+        ----------
+        start, stop : float
+            The span (seconds), ``0 <= start <= stop``.
+
+        Raises
+        ------
+        ValueError
+            Naming the first time where a check fails.
+        """
+        points = max(2, math.ceil((stop - start) / self.resolution) + 1)
+        t = np.linspace(start, stop, points)
+        D = self(t)
+        failures = []  # (index of the first grid point that fails, message): the earliest is raised
+        low, high = np.flatnonzero(D < 0), np.flatnonzero(D > self.bound)
+        if low.size:
+            failures.append((low[0], f"D(t) must be >= 0 (an input cannot arrive before it is sent); found "
+                                     f"D({t[low[0]]:.10g}) = {D[low[0]]:.6g}."))
+        if high.size:
+            failures.append((high[0], f"D(t) must stay below its bound {self.bound:g}; found "
+                                      f"D({t[high[0]]:.10g}) = {D[high[0]]:.6g}. Give a larger bound."))
+        slope = np.diff(D) / np.diff(t) if stop > start else np.zeros(0)
+        steep = np.flatnonzero(~(slope < 1))
+        if steep.size:
+            i = steep[0]
+            failures.append((i, f"1 - D'(t) must be > 0 (inputs must arrive in the order they are sent, t - D(t) "
+                                f"increasing); D rises by {D[i + 1] - D[i]:.6g} over [{t[i]:.10g}, {t[i + 1]:.10g}] "
+                                f"(slope {slope[i]:.6g} >= 1), so D'(t) >= 1 for some t there, near t = {t[i]:.6g}. "
+                                "Slow the schedule down."))
+        rate = self.rate(t)
+        if rate is not None:
+            bad = np.flatnonzero(~(1 - rate > 0))
+            if bad.size:
+                failures.append((bad[0], f"1 - D'(t) must be > 0 (inputs must arrive in the order they are sent, "
+                                         f"t - D(t) increasing); found D'({t[bad[0]]:.10g}) = {rate[bad[0]]:.6g} by "
+                                         "the derivative given. Slow the schedule down."))
+        if failures:
+            raise ValueError(f"{self.label}: {min(failures, key=lambda f: f[0])[1]}")
+
+    def phi(self, s: float) -> float:
+        """``phi(s) = sigma^-1(s)``: the instant the input decided at `s` arrives (``phi(s) >= 0``).
+
+        Certified: ``phi(s)`` lies in ``[max(s, 0), max(s, 0) + bound]``,
+        since ``sigma(t) <= t`` (``D >= 0``) and ``sigma(t + bound) >= t``
+        (``D <= bound``); both end signs are evaluated, and ``sigma``
+        increases strictly (``1 - D' > 0``), so the root
+        :func:`scipy.optimize.brentq` finds there is the only one.
+
+        Parameters
+        ----------
+        s : float
+            Time the input is decided (seconds), with ``phi(s) >= 0``.
+
+        Returns
+        -------
+        float
+        """
+        lo = max(float(s), 0.0)
+        hi = lo + self.bound
+        f_lo, f_hi = (float(v) for v in self.sigma(np.array([lo, hi])) - s)
+        if f_lo == 0:
+            return lo
+        if f_hi == 0:
+            return hi
+        if not (f_lo < 0 < f_hi):
+            where, value = (lo, f_lo) if f_lo > 0 else (hi, f_hi)
+            raise ValueError(f"{self.label}: the arrival time of the input sent at {s:.10g} is not bracketed by "
+                             f"[{lo:.10g}, {hi:.10g}]: sigma({where:.10g}) - {s:.10g} = {value:.3g}, which needs "
+                             f"0 <= D <= bound = {self.bound:g} there.")
+        return float(brentq(lambda t: float(self.sigma(np.array([t]))[0]) - s, lo, hi, xtol=1e-14,
+                            rtol=4 * np.finfo(float).eps))
+
+    def samples_per_period(self, dt: float) -> int | None:
+        """Whole samples of `dt` in the period, or None (aperiodic, or a period not a multiple of `dt`).
+
+        Parameters
+        ----------
+        dt : float
+            Sample period.
+
+        Returns
+        -------
+        int or None
+        """
+        if self.period is None:
+            return None
+        if self.period == 0:  # a constant: any period
+            return 1
+        ratio = float(snap(self.period / dt))
+        return int(ratio) if ratio == round(ratio) else None
+
+    def __repr__(self) -> str:
+        return f"DelaySchedule(bound={self.bound:g})"
+
+
+class PeriodicDelay(DelaySchedule):
+    """A periodic time-varying input delay: ``D(t) = delay(t mod period)``.
+
+    Checked once at construction over one period (then for every ``t``):
+    ``D`` finite and ``>= 0``, ``delay(period) = delay(0)`` (no jump at the
+    wrap), secants of slope below 1 on a grid of :data:`PERIOD_POINTS`
+    points of the period, and ``1 - D' > 0`` at those points with
+    `derivative` (see :class:`DelaySchedule`). Its `bound` is the grid's
+    largest value plus the grid spacing, a true bound since ``D' < 1``.
+    Sampled every `dt` with a period of ``N_p`` whole samples, the plant's
+    flows and the predictor's kernels are computed for ``N_p`` phases once,
+    and the loop's stability is exact (:func:`~linpred.loop_stability`).
+
+    Parameters
+    ----------
+    delay : callable
+        ``t -> D(t)`` for ``t`` in ``[0, period]``, vectorized.
+    period : float
+        Period (seconds, > 0).
+    derivative : callable, optional
+        ``t -> D'(t)`` on ``[0, period]``, vectorized.
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> D = linpred.PeriodicDelay(lambda t: 0.5 + 0.1 * np.sin(2 * np.pi * t), 1.0)
+    >>> float(D(0.25)), float(D(1.25)), D.samples_per_period(0.01)
+    (0.6, 0.6, 100)
+    """
+
+    def __init__(self, delay: Callable[[Any], ArrayLike], period: float, *,
+                 derivative: Callable[[Any], ArrayLike] | None = None) -> None:
+        period = positive_scalar(period, "period")
+        super().__init__(delay, 1.0, derivative=derivative, resolution=period / (PERIOD_POINTS - 1))
+        self.period = period
+        ends = self._evaluate(delay, np.array([0.0, period]), "D(t)")
+        if abs(ends[1] - ends[0]) > 1e-9 * max(1.0, abs(ends[0])):
+            raise ValueError(f"{self.label}: a periodic delay must have D(period) = D(0); found D(0) = {ends[0]:.10g} "
+                             f"and D({period:g}) = {ends[1]:.10g}. Check the period.")
+        self.bound = float(self(np.linspace(0.0, period, PERIOD_POINTS)).max()) + self.resolution
+        self.check(0.0, period)
+
+    def __repr__(self) -> str:
+        return f"PeriodicDelay(period={self.period:g}, bound={self.bound:g})"
+
+
+class Constant(DelaySchedule):
+    """A constant delay seen as a schedule (a channel of a plant whose other channels vary): any period fits."""
+
+    def __init__(self, value: float) -> None:
+        self.value = float(value)
+        super().__init__(lambda t: self.value, max(self.value, np.finfo(float).tiny))
+        self.period = 0.0
+
+    def check(self, start: float, stop: float) -> None:
+        """Nothing to check: the value was checked when the plant was built."""
+
+    def phi(self, s: float) -> float:
+        return float(s) + self.value
+
+    def __repr__(self) -> str:
+        return f"{self.value:g}"
+
+
+def read_delays(delays: Any, m: int | None) -> tuple[NDArray[np.float64], tuple[DelaySchedule, ...] | None]:
+    """The delays of a plant: ``(values, None)`` when all are numbers, else ``(values, schedules)``.
+
+    `values` holds the constant delays and NaN for the scheduled channels;
+    `schedules` one :class:`DelaySchedule` per channel (a constant channel
+    as :class:`Constant`).
+    """
+    if isinstance(delays, DelaySchedule):
+        delays = [delays]
+    if not (isinstance(delays, Sequence) and any(isinstance(d, DelaySchedule) for d in delays)):
+        return check_delays(delays, m), None
+    if m is not None and len(delays) != m:
+        raise ValueError(f"`delays` must hold one delay per input channel, {m} in all; found {len(delays)}. Give "
+                         "a number or a schedule (linpred.DelaySchedule, linpred.PeriodicDelay) per column of B.")
+    values = np.full(len(delays), np.nan)
+    schedules: list[DelaySchedule] = []
+    for i, d in enumerate(delays):
+        if isinstance(d, DelaySchedule):
+            d.label = f"`delays[{i}]` (schedule of channel {i})"
+            schedules.append(d)
+        else:
+            values[i] = check_delays([d], 1, f"delays[{i}]")[0]
+            schedules.append(Constant(values[i]))
+    return read_only(values), tuple(schedules)
+
+
+def require_constant(plant: Any, schedules: tuple[DelaySchedule, ...] | None) -> None:
+    """Raise the one error of a computation that needs constant delays, given a plant with delay schedules."""
+    if schedules is None:
+        return
+    varying = [i for i, s in enumerate(schedules) if not isinstance(s, Constant)]
+    raise TypeError(f"{type(plant).__name__} has time-varying input delays (channel{'s' if len(varying) > 1 else ''} "
+                    f"{', '.join(map(str, varying))}: see `plant.schedules`), and this computation needs constant "
+                    "delays (`plant.delays`). With delay schedules: linpred.simulate, linpred.PredictorFeedback and "
+                    "linpred.loop_stability (periodic schedules, a period of whole samples) work; for the other "
+                    "analyses, build the plant with constant delays (for instance the schedule's mean).")
+
+
+def period_samples(schedules: Sequence[DelaySchedule], dt: float) -> int | None:
+    """Samples in the joint period of `schedules` at `dt` (their least common multiple), or None if one is aperiodic."""
+    counts = [s.samples_per_period(dt) for s in schedules]
+    if any(c is None for c in counts):
+        return None
+    return math.lcm(*[c for c in counts if c is not None])
+
+
+class Arrivals:
+    """Where the held samples of one channel act, sampled every `dt`: ``u_l`` over ``[phi(l dt), phi((l+1) dt))``.
+
+    Every instant is computed once (kept by sample index; for a periodic
+    schedule of ``N_p`` samples, one period of them, shifted by whole periods).
+    """
+
+    def __init__(self, schedule: DelaySchedule, dt: float, phases: int | None) -> None:
+        self.schedule, self.dt, self.phases = schedule, float(dt), phases
+        self._instants: dict[int, float] = {}
+
+    def instant(self, l: int) -> float:
+        """``phi(l dt)``: when sample ``u_l`` starts to act (``>= 0``; callers ask only for those)."""
+        if self.phases is not None and self.schedule.period:
+            whole, phase = divmod(l, self.phases)
+            return self._phase_instant(phase) + whole * self.schedule.period
+        return self._phase_instant(l)
+
+    def _phase_instant(self, l: int) -> float:
+        value = self._instants.get(l)
+        if value is None:
+            value = self._instants[l] = self.schedule.phi(l * self.dt)
+        return value
+
+    def acting(self, t: float) -> int:
+        """The sample acting at `t` (>= 0): ``floor(sigma(t) / dt)``, a ratio within 1e-9 of a whole number snapped."""
+        return int(math.floor(float(snap(self.schedule.sigma(np.array([t]))[0] / self.dt))))

@@ -1,0 +1,155 @@
+"""Known time-varying input delays: schedules, the exact sampled plant, the predictor, the periodic analysis."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+import linpred
+from linpred.linear.varying import _flows
+
+A2 = np.array([[0.5, 1.0], [0.0, 0.3]])
+B2 = np.array([[1.0, 0.0], [0.3, 1.0]])
+
+
+def _two_channel():
+    D1 = linpred.DelaySchedule(lambda t: 0.4 + 0.2 * np.sin(3 * t), 0.6, derivative=lambda t: 0.6 * np.cos(3 * t))
+    D2 = linpred.DelaySchedule(lambda t: 0.9 + 0.3 * np.cos(2 * t), 1.2, derivative=lambda t: -0.6 * np.sin(2 * t))
+    return linpred.DelaySystem(A2, B2, [D1, D2]), (lambda t: 0.4 + 0.2 * np.sin(3 * t),
+                                                  lambda t: 0.9 + 0.3 * np.cos(2 * t))
+
+
+def _arrival(D, s):
+    """phi(s) by bisection on t - D(t) = s (independent of the package's brentq), to 1e-15."""
+    lo, hi = max(s, 0.0), max(s, 0.0) + 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if mid - D(mid) < s else (lo, mid)
+        if hi - lo < 1e-15:
+            break
+    return 0.5 * (lo + hi)
+
+
+def _reference(A, B, delays, u, dt, x0, until):
+    """X on [0, until] by solve_ivp (rtol 1e-12) between the switch instants of the held inputs `u` (m, N)."""
+    m = B.shape[1]
+    switches = {0.0, until}
+    for D in delays:
+        for l in range(-200, u.shape[1] + 1):
+            if l * dt >= -D(0.0) - dt and l * dt <= until:
+                t = _arrival(D, l * dt) if l * dt > -D(0.0) else 0.0
+                if 0 < t < until:
+                    switches.add(t)
+    edges = sorted(switches)
+
+    def held(t):
+        v = np.zeros(m)
+        for j, D in enumerate(delays):
+            l = int(np.floor((t - D(t)) / dt + 1e-12))
+            v[j] = u[j, l] if 0 <= l < u.shape[1] else 0.0
+        return v
+
+    pieces, x = [], np.asarray(x0, float)
+    for a, b in zip(edges[:-1], edges[1:]):
+        v = held(0.5 * (a + b))
+        sol = solve_ivp(lambda t, x, v=v: A @ x + B @ v, (a, b), x, rtol=1e-12, atol=1e-14, method="DOP853",
+                        dense_output=True)
+        pieces.append((a, b, sol.sol))
+        x = sol.y[:, -1]
+
+    def state(t):
+        for a, b, sol in pieces:
+            if a <= t <= b:
+                return sol(t)
+        raise AssertionError(t)
+    return state
+
+
+# --- schedules ---------------------------------------------------------------------------------------------------
+
+def test_phi_inverts_sigma():
+    D = linpred.DelaySchedule(lambda t: 0.4 + 0.2 * np.sin(3 * t), 0.6)
+    for s in np.linspace(-0.3, 5.0, 23):
+        t = D.phi(s)
+        if s >= -0.4:
+            assert abs(t - D(t) - s) <= 1e-13
+            assert abs(t - _arrival(lambda x: 0.4 + 0.2 * np.sin(3 * x), s)) <= 1e-12
+
+
+@pytest.mark.parametrize("derivative", [None, lambda t: 1.6 * np.sin(2 * t)])
+def test_steep_schedule_refused_naming_the_time(derivative):
+    # D' = 1.6 sin 2t >= 1 first at t = arcsin(1 / 1.6) / 2 = 0.3375...
+    D = linpred.DelaySchedule(lambda t: 1.0 - 0.8 * np.cos(2 * t), 1.8, derivative=derivative)
+    plant = linpred.DelaySystem([[0.0]], [[1.0]], [D])
+    named = r"`delays\[0\]` \(schedule of channel 0\): 1 - D'\(t\) must be > 0.*0\.33[78]"
+    with pytest.raises(ValueError, match=named):
+        linpred.simulate(plant, linpred.NominalFeedback([[-1.0]], dt=0.01), [1.0], T=2.0)
+    with pytest.raises(ValueError, match=r"`delays` \(schedule\): 1 - D'\(t\) must be > 0.*0\.33[78]"):
+        linpred.PeriodicDelay(lambda t: 1.0 - 0.8 * np.cos(2 * t), np.pi, derivative=derivative)
+
+
+def test_schedule_checks_name_the_time():
+    with pytest.raises(ValueError, match=r"D\(t\) must be >= 0.*D\(0\.250"):
+        linpred.PeriodicDelay(lambda t: 0.1 * np.cos(2 * np.pi * t), 1.0)
+    with pytest.raises(ValueError, match=r"must be finite.*t = 0\.5"):
+        linpred.DelaySchedule(lambda t: np.where(t >= 0.5, np.nan, 0.2), 1.0).check(0.0, 1.0)
+    with pytest.raises(ValueError, match=r"D\(period\) = D\(0\)"):
+        linpred.PeriodicDelay(lambda t: 0.2 + 0.01 * t, 1.0)
+    with pytest.raises(ValueError, match="below its bound 0.5"):
+        linpred.DelaySchedule(lambda t: 0.2 + 0.1 * t, 0.5).check(0.0, 5.0)
+    with pytest.raises(ValueError, match="vectorized"):
+        linpred.DelaySchedule(lambda t: [0.1, 0.2], 0.5).check(0.0, 1.0)
+    with pytest.raises(TypeError, match="`delay` must be a callable"):
+        linpred.DelaySchedule(0.3, 0.5)
+
+
+def test_scheduled_plant_refused_by_constant_delay_analyses(tmp_path):
+    plant, _ = _two_channel()
+    K = -np.eye(2)
+    assert plant.time_varying and len(plant.schedules) == 2
+    assert not linpred.DelaySystem(A2, B2, [0.4, 0.9]).time_varying
+    for call in (lambda: plant.delays, lambda: linpred.delay_margin(plant, K),
+                 lambda: linpred.uncompensated_roots(plant, K),
+                 lambda: linpred.lifted_loop(plant, linpred.NominalFeedback(K, dt=0.1))):
+        with pytest.raises(TypeError, match=r"time-varying input delays \(channels 0, 1"):
+            call()
+    with pytest.raises(TypeError, match="must be a linear sampled law.*found linpred.linear.varying.Varying"):
+        linpred.export_c(linpred.PredictorFeedback(plant, K, 0.1), tmp_path)
+
+
+def test_batched_flows_match_expm():
+    rng = np.random.default_rng(3)
+    A, B = rng.normal(size=(3, 3)), rng.normal(size=(3, 2))
+    spans = np.array([0.0, 1e-4, 0.01, 0.3, 2.0, 6.0])
+    F, G = _flows(A, B, spans)
+    for i, tau in enumerate(spans):
+        M = np.zeros((5, 5))
+        M[:3, :3], M[:3, 3:] = A, B
+        E = expm(M * tau)
+        assert np.abs(F[i] - E[:3, :3]).max() <= 1e-13 * np.abs(E).max()
+        assert np.abs(G[i] - E[:3, 3:]).max() <= 1e-13 * np.abs(E).max()
+
+
+# --- the exact plant and the predictor ---------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_matched_predictions_are_the_state_at_the_arrival_instants():
+    plant, delays = _two_channel()
+    K = linpred.place_gain(linpred.DelaySystem(A2, B2, [0.4, 0.9]), [-1.0, -1.5])
+    dt, T = 0.01, 3.0
+    ctrl = linpred.PredictorFeedback(plant, K, dt)
+    assert type(ctrl).__name__ == "VaryingPredictorFeedback"
+    run = linpred.simulate(plant, ctrl, [1.0, -0.5], T=T)
+    horizons = [[_arrival(D, k * dt) for k in range(run.t.size)] for D in delays]
+    state = _reference(A2, B2, delays, run.u, dt, [1.0, -0.5], max(max(h) for h in horizons) + 1e-9)
+    x_ref = np.array([state(t) for t in run.t]).T
+    scale = np.abs(x_ref).max()
+    assert np.abs(run.x - x_ref).max() <= 1e-9 * scale
+    # a prediction reads inputs decided up to phi_i(t_k) - D_j, which the run has for t_k <= T - max D
+    decided = run.t <= T - 1.2
+    assert decided.sum() > 150
+    for i in range(2):
+        p_ref = np.array([state(t) for t in np.array(horizons[i])[decided]]).T
+        assert np.abs(run.predictions[i][:, decided] - p_ref).max() <= 1e-8 * scale
+    # the horizons cross nowhere here, but their order is read at each sample: D_2 - D_1 changes by 0.5
+    assert np.all(np.array(horizons[1]) > np.array(horizons[0]))
