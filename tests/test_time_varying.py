@@ -153,3 +153,55 @@ def test_matched_predictions_are_the_state_at_the_arrival_instants():
         assert np.abs(run.predictions[i][:, decided] - p_ref).max() <= 1e-8 * scale
     # the horizons cross nowhere here, but their order is read at each sample: D_2 - D_1 changes by 0.5
     assert np.all(np.array(horizons[1]) > np.array(horizons[0]))
+
+
+def test_constant_schedules_reduce_to_the_discrete_predictor():
+    # a "schedule" that does not vary, delays of whole samples: the exact sampled-data predictor of constant delays
+    A, B = np.array([[0.0, 1.0], [2.0, -1.0]]), np.array([[1.0, 0.0], [0.5, 1.0]])
+    K = np.array([[-2.0, -1.0], [-0.5, -3.0]])
+    schedules = [linpred.PeriodicDelay(lambda t: 0.3 + 0 * t, 0.5), linpred.PeriodicDelay(lambda t: 0.1 + 0 * t, 0.5)]
+    varying = linpred.PredictorFeedback(linpred.DelaySystem(A, B, schedules), K, 0.05)
+    constant = linpred.PredictorFeedback(linpred.DelaySystem(A, B, [0.3, 0.1]), K, 0.05)
+    L = constant.history_length
+    for k in range(varying.phases):
+        kernel = varying.kernel_at(k)
+        assert np.abs(kernel[:, :constant.kernel.shape[1]] - constant.kernel).max() <= 1e-12
+        assert not np.any(kernel[:, 2 + L * 2:])
+    # the period map of a constant-delay loop has the spectral radius of its lifted matrix
+    plant = linpred.DelaySystem(A, B, [0.32, 0.1])
+    from linpred.analysis.periodic import periodic_stability
+    exact = np.abs(np.linalg.eigvals(linpred.lifted_loop(plant, constant).M)).max()
+    assert abs(periodic_stability(plant, constant).spectral_radius - exact) <= 1e-10 * exact
+
+
+def _period_rate(x, N, first):
+    """Per-sample growth factor of a run: the dominant root of a 2-term recurrence fitted to x at every N-th sample.
+
+    A periodic loop sampled once per period is a constant linear recurrence; its dominant Floquet mode (or pair)
+    outgrows the others, so that y_{q+2} = alpha y_{q+1} + beta y_q holds for it to rounding.
+    """
+    y = x[first::N]
+    alpha, beta = np.linalg.lstsq(np.column_stack([y[1:-1], y[:-2]]), y[2:], rcond=None)[0]
+    return np.abs(np.roots([1.0, -alpha, -beta])).max() ** (1.0 / N)
+
+
+@pytest.mark.slow
+def test_period_map_predicts_the_growth_of_a_long_run():
+    D = linpred.PeriodicDelay(lambda t: 1.0 + 0.12 * np.sin(2 * np.pi * t), 1.0,
+                              derivative=lambda t: 0.24 * np.pi * np.cos(2 * np.pi * t))
+    plant = linpred.DelaySystem([[1.0]], [[1.0]], [D])
+    scheduled = linpred.PredictorFeedback(plant, [[-8.0]], dt=0.01)
+    at_mean = linpred.PredictorFeedback(plant.with_delays([1.0]), [[-8.0]], dt=0.01)
+    results = []
+    for ctrl in (scheduled, at_mean):
+        result = linpred.loop_stability(plant, ctrl)
+        assert result.method == "periodic"
+        run = linpred.simulate(plant, ctrl, [1.0], T=60.0, u_history=[0.5])
+        measured = _period_rate(run.x[0], 100, 1500)
+        assert abs(np.log(measured) / np.log(result.spectral_radius) - 1) <= 0.01
+        results.append((result, measured))
+    (scheduled_result, scheduled_rate), (mean_result, mean_rate) = results
+    assert scheduled_result.stable and scheduled_rate < 1
+    assert not mean_result.stable and mean_rate > 1
+    # matched, the scheduled predictor compensates the schedule; constant plant and model at the mean are stable
+    assert linpred.loop_stability(plant.with_delays([1.0]), at_mean).stable

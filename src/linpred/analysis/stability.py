@@ -53,6 +53,11 @@ def loop_stability(plant: DelaySystem, controller: AnalyzedLaw, *, count: int = 
 
     The loop and why no Krylov method is used: :ref:`theory-lifted-loop`, :ref:`theory-pitfalls`.
 
+    Delay schedules (:class:`~linpred.PeriodicDelay`, on the plant or the
+    controller's model): the exact spectral radius per sample of the period
+    map, ``rho(M_{N-1} ... M_0)^(1/N)``, ``method = "periodic"`` (see
+    :func:`linpred.analysis.periodic.periodic_stability`).
+
     The loop is ``z_{k+1} = M z_k`` on the minimal lifted state of
     :func:`lifted_loop` (order ``N = n + sum_i N_i``, ``N_i`` about
     ``D_i / dt``, ``dt`` the controller's); it is stable iff the spectral
@@ -112,6 +117,10 @@ def loop_stability(plant: DelaySystem, controller: AnalyzedLaw, *, count: int = 
     True
     """
     count = positive_integer(count, "count")
+    if getattr(plant, "time_varying", False) or hasattr(controller, "kernel_at"):  # delay schedules
+        from .periodic import periodic_stability
+
+        return periodic_stability(plant, controller, count)
     _check(plant, controller)
     with limited():
         engine = Engine(controller)
