@@ -22,15 +22,14 @@ from scipy.linalg import expm
 
 from .._validation import check_gain, positive_scalar, read_only, warn_if_not_hurwitz
 from ..errors import outside_stacklevel
-from ..loop._sampling import SNAP
-from ..loop.delay_schedule import Arrivals, DelaySchedule, period_samples
+from ..loop.delay_schedule import Arrivals, DelaySchedule, horizon_events, period_samples, step_plan
 from ..loop.history import InputHistory
 from ..loop.protocol import SampledController
 
 if TYPE_CHECKING:
     from .system import DelaySystem  # system.py imports this module lazily
 
-__all__ = ["VaryingSampledPlant", "VaryingPredictorFeedback", "channel_arrivals", "prediction_kernel", "step_switches"]
+__all__ = ["VaryingSampledPlant", "VaryingPredictorFeedback", "channel_arrivals", "prediction_kernel"]
 
 
 def schedules_of(sys: Any) -> tuple[DelaySchedule, ...]:
@@ -81,26 +80,6 @@ def _check_step(sys: Any, k: int, dt: float) -> None:
     for s in schedules_of(sys):
         if s.period is None:
             s.check(k * dt, (k + 1) * dt)
-
-
-def step_switches(arrivals: list[Arrivals], k: int, dt: float) -> list[tuple[float, int, int]]:
-    """The switches of the delayed inputs during step ``[t_k, t_{k+1})``: ``(offset, channel, lag)``, sorted.
-
-    The first entry of each channel, at offset 0, is the sample acting at ``t_k``.
-    """
-    t0, t1 = k * dt, (k + 1) * dt
-    events = []
-    for j, arrival in enumerate(arrivals):
-        first = arrival.acting(t0)
-        events.append((0.0, j, k - first))
-        l = first + 1
-        while True:
-            start = arrival.instant(l)
-            if start >= t1 - SNAP * dt:
-                break
-            events.append((min(max(start - t0, 0.0), dt), j, k - l))
-            l += 1
-    return sorted(events)
 
 
 class VaryingSampledPlant:
@@ -157,38 +136,30 @@ class VaryingSampledPlant:
         if self.phases is None:
             self.max_lag = max(math.ceil(s.bound / self.dt) + 1 for s in schedules_of(sys))
         else:
-            switches = [step_switches(self.arrivals, p, self.dt) for p in range(self.phases)]
-            self.max_lag = max(lag for events in switches for _, _, lag in events)
-            for p, events in enumerate(switches):
-                self._matrices[p] = self._assemble(events)
+            plans = [step_plan(self.arrivals, p, self.dt) for p in range(self.phases)]
+            self.max_lag = max(max(lags) for plan in plans for _, _, lags in plan)
+            for p, plan in enumerate(plans):
+                self._matrices[p] = self._assemble(plan)
 
     @property
     def history_length(self) -> int:
         """Oldest held input the step reads (``max_lag``)."""
         return self.max_lag
 
-    def _assemble(self, events: list[tuple[float, int, int]]) -> NDArray[np.float64]:
+    def _assemble(self, pieces: list[tuple[float, float, tuple[int, ...]]]) -> NDArray[np.float64]:
         """The matrix ``(n, (max_lag + 1) m)`` of the held inputs ``[u_k; u_{k-1}; ...]`` in one step."""
-        A, B, dt, m = self.system.A, self.system.B, self.dt, self.m
-        offsets = sorted({offset for offset, _, _ in events} | {dt})
-        spans = dt - np.array(offsets)
-        _, gamma = _flows(A, B, spans)  # Gamma(dt - a) for each switch offset a
-        at = {offset: gamma[i] for i, offset in enumerate(offsets)}
+        dt, m = self.dt, self.m
+        offsets = sorted({start for start, _, _ in pieces} | {dt})
+        _, gamma = _flows(self.system.A, self.system.B, dt - np.array(offsets))  # Gamma(dt - a) per switch offset
+        at = dict(zip(offsets, gamma))
         matrix = np.zeros((self.n, (self.max_lag + 1) * m))
-        lag_of = [-1] * m
-        start = 0.0
-        for offset in offsets:
-            if offset > start:  # the piece [start, offset]: every channel holds its lag
-                weight = at[start] - at[offset]
-                for j, lag in enumerate(lag_of):
-                    matrix[:, lag * m + j] += weight[:, j]
-            for e_offset, j, lag in events:
-                if e_offset == offset:
-                    if not 0 <= lag <= self.max_lag:
-                        raise ValueError(f"The delay of channel {j} reaches {lag} samples back, beyond the "
-                                         f"{self.max_lag} its bound allows: D exceeds its bound. Give a larger bound.")
-                    lag_of[j] = lag
-            start = offset
+        for start, stop, lags in pieces:
+            weight = at[start] - at[stop]
+            for j, lag in enumerate(lags):
+                if not 0 <= lag <= self.max_lag:
+                    raise ValueError(f"The delay of channel {j} reaches {lag} samples back, beyond the "
+                                     f"{self.max_lag} its bound allows: D exceeds its bound. Give a larger bound.")
+                matrix[:, lag * m + j] += weight[:, j]
         return matrix
 
     def input_matrix(self, k: int) -> NDArray[np.float64]:
@@ -207,7 +178,7 @@ class VaryingSampledPlant:
         matrix = self._matrices.get(key)
         if matrix is None:
             _check_step(self.system, k, self.dt)
-            matrix = self._matrices[key] = self._assemble(step_switches(self.arrivals, k, self.dt))
+            matrix = self._matrices[key] = self._assemble(step_plan(self.arrivals, k, self.dt))
         return matrix
 
     def advance(self, t: float, x: NDArray[np.float64], held: NDArray[np.float64],
@@ -262,18 +233,7 @@ def prediction_kernel(A: NDArray[np.float64], B: NDArray[np.float64], K: NDArray
     n, m = B.shape
     width = n + length * m
     t0 = k * dt
-    horizon = [arrival.instant(k) for arrival in arrivals]
-    end = max(horizon)
-    events = []  # (time, kind, channel, sample): kind 0 a switch, 1 a reading
-    for j, arrival in enumerate(arrivals):
-        l = arrival.acting(t0)
-        events.append((t0, 0, j, l))
-        l += 1
-        while (start := arrival.instant(l)) < end:
-            events.append((max(start, t0), 0, j, l))
-            l += 1
-        events.append((horizon[j], 1, j, k))
-    events.sort()
+    events = horizon_events(arrivals, k, dt)
     times = np.array([time for time, *_ in events])
     F, G = _flows(A, B, np.diff(times, prepend=t0))
     state = np.zeros((n, width))

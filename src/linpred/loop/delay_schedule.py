@@ -21,9 +21,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
 from .._validation import check_delays, positive_scalar, read_only
-from ._sampling import snap
+from ._sampling import SNAP, snap
 
-__all__ = ["DelaySchedule", "PeriodicDelay", "Arrivals", "read_delays", "require_constant", "period_samples"]
+__all__ = ["DelaySchedule", "PeriodicDelay", "Arrivals", "read_delays", "require_constant", "period_samples",
+           "step_switches", "step_plan", "horizon_events"]
 
 #: Points per period of a periodic schedule on which its checks run.
 PERIOD_POINTS = 20000
@@ -407,3 +408,66 @@ class Arrivals:
     def acting(self, t: float) -> int:
         """The sample acting at `t` (>= 0): ``floor(sigma(t) / dt)``, a ratio within 1e-9 of a whole number snapped."""
         return int(math.floor(float(snap(self.schedule.sigma(np.array([t]))[0] / self.dt))))
+
+
+def step_switches(arrivals: list[Arrivals], k: int, dt: float) -> list[tuple[float, int, int]]:
+    """The switches of the delayed inputs during step ``[t_k, t_{k+1})``: ``(offset, channel, lag)``, sorted.
+
+    The first entry of each channel, at offset 0, is the sample acting at ``t_k``.
+    """
+    t0, t1 = k * dt, (k + 1) * dt
+    events = []
+    for j, arrival in enumerate(arrivals):
+        first = arrival.acting(t0)
+        events.append((0.0, j, k - first))
+        l = first + 1
+        while True:
+            start = arrival.instant(l)
+            if start >= t1 - SNAP * dt:
+                break
+            events.append((min(max(start - t0, 0.0), dt), j, k - l))
+            l += 1
+    return sorted(events)
+
+
+def step_plan(arrivals: list[Arrivals], k: int, dt: float) -> list[tuple[float, float, tuple[int, ...]]]:
+    """The pieces of step ``[t_k, t_{k+1}]`` on which every delayed input is constant: ``(start, stop, lags)``.
+
+    Offsets from ``t_k``; ``lags[j]``: channel ``j`` holds ``u_{k - lags[j]}``
+    on the piece (pieces of length 0 left out).
+    """
+    lags = [0] * len(arrivals)
+    pieces = []
+    start = 0.0
+    for offset, j, lag in step_switches(arrivals, k, dt) + [(dt, -1, 0)]:
+        if offset > start:
+            pieces.append((start, offset, tuple(lags)))
+            start = offset
+        if j >= 0:
+            lags[j] = lag
+    return pieces
+
+
+def horizon_events(arrivals: list[Arrivals], k: int, dt: float) -> list[tuple[float, int, int, int]]:
+    """What a prediction from ``t_k`` meets up to the last horizon ``max_i phi_i(t_k)``, in time order.
+
+    Entries ``(time, kind, channel, sample)``: kind 0, channel ``j``
+    switches to sample ``u_l`` at ``phi_j(t_l)`` (the first entry of each
+    channel at ``t_k``, the sample acting then); kind 1, the prediction of
+    channel ``j`` is read at its horizon ``phi_j(t_k)``. A sample ``l < k``
+    is held (known); ``l >= k`` is decided by the channel's law at its
+    arrival instant.
+    """
+    t0 = k * dt
+    horizon = [arrival.instant(k) for arrival in arrivals]
+    end = max(horizon)
+    events = []
+    for j, arrival in enumerate(arrivals):
+        l = arrival.acting(t0)
+        events.append((t0, 0, j, l))
+        l += 1
+        while (start := arrival.instant(l)) < end:
+            events.append((max(start, t0), 0, j, l))
+            l += 1
+        events.append((horizon[j], 1, j, k))
+    return sorted(events)
