@@ -205,3 +205,58 @@ def test_period_map_predicts_the_growth_of_a_long_run():
     assert not mean_result.stable and mean_rate > 1
     # matched, the scheduled predictor compensates the schedule; constant plant and model at the mean are stable
     assert linpred.loop_stability(plant.with_delays([1.0]), at_mean).stable
+
+
+# --- nonlinear ---------------------------------------------------------------------------------------------------
+
+def _unicycle_with_schedules():
+    from linpred import nonlinear as nl
+    from linpred.examples import unicycle
+
+    case = unicycle()
+    D1 = linpred.DelaySchedule(lambda t: 0.5 * (1 + 0.3 * np.sin(t)), 0.65, derivative=lambda t: 0.15 * np.cos(t))
+    D2 = linpred.DelaySchedule(lambda t: 1.0 * (1 + 0.3 * np.sin(t)), 1.3, derivative=lambda t: 0.3 * np.cos(t))
+    return case, nl.NonlinearDelaySystem(case.plant.f, 3, [D1, D2])
+
+
+def test_nonlinear_predictor_with_schedules_converges_at_rk4_order():
+    from linpred import nonlinear as nl
+
+    case, plant = _unicycle_with_schedules()
+    dt, k = 0.2, 3
+    rng = np.random.default_rng(7)
+
+    def prediction(substeps):
+        ctrl = nl.PredictorFeedback(plant, case.kappas, dt, substeps=substeps)
+        history = ctrl.new_history(rng_history)
+        return ctrl.predict(k * dt, [0.5, -0.3, 0.8], history)
+
+    rng_history = rng.normal(scale=0.5, size=(2, nl.PredictorFeedback(plant, case.kappas, dt).history_length))
+    reference = prediction(64)
+    substeps = np.array([1, 2, 4, 8])
+    errors = np.array([np.abs(prediction(s) - reference).max() for s in substeps])
+    order = -np.polyfit(np.log(substeps), np.log(errors), 1)[0]
+    assert 3.7 <= order <= 4.3, (errors, order)
+
+
+def test_nonlinear_predictor_on_a_linear_field_is_the_exact_linear_predictor():
+    from linpred import nonlinear as nl
+
+    plant, _ = _two_channel()
+    K = linpred.place_gain(linpred.DelaySystem(A2, B2, [0.4, 0.9]), [-1.0, -1.5])
+    model = nl.NonlinearDelaySystem(lambda t, x, u: (A2 @ np.asarray(x) + B2 @ np.asarray(u)).tolist(), 2,
+                                    list(plant.schedules))
+    laws = [lambda t, x, i=i: float(K[i] @ np.asarray(x)) for i in range(2)]
+    dt, k = 0.05, 7
+    linear = linpred.PredictorFeedback(plant, K, dt)
+    nonlinear = nl.PredictorFeedback(model, laws, dt, substeps=8)
+    past = np.random.default_rng(2).normal(size=(2, max(linear.history_length, nonlinear.history_length)))
+    x = [0.4, -1.0]
+    exact = linear.predict(k * dt, x, linear.new_history(past))
+    rk4 = nonlinear.predict(k * dt, x, nonlinear.new_history(past))
+    assert np.abs(rk4 - exact).max() <= 1e-9 * np.abs(exact).max()
+    # the plants too: one step of each from the same held inputs
+    held = np.concatenate([past[:, 0], past.T.ravel()])
+    exact_step = plant.sampled(dt).advance(k * dt, np.array(x), held)
+    rk4_step = model.sampled(dt, substeps=8).advance(k * dt, np.array(x), held)
+    assert np.abs(rk4_step - exact_step).max() <= 1e-10 * np.abs(exact_step).max()

@@ -239,6 +239,13 @@ class PredictorFeedback(_Feedback):
     batch_horizon: tuple[Piece, ...]
     ahead: tuple[tuple[Law, float], ...]
 
+    def __new__(cls, plant: Any = None, *args: Any, **kwargs: Any) -> Any:
+        if isinstance(plant, NonlinearDelaySystem) and plant.time_varying:  # delay schedules: see varying.py
+            from .varying import VaryingPredictorFeedback
+
+            return VaryingPredictorFeedback(plant, *args, **kwargs)
+        return super().__new__(cls)
+
     def __init__(self, plant: NonlinearDelaySystem, kappas: Laws, dt: float, *, substeps: int = 1) -> None:
         if not isinstance(plant, NonlinearDelaySystem):
             raise TypeError(f"`plant` must be a linpred.nonlinear.NonlinearDelaySystem; found "

@@ -226,10 +226,14 @@ class NonlinearDelaySystem(DelayedInputs):
         >>> NonlinearDelaySystem(lambda t, x, u: u, 1, [0.15]).sampled(0.1).history_length   # reads u_{k-2}
         2
         """
+        if self.time_varying:
+            from .varying import VaryingSampledNonlinearPlant  # it reads this module's class
+
+            return VaryingSampledNonlinearPlant(self, positive_scalar(dt, "dt"), positive_integer(substeps, "substeps"))
         return SampledNonlinearPlant(self, positive_scalar(dt, "dt"), positive_integer(substeps, "substeps"))
 
     def _key(self) -> tuple[Any, ...]:
-        return (id(self._f), self._n, self._delays.tobytes(), self._states, self._inputs)
+        return (id(self._f), self._n, self._delay_key(), self._states, self._inputs)
 
     def __eq__(self, other: object) -> bool:
         """Equal plants have the same vector field (the same object), delays and signal names."""
@@ -240,11 +244,11 @@ class NonlinearDelaySystem(DelayedInputs):
 
     def __repr__(self) -> str:
         name = getattr(self._f, "__name__", type(self._f).__name__)
-        return f"NonlinearDelaySystem(f={name}, n={self.n}, m={self.m}, delays={self._delays.tolist()})"
+        return f"NonlinearDelaySystem(f={name}, n={self.n}, m={self.m}, delays=[{', '.join(self._delay_text())}])"
 
     def __str__(self) -> str:
         name = getattr(self._f, "__qualname__", type(self._f).__name__)
-        delays = ", ".join(f"{label}: {delay:g}" for label, delay in zip(self._inputs, self._delays))
+        delays = ", ".join(f"{label}: {delay}" for label, delay in zip(self._inputs, self._delay_text()))
         return "\n".join([f"<NonlinearDelaySystem>: X'(t) = f(t, X(t), U_1(t - D_1), ..., U_m(t - D_m)), f = {name}",
                           f"Inputs ({self.m}): {list(self._inputs)}", f"States ({self.n}): {list(self._states)}",
                           f"Delays: {delays}"])
