@@ -148,8 +148,9 @@ class VaryingPredictorFeedback(_Feedback):
     >>> ctrl = PredictorFeedback(plant, [lambda t, x: -x[0] ** 2 - x[0]], dt=0.05)
     >>> type(ctrl).__name__, ctrl.phases
     ('VaryingPredictorFeedback', 20)
-    >>> P = ctrl.predict(0.0, [0.5], ctrl.new_history())   # coasting to phi(0) = 0.1: x = 0.5 / (1 - 0.05)
-    >>> bool(np.isclose(P[0, 0], 0.5 / 0.95, rtol=1e-6))
+    >>> P = ctrl.predict(0.0, [0.5], ctrl.new_history())   # x' = x^2 coasting to T = phi(0)
+    >>> T = D.phi(0.0)
+    >>> bool(np.isclose(P[0, 0], 0.5 / (1 - 0.5 * T), rtol=1e-6))
     True
     """
 
