@@ -13,6 +13,8 @@ from .plant import SampledPlant
 if TYPE_CHECKING:
     import control
 
+    from .varying import VaryingSampledPlant
+
 __all__ = ["DelaySystem", "loop_terms", "plant_matrices"]
 
 #: Signal names: None, a prefix, or one name per signal.
@@ -38,9 +40,15 @@ class DelaySystem(DelayedInputs):
         State matrix.
     B : array_like, shape (n, m)
         Input matrix, one column per channel.
-    delays : sequence of float, length m
+    delays : sequence of float or DelaySchedule, length m
         Delay of each channel, in the order of the columns of `B`. Zero is
-        allowed (an undelayed input), as are equal delays.
+        allowed (an undelayed input), as are equal delays. A channel's delay
+        may vary on a known schedule (:class:`~linpred.DelaySchedule`,
+        :class:`~linpred.PeriodicDelay`): then ``time_varying`` is True,
+        ``schedules`` holds them, and the analyses that need constant delays
+        (and ``delays``, ``order``) refuse the plant; :func:`~linpred.simulate`,
+        :class:`~linpred.PredictorFeedback` and :func:`~linpred.loop_stability`
+        (periodic schedules) take it (:ref:`theory-time-varying`).
     C : array_like, shape (p, n), optional
         Output matrix, one row per measured output (strictly proper: no
         feedthrough). Default: the identity, every state measured.
@@ -252,7 +260,7 @@ class DelaySystem(DelayedInputs):
         """
         return self._rebuilt(self._delay_values(), output_delays)
 
-    def sampled(self, dt: float, *, substeps: int = 1) -> SampledPlant:
+    def sampled(self, dt: float, *, substeps: int = 1) -> "SampledPlant | VaryingSampledPlant":
         """The plant over one sample period, exactly: what :func:`~linpred.simulate` advances.
 
         Parameters
@@ -264,8 +272,9 @@ class DelaySystem(DelayedInputs):
 
         Returns
         -------
-        SampledPlant
-            With ``advance(t, x, held, d)`` (see ``linpred.linear.plant.SampledPlant``).
+        SampledPlant or VaryingSampledPlant
+            With ``advance(t, x, held, d)`` (see ``linpred.linear.plant.SampledPlant``;
+            ``linpred.linear.varying.VaryingSampledPlant`` for delay schedules).
 
         Examples
         --------
@@ -279,7 +288,7 @@ class DelaySystem(DelayedInputs):
         if self.time_varying:
             from .varying import VaryingSampledPlant  # it reads this module's class
 
-            return VaryingSampledPlant(self, dt)  # type: ignore[return-value]
+            return VaryingSampledPlant(self, dt)
         return SampledPlant(self, dt)
 
     def _key(self) -> tuple[Any, ...]:

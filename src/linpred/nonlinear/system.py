@@ -109,9 +109,11 @@ class NonlinearDelaySystem(DelayedInputs):
         on ``x.__class__ is list`` (see :func:`linpred.examples.unicycle`).
     n : int
         Number of states.
-    delays : sequence of float, length m
+    delays : sequence of float or DelaySchedule, length m
         Delay of each input channel, in the order of `u`. Zero and equal
-        delays are allowed.
+        delays are allowed. A channel's delay may vary on a known schedule
+        (:class:`~linpred.DelaySchedule`, :class:`~linpred.PeriodicDelay`):
+        see :ref:`theory-time-varying`.
     states, inputs : str or sequence of str, optional
         Signal names, as in python-control: a list of names or a prefix
         (default ``"x"`` and ``"u"``).
