@@ -30,12 +30,15 @@ def _arrival(D, s):
     return 0.5 * (lo + hi)
 
 
-def _reference(A, B, delays, u, dt, x0, until):
-    """X on [0, until] by solve_ivp (rtol 1e-12) between the switch instants of the held inputs `u` (m, N)."""
+def _reference(A, B, delays, u, dt, x0, until, first=0):
+    """X on [0, until] by solve_ivp (rtol 1e-12) between the switch instants of the held inputs `u` (m, N).
+
+    Column c of `u` is the sample decided at (c + first) dt (a negative `first`: the history before t = 0).
+    """
     m = B.shape[1]
     switches = {0.0, until}
     for D in delays:
-        for l in range(-200, u.shape[1] + 1):
+        for l in range(first, first + u.shape[1] + 1):
             if l * dt >= -D(0.0) - dt and l * dt <= until:
                 t = _arrival(D, l * dt) if l * dt > -D(0.0) else 0.0
                 if 0 < t < until:
@@ -45,8 +48,8 @@ def _reference(A, B, delays, u, dt, x0, until):
     def held(t):
         v = np.zeros(m)
         for j, D in enumerate(delays):
-            l = int(np.floor((t - D(t)) / dt + 1e-12))
-            v[j] = u[j, l] if 0 <= l < u.shape[1] else 0.0
+            c = int(np.floor((t - D(t)) / dt + 1e-12)) - first
+            v[j] = u[j, c] if 0 <= c < u.shape[1] else 0.0
         return v
 
     pieces, x = [], np.asarray(x0, float)
@@ -132,27 +135,46 @@ def test_batched_flows_match_expm():
 
 # --- the exact plant and the predictor ---------------------------------------------------------------------------
 
+def _crossing():
+    """A schedule that crosses a constant delay every pi/3 s: the horizons change order."""
+    D1 = linpred.DelaySchedule(lambda t: 0.3 + 0.2 * np.sin(3 * t), 0.5)
+    return linpred.DelaySystem(A2, B2, [D1, 0.3]), (lambda t: 0.3 + 0.2 * np.sin(3 * t), lambda t: 0.3 + 0 * t)
+
+
 @pytest.mark.slow
-def test_matched_predictions_are_the_state_at_the_arrival_instants():
-    plant, delays = _two_channel()
+@pytest.mark.parametrize("case, dt, T", [(_two_channel, 0.01, 3.0), (_crossing, 0.02, 4.0)],
+                         ids=["issue", "crossing"])
+def test_matched_predictions_are_the_state_at_the_arrival_instants(case, dt, T):
+    plant, delays = case()
     K = linpred.place_gain(linpred.DelaySystem(A2, B2, [0.4, 0.9]), [-1.0, -1.5])
-    dt, T = 0.01, 3.0
     ctrl = linpred.PredictorFeedback(plant, K, dt)
     assert type(ctrl).__name__ == "VaryingPredictorFeedback"
-    run = linpred.simulate(plant, ctrl, [1.0, -0.5], T=T)
-    horizons = [[_arrival(D, k * dt) for k in range(run.t.size)] for D in delays]
-    state = _reference(A2, B2, delays, run.u, dt, [1.0, -0.5], max(max(h) for h in horizons) + 1e-9)
+    run = linpred.simulate(plant, ctrl, [1.0, -0.5], T=T, u_history=[0.3, lambda theta: np.cos(5 * theta)])
+    horizons = np.array([[_arrival(D, k * dt) for k in range(run.t.size)] for D in delays])
+    state = _reference(A2, B2, delays, np.hstack([run.u_past[:, ::-1], run.u]), dt, [1.0, -0.5],
+                       horizons.max() + 1e-9, first=-run.u_past.shape[1])
     x_ref = np.array([state(t) for t in run.t]).T
     scale = np.abs(x_ref).max()
     assert np.abs(run.x - x_ref).max() <= 1e-9 * scale
     # a prediction reads inputs decided up to phi_i(t_k) - D_j, which the run has for t_k <= T - max D
     decided = run.t <= T - 1.2
-    assert decided.sum() > 150
+    assert decided.sum() > 90
     for i in range(2):
-        p_ref = np.array([state(t) for t in np.array(horizons[i])[decided]]).T
+        p_ref = np.array([state(t) for t in horizons[i][decided]]).T
         assert np.abs(run.predictions[i][:, decided] - p_ref).max() <= 1e-8 * scale
-    # the horizons cross nowhere here, but their order is read at each sample: D_2 - D_1 changes by 0.5
-    assert np.all(np.array(horizons[1]) > np.array(horizons[0]))
+    if case is _crossing:  # the order of the horizons changes during the run
+        ahead = horizons[0][decided] > horizons[1][decided]
+        assert ahead.any() and (~ahead).any()
+
+
+def test_a_batch_runs_as_its_traces():
+    plant, _ = _crossing()
+    ctrl = linpred.PredictorFeedback(plant, -np.eye(2), 0.05)
+    x0 = np.array([[1.0, -0.5, 0.2], [0.3, 0.8, -1.0]])
+    batch = linpred.simulate(plant, ctrl, x0, T=1.0)
+    for b in range(3):
+        one = linpred.simulate(plant, ctrl, x0[:, b], T=1.0)
+        assert np.abs(batch.x[:, b] - one.x).max() <= 1e-12 and np.abs(batch.u[:, b] - one.u).max() <= 1e-12
 
 
 def test_constant_schedules_reduce_to_the_discrete_predictor():
