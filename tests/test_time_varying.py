@@ -282,3 +282,20 @@ def test_nonlinear_predictor_on_a_linear_field_is_the_exact_linear_predictor():
     exact_step = plant.sampled(dt).advance(k * dt, np.array(x), held)
     rk4_step = model.sampled(dt, substeps=8).advance(k * dt, np.array(x), held)
     assert np.abs(rk4_step - exact_step).max() <= 1e-10 * np.abs(exact_step).max()
+
+
+def test_checks_cover_each_span_once_and_still_refuse_later_violations():
+    calls = []
+
+    def delay(t):
+        calls.append(np.size(t))
+        return 0.5 + 0.6 * np.maximum(t - 3.0, 0.0) ** 2  # D' = 1.2 (t - 3) reaches 1 at t = 3.8333...
+
+    D = linpred.DelaySchedule(delay, 5.0)
+    D.check(0.0, 1.0)
+    D.check(0.2, 0.9)  # inside the span checked: no evaluation
+    assert len(calls) == 1
+    D.check(0.5, 2.0)  # only [1, 2] is new
+    assert calls[-1] == 1001
+    with pytest.raises(ValueError, match=r"1 - D'\(t\) must be > 0.*near t = 3\.83"):
+        D.check(2.0, 5.0)

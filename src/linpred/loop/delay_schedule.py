@@ -100,6 +100,7 @@ class DelaySchedule:
         self.bound = positive_scalar(bound, "bound")
         self.resolution = positive_scalar(resolution, "resolution")
         self.label = "`delays` (schedule)"
+        self._checked = (0.0, -1.0)  # the span checked so far (empty): a later check only covers what is new
 
     def _evaluate(self, function: Callable[[Any], ArrayLike], t: NDArray[np.float64], what: str) -> NDArray[np.float64]:
         """``function(t)`` as a float array of the shape of `t`, refused (naming the time) unless finite and real."""
@@ -186,6 +187,17 @@ class DelaySchedule:
         ValueError
             Naming the first time where a check fails.
         """
+        lo, hi = self._checked
+        if lo <= start and stop <= hi:
+            return
+        if lo <= start <= hi:  # extend the checked span from its end
+            self._check(hi, stop)
+            self._checked = (lo, stop)
+        else:
+            self._check(start, stop)
+            self._checked = (start, stop)
+
+    def _check(self, start: float, stop: float) -> None:
         points = max(2, math.ceil((stop - start) / self.resolution) + 1)
         t = np.linspace(start, stop, points)
         D = self(t)
