@@ -299,3 +299,21 @@ def test_checks_cover_each_span_once_and_still_refuse_later_violations():
     assert calls[-1] == 1001
     with pytest.raises(ValueError, match=r"1 - D'\(t\) must be > 0.*near t = 3\.83"):
         D.check(2.0, 5.0)
+
+
+def test_period_map_of_a_model_and_a_plant_with_different_periods():
+    # plant period 0.5 s (50 samples), model period 0.2 s (20 samples): the loop's period is their lcm, 1 s
+    plant = linpred.DelaySystem([[0.5]], [[1.0]], [linpred.PeriodicDelay(lambda t: 0.4 + 0.05 * np.sin(4 * np.pi * t),
+                                                                         0.5)])
+    model = linpred.DelaySystem([[0.5]], [[1.0]], [linpred.PeriodicDelay(lambda t: 0.4 + 0.02 * np.cos(10 * np.pi * t),
+                                                                         0.2)])
+    ctrl = linpred.PredictorFeedback(model, [[-3.0]], dt=0.01)
+    from linpred.analysis.periodic import period_map
+    assert period_map(plant, ctrl).phases == 100
+    result = linpred.loop_stability(plant, ctrl)
+    run = linpred.simulate(plant, ctrl, [1.0], T=30.0, u_history=[0.2])
+    assert abs(np.log(_period_rate(run.x[0], 100, 500)) / np.log(result.spectral_radius) - 1) <= 0.01
+    # and on a plant with constant delays
+    constant = linpred.loop_stability(plant.with_delays([0.4]), ctrl)
+    run = linpred.simulate(plant.with_delays([0.4]), ctrl, [1.0], T=30.0, u_history=[0.2])
+    assert abs(np.log(_period_rate(run.x[0], 20, 500)) / np.log(constant.spectral_radius) - 1) <= 0.01
