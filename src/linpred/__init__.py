@@ -31,6 +31,8 @@ from .errors import (ConditioningWarning, DesignAccuracyWarning, DesignInfeasibl
                      SimulationDivergedError, UnstableGainWarning, VectorizationWarning)
 from .linear.controllers import NominalFeedback, PredictorFeedback
 from .linear.observer import ObserverPredictorFeedback
+from .linear.pid import simc_pi
+from .linear.smith import FilteredSmithPredictor, SmithPredictor
 from .loop.history import InputHistory
 from .loop.protocol import Controller
 from .loop.result import SimulationResult
@@ -52,6 +54,9 @@ __all__ = [
     "PredictorFeedback",
     "NominalFeedback",
     "ObserverPredictorFeedback",
+    "SmithPredictor",
+    "FilteredSmithPredictor",
+    "simc_pi",
     "SimulationResult",
     "simulate",
     "linearize",

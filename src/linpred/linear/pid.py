@@ -1,0 +1,94 @@
+"""PI controllers from named tuning rules, as discrete python-control transfer functions."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .._validation import positive_scalar
+
+if TYPE_CHECKING:
+    import control
+
+__all__ = ["simc_pi"]
+
+
+def simc_pi(K: float, tau: float, theta: float, dt: float, *, tau_c: float | None = None) -> control.TransferFunction:
+    """A discrete PI controller tuned by Skogestad's SIMC rule for a first-order plant with dead time.
+
+    For the plant ``g(s) = K e^(-theta s) / (tau s + 1)`` the SIMC rule
+    (Skogestad, "Simple analytic rules for model reduction and PID
+    controller tuning", J. Process Control 13 (2003) 291-309) gives the PI
+    controller ``c(s) = Kc (1 + 1 / (tau_I s))`` with
+
+    ``Kc = tau / (K (tau_c + theta))``,   ``tau_I = min(tau, 4 (tau_c + theta))``,
+
+    ``tau_c`` the desired closed-loop time constant (default ``theta``,
+    Skogestad's choice for tight control with robustness). An integrating
+    plant ``g(s) = K e^(-theta s) / s`` is ``tau = inf`` (``K`` is then the
+    slope): ``Kc = 1 / (K (tau_c + theta))``, ``tau_I = 4 (tau_c + theta)``.
+    The integral is sampled with the zero-order hold (``1/s`` becomes
+    ``dt / (z - 1)``):
+
+    ``C(z) = Kc (1 + dt / (tau_I (z - 1)))``,
+
+    connected as ``u = C(z) (r - y)``.
+
+    Parameters
+    ----------
+    K : float
+        Plant gain (nonzero; negative for a reverse-acting plant), or the
+        slope of an integrating plant.
+    tau : float
+        Plant time constant (> 0), or ``math.inf`` for an integrating plant.
+    theta : float
+        Dead time (>= 0), in the plant's time unit.
+    dt : float
+        Sample period.
+    tau_c : float, optional
+        Desired closed-loop time constant (> 0). Default `theta` (then
+        `theta` must be > 0).
+
+    Returns
+    -------
+    control.TransferFunction
+        ``C(z)``, discrete with sample period `dt`.
+
+    Raises
+    ------
+    ValueError
+        `K` zero or not finite, `tau` or `dt` not positive, `theta`
+        negative, or no `tau_c` for a plant without dead time.
+
+    Examples
+    --------
+    >>> import numpy as np, linpred
+    >>> C = linpred.simc_pi(2.0, 4.0, 1.0, 0.1)          # Kc = 4 / (2 (1 + 1)) = 1, tau_I = min(4, 8) = 4
+    >>> C.dt, np.round(C.num[0][0], 12), C.den[0][0]
+    (0.1, array([ 1.   , -0.975]), array([ 1., -1.]))
+    """
+    import control
+
+    if isinstance(K, (bool, np.bool_)) or not isinstance(K, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(K) or K == 0:
+        raise ValueError(f"`K` must be the plant's gain, a finite nonzero number; found {K!r}.")
+    if isinstance(tau, (int, float, np.integer, np.floating)) and not isinstance(tau, (bool, np.bool_)) \
+            and tau == math.inf:
+        integrating = True
+    else:
+        tau = positive_scalar(tau, "tau")
+        integrating = False
+    theta = positive_scalar(theta, "theta", allow_zero=True)
+    dt = positive_scalar(dt, "dt")
+    if tau_c is None:
+        if theta == 0:
+            raise ValueError("`tau_c` is needed for a plant without dead time (theta = 0): SIMC's default tau_c = theta "
+                             "would ask for an infinitely fast loop. Give the closed-loop time constant you want.")
+        tau_c = theta
+    tau_c = positive_scalar(tau_c, "tau_c")
+    horizon = tau_c + theta
+    gain = 1 / (float(K) * horizon) if integrating else tau / (float(K) * horizon)
+    tau_i = 4 * horizon if integrating else min(tau, 4 * horizon)
+    return control.tf([gain, gain * (dt / tau_i - 1)], [1.0, -1.0], dt)
