@@ -273,11 +273,14 @@ class FilteredSmithPredictor(FormController):
     Default filter (``filter=None``), per fed-back signal:
     ``F_r(z) = (a_0 + a_1 z^-1 + ... + a_(N-1) z^-(N-1)) / (1 - beta z^-1)^N``,
     ``beta = exp(-dt / filter_time)``, with ``N`` the number of conditions:
-    one per unstable or integrating eigenvalue of ``F`` (with its
-    multiplicity, conjugates counted), plus one for ``F_r(1) = 1`` when
-    ``z = 1`` is not among them. The ``a_i`` solve these conditions
-    (Hermite interpolation of ``z^d (1 - beta z^-1)^N`` at those poles). For
-    a stable plant it is the low-pass ``(1 - beta) / (1 - beta z^-1)``. With
+    one per unstable eigenvalue of ``F`` (with its multiplicity, conjugates
+    counted), and at ``z = 1`` one more than the number of integrators: for
+    a plant without integrator that is ``F_r(1) = 1``; for an integrating
+    one the extra zero of ``1 - z^-d F_r`` at ``z = 1`` is what rejects a
+    constant load without offset (with a primary that integrates). The
+    ``a_i`` solve these conditions (Hermite interpolation of
+    ``z^d (1 - beta z^-1)^N`` at those poles). For a stable plant it is the
+    low-pass ``(1 - beta) / (1 - beta z^-1)``. With
     several input channels of distinct delays one ``F_r`` per output can
     cancel an unstable pole reached by channels of different delays only in
     special cases (a simple integrator): the check then refuses it.
@@ -462,9 +465,9 @@ def _default_filters(model: DelaySystem, parts: _Model, dt: float, measures: str
     if filter_time is None:
         filter_time = max(float(model.delays.max()) + float(np.max(sensor, initial=0.0)), dt)
     beta = float(np.exp(-dt / positive_scalar(filter_time, "filter_time")))
-    poles = _unstable_poles(parts.F)
-    if not any(abs(z - 1) <= CLUSTER_TOL for z, _ in poles):
-        poles.append((1.0 + 0j, 1))
+    poles = [(z, count) for z, count in _unstable_poles(parts.F) if abs(z - 1) > CLUSTER_TOL]
+    integrators = sum(count for z, count in _unstable_poles(parts.F) if abs(z - 1) <= CLUSTER_TOL)
+    poles.append((1.0 + 0j, integrators + 1))
     order = sum(count * (1 if z.imag == 0 else 2) for z, count in poles)
     filters = []
     for j in range(parts.C.shape[0]):
