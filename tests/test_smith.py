@@ -30,7 +30,7 @@ def zoh(A, B, tau):
 
 
 def lifted(form, F, G, C, d):
-    """The loop's matrix on ``[x_k; xi_k; u_{k-1}; ...; u_{k-L}]``: plant ``x_{k+1} = F x_k + G u_{k-d}``, ``y = C x``."""
+    """The loop on ``[x_k; xi_k; u_{k-1}; ...; u_{k-L}]`` for the plant ``x_{k+1} = F x_k + G u_{k-d}``, ``y = C x``."""
     n, q, m = F.shape[0], form.q, form.m
     L = max(form.history_length, d, 1)
     size = n + q + L * m
@@ -250,6 +250,15 @@ def test_filtered_smith_rejects_a_constant_load_on_an_integrating_plant():
     assert classic.y[0, -1] == pytest.approx(0.5 * 0.2, abs=1e-6)  # the classic offset: delay times load
 
 
+def test_default_filter_on_a_stable_plant_is_a_unit_gain_low_pass():
+    plant = linpred.DelaySystem(FIRST_ORDER["A"], FIRST_ORDER["B"], [0.5], C=[[1.0]], output_delays=[0.3])
+    beta = math.exp(-DT / 0.8)  # filter_time: the dead time, input plus sensor delay
+    expected = control.tf([1 - beta, 0.0], [1.0, -beta], DT)
+    fsp = linpred.FilteredSmithPredictor(plant, [[1.0]], DT)
+    for z in (1.0, 0.5j, -1.0):
+        assert abs(fsp.filters[0](z) - expected(z)) < 1e-12
+
+
 def test_filtered_smith_with_a_unit_filter_is_the_classic_on_a_stable_plant():
     plant = linpred.DelaySystem(FIRST_ORDER["A"], FIRST_ORDER["B"], [0.75], C=[[1.0]], output_delays=[0.12])
     primary = linpred.simc_pi(2.0, 1.0, 0.87, DT)
@@ -324,6 +333,11 @@ def test_bad_primary_and_model():
         linpred.SmithPredictor(UNSTABLE, [[1.0]], DT, measures="y")
     with pytest.raises(ValueError, match="one reference value per fed-back signal"):
         linpred.SmithPredictor(UNSTABLE, [[1.0]], DT, setpoint=[1.0, 2.0])
+    wrong = linpred.SmithPredictor(UNSTABLE, [[1.0]], DT, setpoint=lambda t: [t, 1.0])
+    with pytest.raises(ValueError, match=r"`setpoint\(0\)` must have shape \(1,\)"):
+        linpred.simulate(UNSTABLE, wrong, [0.0], T=1.0)
+    with pytest.raises(ValueError, match="`initial_estimate` is not taken by SmithPredictor"):
+        linpred.simulate(UNSTABLE, wrong, [0.0], T=1.0, initial_estimate=[0.0])
 
 
 def test_continuous_primary_and_sample_period():
@@ -351,6 +365,17 @@ def test_filter_conditions():
         linpred.FilteredSmithPredictor(UNSTABLE, [[2.0]], DT, filter=1.0, filter_time=1.0)
     with pytest.raises(ValueError, match="whole number of samples"):
         linpred.FilteredSmithPredictor(linpred.DelaySystem([[1.0]], [[1.0]], [0.95]), [[2.0]], DT)
+
+
+def test_an_integrator_reached_through_two_delays_gets_a_filter_without_the_extra_zero():
+    plant = linpred.DelaySystem([[0.0]], [[1.0, 0.5]], [0.3, 0.6], C=[[1.0]])
+    fsp = linpred.FilteredSmithPredictor(plant, [[1.0], [1.0]], DT)
+    assert np.abs(np.linalg.eigvals(fsp.prediction.A)).max() < 1
+    assert fsp.filters[0].den[0][0].size == 2  # one condition (F_r(1) = 1 at the integrator): a first-order filter
+    G0 = control.ss([[1.0]], [[DT, DT / 2]], [[1.0]], [[0.0, 0.0]], DT)
+    for z in np.exp(1j * np.array([0.1, 1.0])):  # S = G0 - F_r G, channel by channel
+        expected = G0(z) - fsp.filters[0](z) * G0(z) * np.array([[z ** -3, z ** -6]])
+        assert np.abs(fsp.prediction(z) - expected).max() < 1e-9 * np.abs(expected).max()
 
 
 def test_a_filter_cannot_cancel_one_unstable_pole_reached_through_two_delays():

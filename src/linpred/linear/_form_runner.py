@@ -93,7 +93,7 @@ class FormController(SampledController):
 
     def _run_form(self, form: LinearForm, setpoint: Any) -> None:
         """Keep `form` and precompute the step's matrices from it; `setpoint` gives ``r_k``."""
-        q, m, L = form.q, form.m, form.history_length
+        m, L = form.m, form.history_length
         stacked = np.vstack([np.hstack([form.C_xi] + [form.H[lag] for lag in range(1, L + 1)]),
                              np.hstack([form.A_xi] + [form.G[lag] for lag in range(1, L + 1)])])
         measured = {"p": form.p_w} if form.measures == "output" else {"n": form.p_w}

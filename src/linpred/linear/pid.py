@@ -84,8 +84,9 @@ def simc_pi(K: float, tau: float, theta: float, dt: float, *, tau_c: float | Non
     dt = positive_scalar(dt, "dt")
     if tau_c is None:
         if theta == 0:
-            raise ValueError("`tau_c` is needed for a plant without dead time (theta = 0): SIMC's default tau_c = theta "
-                             "would ask for an infinitely fast loop. Give the closed-loop time constant you want.")
+            raise ValueError("`tau_c` is needed for a plant without dead time (theta = 0): SIMC's default "
+                             "tau_c = theta would ask for an infinitely fast loop. Give the closed-loop time constant "
+                             "you want.")
         tau_c = theta
     tau_c = positive_scalar(tau_c, "tau_c")
     horizon = tau_c + theta

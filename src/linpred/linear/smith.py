@@ -23,7 +23,7 @@ and that form is what runs in :func:`~linpred.simulate`.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -39,7 +39,7 @@ from .plant import SampledPlant
 from .system import DelaySystem
 
 if TYPE_CHECKING:
-    import control as _control
+    import control
 
 __all__ = ["SmithPredictor", "FilteredSmithPredictor"]
 
@@ -214,6 +214,9 @@ class SmithPredictor(FormController):
     True
     """
 
+    model: DelaySystem
+    primary: control.StateSpace
+
     def __init__(self, model: DelaySystem, primary: Any, dt: float, *, measures: str = "output",
                  setpoint: Any = None) -> None:
         dt = positive_scalar(dt, "dt")
@@ -280,7 +283,10 @@ class FilteredSmithPredictor(FormController):
     constant load without offset (with a primary that integrates). The
     ``a_i`` solve these conditions (Hermite interpolation of
     ``z^d (1 - beta z^-1)^N`` at those poles). For a stable plant it is the
-    low-pass ``(1 - beta) / (1 - beta z^-1)``. With
+    low-pass ``(1 - beta) / (1 - beta z^-1)``. Input channels of distinct
+    delays on one output each add their conditions; where the extra zero at
+    ``z = 1`` cannot serve them all, it is dropped (a constant load then
+    leaves an offset on an integrating plant). With
     several input channels of distinct delays one ``F_r`` per output can
     cancel an unstable pole reached by channels of different delays only in
     special cases (a simple integrator): the check then refuses it.
@@ -343,6 +349,11 @@ class FilteredSmithPredictor(FormController):
     >>> bool(abs(run.x[0, -1]) < 1e-3)
     True
     """
+
+    model: DelaySystem
+    primary: control.StateSpace
+    filters: tuple[control.TransferFunction, ...]
+    prediction: control.StateSpace
 
     def __init__(self, model: DelaySystem, primary: Any, dt: float, *, filter: Any = None,
                  filter_time: float | None = None, measures: str = "output", setpoint: Any = None) -> None:
@@ -435,7 +446,7 @@ def _check_filter(realization: Realization, j: int, dt: float) -> None:
 
 
 def _unstable_poles(F: NDArray[np.float64]) -> list[tuple[complex, int]]:
-    """The unstable or integrating eigenvalues of `F` with their multiplicities (one of each conjugate pair, Im >= 0)."""
+    """The unstable or integrating eigenvalues of `F`, with multiplicities (one of each conjugate pair: Im >= 0)."""
     values = np.linalg.eigvals(F)
     values = values[(np.abs(values) >= 1 - UNSTABLE_TOL) & (values.imag >= -CLUSTER_TOL)]
     clusters: list[tuple[complex, int]] = []
@@ -465,27 +476,35 @@ def _default_filters(model: DelaySystem, parts: _Model, dt: float, measures: str
     if filter_time is None:
         filter_time = max(float(model.delays.max()) + float(np.max(sensor, initial=0.0)), dt)
     beta = float(np.exp(-dt / positive_scalar(filter_time, "filter_time")))
-    poles = [(z, count) for z, count in _unstable_poles(parts.F) if abs(z - 1) > CLUSTER_TOL]
-    integrators = sum(count for z, count in _unstable_poles(parts.F) if abs(z - 1) <= CLUSTER_TOL)
-    poles.append((1.0 + 0j, integrators + 1))
-    order = sum(count * (1 if z.imag == 0 else 2) for z, count in poles)
+    unstable = _unstable_poles(parts.F)
+    integrators = sum(count for z, count in unstable if abs(z - 1) <= CLUSTER_TOL)
+    others = [(z, count) for z, count in unstable if abs(z - 1) > CLUSTER_TOL]
     filters = []
     for j in range(parts.C.shape[0]):
-        rows: list[NDArray[np.float64]] = []
-        values: list[float] = []
-        for d in sorted(set((whole + sensor_whole[j]).tolist())):
-            for z, count in poles:
-                for row, value in _conditions(1 / z, count, d, order, beta):
-                    rows += [row.real] if z.imag == 0 else [row.real, row.imag]
-                    values += [value.real] if z.imag == 0 else [value.real, value.imag]
-        a = np.linalg.lstsq(np.array(rows), np.array(values), rcond=None)[0]
-        realized = control.ss(control.tf(np.append(a, 0.0) if order else [1.0], np.poly([beta] * order), dt))
+        delays = sorted(set((whole + sensor_whole[j]).tolist()))
+        # The extra zero at z = 1 (load rejection) is dropped when distinct delays on an integrator cannot all have it.
+        for extra in (1, 0) if integrators else (1,):
+            poles = others + [(1.0 + 0j, integrators + extra)]
+            order = sum(count * (1 if z.imag == 0 else 2) for z, count in poles)
+            rows: list[NDArray[np.float64]] = []
+            values: list[float] = []
+            for d in delays:
+                for z, count in poles:
+                    for row, value in _conditions(1 / z, count, d, order, beta):
+                        rows += [row.real] if z.imag == 0 else [row.real, row.imag]
+                        values += [value.real] if z.imag == 0 else [value.real, value.imag]
+            system, target = np.array(rows), np.array(values)
+            a = np.linalg.lstsq(system, target, rcond=None)[0]
+            if np.abs(system @ a - target).max() <= CANCELLATION_TOL * max(np.abs(target).max(), 1e-300):
+                break
+        realized = control.ss(control.tf(np.append(a, 0.0), np.poly([beta] * order), dt))
         filters.append(tuple(np.asarray(part, dtype=float) for part in (realized.A, realized.B, realized.C,
                                                                          realized.D)))
     return filters  # type: ignore[return-value]
 
 
-def _conditions(w0: complex, count: int, d: int, order: int, beta: float):
+def _conditions(w0: complex, count: int, d: int, order: int,
+                beta: float) -> Iterator[tuple[NDArray[np.complex128], complex]]:
     """Rows of ``g^(k)(w0) = 0``, ``k < count``, for ``g(w) = w^d N(w) - (1 - beta w)^order``, ``N = sum_i a_i w^i``.
 
     Each yields ``(row, value)``: ``row @ a = value``, complex.
