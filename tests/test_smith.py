@@ -267,6 +267,29 @@ def test_filtered_smith_with_a_unit_filter_is_the_classic_on_a_stable_plant():
     assert np.abs(runs[0].u - runs[1].u).max() < 1e-12
 
 
+@pytest.mark.parametrize("kind", ["classic", "filtered"])
+def test_matched_predictors_drive_the_delay_free_loop_on_two_channels_and_sensor_delays(kind, rng):
+    # Matched and at rest, yhat = G0 u whatever the delays (fractional input and sensor delays here): the inputs
+    # are those of the primary around the delay-free sampled model, which python-control computes.
+    A = rng.normal(size=(3, 3)) - 2.5 * np.eye(3)
+    B, C = rng.normal(size=(3, 2)), rng.normal(size=(2, 3))
+    plant = linpred.DelaySystem(A, B, [0.25, 0.62], C=C, output_delays=[0.13, 0.3])
+    primary = control.ss([[0.95, 0.0], [0.1, 0.8]], [[0.1, 0.0], [0.0, 0.2]], [[0.4, 0.1], [-0.2, 0.5]],
+                         [[0.3, 0.0], [0.1, 0.2]], DT)
+    r = np.array([1.0, -0.4])
+    if kind == "classic":
+        controller = linpred.SmithPredictor(plant, primary, DT, setpoint=r)
+    else:
+        controller = linpred.FilteredSmithPredictor(plant, primary, DT, setpoint=r,
+                                                    filter=[control.tf([0.4], [1.0, -0.6], DT), 1.0])
+    run = linpred.simulate(plant, controller, np.zeros(3), T=8.0)
+    F, G = zoh(A, B, DT)
+    model = control.ss(F, G, C, np.zeros((2, 2)), DT)
+    expected = control.forced_response(control.feedback(primary, model), np.arange(81) * DT,
+                                       np.repeat(r[:, None], 81, axis=1)).outputs
+    assert np.abs(run.u - expected).max() < 1e-12 * np.abs(expected).max()
+
+
 # --- the form is what runs -----------------------------------------------------------------------------------
 
 def form_recursion(form, w, r, u_past, steps):
