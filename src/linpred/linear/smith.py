@@ -99,6 +99,31 @@ def _model(model: Any, dt: float, measures: str) -> _Model:
     return _Model(sampled.F, sampled.G, C, sampled.lag_matrices, measured[:, :n], W)
 
 
+def _realize(system: Any, dt: float, name: str, symbol: str, inputs: int, outputs: int, fix: str) -> Realization:
+    """``(A, B, C, D)`` of a python-control system `system`, checked: discrete at `dt`, of the given size."""
+    import control
+
+    if not isinstance(system, (control.StateSpace, control.TransferFunction)):
+        raise TypeError(f"`{name}` must be a discrete control.StateSpace or control.TransferFunction (or a number or "
+                        f"matrix: a static one); found {type(system).__name__}.")
+    if system.isctime(strict=True):
+        raise ValueError(f"`{name}` is a continuous-time system (dt = 0); the predictor runs every dt = {dt:g}. "
+                         f"Sample it first: control.sample_system({symbol}, {dt:g}, 'zoh') (or method='tustin').")
+    if system.dt is not True and not np.isclose(float(system.dt), dt, rtol=1e-12, atol=0):
+        raise ValueError(f"`{name}` samples every dt = {system.dt:g} but the predictor every dt = {dt:g}. "
+                         f"Design or resample it at {dt:g}.")
+    if (system.ninputs, system.noutputs) != (inputs, outputs):
+        raise ValueError(f"`{name}` must have {inputs} input(s) and {outputs} output(s); found {system.ninputs} and "
+                         f"{system.noutputs}. {fix}")
+    try:
+        realized = control.ss(system)
+    except (ValueError, TypeError, ArithmeticError) as exc:  # an improper transfer function has no realization
+        raise ValueError(f"`{name}` has no state-space realization ({type(exc).__name__}: {exc}); a causal system "
+                         "needs a proper transfer function (numerator degree <= denominator's).") from None
+    return tuple(np.asarray(part, dtype=float)  # type: ignore[return-value]
+                 for part in (realized.A, realized.B, realized.C, realized.D))
+
+
 def _primary(primary: Any, dt: float, inputs: int, outputs: int, what: str) -> Realization:
     """``(Ac, Bc, Cc, Dc)`` of the primary controller: a discrete python-control system or a static gain."""
     import control
@@ -106,26 +131,7 @@ def _primary(primary: Any, dt: float, inputs: int, outputs: int, what: str) -> R
     fix = (f"The primary controller reads the {inputs} fed-back signal(s) ({what}) and drives the {outputs} input "
            "channel(s).")
     if isinstance(primary, control.LTI):
-        if primary.isctime(strict=True):
-            raise ValueError(f"`primary` is a continuous-time system (dt = 0); the predictor runs every dt = {dt:g}. "
-                             f"Sample it first: control.sample_system(C, {dt:g}, 'zoh') (or method='tustin').")
-        if primary.dt is not True and not np.isclose(float(primary.dt), dt, rtol=1e-12, atol=0):
-            raise ValueError(f"`primary` samples every dt = {primary.dt:g} but the predictor every dt = {dt:g}. "
-                             f"Design or resample the primary at {dt:g}.")
-        if (primary.ninputs, primary.noutputs) != (inputs, outputs):
-            raise ValueError(f"`primary` must have {inputs} input(s) and {outputs} output(s); found "
-                             f"{primary.ninputs} and {primary.noutputs}. {fix}")
-        if not isinstance(primary, (control.StateSpace, control.TransferFunction)):
-            raise TypeError(f"`primary` must be a discrete control.StateSpace or control.TransferFunction (or a "
-                            f"static gain matrix); found {type(primary).__name__}.")
-        try:
-            realized = control.ss(primary)
-        except (ValueError, TypeError, ArithmeticError) as exc:  # an improper transfer function has no realization
-            raise ValueError(f"`primary` has no state-space realization ({type(exc).__name__}: {exc}); a causal "
-                             "controller needs a proper transfer function (numerator degree <= denominator's).") \
-                from None
-        return tuple(np.asarray(part, dtype=float)  # type: ignore[return-value]
-                     for part in (realized.A, realized.B, realized.C, realized.D))
+        return _realize(primary, dt, "primary", "C", inputs, outputs, fix)
     if isinstance(primary, (str, bytes)) or callable(primary):
         raise TypeError(f"`primary` must be a discrete control.StateSpace or control.TransferFunction, or a static "
                         f"gain matrix of shape ({outputs}, {inputs}); found {type(primary).__name__}.")
@@ -371,7 +377,7 @@ class FilteredSmithPredictor(FormController):
                                  "`filter`. Leave one of them out.")
             filters = _given_filters(filter, dt, p_w)
         for j, realization in enumerate(filters):
-            _check_filter(realization, j, dt)
+            _check_filter(realization, j)
         S, residual = _prediction(parts, filters)
         bad = np.flatnonzero(residual > CANCELLATION_TOL)
         if bad.size:
@@ -392,21 +398,7 @@ def _siso(value: Any, dt: float, name: str) -> Realization:
     import control
 
     if isinstance(value, control.LTI):
-        if value.isctime(strict=True):
-            raise ValueError(f"`{name}` is a continuous-time system (dt = 0); the predictor runs every dt = {dt:g}. "
-                             f"Sample it first: control.sample_system(F, {dt:g}, 'zoh').")
-        if value.dt is not True and not np.isclose(float(value.dt), dt, rtol=1e-12, atol=0):
-            raise ValueError(f"`{name}` samples every dt = {value.dt:g} but the predictor every dt = {dt:g}.")
-        if (value.ninputs, value.noutputs) != (1, 1):
-            raise ValueError(f"`{name}` must have one input and one output (one filter per fed-back signal); found "
-                             f"{value.ninputs} and {value.noutputs}.")
-        try:
-            realized = control.ss(value)
-        except (ValueError, TypeError, ArithmeticError) as exc:
-            raise ValueError(f"`{name}` has no state-space realization ({type(exc).__name__}: {exc}): give a proper "
-                             "transfer function.") from None
-        return tuple(np.asarray(part, dtype=float)  # type: ignore[return-value]
-                     for part in (realized.A, realized.B, realized.C, realized.D))
+        return _realize(value, dt, name, "F_r", 1, 1, "One filter per fed-back signal.")
     if isinstance(value, (str, bytes)) or np.ndim(value) != 0:
         raise TypeError(f"`{name}` must be a discrete single-input single-output control.TransferFunction or "
                         f"StateSpace, or a number; found {type(value).__name__}.")
@@ -429,7 +421,7 @@ def _given_filters(value: Any, dt: float, count: int) -> list[Realization]:
     return [_siso(value, dt, "filter")] * count
 
 
-def _check_filter(realization: Realization, j: int, dt: float) -> None:
+def _check_filter(realization: Realization, j: int) -> None:
     """Raise unless the filter of signal `j` is stable with ``F_r(1) = 1``."""
     Af, Bf, Cf, Df = realization
     if Af.size:
