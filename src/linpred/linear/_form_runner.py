@@ -1,15 +1,15 @@
-"""The linear form runner: a controller that runs its :class:`~linpred.exact.form.LinearForm` in a loop.
+"""The linear form runner: a controller that runs its ``LinearForm`` (``linpred.exact.form``) in a loop.
 
 A controller given as a linear form,
 
     u_k      = C_xi xi_k + D_w w_k + D_r r_k + sum_{l>=1} H_l u_{k-l}
     xi_{k+1} = A_xi xi_k + B_w w_k + B_r r_k + sum_{l>=0} G_l u_{k-l},
 
-runs in :func:`~linpred.simulate` through :class:`FormController`: its
+runs in :func:`~linpred.simulate` through ``FormController``: its
 ``control`` evaluates the first line and the input-free part of the second
 as one matrix-vector product on ``[xi_k; u_{k-1}; ...; u_{k-L}]`` (plus the
 measurement and the reference), and leaves the next state in the history
-object (:class:`FormHistory`), which adds ``G_0 u_k`` when the input actually
+object (``FormHistory``), which adds ``G_0 u_k`` when the input actually
 applied is pushed. The step is read from the form's matrices and from
 nowhere else, so that a simulation and an analysis of the form cannot drift
 apart. The reference ``r_k`` comes from the controller's ``setpoint``.
@@ -70,10 +70,10 @@ def setpoint_function(setpoint: Any, size: int, name: str = "setpoint") -> Setpo
 class FormController(SampledController):
     """A sampled controller that is its linear form: ``control`` and the history's ``push`` run the form's matrices.
 
-    A subclass builds its :class:`~linpred.exact.form.LinearForm` and calls
-    :meth:`_run_form` in its ``__init__``; this class then supplies the
+    A subclass builds its ``LinearForm`` (``linpred.exact.form``) and calls
+    ``_run_form`` in its ``__init__``; this class then supplies the
     :class:`~linpred.Controller` contract (``control``, ``load_history``,
-    ``new_history``, ``step``) and :meth:`linear_form`. It takes a batch
+    ``new_history``, ``step``) and ``linear_form``. It takes a batch
     (``w`` of shape (p_w, B)).
     """
 
@@ -103,7 +103,7 @@ class FormController(SampledController):
                   _from_r=read_only(np.vstack([form.D_r, form.B_r])))
 
     def linear_form(self) -> LinearForm:
-        """The controller as a :class:`~linpred.exact.form.LinearForm`: what it runs, step by step.
+        """The controller as a ``LinearForm`` (``linpred.exact.form``): what it runs, step by step.
 
         Returns
         -------
@@ -134,7 +134,7 @@ class FormController(SampledController):
         return FormHistory(self, past, traces)
 
     def new_history(self, u_history: Any = None) -> FormHistory:
-        """A :class:`FormHistory` for a loop of your own, loaded with `u_history`; the state ``xi`` starts at zero.
+        """A ``FormHistory`` for a loop of your own, loaded with `u_history`; the state ``xi`` starts at zero.
 
         Parameters
         ----------
@@ -181,7 +181,7 @@ class FormController(SampledController):
 
 
 class FormHistory(InputHistory):
-    """The held inputs and the internal state ``xi_k`` of a :class:`FormController`, advanced by `push`.
+    """The held inputs and the internal state ``xi_k`` of a ``FormController``, advanced by `push`.
 
     Attributes
     ----------

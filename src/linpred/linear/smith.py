@@ -1,23 +1,23 @@
 """Smith predictors, classic and filtered, as sampled controllers given by their linear form.
 
 Both compensate the dead time with a model of the plant sampled exactly at
-``dt`` (:class:`~linpred.linear.plant.SampledPlant`: fractional delays split
+``dt`` (the sampled plant of ``linpred.linear.plant``: fractional delays split
 the step), and feed a primary controller ``C(z)`` connected as
 ``u_k = C(z) (r_k - yhat_k)`` (python-control's ``feedback`` sign). What is
 fed back, ``yhat_k``, is the prediction of the delay-free output:
 
-- classic (:class:`SmithPredictor`): ``yhat_k = y_k + C xh_k - yt_k``, with
+- classic (:class:`~linpred.SmithPredictor`): ``yhat_k = y_k + C xh_k - yt_k``, with
   the delay-free model ``xh_{k+1} = F xh_k + G u_k`` and the delayed model
   ``xt`` (the plant with its input and sensor delays) whose measurement
   ``yt_k`` models ``y_k``;
-- filtered (:class:`FilteredSmithPredictor`, Normey-Rico and Camacho):
+- filtered (:class:`~linpred.FilteredSmithPredictor`, Normey-Rico and Camacho):
   ``yhat_k = F_r(z) y_k + S(z) u_k`` with ``S(z) = G0(z) - F_r(z) G(z)`` (per
   measured signal ``j``, ``G0`` the delay-free model's row and ``G`` the
   delayed one; for whole-sample delays ``S = G0 (1 - z^-d F_r)``), realized
   with no unstable mode.
 
-Every controller here is a :class:`~linpred.linear._form_runner.FormController`:
-the structure is written once, as a :class:`~linpred.exact.form.LinearForm`,
+Every controller here is a ``FormController`` (``linpred.linear._form_runner``):
+the structure is written once, as a ``LinearForm`` (``linpred.exact.form``),
 and that form is what runs in :func:`~linpred.simulate`.
 """
 
@@ -160,7 +160,7 @@ class SmithPredictor(FormController):
     plant's own modes are not controlled: the difference between the plant
     and the delayed model moves with ``F`` whatever ``C(z)``, so an unstable
     or integrating plant gives an unstable (or not asymptotically stable)
-    loop; use :class:`FilteredSmithPredictor` there. See
+    loop; use :class:`~linpred.FilteredSmithPredictor` there. See
     :ref:`theory-smith`.
 
     Parameters
@@ -300,10 +300,10 @@ class FilteredSmithPredictor(FormController):
     Parameters
     ----------
     model : DelaySystem
-        The plant's model (see :class:`SmithPredictor`).
+        The plant's model (see :class:`~linpred.SmithPredictor`).
     primary : control.StateSpace, control.TransferFunction or array_like
         The primary controller ``C(z)``, discrete at `dt`, or a static gain
-        (see :class:`SmithPredictor`).
+        (see :class:`~linpred.SmithPredictor`).
     dt : float
         Sample period.
     filter : control.TransferFunction, control.StateSpace, number or sequence, optional
@@ -315,9 +315,9 @@ class FilteredSmithPredictor(FormController):
         largest dead time of the model (input plus sensor delay), at least
         `dt`.
     measures : {"output", "state"}, optional
-        What the predictor reads (see :class:`SmithPredictor`).
+        What the predictor reads (see :class:`~linpred.SmithPredictor`).
     setpoint : None, array_like or callable, optional
-        The reference ``r_k`` (see :class:`SmithPredictor`).
+        The reference ``r_k`` (see :class:`~linpred.SmithPredictor`).
 
     Attributes
     ----------
@@ -328,7 +328,7 @@ class FilteredSmithPredictor(FormController):
     prediction : control.StateSpace
         ``S(z)``, from ``u_k`` to its part of ``yhat_k``, as realized (stable).
     dt, m, measures, history_length
-        As in :class:`SmithPredictor`; ``p`` or ``n`` the fed-back signals.
+        As in :class:`~linpred.SmithPredictor`; ``p`` or ``n`` the fed-back signals.
 
     Raises
     ------
