@@ -213,6 +213,20 @@ def test_filtered_smith_is_stable_on_the_unstable_plant_and_its_radius_is_the_ru
     assert same_spectrum(values, control.poles(loop))
 
 
+def test_two_channels_with_one_delay_on_an_unstable_plant():
+    A, B = np.array([[0.5, 1.0], [0.0, -1.0]]), np.eye(2)
+    plant = linpred.DelaySystem(A, B, [0.5, 0.5], C=np.eye(2))
+    K = linpred.place_gain(linpred.DelaySystem(A, B, [0.0, 0.0]), [-1.0, -1.5])
+    F, G = zoh(A, B, DT)
+    classic = lifted(linpred.SmithPredictor(plant, -K, DT).linear_form(), F, G, np.eye(2), 5)
+    assert np.abs(np.linalg.eigvals(classic)).max() >= math.exp(0.5 * DT) * (1 - 1e-12)
+    fsp = linpred.FilteredSmithPredictor(plant, -K, DT)
+    radius = np.abs(np.linalg.eigvals(lifted(fsp.linear_form(), F, G, np.eye(2), 5))).max()
+    assert radius < 1
+    run = linpred.simulate(plant, fsp, [1.0, -1.0], T=30.0)
+    assert rate(run.x, 250, 300) == pytest.approx(math.log(radius), rel=0.01)
+
+
 def test_filtered_smith_prediction_is_g0_times_one_minus_delayed_filter():
     fsp = linpred.FilteredSmithPredictor(UNSTABLE, [[1.5]], DT)
     F, G, C = unstable_parts()
