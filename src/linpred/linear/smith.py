@@ -290,12 +290,10 @@ class FilteredSmithPredictor(FormController):
     ``a_i`` solve these conditions (Hermite interpolation of
     ``z^d (1 - beta z^-1)^N`` at those poles). For a stable plant it is the
     low-pass ``(1 - beta) / (1 - beta z^-1)``. Input channels of distinct
-    delays on one output each add their conditions; where the extra zero at
-    ``z = 1`` cannot serve them all, it is dropped (a constant load then
-    leaves an offset on an integrating plant). With
-    several input channels of distinct delays one ``F_r`` per output can
-    cancel an unstable pole reached by channels of different delays only in
-    special cases (a simple integrator): the check then refuses it.
+    delays on one output each add their conditions, which one ``F_r`` meets
+    only at a simple integrator: there the extra zero at ``z = 1`` is
+    dropped (a constant load then leaves an offset), and an unstable pole
+    reached through distinct delays is refused.
 
     Parameters
     ----------
