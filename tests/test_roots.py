@@ -91,6 +91,61 @@ def test_other_discretization_sizes_give_the_same_roots(rng):
         np.testing.assert_allclose(fixed.roots, automatic.roots, rtol=1e-10, atol=1e-10)
 
 
+def _root_bound_size(A0, terms, x):
+    """The collocation size the root bound asks for right of ``x``: ``ceil(tau R(x)) + 11``, tau the longest delay.
+
+    ``R(x) = ||A0|| + sum_k ||A_k|| e^{-x tau_k}`` bounds ``|s|`` for every root with ``Re s >= x``; this was
+    the automatic rule before it started small and grew until the completeness check passed.
+    """
+    tau = max(t for _, t in terms)
+    bound = np.linalg.norm(A0, 2) + sum(np.linalg.norm(Ak, 2) * np.exp(-x * t) for Ak, t in terms)
+    return int(np.ceil(tau * bound)) + 11
+
+
+def _plants():
+    rng = np.random.default_rng(4)
+    A, B = rng.standard_normal((4, 4)) * 0.5, rng.standard_normal((4, 3))
+    sys = linpred.DelaySystem(A, B, [0.3, 0.7, 1.2])
+    K = linpred.lqr_gain(sys, np.eye(4), np.eye(3))
+    for gain in (K, 3 * K):  # the benchmark plant, and a gain that pushes its roots right and out
+        yield sys.A, [(np.outer(sys.B[:, i], gain[i]), d) for i, d in enumerate(sys.delays)]
+    for a, b, tau, _ in [(0.5, -2.0, 1.0, 0), (-2.0, -0.5, 3.7, 0), (0.0, -1e-4, 1.0, 0)]:
+        yield np.array([[a]]), [(np.array([[b]]), tau)]
+
+
+@pytest.mark.parametrize("count", [2, 3, 10])
+def test_the_small_automatic_size_finds_the_roots_of_the_root_bound_size(count):
+    """Same roots and certified edge as the (larger) size the root bound asks for, from a smaller size."""
+    for k, (A0, terms) in enumerate(_plants()):
+        automatic = linpred.characteristic_roots(A0, terms, count=count)
+        N = _root_bound_size(A0, terms, automatic.complete_right_of)
+        if k < 2:  # the matrix plants: the bound asks for far more (on scalar ones the first size can be larger)
+            assert 2 * automatic.discretization < N
+        N = max(N, automatic.discretization)
+        bound = linpred.characteristic_roots(A0, terms, count=count, N=N)
+        np.testing.assert_allclose(automatic.roots, bound.roots, rtol=1e-12, atol=1e-12)
+        assert automatic.complete_right_of == pytest.approx(bound.complete_right_of, rel=1e-9)
+
+
+def test_the_size_grows_until_the_completeness_check_passes(monkeypatch):
+    """Decoupled oscillators ``x' = (a +- i w) x + b x(t - 1)``: roots near +-30i, beyond the first small size."""
+    sizes = []
+    real_pass = roots_module._pass
+
+    def spy(eq, N, count, values):
+        sizes.append(N)
+        return real_pass(eq, N, count, values)
+
+    monkeypatch.setattr(roots_module, "_pass", spy)
+    a, w, b, count = -0.1, 30.0, 0.5, 10
+    found = linpred.characteristic_roots([[a, w], [-w, a]], [(b * np.eye(2), 1.0)], count=count)
+    assert len(sizes) >= 2 and sizes == sorted(sizes) and found.discretization == sizes[-1]
+    expected = np.concatenate([lambert_roots(a + 1j * w, b, 1.0, count), lambert_roots(a - 1j * w, b, 1.0, count)])
+    expected = expected[np.lexsort((-expected.imag, -expected.real))][:count]
+    np.testing.assert_allclose(found.roots, expected, rtol=0, atol=1e-10)
+    assert found.complete_right_of < found.roots[-1].real
+
+
 def test_zero_and_equal_delays_fold_and_merge(rng):
     A0, A1, A2, A3 = (rng.standard_normal((2, 2)) for _ in range(4))
     split = linpred.characteristic_roots(A0, [(A1, 0.0), (A2, 0.5), (A3, 0.5)], count=6)
@@ -128,7 +183,8 @@ def test_uncompensated_roots_are_those_of_the_delayed_loop(rng):
 
 def test_cap_on_the_discretization_warns(monkeypatch):
     monkeypatch.setattr(roots_module, "MAX_ORDER", 40)
-    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"needed, N = \d+, is above the cap N = 39"):
+    with pytest.warns(linpred.IncompleteAnalysisWarning,
+                      match=r"the cap N = 39 \(matrix order 40\) was reached before the completeness check passed"):
         found = linpred.characteristic_roots([[0.5]], [([[-2.0]], 1.0)], count=30)
     assert found.discretization == 39
 

@@ -23,11 +23,11 @@ Choice of ``N``. Every root with ``Re s >= r`` lies in the disc
 ``|s| <= R(r) = ||A0||_2 + sum_k ||A_k||_2 e^{-r tau_k}`` (take norms in
 ``s v = A0 v + sum_k A_k e^{-s tau_k} v``). With the longest delay 1,
 collocation resolves ``e^{s theta}`` on ``[-1, 0]`` once ``N >~ |s|``, so
-``N(r) = ceil(R(r)) + 10`` approximates every root right of ``r`` well
-enough for Newton. ``r`` is the real part of the first root left of the
-``count``-th one, unknown in advance: a first pass with a small ``N``
-estimates it, and further passes are made while ``N(r)`` asks for more (the
-set of roots only grows, so ``r`` only moves right).
+``N = R(r) + 10`` is enough for the roots right of ``r``, but that bound is
+loose: Newton's method reaches the roots from far coarser approximations.
+The automatic rule therefore starts small (``N ~ pi count / n + 10``, where
+the ``count``-th root is expected) and grows ``N`` by ``GROWTH`` until the
+check of stage 3 passes; the check, not the size, certifies the result.
 """
 
 import math
@@ -50,6 +50,8 @@ __all__ = ["CharacteristicRoots", "characteristic_roots", "uncompensated_roots",
 
 #: Smallest collocation size used by the automatic rule.
 MIN_SIZE = 12
+#: Factor by which the automatic rule grows the collocation size until the completeness check passes.
+GROWTH = 1.5
 #: Largest matrix order ``n (N + 1)`` the automatic rule builds (about 2 s for one eigenvalue solve).
 MAX_ORDER = 1600
 #: Largest matrix order accepted at all, also with an explicit `N` (an error beyond: minutes of work).
@@ -92,7 +94,7 @@ class CharacteristicRoots(Result):
     >>> len(found), bool(found.residuals.max() < 1e-12), bool(found.complete_right_of < found[2].real)
     (3, True, True)
     >>> print(found.summary)
-    3 rightmost characteristic roots (collocation N = 26), rightmost -0.605+1.788j: stable (abscissa -0.605).
+    3 rightmost characteristic roots (collocation N = 20), rightmost -0.605+1.788j: stable (abscissa -0.605).
     Verified by the argument principle: no other root has real part > -2.35.
     Largest relative backward error ...
     """
@@ -162,15 +164,8 @@ def _next_real_part(eq: Equation, roots: NDArray[np.complex128], count: int) -> 
     return r, (left.max() if left.size else None)
 
 
-def _size_for(eq: Equation, r: float) -> int:
-    """``N(r) = ceil(R(r)) + 10``, without overflow (a huge value stands for "more than any cap")."""
-    bound = eq.bound(r)
-    return MIN_SIZE if bound < 0 else max(MIN_SIZE, int(min(bound, 1e9)) + 11)
-
-
-def _pass(eq: Equation, N: int, count: int,
-          values: NDArray[np.complex128]) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-    """One discretization of size N; returns the refined roots (added to `values`) and the starting points."""
+def _pass(eq: Equation, N: int, count: int, values: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    """One discretization of size N; returns the refined roots, added to `values`."""
     eigenvalues = np.linalg.eigvals(eq.generator(N))
     upper = eigenvalues[eigenvalues.imag >= 0]
     upper = upper[np.argsort(-upper.real, kind="stable")]
@@ -180,7 +175,7 @@ def _pass(eq: Equation, N: int, count: int,
     starts = np.concatenate([upper[resolved][:count + eq.n + 2], upper[~resolved][:eq.n + 2]])
     refined = eq.newton(starts)
     refined = refined[np.isfinite(refined)]
-    return np.concatenate([values, refined[eq.backward_errors(refined) <= ACCEPT]]), starts
+    return np.concatenate([values, refined[eq.backward_errors(refined) <= ACCEPT]])
 
 
 def _verify(eq: Equation, roots: NDArray[np.complex128], count: int) -> tuple[float | None, str]:
@@ -292,29 +287,31 @@ def characteristic_roots(A0: ArrayLike, terms: Iterable[tuple[ArrayLike, float]]
     eq = Equation(A0, matrices, delays)
     values = np.zeros(0, dtype=complex)
     problems = []
+    left: float | None = None
+    reason = ""
     if N is not None:
-        values, starts = _pass(eq, N, count, values)
+        values = _pass(eq, N, count, values)
         distinct, confirmed = distinct_roots(eq, values)
+        if distinct:
+            left, reason = _verify(eq, expand(distinct), count)
     else:
         # Delay-branch roots come about 2 pi apart on each of n branches: the count-th has |s| ~ pi count / n.
         N = min(cap, max(MIN_SIZE, math.ceil(np.pi * count / n) + 10))
         while True:
-            values, starts = _pass(eq, N, count, values)
+            values = _pass(eq, N, count, values)
             distinct, confirmed = distinct_roots(eq, values)
             roots = expand(distinct) if distinct else np.zeros(0, dtype=complex)
-            if roots.size >= count:
-                r, next_left = _next_real_part(eq, roots, count)
-                # The check needs a root left of the count-th one, to put the edge of its region between them.
-                needed = max(_size_for(eq, r), math.ceil(1.5 * N)) if next_left is None else _size_for(eq, next_left)
-            else:  # too few roots yet: the leftmost starts may be spurious, so just refine
-                needed = math.ceil(1.5 * N)
-            if needed <= N and roots.size >= count:
-                break
+            left, reason = None, ""
+            # The check needs a root left of the count-th one, to put the edge of its region between them.
+            if roots.size >= count and (N == cap or _next_real_part(eq, roots, count)[1] is not None):
+                left, reason = _verify(eq, roots, count)
+                if left is not None:
+                    break
             if N == cap:
-                problems.append(f"the collocation size needed, N = {needed}, is above the cap N = {cap} "
-                                f"(matrix order {MAX_ORDER}); ask for fewer roots (`count`) or pass `N`")
+                problems.append(f"the cap N = {cap} (matrix order {MAX_ORDER}) was reached before the completeness "
+                                "check passed; ask for fewer roots (`count`) or pass a larger `N`")
                 break
-            N = min(cap, max(needed, math.ceil(1.2 * N)))
+            N = min(cap, math.ceil(GROWTH * N))
     if not distinct:
         raise ValueError(f"characteristic_roots: no approximation of the discretization with N={N} converged to a "
                          "root. Pass a larger `N`, or leave it to the automatic rule (N=None).")
@@ -323,8 +320,7 @@ def characteristic_roots(A0: ArrayLike, terms: Iterable[tuple[ArrayLike, float]]
         problems.append(f"only {roots.size} of the {count} roots asked for were found")
     if not confirmed:
         problems.append("the multiplicity of a root could not be confirmed")
-    left, reason = _verify(eq, roots, count)
-    if left is None:
+    if reason:
         problems.append(reason)
     if problems:
         warnings.warn("characteristic_roots: " + "; ".join(problems) + ". The roots returned are roots, but "
