@@ -1,5 +1,7 @@
 """minimize_abscissa: the best gain without prediction, against closed forms and an independent root computation."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -125,3 +127,33 @@ def test_an_unstabilizable_plant_is_refused():
         linpred.minimize_abscissa(sys)
     with pytest.raises(TypeError, match="`plant` must be a linpred.DelaySystem"):
         linpred.minimize_abscissa((sys.A, sys.B))
+
+
+def test_an_unbounded_abscissa_is_refused():
+    """Without delay A + B K places every root anywhere: no best gain (it used to return K ~ -1.8e10, converged)."""
+    plant = linpred.DelaySystem([[0.0, 1.0], [2.0, 0.5]], np.eye(2), [0.0, 0.0])
+    with pytest.raises(ValueError, match=r"minimize_abscissa: channels \[0, 1\] act without delay and reach every "
+                                         r"mode of A.*unbounded below.*place_gain or lqr_gain"):
+        linpred.minimize_abscissa(plant)
+    one = linpred.DelaySystem([[0.0, 1.0], [2.0, 0.5]], [[0.0, 1.0], [1.0, 0.0]], [0.0, 0.4])  # channel 0 suffices
+    with pytest.raises(ValueError, match=r"channels \[0\] act without delay"):
+        linpred.minimize_abscissa(one)
+    # The undelayed channel masked to a part of its row: not refused, and the delayed optimum is bounded.
+    best = linpred.minimize_abscissa(one, mask=[[True, False], [True, True]], starts=1)
+    assert np.isfinite(best.abscissa) and best.abscissa > -1e3
+
+
+def test_an_uncertified_final_root_computation_says_which_gain_and_what_to_do(monkeypatch):
+    import linpred.synthesis.abscissa as abscissa
+
+    def unchecked(*args, **kwargs):  # the real roots, with the warning of a check that did not pass
+        found = linpred.uncompensated_roots(*args, **kwargs)
+        warnings.warn("characteristic_roots: the check was disabled.", linpred.IncompleteAnalysisWarning, stacklevel=2)
+        return found
+
+    monkeypatch.setattr(abscissa, "uncompensated_roots", unchecked)
+    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"minimize_abscissa: the roots of the best gain found, "
+                      r"K = \[\[-1\.\d+\]\], are not certified complete: characteristic_roots: .*the check was "
+                      r"disabled.*uncompensated_roots\(plant, result.K"):
+        best = linpred.minimize_abscissa(linpred.DelaySystem([[1.0]], [[1.0]], [0.5]), starts=1)
+    assert best.abscissa == pytest.approx(-1.0, abs=1e-3)

@@ -22,8 +22,9 @@ from .._result import Result
 from .._threads import limited
 from .._validation import positive_integer
 from ..analysis.roots import uncompensated_roots
-from ..design.gains import _require_stabilizable, lqr_gain
-from ..errors import DesignAccuracyWarning
+from ..design.gains import PBH_TOL, _require_stabilizable, lqr_gain
+from ..errors import DesignAccuracyWarning, IncompleteAnalysisWarning
+from ..linear._modes import unreachable
 from ..linear.system import DelaySystem
 from . import _bfgs
 from ._sensitivity import refine_roots, root_gradient
@@ -215,6 +216,20 @@ def _check_mask_stabilizes(plant: DelaySystem, mask: NDArray[np.bool_]) -> None:
                          "an input to these modes.")
 
 
+def _refuse_unbounded(plant: DelaySystem, mask: NDArray[np.bool_]) -> None:
+    """Refuse a plant whose undelayed channels, with every entry of their rows free, reach every mode of ``A``.
+
+    Their gain alone (the delayed ones at 0) then puts the eigenvalues of ``A + B K`` anywhere: the abscissa
+    has no minimum, and the optimizer would only grow ``K`` without end.
+    """
+    undelayed = np.flatnonzero((plant.delays == 0) & mask.all(axis=1))
+    if undelayed.size and unreachable(plant.A, plant.B[:, undelayed], PBH_TOL).size == 0:
+        raise ValueError(f"minimize_abscissa: channels {undelayed.tolist()} act without delay and reach every mode "
+                         "of A, so their gain alone places every root of the loop anywhere: the abscissa is "
+                         "unbounded below and there is no best gain. Choose the undelayed loop's poles with "
+                         "place_gain or lqr_gain instead, or model those channels' delays.")
+
+
 def _starts(plant: DelaySystem, mask: NDArray[np.bool_], count: int) -> list[tuple[str, NDArray[np.float64]]]:
     """``[(name, K)]``: LQR with input weights 1, 10, 100, the zero gain, then seeded random gains, on the pattern."""
     starts = []
@@ -269,12 +284,18 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
         If no gain stabilizes ``A + B K`` (unstable modes no input reaches).
     ValueError
         If `mask` has the wrong shape or leaves an unstable mode of ``A``
-        fixed for every gain of its pattern.
+        fixed for every gain of its pattern; or if the abscissa is unbounded
+        below: channels without delay, with their rows of `mask` free,
+        reach every mode of ``A`` (their gain alone places every root
+        anywhere, so no gain is best).
 
     Warns
     -----
     DesignAccuracyWarning
         If the best run stopped at its iteration limit while still improving.
+    IncompleteAnalysisWarning
+        If the roots of the gain returned could not be certified complete
+        (the abscissa stated may then miss a root further right).
 
     Examples
     --------
@@ -296,6 +317,7 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
     mask = _check_mask(mask, plant)
     _require_stabilizable(plant.A, plant.B, "minimize_abscissa")
     _check_mask_stabilizes(plant, mask)
+    _refuse_unbounded(plant, mask)
     with limited("loop"):
         result = _minimize(plant, mask, count)
     result = replace(result, seconds=time.perf_counter() - began)
@@ -324,7 +346,18 @@ def _minimize(plant: DelaySystem, mask: NDArray[np.bool_], count: int) -> Abscis
         runs.append(run)
     best = runs[int(np.argmin(after))]
     K = objective.gain(best.x)
-    found = uncompensated_roots(plant, K, count=FOLLOWED)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", IncompleteAnalysisWarning)
+        found = uncompensated_roots(plant, K, count=FOLLOWED)
+    for warning in caught:
+        if issubclass(warning.category, IncompleteAnalysisWarning):
+            warnings.warn(f"minimize_abscissa: the roots of the best gain found, K = {np.array2string(K, precision=4)}"
+                          f", are not certified complete: {warning.message} The abscissa stated "
+                          f"({found.abscissa:.6g}) may miss a root further right: check it with "
+                          "uncompensated_roots(plant, result.K, count=...) and a larger N.",
+                          IncompleteAnalysisWarning, stacklevel=3)
+        else:
+            warnings.warn(warning.message, warning.category, stacklevel=3)
     delay_free = float(np.linalg.eigvals(plant.A + plant.B @ K).real.max())
     result = AbscissaDesign(K, found.abscissa, np.array(found.roots), delay_free, delay_free < 0, mask,
                             tuple(names), np.array(before), np.array(after), best.iterations, objective.evaluations,
