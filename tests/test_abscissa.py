@@ -75,6 +75,7 @@ def test_several_starts_beat_a_single_start_and_an_independent_computation_confi
     assert single.converged  # BFGS stopped: at a local minimum, not for want of iterations
     assert several.abscissa < single.abscissa - 0.3, (single.abscissa, several.abscissa)
     assert several.final_abscissas.min() == pytest.approx(several.abscissa, abs=1e-9)
+    assert several.converged and several.evaluations <= 50  # certified root computations (289 when each step had one)
     # Independent: the trapezoid-stepped DDE, its rightmost approximations refined by Newton on det Delta.
     approximations = _trapezoid_roots(sys, several.K, 0.01)
     approximations = approximations[np.argsort(-approximations.real)][:6]
@@ -96,7 +97,7 @@ def test_an_optimizer_cut_short_says_so_and_warns(monkeypatch):
     import linpred.synthesis.abscissa as abscissa
 
     monkeypatch.setattr(abscissa, "MAX_ITERATIONS", 1)
-    monkeypatch.setattr(abscissa, "RESTARTS", 0)
+    monkeypatch.setattr(abscissa, "ROUNDS", 1)
     with pytest.warns(linpred.DesignAccuracyWarning, match="minimize_abscissa did not converge: the iteration limit"):
         best = linpred.minimize_abscissa(linpred.DelaySystem([[1.0]], [[1.0]], [0.5]), starts=1)
     assert not best.converged and "NOT CONVERGED" in best.summary

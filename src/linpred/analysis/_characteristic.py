@@ -21,6 +21,7 @@ it could, midpoints are inserted until neither holds. A zero on or very near an 
 refinement fail, and the count is then reported as unknown.
 """
 
+import functools
 from collections.abc import Iterable
 
 import numpy as np
@@ -108,21 +109,8 @@ class Equation:
         return out
 
     def generator(self, N: int) -> NDArray[np.float64]:
-        """Chebyshev collocation of the infinitesimal generator on ``[-1, 0]``, order ``n (N + 1)``.
-
-        Block row 0 is the equation at ``theta = 0``
-        (``A0 phi(0) + sum_k A_k phi(-tau_k)``, with ``phi(-tau_k)``
-        interpolated); rows ``1..N`` differentiate ``phi`` at the other nodes.
-        """
-        n = self.n
-        x, D = _chebyshev(N)  # theta_j = (x_j - 1) / 2, theta_0 = 0
-        rows = _interpolation_rows(x, 1.0 - 2.0 * self.delays)
-        big = np.empty((n * (N + 1), n * (N + 1)))
-        big[n:] = np.kron(2.0 * D[1:], np.eye(n))
-        top = np.einsum("kj,kab->ajb", rows, self.matrices).reshape(n, n * (N + 1))
-        top[:, :n] += self.A0
-        big[:n] = top
-        return big
+        """Chebyshev collocation of the infinitesimal generator on ``[-1, 0]``, order ``n (N + 1)``."""
+        return generator(self.A0, self.matrices, self.delays, N)
 
     def newton(self, s: ArrayLike) -> NDArray[np.complex128]:
         """Refine the approximate roots `s` by Newton's method on ``det M``, step ``1 / trace(M^{-1} M')``."""
@@ -193,6 +181,33 @@ class Equation:
         except np.linalg.LinAlgError:
             return None
         return sign, slope
+
+
+def generator(A0: NDArray[np.float64], matrices: NDArray[np.float64], delays: NDArray[np.float64],
+              N: int) -> NDArray[np.float64]:
+    """Chebyshev collocation of the generator of ``x' = A0 x + sum_k A_k x(t - tau_k)``, longest delay 1.
+
+    Block row 0 is the equation at ``theta = 0``
+    (``A0 phi(0) + sum_k A_k phi(-tau_k)``, with ``phi(-tau_k)``
+    interpolated); rows ``1..N`` differentiate ``phi`` at the other nodes.
+    """
+    n = A0.shape[0]
+    rows, lower = _frame(tuple(delays), n, N)
+    top = np.einsum("kj,kab->ajb", rows, matrices).reshape(n, n * (N + 1))
+    top[:, :n] += A0
+    return np.vstack([top, lower])
+
+
+@functools.lru_cache(maxsize=8)
+def _frame(delays: tuple[float, ...], n: int, N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """What the collocation shares between coefficients: the interpolation rows at the delays (nodes
+    ``theta_j = (x_j - 1) / 2``, ``theta_0 = 0``) and the differentiation block rows ``1..N``."""
+    x, D = _chebyshev(N)
+    rows = _interpolation_rows(x, 1.0 - 2.0 * np.array(delays))
+    rows.flags.writeable = False
+    lower = np.kron(2.0 * D[1:], np.eye(n)).astype(float)
+    lower.flags.writeable = False
+    return rows, lower
 
 
 def _chebyshev(N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

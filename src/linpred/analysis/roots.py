@@ -43,7 +43,7 @@ from .._result import Result
 from .._validation import positive_integer, read_only
 from ..errors import IncompleteAnalysisWarning
 from ..linear.system import DelaySystem, loop_terms
-from ._characteristic import GROUP, Equation, check_terms, distinct_roots, expand
+from ._characteristic import GROUP, Equation, check_terms, distinct_roots, expand, generator
 from ._gain import GainOrController, read_gain
 
 __all__ = ["CharacteristicRoots", "characteristic_roots", "uncompensated_roots", "spectral_abscissa"]
@@ -388,6 +388,27 @@ def uncompensated_roots(plant: DelaySystem, gain_or_controller: GainOrController
     plant, K = read_gain(plant, gain_or_controller, "uncompensated_roots")
     A, terms = loop_terms(plant, K)
     return characteristic_roots(A, terms, count=count, N=N)
+
+
+def collocation_estimates(plant: DelaySystem, K: NDArray[np.float64], N: int) -> NDArray[np.complex128]:
+    """Eigenvalues of the size-`N` collocation (at least ``MIN_SIZE``) of the loop closed without prediction.
+
+    Only those that collocation resolves (``|s| tau_max <= max(N - 10, N / 2)``), in the closed upper
+    half-plane, rightmost first, in the plant's time unit: cheap approximations of the rightmost roots,
+    neither refined nor checked (for an optimizer that follows roots between certified computations).
+    """
+    N = max(N, MIN_SIZE)
+    A0 = plant.A + plant.B[:, plant.delays == 0] @ K[plant.delays == 0]
+    delays = np.unique(plant.delays[plant.delays > 0])
+    if delays.size == 0:
+        values = np.linalg.eigvals(A0).astype(complex)
+    else:
+        unit = float(delays[-1])
+        matrices = np.array([plant.B[:, plant.delays == d] @ K[plant.delays == d] for d in delays]) * unit
+        values = np.linalg.eigvals(generator(A0 * unit, matrices, delays / unit, N))
+        values = values[np.abs(values) <= max(N - 10, N / 2)] / unit
+    values = values[values.imag >= 0]
+    return values[np.argsort(-values.real, kind="stable")]
 
 
 def spectral_abscissa(A0: ArrayLike, terms: Iterable[tuple[ArrayLike, float]] = (), *,

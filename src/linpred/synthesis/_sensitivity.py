@@ -196,8 +196,8 @@ def characteristic_matrix(A: NDArray[np.float64], B: NDArray[np.float64], delays
     n = A.shape[0]
     phase = np.exp(-np.multiply.outer(s, delays))  # (q, m)
     eye = np.eye(n)
-    Delta = s[:, None, None] * eye - A - np.einsum("im,qm,mj->qij", B, phase, K)
-    slope = eye + np.einsum("im,qm,mj->qij", B, phase * delays, K)
+    Delta = s[:, None, None] * eye - A - (B * phase[:, None, :]) @ K  # sum_i b_i e^{-s D_i} k_i^T
+    slope = np.asarray(eye + (B * (phase * delays)[:, None, :]) @ K, dtype=complex)
     return Delta, slope
 
 

@@ -8,6 +8,15 @@ abscissa is a nonsmooth, nonconvex function of ``K``; it is minimized by
 BFGS with a weak Wolfe line search on the root's analytic gradient (see
 :mod:`._sensitivity`), from several starts, restarted where it stalls, as
 TDS-CONTROL and HANSO do.
+
+Cost. A certified root computation (the collocation grown until the argument
+principle confirms that no root is missing) is made at each start and at the
+end of each run only. In between, the rightmost roots are followed by
+Newton's method from their first-order prediction (a line search's trial
+points), and each step is checked by one collocation at the certified size
+refined by Newton (so a root that overtakes the followed ones is seen); a run
+whose end the certified roots contradict is continued from there. Every start
+gets one run; the ``PURSUED`` whose runs ended lowest get up to ``ROUNDS``.
 """
 
 import time
@@ -21,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._result import Result
 from .._threads import limited
 from .._validation import positive_integer
-from ..analysis.roots import uncompensated_roots
+from ..analysis.roots import collocation_estimates, uncompensated_roots
 from ..design.gains import PBH_TOL, _require_stabilizable, lqr_gain
 from ..errors import DesignAccuracyWarning, IncompleteAnalysisWarning
 from ..linear._modes import unreachable
@@ -33,8 +42,12 @@ __all__ = ["AbscissaDesign", "minimize_abscissa"]
 
 #: Rightmost roots computed at each accepted step and followed by Newton's method between them.
 FOLLOWED = 3
-#: BFGS iterations per start and restarts from where a run stopped.
-MAX_ITERATIONS, RESTARTS = 60, 1
+#: Relative step at which Newton's method stops following a root (the certified computations are exact to
+#: rounding; between them the values need only decide line searches).
+NEWTON_RTOL = 1e-10
+#: BFGS iterations per run; runs in all (restarts from where the last one stopped) of the starts whose first
+#: run ended lowest, and how many of them get more than one.
+MAX_ITERATIONS, ROUNDS, PURSUED = 60, 4, 3
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -67,7 +80,9 @@ class AbscissaDesign(Result):
     iterations : int
         BFGS iterations of the run that gave the result.
     evaluations : int
-        Root computations of all runs together.
+        Certified root computations (:func:`~linpred.uncompensated_roots`
+        calls) of all runs together; the steps between them are checked by
+        cheaper collocation estimates.
     seconds : float
         Wall time.
     converged : bool
@@ -134,16 +149,21 @@ class AbscissaDesign(Result):
 class _Abscissa:
     """The rightmost root's real part as a function of the free entries of ``K``, with its gradient.
 
-    Calling it follows the last exact roots by Newton's method (cheap: a
-    line search's trial points); :meth:`exact` computes the rightmost roots
-    afresh with :func:`~linpred.uncompensated_roots` (every accepted step),
-    so a root that overtakes the followed ones is seen.
+    Calling it follows the last roots by Newton's method (cheap: a line
+    search's trial points). :meth:`estimate` checks a step by one collocation
+    at the size of the last certified computation, refined by Newton (so a
+    root that overtakes the followed ones is seen), and :meth:`exact`
+    computes the rightmost roots with :func:`~linpred.uncompensated_roots`,
+    certified complete (at every start and at the end of every run).
     """
 
     def __init__(self, plant: DelaySystem, mask: NDArray[np.bool_]) -> None:
         self.plant, self.mask = plant, mask
         self.free = np.flatnonzero(mask.ravel())
         self.followed = np.zeros(0, complex)
+        self.base = np.zeros(mask.shape)  # the gain at which the followed roots are, and their derivatives
+        self.slopes = np.zeros((0,) + mask.shape, complex)
+        self.size = 0  # collocation size of the last exact computation
         self.evaluations = 0
 
     def gain(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -154,7 +174,10 @@ class _Abscissa:
     def _result(self, K: NDArray[np.float64], root: complex) -> tuple[float, NDArray[np.float64]]:
         plant = self.plant
         with np.errstate(all="ignore"):
-            gradient = root_gradient(plant.A, plant.B, plant.delays, K, root).real.ravel()[self.free]
+            try:
+                gradient = root_gradient(plant.A, plant.B, plant.delays, K, root).real.ravel()[self.free]
+            except np.linalg.LinAlgError:  # a value so far out that Delta overflows: no root to follow there
+                return np.inf, np.zeros(self.free.size)
         # A multiple root has no gradient: a zero one makes BFGS stop there, at the kink it is.
         return float(root.real), gradient if np.all(np.isfinite(gradient)) else np.zeros(self.free.size)
 
@@ -164,20 +187,54 @@ class _Abscissa:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                roots = np.asarray(uncompensated_roots(self.plant, K, count=FOLLOWED))
+                found = uncompensated_roots(self.plant, K, count=FOLLOWED)
         except (ValueError, ArithmeticError, np.linalg.LinAlgError):  # a gain so large that the roots overflow
             return np.inf, np.zeros(self.free.size)
-        self.followed = roots[roots.imag >= 0]
+        roots = np.asarray(found)
+        self._follow(K, roots[roots.imag >= 0])
+        self.size = found.discretization
         return self._result(K, roots[0])
+
+    def _follow(self, K: NDArray[np.float64], roots: NDArray[np.complex128]) -> None:
+        """Follow `roots` of the gain `K` from now on, predicted to first order at other gains."""
+        plant = self.plant
+        self.base, self.followed = K, roots
+        slopes = np.zeros((roots.size,) + K.shape, complex)
+        with np.errstate(all="ignore"):
+            for k, s in enumerate(roots):
+                try:
+                    slopes[k] = root_gradient(plant.A, plant.B, plant.delays, K, s)
+                except np.linalg.LinAlgError:
+                    pass
+        self.slopes = np.where(np.isfinite(slopes), slopes, 0.0)
+
+    def estimate(self, x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+        """The followed roots and the rightmost collocation values at `x`, refined, become the followed ones."""
+        K = self.gain(x)
+        plant = self.plant
+        with np.errstate(all="ignore"):
+            values = collocation_estimates(plant, K, self.size)[:FOLLOWED + 2]
+            roots = refine_roots(plant.A, plant.B, plant.delays, K, np.concatenate([self.followed, values]),
+                                 rtol=NEWTON_RTOL)
+        roots = roots[np.isfinite(roots)]
+        roots = np.where(roots.imag < 0, roots.conj(), roots)
+        roots = roots[np.argsort(-roots.real, kind="stable")]
+        distinct = [z for k, z in enumerate(roots)
+                    if all(abs(z - w) > 1e-8 * max(1.0, abs(z)) for w in roots[:k])]
+        if not distinct or not np.all(np.isfinite(K)):
+            return self.exact(x)
+        self._follow(K, np.array(distinct[:FOLLOWED + 2]))
+        return self._result(K, self.followed[0])
 
     def __call__(self, x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         if self.followed.size == 0:
             return self.exact(x)
         K = self.gain(x)
-        roots = refine_roots(self.plant.A, self.plant.B, self.plant.delays, K, self.followed)
+        predicted = self.followed + np.einsum("kij,ij->k", self.slopes, K - self.base)
+        roots = refine_roots(self.plant.A, self.plant.B, self.plant.delays, K, predicted, rtol=NEWTON_RTOL)
         roots = roots[np.isfinite(roots)]
         if roots.size == 0:
-            return self.exact(x)
+            return self.estimate(x)
         return self._result(K, roots[np.argmax(roots.real)])
 
 
@@ -256,11 +313,13 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
     X(t - D_i)``, the real part of the rightmost root of
     ``det(s I - A - sum_i b_i k_i^T e^{-s D_i})``, over the entries of ``K``
     that `mask` leaves free. Each evaluation computes the rightmost roots
-    (:func:`~linpred.uncompensated_roots`); a simple root ``s`` moves by
+    (:func:`~linpred.uncompensated_roots` where it counts, Newton's method
+    following them in between); a simple root ``s`` moves by
     ``ds = -(w^H dDelta v) / (w^H Delta'(s) v)``, the analytic gradient that
-    BFGS (weak Wolfe line search, for a nonsmooth function) follows. Each
-    start's run is restarted once from where it stopped; the best of all
-    runs is returned. See :doc:`/theory`.
+    BFGS (weak Wolfe line search, for a nonsmooth function) follows. Every
+    start gets a run; the three whose runs ended lowest are restarted from
+    where they stopped while that lowers the abscissa (up to three times);
+    the best is returned, its roots certified. See :doc:`/theory`.
 
     Parameters
     ----------
@@ -327,23 +386,51 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
     return result
 
 
+def _run(objective: _Abscissa, x: NDArray[np.float64], value: float, rounds: int) -> _bfgs.Minimum:
+    """Up to `rounds` BFGS runs from `x` (certified abscissa `value`); each step checked by an estimate.
+
+    Each run's end is certified (:meth:`_Abscissa.exact`, which also moves
+    the followed roots there) and the next run starts from it with a fresh
+    quadratic model: HANSO's restart where the run agreed with the certified
+    roots, a continuation on the new roots where one it did not see was
+    further right. Runs stop when one no longer lowers the certified abscissa, or after `rounds` that stopped
+    before their iteration limit (at most ``2 rounds`` in all).
+    """
+    best = _bfgs.Minimum(x, value, np.zeros(x.size), 0, 0, True, "no run lowered the abscissa of the start")
+    stopped = 0
+    for _ in range(2 * rounds):  # a run cut by its iteration limit does not count: it goes on
+        run = _bfgs.minimize(objective, x, verify=objective.estimate, max_iterations=MAX_ITERATIONS)
+        exact, gradient = objective.exact(run.x)
+        if not exact < value - 1e-12 * max(1.0, abs(value)):
+            if run.converged:  # a fresh run found nothing lower: where the last one was cut is a minimum
+                best.converged, best.reason = True, run.reason
+            break
+        run.iterations += best.iterations
+        run.value, run.gradient = exact, gradient
+        best, x, value = run, run.x, exact
+        stopped += run.converged
+        if stopped == rounds:
+            break
+    return best
+
+
 def _minimize(plant: DelaySystem, mask: NDArray[np.bool_], count: int) -> AbscissaDesign:
-    """The BFGS runs from every start and the best (see :func:`minimize_abscissa`)."""
+    """One run from every start, more from the most promising ones, and the best (see :func:`minimize_abscissa`)."""
     objective = _Abscissa(plant, mask)
-    names, before, after, runs = [], [], [], []
+    names, before, runs = [], [], []
     for name, K in _starts(plant, mask, count):
         x = K.ravel()[objective.free]
         value, _ = objective.exact(x)
-        run = _bfgs.minimize(objective, x, verify=objective.exact, max_iterations=MAX_ITERATIONS)
-        for _ in range(RESTARTS):  # a fresh quadratic model from where the run stopped (HANSO's restarts)
-            again = _bfgs.minimize(objective, run.x, verify=objective.exact, max_iterations=MAX_ITERATIONS)
-            if again.value < run.value:
-                again.iterations += run.iterations
-                run = again
         names.append(name)
         before.append(value)
-        after.append(run.value)
-        runs.append(run)
+        runs.append(_run(objective, x, value, 1))
+    for k in np.argsort([run.value for run in runs], kind="stable")[:PURSUED]:
+        objective.exact(runs[k].x)  # follow this start's roots again
+        more = _run(objective, runs[k].x, runs[k].value, ROUNDS - 1)
+        if more.value < runs[k].value:
+            more.iterations += runs[k].iterations
+            runs[k] = more
+    after = [run.value for run in runs]
     best = runs[int(np.argmin(after))]
     K = objective.gain(best.x)
     with warnings.catch_warnings(record=True) as caught:
