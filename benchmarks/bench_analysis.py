@@ -4,6 +4,7 @@ import numpy as np
 
 import linpred
 from bench_linear import DT, T, case
+from linpred._threads import limited
 from run import Row, median_time
 
 #: Collocation size of the baseline: a generous fixed size, without the root-bound rule.
@@ -27,8 +28,38 @@ def sweep_margin(sys, K, scales):
     return np.inf
 
 
+def root_bound_size(sys, K, edge):
+    """``ceil(tau R(edge)) + 11``: the size the root bound asks for right of the certified edge (the former rule).
+
+    ``R(x) = ||A|| + sum_i ||b_i k_i^T|| e^{-x D_i}`` bounds ``|s|`` for every root with ``Re s >= x``; the
+    delays are distinct here, tau is the longest.
+    """
+    bound = np.linalg.norm(sys.A, 2) + sum(np.linalg.norm(np.outer(sys.B[:, i], K[i]), 2) * np.exp(-edge * d)
+                                           for i, d in enumerate(sys.delays))
+    return int(np.ceil(sys.delays.max() * bound)) + 11
+
+
+def size_rows(sys, K, repeat):
+    """The automatic collocation size against the root bound's, on the same certified roots."""
+    for count, gain in ((2, K), (3, 3 * K), (10, K)):
+        found = linpred.uncompensated_roots(sys, gain, count=count)
+        N = root_bound_size(sys, gain, found.complete_right_of)
+        bound = linpred.uncompensated_roots(sys, gain, count=count, N=N)
+        assert np.allclose(found.roots, bound.roots, rtol=1e-10, atol=1e-10)
+        assert np.isfinite(found.complete_right_of) and np.isfinite(bound.complete_right_of)
+        with limited("loop"):
+            fast = median_time(lambda gain=gain, count=count: linpred.uncompensated_roots(sys, gain, count=count),
+                               repeat=repeat)
+            slow = median_time(lambda gain=gain, count=count, N=N: linpred.uncompensated_roots(sys, gain, count=count,
+                                                                                               N=N), repeat=repeat)
+        yield Row(f"uncompensated_roots, count={count}, {'3 x ' if gain is not K else ''}LQR gain "
+                  f"(N={found.discretization} vs {N})", fast, slow, "s", "<= 0.5",
+                  "fixed N = ceil(R) + 11 from the root bound (the former rule), same checks")
+
+
 def rows(quick):
     sys, K, x0 = case()
+    yield from size_rows(sys, K, 5 if quick else 15)
     found = linpred.uncompensated_roots(sys, K, count=10)
     dense = linpred.uncompensated_roots(sys, K, count=10, N=DENSE_N)
     assert np.allclose(found.roots, dense.roots, rtol=1e-10, atol=1e-10)

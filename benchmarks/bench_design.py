@@ -19,11 +19,17 @@ def _once(func):
 
 def rows(quick):
     sys, _, _ = case()
+    yield from abscissa_rows(sys)
+    if not quick:  # robust_gain takes minutes on a loaded machine
+        yield from robust_rows(sys)
+
+
+def robust_rows(sys):
     dt, decay = 0.02, 1.0
     place = linpred.place_gain(sys, [-1.0, -1.5, -2.0, -2.5])
     with limited("loop"):  # as robust_gain runs: the loops are small and BLAS threads only contend
         controller = linpred.PredictorFeedback(sys, place, dt)
-        baseline = median_time(lambda: linpred.mismatch_margin(sys, controller), repeat=1 if quick else 3)
+        baseline = median_time(lambda: linpred.mismatch_margin(sys, controller), repeat=3)
         margin = float(linpred.mismatch_margin(sys, controller))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -32,10 +38,11 @@ def rows(quick):
               f"{design.margin / margin:.2f}x; {design.evaluations} margin evaluations)", seconds, baseline, "s",
               "<= 100x", "one mismatch_margin call (placement gain, single-threaded BLAS)")
 
+
+def abscissa_rows(sys):
     gain = linpred.lqr_gain(sys, np.eye(4), np.eye(3))
     with limited("loop"):
-        roots = median_time(lambda: linpred.uncompensated_roots(sys, gain, count=2), repeat=3 if quick else 7)
-    starts = 2 if quick else 8
-    best, seconds = _once(lambda: linpred.minimize_abscissa(sys, starts=starts))
-    yield Row(f"minimize_abscissa, {starts} starts (abscissa {best.abscissa:.4g}; {best.evaluations} root "
-              "computations)", seconds, roots, "s", "stated", "one uncompensated_roots call (count=2)")
+        roots = median_time(lambda: linpred.uncompensated_roots(sys, gain, count=2), repeat=7)
+    best, seconds = _once(lambda: linpred.minimize_abscissa(sys, starts=8))
+    yield Row(f"minimize_abscissa, 8 starts (abscissa {best.abscissa:.4g}; {best.evaluations} certified root "
+              "computations)", seconds, roots, "s", "<= 100x", "one uncompensated_roots call (count=2)")

@@ -114,7 +114,7 @@ def stability_rows(quick, repeat):
                                                                                  repeat=repeat),
               median_time(lambda: np.linalg.eigvals(loop.M), repeat=repeat), "s", "",
               "dense eigenvalues of the minimal lifted matrix")
-    for dt in (0.005, 1e-3):
+    for dt in (0.005,) if quick else (0.005, 1e-3):  # --quick: not the order-2314 loop (its dense baseline: 15 s)
         ctrl = linpred.PredictorFeedback(sys, K, dt)
         loop = lifted_loop(plant, ctrl)
         result = linpred.loop_stability(plant, ctrl)
@@ -137,7 +137,7 @@ def stability_rows(quick, repeat):
 
 def worst_case_rows(quick, repeat):
     model, K = readme_model()
-    for dt, T in ((0.005, 5.0), (1e-3, 0.1)):
+    for dt, T in ((0.005, 5.0),) if quick else ((0.005, 5.0), (1e-3, 0.1)):
         ctrl = linpred.PredictorFeedback(model, K, dt=dt)
         loop = lifted_loop(model, ctrl)
         dense = median_time(lambda loop=loop: np.linalg.eigvals(loop.M), repeat=3) if dt >= 0.005 else \
@@ -175,6 +175,8 @@ def margin_rows(quick, repeat):
               median_time(lambda: linpred.mismatch_margin(sys, ctrl, xtol=1e-6), repeat=1 if quick else 3),
               median_time(lambda: dense_margin(sys, ctrl, dt, 0.02, 1e-6), repeat=1), "s", "<= 3 s",
               "same grid + bisection, dense spectrum of the padded loop")
+    if quick:  # the fine-step margins take half a minute
+        return
     coarse = linpred.PredictorFeedback(sys, K, 0.01)
     base_margin, base = timed(lambda: float(linpred.mismatch_margin(sys, coarse, xtol=1e-6)))
     for dt in (0.005, 1e-3):

@@ -44,7 +44,7 @@ def busy(count):
 def rows(quick):
     case = unicycle()
     run = functools.partial(linpred.simulate, case.plant, nl.PredictorFeedback(case.plant, case.kappas, DT), T=T, dt=DT)
-    count = 16 if quick else 64
+    count = 8 if quick else 64
     points = linpred.grid(x0=[[0.5, 0.5, heading] for heading in np.linspace(-1.0, 1.0, count)])
     start = time.perf_counter()
     with ProcessPoolExecutor(WORKERS) as pool:

@@ -1,9 +1,11 @@
 """Print linpred's speed and memory figures, each against a baseline measured in the same run.
 
-Usage: ``python benchmarks/run.py [--quick]``. Every row is ``(case, linpred,
-baseline, linpred/baseline, target)``: absolute timings on a shared machine are
-noisy, so the ratio to a baseline measured in the same process is the figure
-to compare (below 1: linpred is faster or smaller).
+Usage: ``python benchmarks/run.py [--quick] [--only analysis,design]``
+(``--quick``: fewer repetitions and not the slowest cases, under 2 minutes;
+``--only``: these ``bench_*.py`` modules). Every row is ``(case, linpred, baseline, linpred/baseline,
+target)``, printed as soon as it is measured: absolute timings on a shared
+machine are noisy, so the ratio to a baseline measured in the same process is
+the figure to compare (below 1: linpred is faster or smaller).
 Each ``bench_*.py`` module beside this file contributes rows through a
 ``rows(quick)`` generator of :class:`Row`.
 """
@@ -55,22 +57,37 @@ def _format(value, unit):
     return f"{value:.3g} {unit}"
 
 
+#: Column widths of the table (a longer cell widens its row only): rows are printed as they finish.
+WIDTHS = (72, 10, 10, 16, 9)
+
+
+def _line(cells):
+    padded = [cell.ljust(width) for cell, width in zip(cells, WIDTHS)] + list(cells[len(WIDTHS):])
+    return "  ".join(padded).rstrip()
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run of under 2 minutes)")
+    parser.add_argument("--only", default="", help="comma-separated modules to run, e.g. 'analysis,design' for "
+                        "bench_analysis.py and bench_design.py (default: all)")
     args = parser.parse_args(argv)
+    chosen = [f"bench_{name.strip()}" for name in args.only.split(",") if name.strip()]
     sys.path.insert(0, str(HERE))
-    rows = []
-    for path in sorted(HERE.glob("bench_*.py")):
-        rows.extend(importlib.import_module(path.stem).rows(args.quick))
-    header = ("case", "linpred", "baseline", "linpred/baseline", "target", "baseline is")
-    table = [header] + [(r.case, _format(r.value, r.unit), _format(r.baseline, r.unit), f"{r.ratio:.3g}",
-                         r.target, r.baseline_name) for r in rows]
-    widths = [max(len(row[i]) for row in table) for i in range(len(header))]
-    for j, row in enumerate(table):
-        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip())
-        if j == 0:
-            print("  ".join("-" * w for w in widths))
+    print(_line(("case", "linpred", "baseline", "linpred/baseline", "target", "baseline is")), flush=True)
+    print(_line(tuple("-" * width for width in WIDTHS) + ("-" * 11,)), flush=True)
+    began = time.perf_counter()
+    paths = [path for path in sorted(HERE.glob("bench_*.py")) if not chosen or path.stem in chosen]
+    if chosen and len(paths) < len(chosen):
+        known = ", ".join(path.stem[len("bench_"):] for path in sorted(HERE.glob("bench_*.py")))
+        parser.error(f"--only names a module that does not exist; the modules are {known}")
+    for path in paths:
+        start = time.perf_counter()
+        for r in importlib.import_module(path.stem).rows(args.quick):
+            print(_line((r.case, _format(r.value, r.unit), _format(r.baseline, r.unit), f"{r.ratio:.3g}", r.target,
+                         r.baseline_name)), flush=True)
+        print(f"  ({path.name}: {time.perf_counter() - start:.0f} s)", flush=True)
+    print(f"({time.perf_counter() - began:.0f} s in all)", flush=True)
 
 
 if __name__ == "__main__":
