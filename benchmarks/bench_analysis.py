@@ -54,7 +54,7 @@ def size_rows(sys, K, repeat):
                                                                                                N=N), repeat=repeat)
         yield Row(f"uncompensated_roots, count={count}, {'3 x ' if gain is not K else ''}LQR gain "
                   f"(N={found.discretization} vs {N})", fast, slow, "s", "<= 0.5",
-                  "fixed N = ceil(R) + 11 from the root bound (the former rule), same checks")
+                  "one pass at N = ceil(R) + 11, the root bound's size (the former rule's last pass)")
 
 
 def rows(quick):

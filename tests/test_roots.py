@@ -274,8 +274,8 @@ def test_a_skipped_root_is_reported(monkeypatch):
     """Make the multiplicity check drop a root: the argument principle notices the gap and warns."""
     real = roots_module.distinct_roots
 
-    def lossy(eq, values):
-        distinct, confirmed = real(eq, values)
+    def lossy(eq, values, *needed):
+        distinct, confirmed = real(eq, values, *needed)
         return distinct[:1] + distinct[2:], confirmed
 
     monkeypatch.setattr(roots_module, "distinct_roots", lossy)

@@ -275,10 +275,14 @@ def circle_count(eq: Equation, center: complex, radius: float) -> int | None:
     return eq.winding(vertices.astype(np.complex128), 4)
 
 
-def distinct_roots(eq: Equation, values: NDArray[np.complex128]) -> tuple[list[tuple[complex, int]], bool]:
+def distinct_roots(eq: Equation, values: NDArray[np.complex128],
+                   needed: int | None = None) -> tuple[list[tuple[complex, int]], bool]:
     """Distinct roots ``(z, multiplicity)`` (upper half-plane, z real for a real root) from refined values.
 
-    Returns the list and whether every multiplicity was confirmed by the argument principle.
+    Returns the list and whether every multiplicity was confirmed by the argument principle. With
+    `needed`, candidates are examined rightmost first only until the list holds the `needed` rightmost
+    roots (with conjugates and multiplicities) and one root strictly left of them: the others cost their
+    circles and are not asked for.
     """
     values = np.where(values.imag < 0, values.conj(), values)  # a conjugate of a root is a root
     values = values[np.argsort(-values.real, kind="stable")]
@@ -312,12 +316,17 @@ def distinct_roots(eq: Equation, values: NDArray[np.complex128]) -> tuple[list[t
         elif count == len(tight) == 1:
             out.append((center if real else tight[0], 1))
         else:
-            if count == len(tight) and not real:  # close simple roots, or stalled iterates of one multiple root?
+            simple = count == len(tight) and not real  # close simple roots, or stalled iterates of one multiple root?
+            if simple:
                 gap = min(abs(a - b) for i, a in enumerate(tight) for b in tight[i + 1:])
-                if all(circle_count(eq, t, 0.4 * gap) == 1 for t in tight):
-                    out += [(t, 1) for t in tight]
-                    continue
-            out.append((center, count))
+                simple = all(circle_count(eq, t, 0.4 * gap) == 1 for t in tight)
+            out += [(t, 1) for t in tight] if simple else [(center, count)]
+        if needed is not None and out:
+            listed = expand(out)
+            if listed.size > needed:
+                r = listed[needed - 1].real
+                if np.any(listed.real < r - GROUP * max(eq.floor, abs(r))):
+                    break
     return out, confirmed
 
 

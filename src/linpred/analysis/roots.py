@@ -291,7 +291,7 @@ def characteristic_roots(A0: ArrayLike, terms: Iterable[tuple[ArrayLike, float]]
     reason = ""
     if N is not None:
         values = _pass(eq, N, count, values)
-        distinct, confirmed = distinct_roots(eq, values)
+        distinct, confirmed = distinct_roots(eq, values, count)
         if distinct:
             left, reason = _verify(eq, expand(distinct), count)
     else:
@@ -299,7 +299,7 @@ def characteristic_roots(A0: ArrayLike, terms: Iterable[tuple[ArrayLike, float]]
         N = min(cap, max(MIN_SIZE, math.ceil(np.pi * count / n) + 10))
         while True:
             values = _pass(eq, N, count, values)
-            distinct, confirmed = distinct_roots(eq, values)
+            distinct, confirmed = distinct_roots(eq, values, count)
             roots = expand(distinct) if distinct else np.zeros(0, dtype=complex)
             left, reason = None, ""
             # The check needs a root left of the count-th one, to put the edge of its region between them.
