@@ -65,7 +65,7 @@ def rows(quick):
     assert np.allclose(found.roots, dense.roots, rtol=1e-10, atol=1e-10)
     repeat = 5 if quick else 20
     fast = median_time(lambda: linpred.uncompensated_roots(sys, K, count=10), repeat=repeat)
-    slow = median_time(lambda: linpred.uncompensated_roots(sys, K, count=10, N=DENSE_N), repeat=max(3, repeat // 4))
+    slow = median_time(lambda: linpred.uncompensated_roots(sys, K, count=10, N=DENSE_N), repeat=1 if quick else 5)
     yield Row(f"10 rightmost roots, n=4, 3 delays (N={found.discretization})", fast, slow, "s", "<= 0.1 s",
               f"fixed N={DENSE_N}, same Newton")
     yield Row("  max residual (relative backward error)", found.residuals.max(), dense.residuals.max(), "",

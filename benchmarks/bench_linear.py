@@ -86,9 +86,10 @@ def rows(quick):
     plain = PlainLoop(ctrl)
     plain_step = median_time(lambda: plain.step(x), repeat=5, number=number // 4)
     yield Row("controller step, m=3 (sum d_i = 2200)", step, plain_step, "s", "<= 5 us", "plain kernel loop")
-    past = np.zeros((3, ctrl.history_length))
-    quad = median_time(lambda: quadrature_step(sys, K, x, past), repeat=1 if quick else 3)
-    yield Row("controller step", step, quad, "s", "", "trapezoid + expm per node")
+    if not quick:  # its baseline takes 10 s
+        past = np.zeros((3, ctrl.history_length))
+        quad = median_time(lambda: quadrature_step(sys, K, x, past), repeat=3)
+        yield Row("controller step", step, quad, "s", "", "trapezoid + expm per node")
 
     steps = int(round(T / DT))
     sim = median_time(lambda: linpred.simulate(sys, ctrl, x0, T, DT), repeat=3 if quick else 7)

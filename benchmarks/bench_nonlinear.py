@@ -97,9 +97,10 @@ def rows(quick):
         linpred.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, DT), CASE.x0, T, DT)
         linpred.simulate(CASE.plant, nl.NominalFeedback(CASE.kappas), CASE.x0, T, DT)
 
-    whole = median_time(reproduction, repeat=1 if quick else 3)
-    plain_whole = median_time(lambda: baseline_loop(int(round(T / DT))), repeat=1)
-    yield Row("unicycle reproduction, both loops, T = 20 s", whole, plain_whole, "s", "<= 2 s", "RK4 on arrays")
+    if not quick:  # its baseline takes 10 s
+        whole = median_time(reproduction, repeat=3)
+        plain_whole = median_time(lambda: baseline_loop(int(round(T / DT))), repeat=1)
+        yield Row("unicycle reproduction, both loops, T = 20 s", whole, plain_whole, "s", "<= 2 s", "RK4 on arrays")
     yield from batch_rows(quick)
 
 

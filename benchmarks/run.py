@@ -36,9 +36,14 @@ class Row:
         return self.value / self.baseline if self.baseline else float("inf")
 
 
+#: Whether median_time calls its function once before timing it (not in --quick: a smoke run).
+WARM_UP = True
+
+
 def median_time(func, repeat=7, number=1):
     """Median wall time of `func()` over `repeat` rounds of `number` calls, per call (s)."""
-    func()
+    if WARM_UP:
+        func()
     times = []
     for _ in range(repeat):
         start = time.perf_counter()
@@ -74,6 +79,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     chosen = [f"bench_{name.strip()}" for name in args.only.split(",") if name.strip()]
     sys.path.insert(0, str(HERE))
+    importlib.import_module("run").WARM_UP = not args.quick  # the module the benchmarks import
     print(_line(("case", "linpred", "baseline", "linpred/baseline", "target", "baseline is")), flush=True)
     print(_line(tuple("-" * width for width in WIDTHS) + ("-" * 11,)), flush=True)
     began = time.perf_counter()
