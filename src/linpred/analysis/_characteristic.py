@@ -21,6 +21,7 @@ it could, midpoints are inserted until neither holds. A zero on or very near an 
 refinement fail, and the count is then reported as unknown.
 """
 
+import functools
 from collections.abc import Iterable
 
 import numpy as np
@@ -108,21 +109,8 @@ class Equation:
         return out
 
     def generator(self, N: int) -> NDArray[np.float64]:
-        """Chebyshev collocation of the infinitesimal generator on ``[-1, 0]``, order ``n (N + 1)``.
-
-        Block row 0 is the equation at ``theta = 0``
-        (``A0 phi(0) + sum_k A_k phi(-tau_k)``, with ``phi(-tau_k)``
-        interpolated); rows ``1..N`` differentiate ``phi`` at the other nodes.
-        """
-        n = self.n
-        x, D = _chebyshev(N)  # theta_j = (x_j - 1) / 2, theta_0 = 0
-        rows = _interpolation_rows(x, 1.0 - 2.0 * self.delays)
-        big = np.empty((n * (N + 1), n * (N + 1)))
-        big[n:] = np.kron(2.0 * D[1:], np.eye(n))
-        top = np.einsum("kj,kab->ajb", rows, self.matrices).reshape(n, n * (N + 1))
-        top[:, :n] += self.A0
-        big[:n] = top
-        return big
+        """Chebyshev collocation of the infinitesimal generator on ``[-1, 0]``, order ``n (N + 1)``."""
+        return generator(self.A0, self.matrices, self.delays, N)
 
     def newton(self, s: ArrayLike) -> NDArray[np.complex128]:
         """Refine the approximate roots `s` by Newton's method on ``det M``, step ``1 / trace(M^{-1} M')``."""
@@ -195,6 +183,33 @@ class Equation:
         return sign, slope
 
 
+def generator(A0: NDArray[np.float64], matrices: NDArray[np.float64], delays: NDArray[np.float64],
+              N: int) -> NDArray[np.float64]:
+    """Chebyshev collocation of the generator of ``x' = A0 x + sum_k A_k x(t - tau_k)``, longest delay 1.
+
+    Block row 0 is the equation at ``theta = 0``
+    (``A0 phi(0) + sum_k A_k phi(-tau_k)``, with ``phi(-tau_k)``
+    interpolated); rows ``1..N`` differentiate ``phi`` at the other nodes.
+    """
+    n = A0.shape[0]
+    rows, lower = _frame(tuple(delays), n, N)
+    top = np.einsum("kj,kab->ajb", rows, matrices).reshape(n, n * (N + 1))
+    top[:, :n] += A0
+    return np.vstack([top, lower])
+
+
+@functools.lru_cache(maxsize=8)
+def _frame(delays: tuple[float, ...], n: int, N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """What the collocation shares between coefficients: the interpolation rows at the delays (nodes
+    ``theta_j = (x_j - 1) / 2``, ``theta_0 = 0``) and the differentiation block rows ``1..N``."""
+    x, D = _chebyshev(N)
+    rows = _interpolation_rows(x, 1.0 - 2.0 * np.array(delays))
+    rows.flags.writeable = False
+    lower = np.kron(2.0 * D[1:], np.eye(n)).astype(float)
+    lower.flags.writeable = False
+    return rows, lower
+
+
 def _chebyshev(N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Chebyshev points ``x_j = cos(j pi / N)`` and the differentiation matrix on them (Trefethen)."""
     x = np.cos(np.pi * np.arange(N + 1) / N)
@@ -260,10 +275,14 @@ def circle_count(eq: Equation, center: complex, radius: float) -> int | None:
     return eq.winding(vertices.astype(np.complex128), 4)
 
 
-def distinct_roots(eq: Equation, values: NDArray[np.complex128]) -> tuple[list[tuple[complex, int]], bool]:
+def distinct_roots(eq: Equation, values: NDArray[np.complex128],
+                   needed: int | None = None) -> tuple[list[tuple[complex, int]], bool]:
     """Distinct roots ``(z, multiplicity)`` (upper half-plane, z real for a real root) from refined values.
 
-    Returns the list and whether every multiplicity was confirmed by the argument principle.
+    Returns the list and whether every multiplicity was confirmed by the argument principle. With
+    `needed`, candidates are examined rightmost first only until the list holds the `needed` rightmost
+    roots (with conjugates and multiplicities) and one root strictly left of them: the others cost their
+    circles and are not asked for.
     """
     values = np.where(values.imag < 0, values.conj(), values)  # a conjugate of a root is a root
     values = values[np.argsort(-values.real, kind="stable")]
@@ -297,12 +316,17 @@ def distinct_roots(eq: Equation, values: NDArray[np.complex128]) -> tuple[list[t
         elif count == len(tight) == 1:
             out.append((center if real else tight[0], 1))
         else:
-            if count == len(tight) and not real:  # close simple roots, or stalled iterates of one multiple root?
+            simple = count == len(tight) and not real  # close simple roots, or stalled iterates of one multiple root?
+            if simple:
                 gap = min(abs(a - b) for i, a in enumerate(tight) for b in tight[i + 1:])
-                if all(circle_count(eq, t, 0.4 * gap) == 1 for t in tight):
-                    out += [(t, 1) for t in tight]
-                    continue
-            out.append((center, count))
+                simple = all(circle_count(eq, t, 0.4 * gap) == 1 for t in tight)
+            out += [(t, 1) for t in tight] if simple else [(center, count)]
+        if needed is not None and out:
+            listed = expand(out)
+            if listed.size > needed:
+                r = listed[needed - 1].real
+                if np.any(listed.real < r - GROUP * max(eq.floor, abs(r))):
+                    break
     return out, confirmed
 
 
