@@ -36,7 +36,7 @@ LAYERS = [
      "the buffer of held inputs the controllers read."),
     ("03-sweep", "Sweeps", ("linpred.sweep", "linpred.analysis.sweep", "linpred.batch"),
      "Many runs or analyses over a grid of parameters."),
-    ("04-analysis", "Analysis", ("linpred.analysis",),
+    ("04-analysis", "Analysis", ("linpred.analysis", "linpred.exact"),
      "Characteristic roots and delay margins of the uncompensated loop, measured and certified decay, "
      "and the side-by-side comparison."),
     ("05-nonlinear", "Nonlinear plants", ("linpred.nonlinear",), None),

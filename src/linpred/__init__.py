@@ -16,6 +16,7 @@ from .analysis.compare import Comparison, compare
 from .analysis.decay import DecayReport, verify_decay
 from .analysis.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
 from .analysis.observer_loop import ObserverLoop
+from .exact.form import LinearForm
 from .analysis.margin import DelayMargin, abscissa_sweep, delay_margin
 from .analysis.norms import H2Norm, HinfNorm, h2_norm, hinf_norm
 from .analysis.robustness import MismatchMargin, mismatch_margin
@@ -91,6 +92,7 @@ __all__ = [
     "lifted_loop",
     "LiftedLoop",
     "ObserverLoop",
+    "LinearForm",
     "closed_loop",
     "controller_statespace",
     "loop_stability",

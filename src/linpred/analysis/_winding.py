@@ -2,7 +2,7 @@
 
 The nonzero eigenvalues of the lifted matrix ``M`` are the roots of
 ``det T(z)``, ``T(z) = z E_x + sum_l T_l z^{-l}``
-(:meth:`~linpred.analysis.loop.LiftedLoop.characteristic_coefficients`), and
+(:meth:`~linpred.exact.lifted.LiftedLoop.characteristic_coefficients`), and
 ``det(z I - M) = z^S det T(z)``. On a circle ``|z| = r`` the number of
 eigenvalues outside is ``n`` minus the winding number of ``det T``: the
 argument principle, a discrete Nyquist criterion.

@@ -26,7 +26,7 @@ from .._validation import positive_scalar
 from ..errors import IncompleteAnalysisWarning
 from ..linear.system import DelaySystem
 from ._winding import Characteristic
-from .loop import AnalyzedLaw, AnalyzedLoop, _check, is_observer
+from .loop import AnalyzedLaw, AnalyzedLoop, _check, reads_outputs
 from .stability import Engine
 
 __all__ = ["MismatchMargin", "mismatch_margin"]
@@ -216,7 +216,7 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     dt = _check(plant, controller)
     if delays not in ERRORS:
         raise ValueError(f"`delays` must be one of {ERRORS} (which delays of `plant` are wrong); found {delays!r}.")
-    if delays != "input" and not is_observer(controller):
+    if delays != "input" and not reads_outputs(controller):
         raise ValueError(f"delays={delays!r} makes the sensor delays wrong, which a state-feedback controller "
                          f"({type(controller).__name__}) does not see (it reads the state). Use an output-feedback "
                          "controller (linpred.ObserverPredictorFeedback), or delays='input'.")

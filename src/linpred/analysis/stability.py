@@ -5,7 +5,7 @@ eigenvalues that matter crowd near ``z = 1``, where Krylov methods stall or
 return wrong radii), at ``O(N^3)``. Whether any eigenvalue lies outside a
 circle needs far less: the nonzero spectrum is that of the ``(n + m) x (n + m)``
 characteristic matrix ``T(z)`` of
-:meth:`~linpred.analysis.loop.LiftedLoop.characteristic_coefficients`, and
+:meth:`~linpred.exact.lifted.LiftedLoop.characteristic_coefficients`, and
 the argument principle counts it without aliasing (:mod:`._winding`). For long
 delays :func:`loop_stability` uses both: Newton on ``det T`` from the spectrum
 of a coarser loop, then a count that proves no eigenvalue was missed, within a
@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from .._threads import limited
 from .._validation import positive_integer
 from ..errors import UnstableGainWarning
+from ..exact.form import linear_form_of
 from ..linear.controllers import NominalFeedback, PredictorFeedback
 from ..linear.observer import ObserverPredictorFeedback
 from ._spectrum import LoopStability, _result, _sorted_modes, spectrum
@@ -128,14 +129,14 @@ class Engine:
     """
 
     def __init__(self, controller: AnalyzedLaw) -> None:
-        assert controller.dt is not None, "the caller checks the controller (it has a sample period)"
-        self.controller, self.dt = controller, float(controller.dt)
+        self.controller, self.form = controller, linear_form_of(controller)
+        self.dt = self.form.dt
         # q -> the coarse controller (its construction is the expensive part of seeding)
         self._coarse: dict[int, AnalyzedLaw | None] = {}
 
     def loop(self, plant: DelaySystem) -> AnalyzedLoop:
         """The lifted loop of the controller on `plant` (:func:`~linpred.lifted_loop`'s)."""
-        return make_loop(plant, self.controller)
+        return make_loop(plant, self.form)
 
     def _coarse_controller(self, deepest: int) -> tuple[int, AnalyzedLaw | None]:
         """``(q, controller sampled every q dt)`` whose loop seeds Newton, or ``(0, None)``."""

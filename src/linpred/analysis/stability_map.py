@@ -17,7 +17,7 @@ from .._result import Result
 from .._threads import limited
 from .._validation import real_array
 from ..linear.system import DelaySystem
-from .loop import AnalyzedLaw, _check, is_observer
+from .loop import AnalyzedLaw, _check, reads_outputs
 from .stability import Engine
 
 #: One axis of a map: a parameter name and its values.
@@ -79,7 +79,7 @@ def _axis(axis: object, plant: DelaySystem, controller: AnalyzedLaw, name: str) 
     parameter, given = axis
     allowed = ["delay", "A"] + [f"delay[{i}]" for i in range(plant.m)]
     sensors = ["output_delay"] + [f"output_delay[{j}]" for j in range(plant.p)]
-    if parameter in sensors and not is_observer(controller):
+    if parameter in sensors and not reads_outputs(controller):
         raise ValueError(f"`{name}` parameter {parameter!r} is a sensor-delay error, which a state-feedback "
                          f"controller ({type(controller).__name__}) does not see (it reads the state). Use an "
                          "output-feedback controller (linpred.ObserverPredictorFeedback) or an input-delay axis.")

@@ -1,7 +1,7 @@
 """Exact worst-case decay of the sampled loop: the weighted operator norm of ``M^k``, for every sample.
 
 With ``Gamma_2 = |x|^2 + sum_i int_{t - D_i}^t U_i^2`` on the lifted state
-``z`` of :class:`~linpred.analysis.loop.LiftedLoop`, ``Gamma_2 = z^T W z``
+``z`` of :class:`~linpred.exact.lifted.LiftedLoop`, ``Gamma_2 = z^T W z``
 with ``W`` diagonal (:attr:`LiftedLoop.window`): 1 on ``x``, ``dt`` on each
 held input fully inside its channel's window, ``r_i dt`` on the one the
 window holds a fraction ``r_i`` of. The worst ratio over all initial data is

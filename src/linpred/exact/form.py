@@ -17,15 +17,15 @@ inputs, as held by the actuators. The state update may read the input
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
+from dataclasses import dataclass, fields, replace
+from typing import Any, Literal, Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from .._validation import positive_scalar, read_only, real_array
 
-__all__ = ["LinearForm", "MEASURED"]
+__all__ = ["LinearController", "LinearForm", "MEASURED", "kernel_form", "linear_form_of"]
 
 #: What a controller's ``w_k`` is: the plant's state or its (delayed) outputs.
 MEASURED = ("state", "output")
@@ -58,6 +58,9 @@ class LinearForm:
     D_r : numpy.ndarray, shape (m, p_r)
     H : numpy.ndarray, shape (L + 1, m, m)
         ``H[l]`` multiplies ``u_{k-l}``; ``H[0]`` is zero.
+    labels : tuple of str
+        Names of the entries of ``xi`` (``xi[i]`` unless given), used to
+        name the lifted state.
 
     Examples
     --------
@@ -80,6 +83,14 @@ class LinearForm:
     D_w: NDArray[np.float64]
     D_r: NDArray[np.float64]
     H: NDArray[np.float64]
+    labels: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.labels:
+            object.__setattr__(self, "labels", tuple(f"xi[{i}]" for i in range(self.q)))
+        elif len(self.labels) != self.q:
+            raise ValueError(f"`labels` must name each of the q={self.q} entries of xi; found {len(self.labels)} "
+                             "names.")
 
     @property
     def q(self) -> int:
@@ -106,11 +117,101 @@ class LinearForm:
         """Deepest past input read, ``L``."""
         return int(self.H.shape[0]) - 1
 
+    @property
+    def kernel(self) -> NDArray[np.float64]:
+        """``[D_w, H_1, ..., H_L]``, shape (m, p_w + L m): the law ``u_k = kernel @ [w_k; u_{k-1}; ...; u_{k-L}]``.
+
+        The whole controller when it has no internal state (``q = 0``).
+        """
+        return np.hstack([self.D_w, *self.H[1:]])
+
+    def statespace(self, inputs: list[str] | None = None, outputs: list[str] | None = None) -> Any:
+        """The controller alone, ``w_k -> u_k``, as a discrete-time :class:`control.StateSpace`.
+
+        Its state is ``[xi_k; u_{k-1}; ...; u_{k-L}]`` (lag-major); the reference is left out.
+
+        Parameters
+        ----------
+        inputs, outputs : list of str, optional
+            Signal names; default ``x[i]`` (or ``y[i]`` for outputs) and ``u[j]``.
+
+        Returns
+        -------
+        control.StateSpace
+            ``q + L m`` states, ``p_w`` inputs, ``m`` outputs.
+
+        Examples
+        --------
+        >>> from linpred.exact.form import LinearForm
+        >>> pi = LinearForm.build(0.1, A_xi=[[1.0]], B_w=[[-0.1]], C_xi=[[1.0]], D_w=[[-2.0]])
+        >>> pi.statespace().nstates, pi.statespace().dt
+        (1, 0.1)
+        """
+        import control
+
+        q, m, L = self.q, self.m, self.history_length
+        width = q + L * m
+        out = np.hstack([self.C_xi, *self.H[1:]])  # u_k = out @ state + D_w w_k
+        A, B = np.zeros((width, width)), np.zeros((width, self.p_w))
+        A[:q] = np.hstack([self.A_xi, *self.G[1:]]) + self.G[0] @ out
+        B[:q] = self.B_w + self.G[0] @ self.D_w
+        if L:
+            A[q:q + m], B[q:q + m] = out, self.D_w
+            A[q + m:, q:width - m] = np.eye((L - 1) * m)
+        symbol = "x" if self.measures == "state" else "y"
+        return control.ss(A, B, out, self.D_w, self.dt,
+                          inputs=inputs or [f"{symbol}[{i}]" for i in range(self.p_w)],
+                          outputs=outputs or [f"u[{j}]" for j in range(m)])
+
+    def rounded(self, dtype: DTypeLike) -> LinearForm:
+        """The same controller with every matrix rounded to `dtype` (as code storing them in that type runs it).
+
+        Parameters
+        ----------
+        dtype : numpy floating type
+            For instance ``numpy.float32``.
+
+        Returns
+        -------
+        LinearForm
+        """
+        return replace(self, **{field.name: read_only(getattr(self, field.name).astype(dtype).astype(float))
+                                for field in fields(self) if isinstance(getattr(self, field.name), np.ndarray)})
+
+    @classmethod
+    def from_kernel(cls, kernel: ArrayLike, m: int, history_length: int, dt: float) -> LinearForm:
+        """The form of ``u_k = kernel @ [x_k; u_{k-1}; ...; u_{k-L}]`` (``q = 0``, measures the state).
+
+        Parameters
+        ----------
+        kernel : array_like, shape (m, n + L m)
+            Lag-major history columns, as :class:`~linpred.PredictorFeedback` has them.
+        m, history_length : int
+            Channels and ``L``.
+        dt : float
+            Sample period.
+
+        Returns
+        -------
+        LinearForm
+
+        Examples
+        --------
+        >>> from linpred.exact.form import LinearForm
+        >>> form = LinearForm.from_kernel([[-1.0, 0.5]], m=1, history_length=1, dt=0.1)
+        >>> form.D_w, form.H[1], form.kernel
+        (array([[-1.]]), array([[0.5]]), array([[-1. ,  0.5]]))
+        """
+        kernel = np.asarray(kernel, dtype=float)
+        n = kernel.shape[1] - history_length * m
+        history = kernel[:, n:].reshape(m, history_length, m).transpose(1, 0, 2)
+        return cls.build(dt, D_w=kernel[:, :n], H=np.concatenate([np.zeros((1, m, m)), history]))
+
     @classmethod
     def build(cls, dt: float, *, D_w: ArrayLike, measures: Literal["state", "output"] = "state",
               A_xi: ArrayLike | None = None, B_w: ArrayLike | None = None, B_r: ArrayLike | None = None,
               G: ArrayLike | None = None, C_xi: ArrayLike | None = None, D_r: ArrayLike | None = None,
-              H: ArrayLike | None = None) -> LinearForm:
+              H: ArrayLike | None = None, labels: tuple[str, ...] = ()) -> LinearForm:
         """A checked form; the parts not given are zero (``q = 0``, no reference, no past inputs read).
 
         Parameters
@@ -122,6 +223,8 @@ class LinearForm:
         measures : {"state", "output"}
         A_xi, B_w, B_r, G, C_xi, D_r, H : array_like, optional
             As in the class; ``G`` and ``H`` of shape ``(L + 1, ., m)``.
+        labels : tuple of str, optional
+            Names of the entries of ``xi``.
 
         Returns
         -------
@@ -155,4 +258,94 @@ class LinearForm:
                              "in H[1], H[2], ...")
         return cls(dt, measures, part(A_xi, "A_xi", (q, q)), part(B_w, "B_w", (q, p_w)),
                    part(B_r, "B_r", (q, p_r)), lagged(G, "G", q), part(C_xi, "C_xi", (m, q)),
-                   read_only(D_w.copy()), part(D_r, "D_r", (m, p_r)), H_full)
+                   read_only(D_w.copy()), part(D_r, "D_r", (m, p_r)), H_full, tuple(labels))
+
+
+class LinearController(Protocol):
+    """The contract of a linear sampled controller for every exact analysis: one method, ``linear_form()``.
+
+    Any object whose ``linear_form()`` returns a :class:`LinearForm` is
+    analyzed exactly (:func:`~linpred.loop_stability`,
+    :func:`~linpred.mismatch_margin`, :func:`~linpred.h2_norm`, ...), and
+    :func:`~linpred.simulate` runs it (an object with only this method is
+    run by its form). linpred's :class:`~linpred.PredictorFeedback`,
+    :class:`~linpred.NominalFeedback` (with a ``dt``),
+    :class:`~linpred.ObserverPredictorFeedback` and the controllers of
+    :func:`~linpred.from_control` have it.
+    """
+
+    def linear_form(self) -> LinearForm: ...  # pragma: no cover
+
+
+#: The members of the older kernel contract, read when a controller has no ``linear_form``.
+KERNEL_MEMBERS = ("kernel", "n", "m", "history_length", "dt")
+
+
+def kernel_form(controller: Any) -> LinearForm:
+    """The form of a law with the kernel members ``u_k = kernel @ [x_k; u_{k-1}; ...; u_{k-L}]``, checked.
+
+    Parameters
+    ----------
+    controller : object
+        With ``kernel`` (m, n + L m), ``n``, ``m``, ``history_length`` and ``dt``.
+
+    Returns
+    -------
+    LinearForm
+    """
+    if controller.dt is None:
+        raise ValueError(f"`controller` {controller!r} has no sample period (dt=None), and the sampled loop needs "
+                         "one: build it with its period, e.g. linpred.NominalFeedback(K, dt=0.01).")
+    n, m, L = controller.n, controller.m, controller.history_length
+    if np.shape(controller.kernel) != (m, n + L * m):
+        raise ValueError(f"`controller.kernel` must have shape (m, n + history_length m) = ({m}, {n + L * m}) for "
+                         f"n={n}, m={m}, history_length={L}; found {np.shape(controller.kernel)}.")
+    return LinearForm.from_kernel(controller.kernel, m, L, controller.dt)
+
+
+def linear_form_of(controller: Any) -> LinearForm:
+    """The :class:`LinearForm` of a linear sampled controller, or one clear error saying what to provide.
+
+    The controller's ``linear_form()`` (the :class:`LinearController`
+    contract); for an object without it, the members of a kernel law
+    (``kernel``, ``n``, ``m``, ``history_length``, ``dt``). A form is its own.
+
+    Parameters
+    ----------
+    controller : object
+
+    Returns
+    -------
+    LinearForm
+
+    Raises
+    ------
+    TypeError
+        Neither ``linear_form()`` nor a kernel, or a ``linear_form()`` that returns something else.
+    ValueError
+        A kernel law without a sample period, or a kernel of the wrong shape.
+
+    Examples
+    --------
+    >>> import linpred
+    >>> from linpred.exact.form import linear_form_of
+    >>> linear_form_of(linpred.NominalFeedback([[-2.0]], dt=0.1)).D_w
+    array([[-2.]])
+    """
+    if isinstance(controller, LinearForm):
+        return controller
+    method = getattr(controller, "linear_form", None)
+    if callable(method):
+        form = method()
+        if not isinstance(form, LinearForm):
+            raise TypeError(f"`controller.linear_form()` must return a linpred.exact.form.LinearForm (build it with "
+                            f"LinearForm.build(dt, D_w=..., ...)); {type(controller).__name__}'s returned "
+                            f"{type(form).__name__}.")
+        return form
+    if getattr(controller, "kernel", None) is not None and all(hasattr(controller, name) for name in KERNEL_MEMBERS):
+        return kernel_form(controller)
+    raise TypeError(f"`controller` must be a linear sampled controller: an object with a method `linear_form()` that "
+                    f"returns a linpred.exact.form.LinearForm (linpred.PredictorFeedback, linpred.NominalFeedback, "
+                    f"linpred.ObserverPredictorFeedback and linpred.from_control(...) have one), or a kernel law with "
+                    f"`kernel`, `n`, `m`, `history_length` and `dt`; found {type(controller).__name__}. The exact loop "
+                    "analysis is for linear plants and linear controllers; study a nonlinear loop by simulation.")

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..exact.form import linear_form_of
 from ..linear.system import DelaySystem
 
 #: Keywords of C99 and C11: not usable as a name.
@@ -35,24 +36,23 @@ def check_name(name: object) -> None:
 
 
 def check_controller(controller: Any) -> NDArray[np.float64]:
-    """The kernel of a linear sampled law, as a float array, or a clear error."""
-    kernel = getattr(controller, "kernel", None)
-    if kernel is None or not hasattr(controller, "history_length"):
+    """The kernel of a linear sampled law (its linear form without a state of its own), or a clear error."""
+    if getattr(controller, "dt", 0.0) is None:
+        raise ValueError(f"`controller` {controller!r} has no sample period, and the exported code runs at one: "
+                         "build it as NominalFeedback(K, dt=...).")
+    try:
+        form = linear_form_of(controller)
+    except TypeError:
+        form = None
+    if form is None or form.q or form.measures != "state":
         raise TypeError(
             f"`controller` must be a linear sampled law u_k = kernel @ [x_k; u_(k-1); ...; u_(k-L)] "
             f"(linpred.PredictorFeedback or linpred.NominalFeedback; linpred.ObserverPredictorFeedback for output "
             f"feedback); found {type(controller).__module__}."
             f"{type(controller).__name__}. Only linear sampled laws export to C: a nonlinear law's input is not a "
-            "fixed linear map of the sampled data, so there is no kernel to write.")
-    if controller.dt is None:
-        raise ValueError(f"`controller` {controller!r} has no sample period, and the exported code runs at one: "
-                         "build it as NominalFeedback(K, dt=...).")
-    kernel = np.asarray(kernel, dtype=float)
-    width = controller.n + controller.history_length * controller.m
-    if kernel.shape != (controller.m, width) or not np.all(np.isfinite(kernel)):
-        raise ValueError(f"`controller.kernel` must be a finite array of shape ({controller.m}, {width}) "
-                         f"(m, n + L m); found shape {kernel.shape}.")
-    return kernel
+            "fixed linear map of the sampled data (and a law with a state of its own is not such a kernel), so "
+            "there is no kernel to write.")
+    return form.kernel
 
 
 def check_directory(directory: Any, name: str) -> pathlib.Path:

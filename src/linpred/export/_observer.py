@@ -41,22 +41,6 @@ from .c import (_comment_block, _construction, _matrix, _refuse_float, _stabilit
 __all__ = ["export_observer"]
 
 
-@dataclass(frozen=True, eq=False)
-class _Maps:
-    """An observer-based controller with given maps: what the exact loop analysis reads of one."""
-
-    control_kernel: NDArray[np.float64]
-    observer_kernel: NDArray[np.float64]
-    observer_gain: NDArray[np.float64]
-    observer_input: NDArray[np.float64]
-    dt: float
-    n: int
-    m: int
-    p: int
-    history_length: int
-    measures: str = "output"
-
-
 @dataclass(frozen=True)
 class _Bands:
     """The nonzero band of each row of a small matrix (``L`` or ``B_0``), stored back to back."""
@@ -313,10 +297,7 @@ def export_observer(controller: ObserverPredictorFeedback, directory: Any, name:
     real, real_size = dtype, np.dtype(real_type).itemsize
     loop = loop_double = None
     if stability:
-        control, observer, gain_l, feed_b = (np.asarray(a).astype(real_type).astype(float) for a in (
-            controller.control_kernel, controller.observer_kernel, controller.observer_gain,
-            controller.observer_input))
-        law = _Maps(control, observer, gain_l, feed_b, controller.dt, n, m, controller.p, length)
+        law = controller.linear_form().rounded(real_type)  # the maps as the C code stores them
         loop, loop_double = _stability(plant, controller, law, dtype)
     rings = len(layout_plan.rings)
     size = real_size * (n + layout_plan.held) + 4 * rings

@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validation import check_gain, positive_scalar, read_only, real_array, warn_if_not_hurwitz
 from ..errors import ConditioningWarning, outside_stacklevel
+from ..exact.form import LinearForm, kernel_form
 from .system import DelaySystem
 from . import kernels as _kernels
 from ..loop._sampling import delay_in_samples
@@ -27,7 +28,7 @@ from ..loop.schedule import Schedule
 if TYPE_CHECKING:
     from control import StateSpace  # by name: inside the classes `control` is the method
 
-__all__ = ["LinearFeedback", "PredictorFeedback", "NominalFeedback", "kernel_statespace"]
+__all__ = ["LinearFeedback", "PredictorFeedback", "NominalFeedback"]
 
 METHODS = ("discrete", "continuous")
 
@@ -127,6 +128,52 @@ class LinearFeedback(SampledController):
         """
         return self.kernel @ self._data(x, history)
 
+    def load_history(self, past: NDArray[np.float64], *, traces: int | None = None,
+                     estimate: ArrayLike | None = None) -> InputHistory:
+        """The buffer the loop keeps for this law: held inputs `past` (lag order), the state slot in front.
+
+        Parameters
+        ----------
+        past : numpy.ndarray, shape (m, L') or (m, B, L')
+            Held inputs before ``t = 0``, ``[..., l - 1]`` is ``u_{-l}``.
+        traces : int, optional
+            ``B`` for a batch.
+        estimate : None
+            Not read: the law measures the state.
+
+        Returns
+        -------
+        InputHistory
+            With ``state_size = n``: a step reads ``[x_k; u_{k-1}; ...]`` without a copy.
+        """
+        return InputHistory.from_samples(past, state_size=self.n, traces=traces)
+
+    def linear_form(self) -> LinearForm:
+        """The law as the exact analyses read it: ``q = 0``, ``[D_w, H_1, ..., H_L]`` is the kernel.
+
+        The public contract of a linear sampled controller
+        (:class:`~linpred.exact.form.LinearController`): any object with this
+        method is analyzed exactly.
+
+        Returns
+        -------
+        LinearForm
+            Measures the state; no internal state, no reference.
+
+        Raises
+        ------
+        ValueError
+            Without a sample period (a :class:`NominalFeedback` built without ``dt``).
+
+        Examples
+        --------
+        >>> import linpred
+        >>> form = linpred.NominalFeedback([[-1.0, -2.0]], dt=0.1).linear_form()
+        >>> form.q, form.measures, form.D_w
+        (0, 'state', array([[-1., -2.]]))
+        """
+        return kernel_form(self)
+
     def to_statespace(self) -> "StateSpace":
         """The controller alone as a discrete-time :class:`control.StateSpace` from ``x_k`` to ``u_k``.
 
@@ -153,36 +200,7 @@ class LinearFeedback(SampledController):
         if self.dt is None:
             raise ValueError(f"{self!r} has no sample period: it is a static gain, control.ss(gain) without states. "
                              "Build it with dt=... for a discrete-time realization.")
-        return kernel_statespace(self.kernel, self.n, self.m, self.history_length, self.dt)
-
-
-def kernel_statespace(kernel: NDArray[np.float64], n: int, m: int, length: int,
-                      dt: float) -> "StateSpace":
-    """The law ``u_k = kernel @ [x_k; u_{k-1}; ...; u_{k-L}]`` as a discrete-time :class:`control.StateSpace`.
-
-    Parameters
-    ----------
-    kernel : numpy.ndarray, shape (m, n + L m)
-    n, m, length : int
-        States, channels and ``L``.
-    dt : float
-        Sample period.
-
-    Returns
-    -------
-    control.StateSpace
-        State ``[u_{k-1}; ...; u_{k-L}]``, inputs ``x[i]``, outputs ``u[j]``.
-    """
-    import control
-
-    Kx, Kz = kernel[:, :n], kernel[:, n:]
-    A = np.zeros((length * m, length * m))
-    B = np.zeros((length * m, n))
-    if length:
-        A[:m] = Kz
-        A[m:, :-m] = np.eye((length - 1) * m)
-        B[:m] = Kx
-    return control.ss(A, B, Kz, Kx, dt, inputs=[f"x[{i}]" for i in range(n)], outputs=[f"u[{j}]" for j in range(m)])
+        return self.linear_form().statespace()
 
 
 class PredictorFeedback(LinearFeedback):

@@ -43,6 +43,7 @@ from .._validation import (
     real_array,
 )
 from ..errors import UnstableGainWarning, outside_stacklevel
+from ..exact.form import LinearForm
 from ..loop._sampling import delay_in_samples
 from ..loop.history import InputHistory, initial_history
 from ..loop.protocol import SampledController
@@ -418,6 +419,41 @@ class ObserverPredictorFeedback(SampledController):
         """
         return self.prediction_kernel @ self._data(y, history)[1]
 
+    def linear_form(self) -> LinearForm:
+        """The controller as the exact analyses read it: ``xi`` is the estimate, its update the observer.
+
+        ``u_k = C_xi xi_k + sum_l H_l u_{k-l}`` (``[C_xi, H_1, ...]`` is
+        ``control_kernel``) and ``xi_{k+1} = A_xi xi_k + B_w y_k + sum_l G_l
+        u_{k-l}`` (``[A_xi, G_1, ...]`` is ``observer_kernel``, ``B_w`` the
+        observer gain ``L``, ``G_0`` ``observer_input``); no direct term from
+        ``y_k``. See :class:`~linpred.exact.form.LinearController`.
+
+        Returns
+        -------
+        LinearForm
+            Measures the outputs, ``q = n``.
+
+        Examples
+        --------
+        >>> import linpred
+        >>> plant = linpred.DelaySystem([[0.0]], [[1.0]], [0.2], C=[[1.0]], output_delays=[0.1])
+        >>> form = linpred.ObserverPredictorFeedback(plant, [[-1.0]], dt=0.1, L=[[0.5]]).linear_form()
+        >>> form.measures, form.q, form.history_length, form.B_w
+        ('output', 1, 3, array([[0.5]]))
+        """
+        n, m, L = self.n, self.m, self.history_length
+
+        def lagged(kernel: NDArray[np.float64], first: NDArray[np.float64]) -> NDArray[np.float64]:
+            """``[first; lag 1; ...; lag L]`` of a lag-major kernel's history columns, shape (L + 1, rows, m)."""
+            history = kernel[:, n:].reshape(kernel.shape[0], L, m).transpose(1, 0, 2)
+            return np.concatenate([first[None], history])
+
+        return LinearForm.build(self.dt, measures="output", D_w=np.zeros((m, self.p)),
+                                A_xi=self.observer_kernel[:, :n], B_w=self.observer_gain,
+                                G=lagged(self.observer_kernel, self.observer_input),
+                                C_xi=self.control_kernel[:, :n], H=lagged(self.control_kernel, np.zeros((m, m))),
+                                labels=tuple(f"{label}_hat" for label in self.model.state_labels))
+
     def to_statespace(self) -> _control.StateSpace:
         """The controller alone as a discrete-time :class:`control.StateSpace` from ``y_k`` to ``u_k``.
 
@@ -439,19 +475,7 @@ class ObserverPredictorFeedback(SampledController):
         >>> inner.nstates, inner.ninputs, inner.noutputs, inner.dt
         (4, 1, 1, 0.1)
         """
-        import control
-
-        n, m, L = self.n, self.m, self.history_length
-        width = n + L * m
-        A = np.zeros((width, width))
-        A[:n] = self.observer_kernel + self.observer_input @ self.control_kernel
-        if L:
-            A[n:n + m] = self.control_kernel
-            A[n + m:, n:width - m] = np.eye((L - 1) * m)
-        B = np.zeros((width, self.p))
-        B[:n] = self.observer_gain
-        return control.ss(A, B, self.control_kernel, np.zeros((m, self.p)), self.dt,
-                          inputs=list(self.model.output_labels), outputs=list(self.model.input_labels))
+        return self.linear_form().statespace(list(self.model.output_labels), list(self.model.input_labels))
 
     def __repr__(self) -> str:
         return f"ObserverPredictorFeedback({self.model!r}, dt={self.dt:g}, method={self.method!r})"

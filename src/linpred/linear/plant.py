@@ -190,20 +190,28 @@ class SampledPlant:
         >>> sensor.output()                                   # 2 x(-0.1), the state held at x0
         array([2.])
         """
+        return Sensor(self.sensor_matrices(), x0, before)
+
+    def sensor_matrices(self) -> SensorMatrices:
+        """What every run of this plant's sensor shares (computed once): ``s(k) = Sx x_k + Su [u_k; ...] + Sd d_k``.
+
+        Returns
+        -------
+        SensorMatrices
+        """
         if self._sensor is None:
             self._sensor = SensorMatrices(self)
-        return Sensor(self._sensor, x0, before)
+        return self._sensor
 
     def runner(self, controller: Any, sensing: Any = None) -> Callable[..., Any] | None:
-        """The fused time loop for a controller this family knows by its attributes, or None.
+        """The fused time loop for one of linpred's linear controllers, or None (the generic loop runs it).
 
-        A controller with a ``kernel`` (``u_k = kernel @ [x_k; u_{k-1}; ...]``)
-        runs as one product for the law and one for the plant per step; an
-        observer-based one (with `sensing`: ``control_kernel``,
-        ``observer_kernel``, ``observer_gain``, ``observer_input``,
-        ``estimate_kernel``, ``prediction_kernel``, as
-        :class:`~linpred.ObserverPredictorFeedback`) as one product for the
-        input and the next estimate, the plant's step and its sensor's.
+        A :class:`~linpred.PredictorFeedback` or :class:`~linpred.NominalFeedback`
+        (``u_k = kernel @ [x_k; u_{k-1}; ...]``) runs as one product for the
+        law and one for the plant per step; an
+        :class:`~linpred.ObserverPredictorFeedback` (with `sensing`) as one
+        product for the input and the next estimate, the plant's step and
+        its sensor's.
 
         Parameters
         ----------
@@ -219,21 +227,16 @@ class SampledPlant:
             or with `sensing` ``run(x0, past, d, steps)`` that also returns
             ``y`` and the estimates (:func:`linpred.linear._observed.run`).
         """
-        n, length = getattr(controller, "n", None), controller.history_length
-        if getattr(controller, "measures", "state") != "state":
-            names = ("control_kernel", "observer_kernel", "observer_gain", "observer_input", "estimate_kernel",
-                     "prediction_kernel")
-            parts = [getattr(controller, name, ()) for name in names]
-            width = self.n + length * self.m
-            shapes = [(self.m, width), (self.n, width), (self.n, getattr(controller, "p", -1)), (self.n, self.m),
-                      (self.n, width), (self.m, self.n, width)]
-            if sensing is None or n != self.n or any(np.shape(a) != shape for a, shape in zip(parts, shapes)):
+        from .controllers import LinearFeedback  # both build on this module
+        from .observer import ObserverPredictorFeedback
+
+        if isinstance(controller, ObserverPredictorFeedback):
+            if sensing is None or (controller.n, controller.m) != (self.n, self.m):
                 return None
             return lambda x0, past, d, steps: _observed.run(self, controller, x0, past, d, steps, sensing)
-        kernel = getattr(controller, "kernel", None)
-        if kernel is None or n != self.n or np.shape(kernel) != (self.m, self.n + length * self.m):
-            return None
-        return functools.partial(_loop.run, self, controller)
+        if isinstance(controller, LinearFeedback) and (controller.n, controller.m) == (self.n, self.m):
+            return functools.partial(_loop.run, self, controller)
+        return None
 
     def __repr__(self) -> str:
         return f"SampledPlant(n={self.n}, m={self.m}, max_lag={self.max_lag})"

@@ -214,10 +214,9 @@ def history_for(controller: Any, past: NDArray[np.float64], traces: int | None =
     """The buffer the loop keeps for `controller`, loaded with the held inputs `past` (lag order).
 
     A controller with ``load_history`` creates it (an output-feedback
-    controller keeps its estimate there). A controller with a ``kernel``
-    reads ``[x_k; u_{k-1}; ...]`` as one vector: its buffer keeps the state
-    slot in front of the window (:meth:`InputHistory.stacked`), so that a
-    step copies nothing.
+    controller keeps its estimate there; a linear law that reads
+    ``[x_k; u_{k-1}; ...]`` as one vector keeps the state slot in front of
+    the window, :meth:`InputHistory.stacked`, so that a step copies nothing).
 
     Parameters
     ----------
@@ -236,8 +235,7 @@ def history_for(controller: Any, past: NDArray[np.float64], traces: int | None =
     load = getattr(controller, "load_history", None)
     if load is not None:
         return load(past, traces=traces, estimate=estimate)
-    stacks = getattr(controller, "kernel", None) is not None and getattr(controller, "n", None) is not None
-    return InputHistory.from_samples(past, state_size=controller.n if stacks else 0, traces=traces)
+    return InputHistory.from_samples(past, traces=traces)
 
 
 class SampledController:
