@@ -17,6 +17,8 @@ from .analysis.decay import DecayReport, verify_decay
 from .analysis.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
 from .analysis.observer_loop import ObserverLoop
 from .exact.form import LinearForm
+from .linear.external import from_control
+from .loop.form_feedback import FormFeedback
 from .analysis.margin import DelayMargin, abscissa_sweep, delay_margin
 from .analysis.norms import H2Norm, HinfNorm, h2_norm, hinf_norm
 from .analysis.robustness import MismatchMargin, mismatch_margin
@@ -93,6 +95,8 @@ __all__ = [
     "LiftedLoop",
     "ObserverLoop",
     "LinearForm",
+    "FormFeedback",
+    "from_control",
     "closed_loop",
     "controller_statespace",
     "loop_stability",

@@ -45,6 +45,7 @@ from .._validation import (
 from ..errors import UnstableGainWarning, outside_stacklevel
 from ..exact.form import LinearForm
 from ..loop._sampling import delay_in_samples
+from ..loop.form_feedback import StateHistory
 from ..loop.history import InputHistory, initial_history
 from ..loop.protocol import SampledController
 from . import kernels as _kernels
@@ -382,7 +383,7 @@ class ObserverPredictorFeedback(SampledController):
         """
         measured, data = self._data(y, history)
         out = self._stacked @ data
-        history._prepare(out[self.m:] + self.observer_gain @ measured)
+        history.prepare(out[self.m:] + self.observer_gain @ measured)
         return out[:self.m]
 
     def estimate(self, t: float, y: ArrayLike, history: ObserverHistory) -> NDArray[np.float64]:
@@ -481,13 +482,14 @@ class ObserverPredictorFeedback(SampledController):
         return f"ObserverPredictorFeedback({self.model!r}, dt={self.dt:g}, method={self.method!r})"
 
 
-class ObserverHistory(InputHistory):
+class ObserverHistory(StateHistory):
     """The held inputs and the estimate ``xi_k`` of an :class:`ObserverPredictorFeedback`, advanced by `push`.
 
     Created by :meth:`ObserverPredictorFeedback.new_history` (or by
     :func:`~linpred.simulate`). :meth:`ObserverPredictorFeedback.control <linpred.ObserverPredictorFeedback.control>`
     leaves the corrected next estimate here; :meth:`push` adds the weight of
-    the input actually applied, moves the estimate on and stores the input.
+    the input actually applied, moves the estimate on and stores the input
+    (as for any controller state: :class:`~linpred.loop.form_feedback.StateHistory`).
 
     Attributes
     ----------
@@ -496,45 +498,18 @@ class ObserverHistory(InputHistory):
         ``xi_k``, the estimate of ``x(t_k - observer_delay)``.
     """
 
+    steps = "steps the observer with the measurement y_k, which control(t, y, history) receives"
+
     def __init__(self, controller: ObserverPredictorFeedback, past: ArrayLike, traces: int | None = None,
                  estimate: ArrayLike | None = None) -> None:
-        past = np.asarray(past, dtype=float)
-        if traces is None and past.ndim == 3:
-            traces = past.shape[1]
-        super().__init__(controller.m, past.shape[-1], state_size=controller.n, traces=traces)
-        self.fill(past)
-        shape = (controller.n,) if traces is None else (controller.n, traces)
+        super().__init__(past, controller.n, controller.observer_input if controller._feeds_through else None,
+                         traces, estimate, name="estimate")
         self.controller = controller
-        self.estimate = np.zeros(shape) if estimate is None else np.broadcast_to(
-            real_array(estimate, "estimate", (controller.n, None) if np.ndim(estimate) == 2 else (controller.n,),
-                       fix=f"One estimated value per state ({controller.n})."), shape).copy()
-        self._next: NDArray[np.float64] | None = None
 
-    def _prepare(self, upcoming: NDArray[np.float64]) -> None:
-        self._next = upcoming
-
-    def push(self, u: ArrayLike) -> None:
-        """Store ``u_k`` and step the observer to the next sample.
-
-        Call it after :meth:`~linpred.ObserverPredictorFeedback.control`, which reads the measurement ``y_k``.
-
-        Parameters
-        ----------
-        u : array_like, shape (m,) or (m, traces)
-            The input applied at ``t_k``.
-        """
-        if self._next is None:
-            raise ValueError("push() steps the observer with the measurement y_k, which control(t, y, history) "
-                             "receives: call control (or step) before each push.")
-        upcoming, self._next = self._next, None
-        if self.controller._feeds_through:
-            upcoming = upcoming + self.controller.observer_input @ np.asarray(u, dtype=float)
-        super().push(u)
-        self.estimate = upcoming
-
-    def __repr__(self) -> str:
-        traces = "" if self.traces is None else f", traces={self.traces}"
-        return f"ObserverHistory(m={self.m}, length={self.length}{traces})"
+    @property
+    def estimate(self) -> NDArray[np.float64]:
+        """``xi_k``, the estimate of ``x(t_k - observer_delay)``."""
+        return self.state
 
 
 def _observer_gain(F: NDArray[np.float64], G: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,

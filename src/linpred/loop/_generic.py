@@ -51,38 +51,40 @@ class Sensing(NamedTuple):
 HUGE = 1e100
 
 
-def run(sampled, controller, x0, past, d, steps, dt):
+def run(sampled, controller, x0, past, d, steps, dt, reference=None):
     """Run the loop for `x0` of shape (n,), or (n, B) as a batch.
 
     A controller that declares ``batched = True`` runs the batch at once on
     a plant whose step takes arrays (``sampled.batched``); otherwise the
-    traces run one by one.
+    traces run one by one. With a `reference` ((p_r, N + 1) or (p_r, B, N +
+    1)) the controller receives ``r_k`` as a fourth argument of ``control``.
     """
-    return _dispatch(sampled, controller, x0, past, d, steps, dt, None)[:5]
+    return _dispatch(sampled, controller, x0, past, d, steps, dt, None, reference)[:5]
 
 
-def run_measured(sampled, controller, x0, past, d, steps, dt, sensing):
+def run_measured(sampled, controller, x0, past, d, steps, dt, sensing, reference=None):
     """The loop of an output-feedback controller: as :func:`run`, and also ``y`` and the estimates (or None)."""
-    return _dispatch(sampled, controller, x0, past, d, steps, dt, sensing)
+    return _dispatch(sampled, controller, x0, past, d, steps, dt, sensing, reference)
 
 
-def _dispatch(sampled, controller, x0, past, d, steps, dt, sensing):
+def _dispatch(sampled, controller, x0, past, d, steps, dt, sensing, reference):
     if x0.ndim == 1:
-        return _run(sampled, controller, x0, past, d, steps, dt, sensing)
+        return _run(sampled, controller, x0, past, d, steps, dt, sensing, reference)
     if getattr(controller, "batched", False) and getattr(sampled, "batched", False):
-        x, u, p, _, why, y, e = _run(sampled, controller, x0, past, d, steps, dt, sensing)
+        x, u, p, _, why, y, e = _run(sampled, controller, x0, past, d, steps, dt, sensing, reference)
         return x, u, p, steps, why, y, e
-    return _one_by_one(sampled, controller, x0, past, d, steps, dt, sensing)
+    return _one_by_one(sampled, controller, x0, past, d, steps, dt, sensing, reference)
 
 
-def _one_by_one(sampled, controller, x0, past, d, steps, dt, sensing):
+def _one_by_one(sampled, controller, x0, past, d, steps, dt, sensing, reference):
     size = x0.shape[1]
     records = None
     why = {}
     for b in range(size):
         run_b = _run(sampled, controller, x0[:, b], past if past.ndim == 2 else past[:, b],
                      d if d is None or d.ndim == 2 else d[:, b], steps, dt,
-                     None if sensing is None else sensing.trace(b))
+                     None if sensing is None else sensing.trace(b),
+                     reference if reference is None or reference.ndim == 2 else reference[:, b])
         last = run_b[3]
         if records is None:  # NaN beyond a trace's last sample
             records = [None if a is None else np.full(a.shape[:-1] + (size, steps + 1), np.nan)
@@ -97,7 +99,7 @@ def _one_by_one(sampled, controller, x0, past, d, steps, dt, sensing):
     return x, u, p, steps, why, y, e
 
 
-def _run(sampled, controller, x0, past, d, steps, dt, sensing):
+def _run(sampled, controller, x0, past, d, steps, dt, sensing, reference=None):
     """One trace, or a batch run at once (then every column is its own trace and a diverged one is NaN)."""
     n, m = sampled.n, sampled.m
     traces = x0.shape[1:]
@@ -115,7 +117,7 @@ def _run(sampled, controller, x0, past, d, steps, dt, sensing):
     with np.errstate(all="ignore"):  # a diverging loop overflows in the controller and the plant: reported below
         sensor = None if sensing is None else sensing.sensor(x0, sensing.before)
         last, reason = _steps(sampled, controller, (x, u, p, y, e), history, d, steps, dt, traces,
-                              sensor, None if sensing is None else sensing.noise)
+                              sensor, None if sensing is None else sensing.noise, reference)
     finish = getattr(sampled, "finish", None)
     if finish is not None:
         finish(last, controller)
@@ -126,12 +128,12 @@ def _run(sampled, controller, x0, past, d, steps, dt, sensing):
     return x, u, p, last, ({0: reason} if reason else {}), y, e
 
 
-def _steps(sampled, controller, records, history, d, steps, dt, traces, sensor, noise):
+def _steps(sampled, controller, records, history, d, steps, dt, traces, sensor, noise, reference):
     """The time loop, filling the records (time first); returns the last sample reached and why it stopped.
 
     With a `sensor` the controller reads the measurements (plus the `noise`)
     in place of the state, and the sensor records each step once its input
-    is known.
+    is known. With a `reference` it also receives ``r_k``.
     """
     n, m = sampled.n, sampled.m
     x, u, p, y, e = records
@@ -144,7 +146,10 @@ def _steps(sampled, controller, records, history, d, steps, dt, traces, sensor, 
             y[k] = seen
             if e is not None:
                 e[k] = _read_array(controller.estimate(t, seen.copy(), history), (n,) + traces, "estimate", t)
-        value = controller.control(t, seen.copy(), history)
+        if reference is None:
+            value = controller.control(t, seen.copy(), history)
+        else:
+            value = controller.control(t, seen.copy(), history, reference[..., k].copy())
         if traces:  # a diverged trace carries NaN on (marked at the end)
             u_k = _read_array(value, (m,) + traces, "control", t)
         else:  # one run stops at its last finite sample

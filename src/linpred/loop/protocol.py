@@ -5,9 +5,17 @@ and ``control(t, x, history) -> u``. :func:`~linpred.simulate` calls
 ``control`` at every sample, holds its output for one period and pushes it
 into the history, whatever the controller's class; linpred's controllers
 implement the same contract and add optional members that the loop finds by
-name (never by type): ``n``, ``predicts`` and ``predict``, ``kernel`` (a
-linear law, run as one matrix-vector product per step), ``evaluate`` (a
-nonlinear law on plain lists).
+name (never by type): ``n``, ``predicts`` and ``predict``, ``p_r`` (a
+reference), ``load_history``, ``evaluate`` (a nonlinear law on plain lists).
+
+A controller that tracks a reference declares ``p_r``, the number of
+reference signals it reads: :func:`~linpred.simulate` then calls
+``control(t, x, history, r)`` with ``r_k`` (shape (p_r,)) when it is given a
+``reference``; a controller without ``p_r`` (or with ``p_r = 0``) is always
+called with three arguments, as before. A linear controller may also give
+its :class:`~linpred.exact.form.LinearForm` (``linear_form()``): every
+exact analysis reads it, and ``simulate`` runs an object that has only that
+method as a :class:`~linpred.FormFeedback`.
 
 An output-feedback controller declares ``measures = "output"`` and ``p``,
 the number of outputs it reads: the loop then hands it the plant's measured
@@ -65,10 +73,13 @@ class Controller(Protocol):
     versions) implement the same contract, and add optional members the loop
     uses when present: ``n`` (the number of states it reads, checked against
     the plant), ``predicts`` with ``predict(t, x, history) -> (m, n)``
-    (recorded as ``run.predictions``), ``kernel`` (a linear law
-    ``u_k = kernel @ [x_k; u_{k-1}; ...; u_{k-L}]``, run as one product per
-    step on a linear plant), ``step(t, x, history)`` and ``new_history()``
-    for a loop of your own.
+    (recorded as ``run.predictions``), ``linear_form()`` (the
+    :class:`~linpred.exact.form.LinearForm` every exact analysis reads),
+    ``step(t, x, history)`` and ``new_history()`` for a loop of your own.
+
+    A controller that tracks a reference declares ``p_r`` (the number of
+    reference signals): with ``simulate(..., reference=r)`` its
+    ``control(t, x, history, r)`` receives ``r_k`` of shape (p_r,).
 
     A controller that reads the measured outputs instead of the state says
     so with ``measures = "output"`` and ``p`` (the number of outputs): its
@@ -171,6 +182,10 @@ def check_controller(controller: Any, name: str = "controller") -> None:
     if not isinstance(measures, str) or measures not in MEASURES:
         raise ValueError(f"`{name}.measures` must be one of {MEASURES} (what its control(t, ., history) reads); "
                          f"found {measures!r}.")
+    p_r = getattr(controller, "p_r", 0)
+    if isinstance(p_r, (bool, np.bool_)) or not isinstance(p_r, numbers.Integral) or p_r < 0:
+        raise TypeError(f"`{name}.p_r` must be the number of reference signals it reads (an int >= 0); found "
+                        f"{p_r!r}.")
     if measures == "output":
         p = getattr(controller, "p", None)
         if isinstance(p, (bool, np.bool_)) or not isinstance(p, numbers.Integral) or p < 1:

@@ -109,6 +109,8 @@ class SimulationResult(Result):
     estimates : numpy.ndarray of shape (n, N + 1) or (n, B, N + 1), optional
         The controller's estimate of ``x(t_k)`` at each sample (None when it
         does not estimate).
+    r : numpy.ndarray of shape (p_r, N + 1) or (p_r, B, N + 1), optional
+        The reference the controller received at each sample (None: no reference).
     status : {"success", "diverged"}, optional
         ``"diverged"`` when the run stopped early because the state or an
         input left the floating-point range; the arrays then end at the last
@@ -144,7 +146,7 @@ class SimulationResult(Result):
     """
 
     __slots__ = ("t", "x", "u", "u_past", "dt", "system", "controller", "disturbance", "status", "message",
-                 "label", "_predictions", "y", "estimates")
+                 "label", "_predictions", "y", "estimates", "r")
 
     t: NDArray[np.float64]
     x: NDArray[np.float64]
@@ -161,23 +163,26 @@ class SimulationResult(Result):
     _predictions: NDArray[np.float64] | Callable[[], NDArray[np.float64]] | None
     y: NDArray[np.float64] | None
     estimates: NDArray[np.float64] | None
+    r: NDArray[np.float64] | None
 
     def __init__(self, t: ArrayLike, x: ArrayLike, u: ArrayLike, u_past: ArrayLike, *, dt: float,
                  system: SimulatedPlant, controller: Controller,
                  predictions: NDArray[np.float64] | Callable[[], NDArray[np.float64]] | None = None,
                  disturbance: ArrayLike | None = None, status: str = "success", message: str = "",
-                 label: str | None = None, y: ArrayLike | None = None, estimates: ArrayLike | None = None) -> None:
+                 label: str | None = None, y: ArrayLike | None = None, estimates: ArrayLike | None = None,
+                 r: ArrayLike | None = None) -> None:
         if status not in STATUSES:
             raise ValueError(f"`status` must be one of {STATUSES}; found {status!r}.")
         arrays = (read_only(np.asarray(a, dtype=float)) for a in (t, x, u, u_past))
         for name, array in zip(("t", "x", "u", "u_past"), arrays):
             object.__setattr__(self, name, array)
-        optional = (None if a is None else read_only(np.asarray(a, dtype=float)) for a in (disturbance, y, estimates))
+        optional = (None if a is None else read_only(np.asarray(a, dtype=float))
+                    for a in (disturbance, y, estimates, r))
         if isinstance(predictions, np.ndarray):  # the generic loop's (a fast path's are computed on first access)
             predictions = read_only(predictions)
         for name, value in (("dt", float(dt)), ("system", system), ("controller", controller),
                             ("status", status), ("message", message), ("label", label),
-                            ("_predictions", predictions), *zip(("disturbance", "y", "estimates"), optional)):
+                            ("_predictions", predictions), *zip(("disturbance", "y", "estimates", "r"), optional)):
             object.__setattr__(self, name, value)
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -261,11 +266,12 @@ class SimulationResult(Result):
                                                    else self.disturbance)
         predictions = None if self.predictions is None else self.predictions[:, :, b]
         y, estimates = (None if a is None else a[:, b] for a in (self.y, self.estimates))
+        r = None if self.r is None else (self.r[:, b] if self.r.ndim == 3 else self.r)
         status = "success" if np.all(np.isfinite(self.x[:, b])) else "diverged"
         return SimulationResult(self.t, self.x[:, b], self.u[:, b], past, dt=self.dt, system=self.system,
                                 controller=self.controller, predictions=predictions, disturbance=d, status=status,
                                 message="" if status == "success" else self.message, label=self.label, y=y,
-                                estimates=estimates)
+                                estimates=estimates, r=r)
 
     def __iter__(self) -> Iterator[NDArray[np.float64]]:
         return iter((self.t, self.x, self.u))

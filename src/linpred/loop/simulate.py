@@ -23,6 +23,7 @@ from .._validation import positive_integer, positive_scalar, real_array
 from ..errors import DivergenceWarning, SimulationDivergedError
 from . import _generic
 from ._sampling import sample_count
+from .form_feedback import as_controller
 from .history import initial_history
 from .protocol import check_controller, measures_outputs, sample_period
 from .result import SimulationResult, diverged_traces
@@ -38,7 +39,8 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
              on_divergence: str = "warn", substeps: int = 1, label: str | None = None,
              measurement_noise: ArrayLike | Callable[[float], ArrayLike] | None = None,
              x_history: Callable[[float], ArrayLike] | None = None,
-             initial_estimate: ArrayLike | None = None) -> SimulationResult:
+             initial_estimate: ArrayLike | None = None,
+             reference: ArrayLike | Callable[[float], ArrayLike] | None = None) -> SimulationResult:
     """Closed loop of a delayed plant and a sampled controller.
 
     The controller runs every `dt` and its output is held (zero-order
@@ -57,8 +59,10 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
         The simulated plant.
     controller : Controller
         A sampled controller for this kind of plant: linear
-        (:class:`~linpred.PredictorFeedback`, :class:`~linpred.NominalFeedback`)
-        or nonlinear (:mod:`linpred.nonlinear`), with the plant's dimensions.
+        (:class:`~linpred.PredictorFeedback`, :class:`~linpred.NominalFeedback`,
+        :func:`~linpred.from_control`'s) or nonlinear (:mod:`linpred.nonlinear`),
+        with the plant's dimensions. An object with only ``linear_form()``
+        (no ``control``) runs as its :class:`~linpred.FormFeedback`.
     x0 : array_like, shape (n,) or (n, B)
         Initial state, or ``B`` initial states run as one batch: the result's
         arrays then carry a trace axis, ``x`` (n, B, N + 1), ``u``
@@ -113,6 +117,12 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
         For a controller that estimates the state: its estimate at the
         start (for :class:`~linpred.ObserverPredictorFeedback`, of the state
         ``x(-max_j Dy_j)`` at its oldest measured instant; default zeros).
+    reference : float, array_like of shape (p_r,), (p_r, N + 1) or (p_r, B, N + 1), or callable, optional
+        For a controller that reads a reference (``p_r > 0``, such as
+        :func:`~linpred.from_control`'s ``u = C(z) (r - y)``): ``r_k``, a
+        constant, one value per sample, or a callable ``t -> r(t)`` sampled
+        at ``t_k``; its ``control(t, w, history, r)`` receives it. Default:
+        zero (and a 3-argument ``control`` is called as always).
 
     Returns
     -------
@@ -120,7 +130,7 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
         Knows its `system` and `controller`; ``predictions`` when the
         controller predicts; ``y`` (the measurements it received) and
         ``estimates`` (its estimate of ``x(t_k)``) for an output-feedback
-        controller.
+        controller; ``r``, the reference samples (None without one).
 
     Examples
     --------
@@ -142,6 +152,7 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
     >>> run.status, run.predictions.shape
     ('success', (2, 3, 201))
     """
+    given, controller = controller, as_controller(controller)
     _check_pair(plant, controller)
     dt = sample_period(dt, controller)
     T = _final_time(T)
@@ -158,24 +169,25 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
     traces = start.shape[1] if batch else None
     steps = sample_count(T, dt)
     d = _samples(disturbance, "disturbance", m, steps, dt, traces)
+    r = _reference(reference, controller, steps, dt, traces)
     sampled = plant.sampled(dt, substeps=substeps)
     past = initial_history(u_history, m, dt, max(controller.history_length, sampled.history_length), traces)
     sensing = _sensing(plant, controller, sampled, start, steps, dt, traces, measurement_noise, x_history,
                        initial_estimate)
     y = estimates = None
     if sensing is not None:
-        fast = sampled.runner(controller, sensing)
+        fast = sampled.runner(controller, sensing) if r is None else None
         if fast is not None:
             x, u, predictions, last, why, y, estimates = fast(start, past, d, steps)
         else:
             x, u, predictions, last, why, y, estimates = _generic.run_measured(sampled, controller, start, past, d,
-                                                                               steps, dt, sensing)
+                                                                               steps, dt, sensing, r)
     else:
-        fast = sampled.runner(controller)
+        fast = sampled.runner(controller) if r is None else None
         if fast is not None:
             x, u, predictions, last, why = fast(start, past, d, steps)
         else:
-            x, u, predictions, last, why = _generic.run(sampled, controller, start, past, d, steps, dt)
+            x, u, predictions, last, why = _generic.run(sampled, controller, start, past, d, steps, dt, r)
     reason = why.get(0, "") if traces is None else diverged_traces(why, traces)
     status, message = "success", ""
     if reason:
@@ -186,9 +198,9 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
     t = np.arange(last + 1, dtype=float)
     t *= dt  # in place: no second array as long as the run
     result = SimulationResult(t, x, u, past, dt=dt, system=plant,
-                              controller=controller, predictions=predictions, label=label, status=status,
+                              controller=given, predictions=predictions, label=label, status=status,
                               message=message, disturbance=None if d is None else d[..., :last + 1], y=y,
-                              estimates=estimates)
+                              estimates=estimates, r=None if r is None else r[..., :last + 1])
     if reason and on_divergence == "raise":
         raise SimulationDivergedError(message, result)
     if reason and on_divergence == "warn":
@@ -250,10 +262,26 @@ def _samples(signal, name, rows, steps, dt, traces, symbol="d"):
             samples.append(value)
         signal = np.moveaxis(np.array(samples, dtype=float), 0, -1)
     per_trace = traces is not None and np.ndim(signal) == 3
-    what = "channel" if name == "disturbance" else "output"
+    what = {"disturbance": "channel", "reference": "reference signal"}.get(name, "output")
     return real_array(signal, name, (rows, traces, steps + 1) if per_trace else (rows, steps + 1),
                       fix=f"Give one value per {what} and sample, {rows} x {steps + 1} for T = {steps * dt:g} "
                           f"({rows} x B x {steps + 1} for one per trace), or a callable t -> {symbol}(t).")
+
+
+def _reference(reference, controller, steps, dt, traces):
+    """The reference as a (p_r, steps + 1) or (p_r, B, steps + 1) array, or None; refused where nothing reads it."""
+    if reference is None:
+        return None
+    p_r = getattr(controller, "p_r", 0)
+    if not p_r:
+        raise ValueError(f"`reference` is for a controller that reads one (p_r > 0, such as linpred.from_control's "
+                         f"u = C(z) (r - y)); {type(controller).__name__} has no reference input. Leave `reference` "
+                         "out, or shift the state you regulate to.")
+    if not callable(reference) and np.ndim(reference) <= 1:
+        value = real_array(reference, "reference", () if np.ndim(reference) == 0 else (p_r,),
+                           fix=f"A constant reference is a number or one value per reference signal ({p_r}).")
+        reference = np.broadcast_to(np.reshape(value, (-1, 1)), (p_r, steps + 1))
+    return _samples(reference, "reference", p_r, steps, dt, traces, symbol="r")
 
 
 def _sensing(plant, controller, sampled, x0, steps, dt, traces, noise, x_history, initial_estimate):
