@@ -68,14 +68,19 @@ def check_pair(plant: DelaySystem, form: LinearForm) -> None:
                          "C). Build the controller on a model with the plant's outputs.")
 
 
-def _check(plant: object, controller: AnalyzedLaw) -> float:
-    """Validated ``(plant, controller)``; the controller's sample period."""
+def checked_form(plant: object, controller: AnalyzedLaw) -> LinearForm:
+    """The form of `controller`, checked with `plant` (a linear plant with its inputs and outputs)."""
     if not isinstance(plant, DelaySystem):
         raise TypeError(f"`plant` must be a linpred.DelaySystem; found {type(plant).__name__}. The exact loop "
                         "analysis is for linear plants X' = A X + sum_i b_i U_i(t - D_i).")
     form = linear_form_of(controller)
     check_pair(plant, form)
-    return form.dt
+    return form
+
+
+def _check(plant: object, controller: AnalyzedLaw) -> float:
+    """Validated ``(plant, controller)``; the controller's sample period."""
+    return checked_form(plant, controller).dt
 
 
 def reads_outputs(controller: AnalyzedLaw) -> bool:
@@ -121,8 +126,7 @@ def lifted_loop(plant: DelaySystem, controller: AnalyzedLaw) -> LiftedLoop:
     >>> loop.M.shape, loop.lags
     ((4, 4), array([3]))
     """
-    _check(plant, controller)
-    return make_loop(plant, controller)
+    return make_loop(plant, checked_form(plant, controller))
 
 
 def _signals(system: object, n: int, m: int) -> tuple[list[str], list[str]]:

@@ -172,7 +172,11 @@ class LinearFeedback(SampledController):
         >>> form.q, form.measures, form.D_w
         (0, 'state', array([[-1., -2.]]))
         """
-        return kernel_form(self)
+        form = self.__dict__.get("_form")
+        if form is None:  # computed once: the controller is immutable
+            form = kernel_form(self)
+            self._set(_form=form)
+        return form
 
     def to_statespace(self) -> "StateSpace":
         """The controller alone as a discrete-time :class:`control.StateSpace` from ``x_k`` to ``u_k``.

@@ -442,6 +442,9 @@ class ObserverPredictorFeedback(SampledController):
         >>> form.measures, form.q, form.history_length, form.B_w
         ('output', 1, 3, array([[0.5]]))
         """
+        form = self.__dict__.get("_form")
+        if form is not None:  # computed once: the controller is immutable
+            return form
         n, m, L = self.n, self.m, self.history_length
 
         def lagged(kernel: NDArray[np.float64], first: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -449,11 +452,13 @@ class ObserverPredictorFeedback(SampledController):
             history = kernel[:, n:].reshape(kernel.shape[0], L, m).transpose(1, 0, 2)
             return np.concatenate([first[None], history])
 
-        return LinearForm.build(self.dt, measures="output", D_w=np.zeros((m, self.p)),
+        form = LinearForm.build(self.dt, measures="output", D_w=np.zeros((m, self.p)),
                                 A_xi=self.observer_kernel[:, :n], B_w=self.observer_gain,
                                 G=lagged(self.observer_kernel, self.observer_input),
                                 C_xi=self.control_kernel[:, :n], H=lagged(self.control_kernel, np.zeros((m, m))),
                                 labels=tuple(f"{label}_hat" for label in self.model.state_labels))
+        self._set(_form=form)
+        return form
 
     def to_statespace(self) -> _control.StateSpace:
         """The controller alone as a discrete-time :class:`control.StateSpace` from ``y_k`` to ``u_k``.
