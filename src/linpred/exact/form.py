@@ -168,7 +168,7 @@ class LinearForm:
 
         Parameters
         ----------
-        dtype : numpy floating type
+        dtype : data-type
             For instance ``numpy.float32``.
 
         Returns

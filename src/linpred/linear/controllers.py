@@ -151,9 +151,8 @@ class LinearFeedback(SampledController):
     def linear_form(self) -> LinearForm:
         """The law as the exact analyses read it: ``q = 0``, ``[D_w, H_1, ..., H_L]`` is the kernel.
 
-        The public contract of a linear sampled controller
-        (:class:`~linpred.exact.form.LinearController`): any object with this
-        method is analyzed exactly.
+        The public contract of a linear sampled controller: any object with
+        this method, returning a :class:`~linpred.LinearForm`, is analyzed exactly.
 
         Returns
         -------

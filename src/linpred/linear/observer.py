@@ -427,7 +427,7 @@ class ObserverPredictorFeedback(SampledController):
         ``control_kernel``) and ``xi_{k+1} = A_xi xi_k + B_w y_k + sum_l G_l
         u_{k-l}`` (``[A_xi, G_1, ...]`` is ``observer_kernel``, ``B_w`` the
         observer gain ``L``, ``G_0`` ``observer_input``); no direct term from
-        ``y_k``. See :class:`~linpred.exact.form.LinearController`.
+        ``y_k``. Any object with this method is analyzed exactly.
 
         Returns
         -------
@@ -494,7 +494,7 @@ class ObserverHistory(StateHistory):
     :func:`~linpred.simulate`). :meth:`ObserverPredictorFeedback.control <linpred.ObserverPredictorFeedback.control>`
     leaves the corrected next estimate here; :meth:`push` adds the weight of
     the input actually applied, moves the estimate on and stores the input
-    (as for any controller state: :class:`~linpred.loop.form_feedback.StateHistory`).
+    (as for any controller state: ``linpred.loop.form_feedback.StateHistory``).
 
     Attributes
     ----------

@@ -102,7 +102,7 @@ class FormFeedback(SampledController):
     ``xi_{k+1} = A_xi xi_k + B_w w_k + B_r r_k + sum_l G_l u_{k-l}``, with
     ``w_k`` the state (``measures = "state"``) or the measured outputs
     (``measures = "output"``). Its state ``xi_k`` lives in the history
-    (:class:`StateHistory`, zero at the start); :func:`~linpred.simulate`
+    (a ``StateHistory``, zero at the start); :func:`~linpred.simulate`
     runs any object with only ``linear_form()`` as this class.
     :func:`~linpred.from_control` builds one from a python-control system.
 
@@ -158,7 +158,7 @@ class FormFeedback(SampledController):
         maps.flags.writeable = False
 
     def linear_form(self) -> LinearForm:
-        """The controller's form (the :class:`~linpred.exact.form.LinearController` contract).
+        """The controller's form: what every exact analysis reads.
 
         Returns
         -------
