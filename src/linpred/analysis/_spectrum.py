@@ -120,7 +120,7 @@ def spectrum(loop: AnalyzedLoop, count: int = 10) -> LoopStability:
 
     Parameters
     ----------
-    loop : LiftedLoop or ObserverLoop
+    loop : LiftedLoop
     count : int, optional
         Number of dominant modes kept.
 

@@ -154,15 +154,16 @@ def closed_loop(plant: DelaySystem, controller: AnalyzedLaw) -> control.StateSpa
     ----------
     plant : DelaySystem
         The plant (may differ from the model the controller was built on).
-    controller : PredictorFeedback, NominalFeedback or ObserverPredictorFeedback
-        Linear sampled controller with a sample period (for a nominal law:
-        ``NominalFeedback(K, dt=...)``).
+    controller : linear sampled controller
+        Anything with ``linear_form()`` (for a nominal law:
+        ``NominalFeedback(K, dt=...)``, with its period).
 
     Returns
     -------
     control.StateSpace
         Discrete time (the controller's ``dt``), inputs ``d[i]``, outputs the states then the
-        inputs ``u[i]``, states ``x[i]`` then ``u[i](k-l)``.
+        inputs ``u[i]``, states ``x[i]``, the controller's (``xi[i]``, an
+        observer's ``x[i]_hat``), ``u[i](k-l)``, then the measurements in flight.
 
     Examples
     --------
@@ -212,8 +213,10 @@ def controller_statespace(controller: AnalyzedLaw) -> control.StateSpace:
 
     Parameters
     ----------
-    controller : PredictorFeedback, NominalFeedback or ObserverPredictorFeedback
-        A linear controller with a sample period.
+    controller : linear sampled controller
+        Anything with ``linear_form()``; without a realization of its own
+        (``to_statespace``) it is realized from its form, state ``[xi_k;
+        u_{k-1}; ...]``.
 
     Returns
     -------

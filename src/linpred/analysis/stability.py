@@ -291,7 +291,7 @@ def outside_count(loop: AnalyzedLoop, radius: float = 1.0, *, max_points: int | 
 
     Parameters
     ----------
-    loop : LiftedLoop or ObserverLoop
+    loop : LiftedLoop
     radius : float, optional
         Radius of the circle (> 0).
     max_points : int, optional
@@ -326,7 +326,7 @@ def refine_mode(loop: AnalyzedLoop, z: complex, *, rtol: float = 1e-14, max_iter
 
     Parameters
     ----------
-    loop : LiftedLoop or ObserverLoop
+    loop : LiftedLoop
     z : complex
         Starting point (nonzero).
     rtol : float, optional
