@@ -16,6 +16,9 @@ from .analysis.compare import Comparison, compare
 from .analysis.decay import DecayReport, verify_decay
 from .analysis.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
 from .analysis.observer_loop import ObserverLoop
+from .exact.form import LinearForm
+from .linear.external import from_control
+from .loop.form_feedback import FormFeedback
 from .analysis.margin import DelayMargin, abscissa_sweep, delay_margin
 from .analysis.norms import H2Norm, HinfNorm, h2_norm, hinf_norm
 from .analysis.robustness import MismatchMargin, mismatch_margin
@@ -99,6 +102,9 @@ __all__ = [
     "lifted_loop",
     "LiftedLoop",
     "ObserverLoop",
+    "LinearForm",
+    "FormFeedback",
+    "from_control",
     "closed_loop",
     "controller_statespace",
     "loop_stability",

@@ -43,7 +43,9 @@ from .._validation import (
     real_array,
 )
 from ..errors import UnstableGainWarning, outside_stacklevel
+from ..exact.form import LinearForm
 from ..loop._sampling import delay_in_samples
+from ..loop.form_feedback import StateHistory
 from ..loop.history import InputHistory, initial_history
 from ..loop.protocol import SampledController
 from . import kernels as _kernels
@@ -381,7 +383,7 @@ class ObserverPredictorFeedback(SampledController):
         """
         measured, data = self._data(y, history)
         out = self._stacked @ data
-        history._prepare(out[self.m:] + self.observer_gain @ measured)
+        history.prepare(out[self.m:] + self.observer_gain @ measured)
         return out[:self.m]
 
     def estimate(self, t: float, y: ArrayLike, history: ObserverHistory) -> NDArray[np.float64]:
@@ -418,6 +420,46 @@ class ObserverPredictorFeedback(SampledController):
         """
         return self.prediction_kernel @ self._data(y, history)[1]
 
+    def linear_form(self) -> LinearForm:
+        """The controller as the exact analyses read it: ``xi`` is the estimate, its update the observer.
+
+        ``u_k = C_xi xi_k + sum_l H_l u_{k-l}`` (``[C_xi, H_1, ...]`` is
+        ``control_kernel``) and ``xi_{k+1} = A_xi xi_k + B_w y_k + sum_l G_l
+        u_{k-l}`` (``[A_xi, G_1, ...]`` is ``observer_kernel``, ``B_w`` the
+        observer gain ``L``, ``G_0`` ``observer_input``); no direct term from
+        ``y_k``. Any object with this method is analyzed exactly.
+
+        Returns
+        -------
+        LinearForm
+            Measures the outputs, ``q = n``.
+
+        Examples
+        --------
+        >>> import linpred
+        >>> plant = linpred.DelaySystem([[0.0]], [[1.0]], [0.2], C=[[1.0]], output_delays=[0.1])
+        >>> form = linpred.ObserverPredictorFeedback(plant, [[-1.0]], dt=0.1, L=[[0.5]]).linear_form()
+        >>> form.measures, form.q, form.history_length, form.B_w
+        ('output', 1, 3, array([[0.5]]))
+        """
+        form = self.__dict__.get("_form")
+        if form is not None:  # computed once: the controller is immutable
+            return form
+        n, m, L = self.n, self.m, self.history_length
+
+        def lagged(kernel: NDArray[np.float64], first: NDArray[np.float64]) -> NDArray[np.float64]:
+            """``[first; lag 1; ...; lag L]`` of a lag-major kernel's history columns, shape (L + 1, rows, m)."""
+            history = kernel[:, n:].reshape(kernel.shape[0], L, m).transpose(1, 0, 2)
+            return np.concatenate([first[None], history])
+
+        form = LinearForm.build(self.dt, measures="output", D_w=np.zeros((m, self.p)),
+                                A_xi=self.observer_kernel[:, :n], B_w=self.observer_gain,
+                                G=lagged(self.observer_kernel, self.observer_input),
+                                C_xi=self.control_kernel[:, :n], H=lagged(self.control_kernel, np.zeros((m, m))),
+                                labels=tuple(f"{label}_hat" for label in self.model.state_labels))
+        self._set(_form=form)
+        return form
+
     def to_statespace(self) -> _control.StateSpace:
         """The controller alone as a discrete-time :class:`control.StateSpace` from ``y_k`` to ``u_k``.
 
@@ -439,31 +481,20 @@ class ObserverPredictorFeedback(SampledController):
         >>> inner.nstates, inner.ninputs, inner.noutputs, inner.dt
         (4, 1, 1, 0.1)
         """
-        import control
-
-        n, m, L = self.n, self.m, self.history_length
-        width = n + L * m
-        A = np.zeros((width, width))
-        A[:n] = self.observer_kernel + self.observer_input @ self.control_kernel
-        if L:
-            A[n:n + m] = self.control_kernel
-            A[n + m:, n:width - m] = np.eye((L - 1) * m)
-        B = np.zeros((width, self.p))
-        B[:n] = self.observer_gain
-        return control.ss(A, B, self.control_kernel, np.zeros((m, self.p)), self.dt,
-                          inputs=list(self.model.output_labels), outputs=list(self.model.input_labels))
+        return self.linear_form().statespace(list(self.model.output_labels), list(self.model.input_labels))
 
     def __repr__(self) -> str:
         return f"ObserverPredictorFeedback({self.model!r}, dt={self.dt:g}, method={self.method!r})"
 
 
-class ObserverHistory(InputHistory):
+class ObserverHistory(StateHistory):
     """The held inputs and the estimate ``xi_k`` of an :class:`ObserverPredictorFeedback`, advanced by `push`.
 
     Created by :meth:`ObserverPredictorFeedback.new_history` (or by
     :func:`~linpred.simulate`). :meth:`ObserverPredictorFeedback.control <linpred.ObserverPredictorFeedback.control>`
     leaves the corrected next estimate here; :meth:`push` adds the weight of
-    the input actually applied, moves the estimate on and stores the input.
+    the input actually applied, moves the estimate on and stores the input
+    (as for any controller state: ``linpred.loop.form_feedback.StateHistory``).
 
     Attributes
     ----------
@@ -472,45 +503,18 @@ class ObserverHistory(InputHistory):
         ``xi_k``, the estimate of ``x(t_k - observer_delay)``.
     """
 
+    steps = "steps the observer with the measurement y_k, which control(t, y, history) receives"
+
     def __init__(self, controller: ObserverPredictorFeedback, past: ArrayLike, traces: int | None = None,
                  estimate: ArrayLike | None = None) -> None:
-        past = np.asarray(past, dtype=float)
-        if traces is None and past.ndim == 3:
-            traces = past.shape[1]
-        super().__init__(controller.m, past.shape[-1], state_size=controller.n, traces=traces)
-        self.fill(past)
-        shape = (controller.n,) if traces is None else (controller.n, traces)
+        super().__init__(past, controller.n, controller.observer_input if controller._feeds_through else None,
+                         traces, estimate, name="estimate")
         self.controller = controller
-        self.estimate = np.zeros(shape) if estimate is None else np.broadcast_to(
-            real_array(estimate, "estimate", (controller.n, None) if np.ndim(estimate) == 2 else (controller.n,),
-                       fix=f"One estimated value per state ({controller.n})."), shape).copy()
-        self._next: NDArray[np.float64] | None = None
 
-    def _prepare(self, upcoming: NDArray[np.float64]) -> None:
-        self._next = upcoming
-
-    def push(self, u: ArrayLike) -> None:
-        """Store ``u_k`` and step the observer to the next sample.
-
-        Call it after :meth:`~linpred.ObserverPredictorFeedback.control`, which reads the measurement ``y_k``.
-
-        Parameters
-        ----------
-        u : array_like, shape (m,) or (m, traces)
-            The input applied at ``t_k``.
-        """
-        if self._next is None:
-            raise ValueError("push() steps the observer with the measurement y_k, which control(t, y, history) "
-                             "receives: call control (or step) before each push.")
-        upcoming, self._next = self._next, None
-        if self.controller._feeds_through:
-            upcoming = upcoming + self.controller.observer_input @ np.asarray(u, dtype=float)
-        super().push(u)
-        self.estimate = upcoming
-
-    def __repr__(self) -> str:
-        traces = "" if self.traces is None else f", traces={self.traces}"
-        return f"ObserverHistory(m={self.m}, length={self.length}{traces})"
+    @property
+    def estimate(self) -> NDArray[np.float64]:
+        """``xi_k``, the estimate of ``x(t_k - observer_delay)``."""
+        return self.state
 
 
 def _observer_gain(F: NDArray[np.float64], G: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
