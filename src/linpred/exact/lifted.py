@@ -138,6 +138,7 @@ class LiftedLoop:
     def __init__(self, plant: Any, controller: Any) -> None:
         form = controller if isinstance(controller, LinearForm) else linear_form_of(controller)
         n, m, q, dt = plant.n, plant.m, form.q, form.dt
+        plant.delays  # noqa: B018  (a plant with delay schedules refuses here: this loop is for constant delays)
         sampled = plant.sampled(dt)
         outputs = form.measures == "output"
         p = plant.p if outputs else 0
