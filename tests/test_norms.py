@@ -27,6 +27,14 @@ def _markov_h2(system):
     return np.sqrt(total)
 
 
+def _rows(system, rows):
+    """The system restricted to the output `rows`, from its matrices (python-control 0.10.1 has no list indexing)."""
+    import control
+
+    C = np.asarray(system.C)[rows]
+    return control.ss(system.A, system.B, C, np.zeros((C.shape[0], system.ninputs)), system.dt)
+
+
 def _grid_max(system, points=20001):
     M, E, C = np.asarray(system.A), np.asarray(system.B), np.asarray(system.C)
     eye = np.eye(M.shape[0])
@@ -40,7 +48,7 @@ def _grid_max(system, points=20001):
 def test_h2_norm_is_the_markov_parameter_sum(outputs, rows):
     plant, ctrl = _loop()
     norm = linpred.h2_norm(plant, ctrl, outputs=outputs)
-    reference = _markov_h2(linpred.closed_loop(plant, ctrl)[rows, :])
+    reference = _markov_h2(_rows(linpred.closed_loop(plant, ctrl), rows))
     assert abs(norm.value - reference) <= 1e-10 * reference
     assert norm.per_sqrt_dt == pytest.approx(norm.value / np.sqrt(0.1), rel=1e-14)
     assert norm.method == "python-control"
@@ -66,7 +74,7 @@ def test_h2_norm_per_sqrt_dt_compares_across_sample_periods():
 def test_hinf_norm_lies_between_a_dense_grid_maximum_and_one_percent_above(scale):
     plant, ctrl = _loop(scale)
     norm = linpred.hinf_norm(plant, ctrl)
-    peak, theta = _grid_max(linpred.closed_loop(plant, ctrl)[0:3, :])
+    peak, theta = _grid_max(_rows(linpred.closed_loop(plant, ctrl), slice(0, 3)))
     assert peak * (1 - 1e-9) <= norm.value <= norm.upper <= 1.01 * peak
     assert norm.upper <= norm.value * (1 + 2.1e-6)
     assert abs(norm.frequency - theta / 0.1) <= 2 * np.pi / 20000 / 0.1 + 1e-9 or norm.value <= peak * (1 + 1e-6)
@@ -88,6 +96,42 @@ def test_bad_outputs_are_named():
         linpred.hinf_norm(plant, ctrl, outputs=[])
     with pytest.raises(ValueError, match="`rtol` must be finite and > 0"):
         linpred.hinf_norm(plant, ctrl, rtol=0)
+    with pytest.raises(TypeError, match=r"`outputs` must be 'x'.*found float 1.5"):
+        linpred.h2_norm(plant, ctrl, outputs=1.5)
+    with pytest.raises(TypeError, match=r"`outputs` must be 'x'.*found float 1.5"):
+        linpred.hinf_norm(plant, ctrl, outputs=1.5)
+
+
+@pytest.mark.parametrize("rtol", [1e-300, 1e-11, 0.6])
+def test_hinf_norm_refuses_a_bracket_floating_point_cannot_certify(rtol):
+    plant, ctrl = _loop()
+    with pytest.raises(ValueError, match=r"`rtol` must be between 1e-10 and 0.5; found .*rounding"):
+        linpred.hinf_norm(plant, ctrl, rtol=rtol)
+
+
+@pytest.mark.parametrize("twice, once", [(["x[0]", "x[0]"], ["x[0]"]), ([0, 0], [0]), (["u[1]", 4], ["u[1]"])])
+def test_a_repeated_output_counts_twice_in_both_norms(twice, once):
+    """Two copies of one output row: the impulse response's Frobenius norm and its sigma_max both grow by sqrt(2)."""
+    plant, ctrl = _loop()
+    for func in (linpred.h2_norm, linpred.hinf_norm):
+        doubled, single = func(plant, ctrl, outputs=twice), func(plant, ctrl, outputs=once)
+        assert doubled.value == pytest.approx(np.sqrt(2) * single.value, rel=1e-8)
+        assert doubled.outputs == (once[0] if isinstance(once[0], str) else "x[0]",) * 2
+
+
+def test_the_norms_select_matrix_rows_not_statespace_indexing(monkeypatch):
+    """python-control 0.10.1 refuses ``system[[1, 3], :]`` (system indices must be integers or slices)."""
+    import control
+
+    plant, ctrl = _loop()
+    expected = _markov_h2(_rows(linpred.closed_loop(plant, ctrl), [1, 3]))
+
+    def refuse(self, key):
+        raise TypeError("system indices must be integers or slices")
+
+    monkeypatch.setattr(control.StateSpace, "__getitem__", refuse)
+    assert linpred.h2_norm(plant, ctrl, outputs=["x[1]", "u[0]"]).value == pytest.approx(expected, rel=1e-10)
+    assert linpred.hinf_norm(plant, ctrl, outputs=[1, 3]).value > 0
 
 
 def test_h2_norm_of_an_output_feedback_loop_where_python_control_answers_inf():
@@ -97,7 +141,7 @@ def test_h2_norm_of_an_output_feedback_loop_where_python_control_answers_inf():
                                              observer_poles=[-3.0, -4.0])
     assert linpred.loop_stability(plant, ctrl).stable
     norm = linpred.h2_norm(plant, ctrl)
-    reference = _markov_h2(linpred.closed_loop(plant, ctrl)[0:2, :])
+    reference = _markov_h2(_rows(linpred.closed_loop(plant, ctrl), slice(0, 2)))
     assert norm.method == "lyapunov" and abs(norm.value - reference) <= 1e-10 * reference
 
 
@@ -106,5 +150,5 @@ def test_hinf_norm_of_an_output_feedback_loop_lies_above_the_grid():
     ctrl = linpred.ObserverPredictorFeedback(plant, linpred.place_gain(plant, [-1.0, -1.5]), 0.05,
                                              observer_poles=[-2.0, -2.5])
     norm = linpred.hinf_norm(plant, ctrl)
-    grid, _ = _grid_max(linpred.closed_loop(plant, ctrl)[0:2, :])
+    grid, _ = _grid_max(_rows(linpred.closed_loop(plant, ctrl), slice(0, 2)))
     assert grid <= norm.value * (1 + 1e-9) and norm.value <= grid * 1.01

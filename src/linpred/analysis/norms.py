@@ -23,7 +23,6 @@ the plant input (after the delay line) held over each sample.
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +42,9 @@ CONTROL_ORDER = 400
 MAX_ORDER = 1500
 #: Distance to the unit circle below which an eigenvalue of the pencil is on it.
 CIRCLE_TOL = 1e-7
+#: Narrowest bracket `hinf_norm` certifies: above the rounding of ``sigma_max`` and of the pencil's eigenvalues
+#: (about 1e-13 relative, double precision times the conditioning of the lifted loop), with margin.
+MIN_RTOL = 1e-10
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -153,11 +155,18 @@ class HinfNorm(Result):
 
 
 def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int) -> tuple[list[int], tuple[str, ...]]:
-    """Indices and names of the chosen outputs: "x", "u", "xu", or a sequence of names or indices."""
+    """Indices and names of the chosen outputs: "x", "u", "xu", or a sequence of names or indices (repeats allowed)."""
     if isinstance(outputs, str) and outputs in ("x", "u", "xu"):
         chosen = list({"x": range(n), "u": range(n, len(names)), "xu": range(len(names))}[outputs])
         return chosen, tuple(names[i] for i in chosen)
-    items = [outputs] if isinstance(outputs, (str, numbers.Integral)) else list(outputs)
+    expected = (f"`outputs` must be 'x' (the states), 'u' (the inputs), 'xu' (both), or names or indices of the "
+                f"loop's outputs {list(names)}")
+    if isinstance(outputs, (str, numbers.Integral)):
+        items: list[object] = [outputs]
+    elif isinstance(outputs, Sequence) or (isinstance(outputs, np.ndarray) and outputs.ndim == 1):
+        items = list(outputs)
+    else:
+        raise TypeError(f"{expected}; found {type(outputs).__name__} {outputs!r}.")
     index: list[int] = []
     for item in items:
         if isinstance(item, str) and item in names:
@@ -165,20 +174,24 @@ def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int) -
         elif isinstance(item, numbers.Integral) and not isinstance(item, bool) and 0 <= int(item) < len(names):
             index.append(int(item))
         else:
-            raise ValueError(f"`outputs` must be 'x' (the states), 'u' (the inputs), 'xu' (both), or names or "
-                             f"indices of the loop's outputs {list(names)}; found {item!r}.")
+            raise ValueError(f"{expected}; found {item!r}.")
     if not index:
         raise ValueError("`outputs` must name at least one output; found an empty sequence.")
     return index, tuple(names[i] for i in index)
 
 
-def _selected(plant: DelaySystem, controller: AnalyzedLaw,
-              outputs: str | Sequence[str | int]) -> tuple[Any, tuple[str, ...], bool]:
-    """The loop as ``control.StateSpace`` restricted to the chosen outputs, their names, and whether it is stable."""
+def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequence[str | int]
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, tuple[str, ...], bool]:
+    """The loop's ``M``, ``E``, the rows of ``C`` of the chosen outputs, ``dt``, their names, and whether it is stable.
+
+    Rows of the matrices, not ``StateSpace[rows, :]``: python-control refuses repeated output labels, and its
+    0.10.1 does not index a system with a list.
+    """
     system = closed_loop(plant, controller)
     rows, names = _outputs(outputs, list(system.output_labels), plant.n)
     stable = loop_stability(plant, controller).stable
-    return system[rows, :], names, stable
+    return (np.asarray(system.A), np.asarray(system.B), np.asarray(system.C)[rows], float(system.dt), names,
+            stable)
 
 
 def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Sequence[str | int] = "x") -> H2Norm:
@@ -218,21 +231,22 @@ def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seque
     >>> bool(np.isclose(norm.value, G / np.sqrt(1 - (F - 2 * G) ** 2)))
     True
     """
-    system, names, stable = _selected(plant, controller, outputs)
-    dt, order = float(system.dt), system.nstates
+    M, E, C, dt, names, stable = _selected(plant, controller, outputs)
+    order = M.shape[0]
     if not stable:
         return H2Norm(np.inf, np.inf, names, dt, order, "unstable")
     value, method = np.inf, "lyapunov"
     if order <= CONTROL_ORDER:
         import control
 
+        system = control.ss(M, E, C, np.zeros((C.shape[0], E.shape[1])), dt)
         value, method = float(control.norm(system, p=2, method="scipy", print_warning=False)), "python-control"
     if not np.isfinite(value):
         # Beyond CONTROL_ORDER, or python-control gave up on a loop proved stable: it answers inf when a pole's
         # modulus is within 1e-5 of 1 or when rounding leaves the Gramian of a non-minimal loop (the lifted loop's
         # unreachable registers) an eigenvalue of -1e-18. The same Lyapunov equation, without those checks.
-        P = solve_discrete_lyapunov(system.A, system.B @ system.B.T)
-        value, method = float(np.sqrt(max(np.trace(system.C @ P @ system.C.T), 0.0))), "lyapunov"
+        P = solve_discrete_lyapunov(M, E @ E.T)
+        value, method = float(np.sqrt(max(np.trace(C @ P @ C.T), 0.0))), "lyapunov"
     return H2Norm(value, value / np.sqrt(dt), names, dt, order, method)
 
 
@@ -278,7 +292,9 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
     outputs : str or sequence, optional
         As for :func:`h2_norm`.
     rtol : float, optional
-        Relative width of the bracket (default 1e-6).
+        Relative width of the bracket (default 1e-6), from 1e-10 (below, the
+        bracket would be narrower than the rounding of the values it
+        compares) to 0.5.
 
     Returns
     -------
@@ -287,7 +303,7 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
     Raises
     ------
     ValueError
-        If the lifted loop is larger than order 1500 (each step is a
+        If `rtol` is outside ``[1e-10, 0.5]``, or if the lifted loop is larger than order 1500 (each step is a
         generalized eigenproblem of twice that order): use a larger ``dt``.
 
     Examples
@@ -302,15 +318,18 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
     (True, 0.0)
     """
     rtol = positive_scalar(rtol, "rtol")
-    system, names, stable = _selected(plant, controller, outputs)
-    dt, order = float(system.dt), system.nstates
+    if not MIN_RTOL <= rtol <= 0.5:
+        raise ValueError(f"`rtol` must be between {MIN_RTOL:g} and 0.5; found {rtol:g}. Below {MIN_RTOL:g} the "
+                         "bracket is narrower than the rounding of sigma_max and of the pencil's eigenvalues in double "
+                         "precision, so it would certify nothing; above 0.5 it brackets nothing useful.")
+    M, E, C, dt, names, stable = _selected(plant, controller, outputs)
+    order = M.shape[0]
     if not stable:
         return HinfNorm(np.inf, np.inf, np.nan, names, dt, order, 0)
     if order > MAX_ORDER:
         raise ValueError(f"hinf_norm: the lifted loop has order {order}, above {MAX_ORDER}: each step of the "
                          f"certified computation is a generalized eigenproblem of order {2 * order}. Use a larger "
                          "`dt` for the controller (the order is about n + sum_i D_i / dt).")
-    M, E, C = np.asarray(system.A), np.asarray(system.B), np.asarray(system.C)
     poles = np.linalg.eigvals(M)
     resonant = poles[np.argmax(np.abs(poles) / np.maximum(1 - np.abs(poles), 1e-12))]
     candidates = [0.0, np.pi, abs(float(np.angle(resonant)))]
