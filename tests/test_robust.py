@@ -145,6 +145,56 @@ def test_a_decay_beyond_the_uncontrollable_modes_names_the_largest_reachable():
         linpred.robust_gain(sys, 0.1, decay=1.0)
 
 
+@pytest.mark.parametrize("dt", [0.1, 0.05])
+def test_a_decay_the_sampled_loop_cannot_reach_names_the_largest_it_reaches(dt):
+    """A scalar integrator: ``1 + dt K`` is stable for ``-2 / dt < K < 0``, so a decay of 2 / dt or more is not."""
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.3])
+    with pytest.raises(ValueError, match=r"`decay` = 1e\+06 is not reachable by the sampled loop") as info:
+        linpred.robust_gain(sys, dt, decay=1e6)
+    largest = float(info.value.args[0].split("at which one does is ")[1].split(" ")[0])
+    assert 0.99 * 2 / dt <= largest <= 2 / dt
+    design = linpred.robust_gain(sys, dt, decay=0.9 * largest)  # below it the design runs and is stable
+    assert design.margin > 0 and linpred.loop_stability(sys, design.controller()).stable
+
+
+@pytest.mark.parametrize("delay_error, message", [
+    ("each", r"delay_error='each' maximizes the smallest.*channel\(s\) \[0\] of `plant` have no delay"),
+    (0, r"channel 0 of `plant` has no delay.*Choose a delayed channel \(\[1\]\)"),
+])
+def test_an_undelayed_channel_is_refused_at_once_in_robust_gains_words(delay_error, message):
+    sys = linpred.DelaySystem([[0.0, 1.0], [1.0, 0.0]], np.eye(2), [0.0, 0.4])
+    with pytest.raises(ValueError, match=message):
+        linpred.robust_gain(sys, 0.1, decay=1.0, delay_error=delay_error)
+    with pytest.raises(ValueError, match="every delay of `plant` is zero"):
+        linpred.robust_gain(sys.with_delays([0.0, 0.0]), 0.1, decay=1.0)
+
+
+def test_progress_is_drawn_on_request_and_never_with_false(capsys):
+    sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.2])
+    design = linpred.robust_gain(sys, 0.1, decay=0.5, progress=True)
+    drawn = capsys.readouterr().err
+    assert "robust_gain" in drawn and f"{design.evaluations}/60" in drawn
+    linpred.robust_gain(sys, 0.1, decay=0.5, progress=False)
+    assert capsys.readouterr().err == ""
+    with pytest.raises(TypeError, match="`progress` must be True, False or None"):
+        linpred.robust_gain(sys, 0.1, decay=0.5, progress="yes")
+
+
+def test_the_summary_states_the_price_against_the_best_start():
+    sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.5])
+    design = linpred.robust_gain(sys, 0.1, decay=2.0)
+    best = design.start_gains[int(np.argmax(design.start_margins))]
+    assert design.gain_norm == pytest.approx(np.linalg.svd(design.K, compute_uv=False)[0], rel=1e-12)
+    assert design.start_gain_norm == pytest.approx(np.linalg.svd(best, compute_uv=False)[0], rel=1e-12)
+    for K, value in ((design.K, design.input_h2), (best, design.start_input_h2)):
+        loop = linpred.lifted_loop(sys, linpred.PredictorFeedback(sys, K, 0.1))
+        from scipy.linalg import solve_discrete_lyapunov
+        P = solve_discrete_lyapunov(loop.M, loop.E @ loop.E.T)
+        C = loop.C[sys.n:]
+        assert value == pytest.approx(np.sqrt(np.trace(C @ P @ C.T)), rel=1e-8)
+    assert f"Price: gain norm ||K||_2 {design.gain_norm:.4g} against {design.start_gain_norm:.4g}" in design.summary
+
+
 def test_an_unstabilizable_plant_is_refused():
     sys = linpred.DelaySystem([[1.0, 0.0], [0.0, 2.0]], [[1.0], [0.0]], [0.2])
     with pytest.raises(linpred.NotStabilizableError, match="not stabilizable"):

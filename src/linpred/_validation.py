@@ -5,6 +5,7 @@ what the argument must be, what was found, and how to fix it.
 """
 
 import numbers
+import sys
 import warnings
 from collections.abc import Iterable, Sequence
 from typing import Any, TypeVar
@@ -243,3 +244,12 @@ def signal_names(names: str | Iterable[str] | None, count: int, prefix: str, nam
     if len(set(names)) != count:
         raise ValueError(f"`{name}` must hold distinct names; found {names!r:.80}.")
     return names
+
+
+def show_progress(progress: object) -> bool:
+    """Whether to draw a progress bar: `progress` itself, or with None (auto) whether standard error is a terminal."""
+    if progress is None:  # auto: a bar on a terminal, none in CI logs or files
+        return bool(getattr(sys.stderr, "isatty", lambda: False)())
+    if not isinstance(progress, bool):
+        raise TypeError(f"`progress` must be True, False or None (auto); found {type(progress).__name__}.")
+    return progress

@@ -46,7 +46,7 @@ from typing import Any
 
 from ._sweep_result import SweepError, SweepFailure, SweepResult
 from ._sweep_store import Store, name_of
-from ._validation import positive_integer
+from ._validation import positive_integer, show_progress
 
 __all__ = ["sweep", "grid", "SweepResult", "SweepFailure", "SweepError"]
 
@@ -130,14 +130,6 @@ def _check_choice(value: object, name: str, choices: tuple[str, ...]) -> None:
         raise TypeError(f"`{name}` must be one of {choices}; found {type(value).__name__} {value!r}.")
     if value not in choices:
         raise ValueError(f"`{name}` must be one of {choices}; found {value!r}.")
-
-
-def _show_progress(progress: object) -> bool:
-    if progress is None:  # auto: a bar on a terminal, none in CI logs or files
-        return bool(getattr(sys.stderr, "isatty", lambda: False)())
-    if not isinstance(progress, bool):
-        raise TypeError(f"`progress` must be True, False or None (auto); found {type(progress).__name__}.")
-    return progress
 
 
 class _Collector:
@@ -351,7 +343,7 @@ def sweep(fn: Callable[..., Any], grid: Iterable[Any], *, executor: Executor | N
         raise TypeError(f"`fn` must be callable; found {type(fn).__name__} {reprlib.repr(fn)}.")
     points = _check_grid(grid)
     _check_executor(executor)
-    show = _show_progress(progress)
+    show = show_progress(progress)
     _check_choice(errors, "errors", _ERRORS)
     max_in_flight = positive_integer(max_in_flight, "max_in_flight")
     opened = None if store is None else Store(store, points, name_of(fn))

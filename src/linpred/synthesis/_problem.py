@@ -19,6 +19,7 @@ Newton steps before the margin is computed).
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -80,6 +81,7 @@ class RobustProblem:
         self.cap = 1.0  # the margin's largest value: delta = -1 is a zero delay, and +1 the search limit
         self.inner: list[tuple[float, int]] = []  # (delta, direction) where a refused step had lost stability
         self.evaluations = 0
+        self.progress: Any = None  # a tqdm bar advanced by each margin evaluation, when shown
         self.scale = 1.0
         self.target = -decay - BACKOFF * max(1.0, decay)
 
@@ -106,6 +108,8 @@ class RobustProblem:
             if found:
                 edges[index, sign] = distance
                 margin = min(margin, distance)
+        if self.progress is not None:
+            self.progress.update(1)
         return Point(K, controller, margin, edges, violation)
 
     def repair(self, K: NDArray[np.float64], iterations: int = 6) -> NDArray[np.float64] | None:

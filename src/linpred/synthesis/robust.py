@@ -12,6 +12,7 @@ recomputes it.
 """
 
 import numbers
+import sys
 import time
 from collections.abc import Sequence
 import warnings
@@ -23,7 +24,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
 from .._threads import limited
-from .._validation import check_gain, positive_scalar
+from .._validation import check_gain, positive_scalar, show_progress
+from ..analysis.norms import h2_norm
 from ..analysis.robustness import mismatch_margin
 from ..analysis.stability import loop_stability
 from ..design.gains import _require_stabilizable, lqr_gain, place_gain, uncontrollable_modes
@@ -92,6 +94,13 @@ class RobustDesign(Result):
         steps or evaluations while still improving; a warning said so).
     message : str
         Why the ascent stopped.
+    gain_norm, start_gain_norm : float
+        The price of the margin: ``||K||_2`` of the design and of the best
+        start (the one of largest margin).
+    input_h2, start_input_h2 : float
+        The H2 norm from the load disturbance to the inputs on the nominal
+        loop (:func:`~linpred.h2_norm` with ``outputs="u"``: the RMS input
+        under unit white noise), of the design and of the best start.
 
     Examples
     --------
@@ -124,6 +133,10 @@ class RobustDesign(Result):
     seconds: float
     converged: bool
     message: str
+    gain_norm: float = np.nan
+    start_gain_norm: float = np.nan
+    input_h2: float = np.nan
+    start_input_h2: float = np.nan
 
     _repr_fields = ("margin", "decay", "dt", "converged")
 
@@ -171,6 +184,9 @@ class RobustDesign(Result):
                  f"{self.method} predictor: mismatch margin {self.margin:.6g} of {which}."]
         lines.append("Starts: " + ", ".join(f"{name} {margin:.4g}" for name, margin in
                                             zip(self.start_names, self.start_margins)) + ".")
+        lines.append(f"Price: gain norm ||K||_2 {self.gain_norm:.4g} against {self.start_gain_norm:.4g} for "
+                     f"{self.start_names[best]}; H2 norm from the load disturbance to the inputs "
+                     f"{self.input_h2:.4g} against {self.start_input_h2:.4g}.")
         if self.plants:
             stable = self.plant_radii < 1
             lines.append(f"Stable on {int(stable.sum())} of the {len(self.plants)} extra plants (spectral radii "
@@ -206,19 +222,37 @@ def _check_plants(plants: Any, model: DelaySystem) -> tuple[DelaySystem, ...]:
     return plants
 
 
-def _check_delay_error(delay_error: object, m: int) -> list[int | None]:
-    """The error directions: all channels by one factor (None), one channel (int) or each channel alone ("each")."""
+def _check_delay_error(delay_error: object, delays: NDArray[np.float64]) -> list[int | None]:
+    """The error directions: all channels by one factor (None), one channel (int) or each channel alone ("each").
+
+    A relative error of a zero delay is zero: a direction made only of undelayed channels has no margin to maximize.
+    """
+    m, delayed = delays.size, [int(i) for i in np.flatnonzero(delays > 0)]
     if delay_error is None:
+        if not delayed:
+            raise ValueError("robust_gain: every delay of `plant` is zero, so a relative delay error leaves the "
+                             "loop as it is and there is no mismatch margin to maximize. Use lqr_gain or "
+                             "place_gain for a delay-free plant.")
         return [None]
     if isinstance(delay_error, str):
         if delay_error != "each":
             raise ValueError(f"`delay_error` must be None (every delay by one factor), a channel index or "
                              f"'each' (every channel's delay alone); found {delay_error!r}.")
+        undelayed = sorted(set(range(m)) - set(delayed))
+        if undelayed:
+            raise ValueError(f"robust_gain: delay_error='each' maximizes the smallest of the per-channel margins, "
+                             f"but channel(s) {undelayed} of `plant` have no delay, whose relative error is "
+                             f"always zero. Give delay_error=None (every delay by one factor) or one delayed "
+                             f"channel ({delayed}).")
         return list(range(m))
     if isinstance(delay_error, bool) or not isinstance(delay_error, numbers.Integral):
         raise TypeError(f"`delay_error` must be None, a channel index or 'each'; found {delay_error!r}.")
     if not 0 <= int(delay_error) < m:
         raise ValueError(f"`delay_error` must be a channel index in [0, {m - 1}]; found {delay_error}.")
+    if int(delay_error) not in delayed:
+        raise ValueError(f"robust_gain: channel {int(delay_error)} of `plant` has no delay, whose relative error "
+                         f"is always zero: there is no margin to maximize. Choose a delayed channel ({delayed}) "
+                         "or delay_error=None.")
     return [int(delay_error)]
 
 
@@ -261,7 +295,7 @@ def _starts(plant: DelaySystem, decay: float, start: Any) -> list[tuple[str, NDA
 
 def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int | str | None = None,
                 plants: Sequence[DelaySystem] = (), method: str = "discrete",
-                start: ArrayLike | Sequence[ArrayLike] | None = None) -> RobustDesign:
+                start: ArrayLike | Sequence[ArrayLike] | None = None, progress: bool | None = None) -> RobustDesign:
     """The gain ``K`` that maximizes the delay-mismatch margin of the predictor loop at a required decay of ``A + B K``.
 
     Maximizes the margin of :func:`~linpred.mismatch_margin` (the largest
@@ -300,6 +334,10 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
         Predictor law (see :class:`~linpred.PredictorFeedback`).
     start : array_like, shape (m, n), or sequence of them, optional
         Extra starting gains; each is moved onto the required decay first.
+    progress : bool, optional
+        Draw a progress bar (tqdm) of the margin evaluations on standard
+        error, out of the design's budget of 60. None (default): only when
+        standard error is a terminal; False: never.
 
     Returns
     -------
@@ -311,8 +349,11 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
         If `plant` has unstable modes no input reaches.
     ValueError
         If `decay` is beyond what any gain reaches (the message gives the
-        largest reachable), `plants` have other dimensions, `delay_error`
-        is not a channel, or a start cannot be brought onto the decay.
+        largest reachable), or beyond what the sampled loop reaches: no
+        starting gain at that decay gives a stable nominal sampled loop (the
+        message gives the largest decay at which one does); if `plants` have
+        other dimensions, `delay_error` is not a delayed channel, or a start
+        cannot be brought onto the decay.
 
     Warns
     -----
@@ -337,12 +378,13 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
     >>> bool(abs(float(linpred.mismatch_margin(sys, design.controller())) - design.margin) < 1e-12)  # recomputed
     True
     """
-    return _robust_gain(plant, dt, decay, delay_error, plants, method, start, strict=True)
+    return _robust_gain(plant, dt, decay, delay_error, plants, method, start, strict=True, progress=progress)
 
 
 def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int | str | None,
                  plants: Sequence[DelaySystem] | DelaySystem, method: str,
-                 start: ArrayLike | Sequence[ArrayLike] | None, strict: bool, stacklevel: int = 3) -> RobustDesign:
+                 start: ArrayLike | Sequence[ArrayLike] | None, strict: bool, stacklevel: int = 3,
+                 progress: bool | None = False) -> RobustDesign:
     """:func:`robust_gain`; with ``strict=False`` a start that cannot meet the decay is dropped, not refused."""
     began = time.perf_counter()
     plant = _check_plant(plant)
@@ -350,11 +392,21 @@ def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int |
     decay = positive_scalar(decay, "decay")
     if method not in METHODS:
         raise ValueError(f"`method` must be one of {METHODS}; found {method!r}.")
-    channels = _check_delay_error(delay_error, plant.m)
+    channels = _check_delay_error(delay_error, plant.delays)
     plants = _check_plants(plants, plant)
+    show = show_progress(progress)
     _check_decay(plant, decay)
-    with limited("loop"):
-        result = _design(plant, dt, decay, delay_error, channels, plants, method, start, strict)
+    bar = None
+    if show:
+        from tqdm import tqdm  # only when a bar is drawn
+
+        bar = tqdm(total=BUDGET, desc="robust_gain", unit="evaluation", file=sys.stderr)
+    try:
+        with limited("loop"):
+            result = _priced(_design(plant, dt, decay, delay_error, channels, plants, method, start, strict, bar))
+    finally:
+        if bar is not None:
+            bar.close()
     result = replace(result, seconds=time.perf_counter() - began)
     if not result.converged or np.any(result.plant_radii >= 1):
         problem = result.message if not result.converged else "no gain found is stable on every extra plant"
@@ -364,13 +416,75 @@ def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int |
     return result
 
 
+def _priced(design: RobustDesign) -> RobustDesign:
+    """`design` with its price: the gain norm and the inputs' H2 norm on the nominal loop, and the best start's."""
+    best = design.start_gains[int(np.argmax(design.start_margins))]
+
+    def input_h2(K: NDArray[np.float64]) -> float:
+        return h2_norm(design.plant, PredictorFeedback(design.plant, K, design.dt, method=design.method),
+                       outputs="u").value
+
+    return replace(design, gain_norm=float(np.linalg.norm(design.K, 2)),
+                   start_gain_norm=float(np.linalg.norm(best, 2)), input_h2=input_h2(design.K),
+                   start_input_h2=input_h2(best))
+
+
+def _nominally_stable(family: GainFamily, decay: float, starts: list[tuple[str, NDArray[np.float64]]]) -> bool:
+    """Whether one of `starts`, moved onto `decay`, gives a predictor whose nominal sampled loop is stable."""
+    problem = RobustProblem(family, [], decay, ())
+    for _, K in starts:
+        repaired = problem.repair(K)
+        if repaired is None:
+            continue
+        try:
+            controller = family.controller(repaired)
+        except ValueError:  # an overflowing horizon
+            continue
+        if loop_stability(family.model, controller, count=1).spectral_radius < 1:
+            return True
+    return False
+
+
+def _require_sampled_decay(family: GainFamily, decay: float, start: Any) -> None:
+    """Refuse a decay at which no start gives a stable nominal sampled loop, naming the largest at which one does.
+
+    ``A + B K`` may decay as fast as asked while the sampled loop ``F + G K`` is unstable (a scalar integrator:
+    ``1 + dt K`` leaves the unit disk for ``K < -2 / dt``); from such starts every margin is 0. The largest decay
+    is found by bisection (to 1 %) on the built-in starts at each decay.
+    """
+    model = family.model
+    if _nominally_stable(family, decay, _starts(model, decay, start)):
+        return
+    low, high = decay, decay
+    for _ in range(60):
+        low /= 2
+        if _nominally_stable(family, low, _starts(model, low, None)):
+            break
+    else:
+        raise ValueError(f"`decay` = {decay:g} is not reachable by the sampled loop at dt={family.dt:g}: no starting "
+                         f"gain gives a stable nominal sampled loop at any decay down to {low:.3g}. Sample faster "
+                         "(a smaller `dt`).")
+    while high > 1.01 * low:
+        middle = np.sqrt(low * high)
+        if _nominally_stable(family, middle, _starts(model, middle, None)):
+            low = middle
+        else:
+            high = middle
+    raise ValueError(f"`decay` = {decay:g} is not reachable by the sampled loop at dt={family.dt:g}: at that decay "
+                     "no starting gain (pole placement, LQR, and `start` if given) gives a stable nominal sampled "
+                     "loop, so every delay error, even none, is unstable. The largest decay at which one does is "
+                     f"{low:.3g} (to 1 %). Ask for at most that, or sample faster (a smaller `dt`).")
+
+
 def _design(plant: DelaySystem, dt: float, decay: float, delay_error: int | str | None, channels: list[int | None],
             plants: tuple[DelaySystem, ...], method: str, start: ArrayLike | Sequence[ArrayLike] | None,
-            strict: bool) -> RobustDesign:
-    """The ascents from every start and the certified best (see :func:`robust_gain`)."""
+            strict: bool, bar: Any = None) -> RobustDesign:
+    """The ascents from every start and the certified best (see :func:`robust_gain`); `bar` counts evaluations."""
     family = GainFamily(plant, dt, method)
     family.controller(np.zeros((plant.m, plant.n)))  # a dt that does not divide the delays is named here
+    _require_sampled_decay(family, decay, start)
     problem = RobustProblem(family, [ErrorDirection(plant, channel) for channel in channels], decay, plants)
+    problem.progress = bar
 
     names, points = [], []
     for name, K in _starts(plant, decay, start):
