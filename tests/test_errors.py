@@ -401,3 +401,24 @@ def test_history_push_and_lag_reject_wrong_arguments():
     batch = linpred.InputHistory(2, 3, traces=4)
     with pytest.raises(ValueError, match=r"`u` must have shape \(2, 4\) \(one entry per channel, per trace\)"):
         batch.push(np.ones(2))
+
+
+def test_the_order_refusal_prints_plain_numbers():
+    plant = linpred.DelaySystem([[0.0]], [[1.0]], [np.float64(400.0)])
+    with pytest.raises(ValueError, match=r"for the delays \[400\.0\]") as info:
+        linpred.loop_stability(plant, linpred.NominalFeedback([[-1.0]], dt=0.01))
+    assert "np." not in str(info.value)
+
+
+@pytest.mark.parametrize("call, shown", [
+    (lambda s, c: linpred.mismatch_margin(s, c, channel=np.float64(0.5)), "found 0.5"),
+    (lambda s, c: linpred.h2_norm(s, c, outputs=[np.int64(99)]), "found 99"),
+    (lambda s, c: linpred.robust_gain(s, 0.1, decay=1.0, delay_error=np.float64(0.0)), "found 0.0"),
+    (lambda s, c: linpred.mismatch_margin(s, c, delays=np.str_("sensor")), "found 'sensor'"),
+    (lambda s, c: linpred.loop_stability(s, c, count=np.float64(2.5)), "found 2.5"),
+])
+def test_messages_show_numpy_scalars_as_plain_numbers(sys, call, shown):
+    ctrl = linpred.PredictorFeedback(sys, K2, 0.1)
+    with pytest.raises((TypeError, ValueError)) as info:
+        call(sys, ctrl)
+    assert shown in str(info.value) and "np." not in str(info.value)

@@ -339,3 +339,21 @@ def test_stability_can_be_left_out_and_plant_is_checked(tmp_path):
         linpred.export_c(controller, tmp_path, plant=[[1.0]])
     with pytest.raises(ValueError, match="`plant` has n=2, m=2; the controller was built for n=1, m=1"):
         linpred.export_c(controller, tmp_path, plant=_case("zero-delay")[1])
+
+
+class _DuckLaw:
+    """A law-like object with a hand-made kernel (what check_controller reads)."""
+
+    def __init__(self, kernel):
+        self.kernel, self.history_length, self.n, self.m, self.dt = kernel, 0, 2, 1, 0.1
+
+
+@pytest.mark.parametrize("kernel, message", [
+    ([[np.nan, 1.0]], r"`controller.kernel` must be finite; found nan at index \(0, 0\)\.$"),
+    ([[np.inf, np.nan]], r"found inf at index \(0, 0\) \(2 of its 2 entries are not finite\)"),
+    ([[1.0, 2.0, 3.0]], r"`controller.kernel` must have shape \(1, 2\); found \(1, 3\)\. The kernel of a law on n = 2"),
+])
+def test_a_bad_kernel_is_described_as_found(kernel, message, tmp_path):
+    with pytest.raises(ValueError, match=message) as info:
+        _checks.check_controller(_DuckLaw(kernel))
+    assert "found shape (1, 2)" not in str(info.value)

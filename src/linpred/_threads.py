@@ -18,6 +18,7 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
+from ._validation import shown
 
 __all__ = ["blas_threads", "set_blas_threads"]
 
@@ -52,7 +53,7 @@ def set_blas_threads(threads: int | None) -> None:
     """
     if threads is not None:
         if isinstance(threads, bool) or not isinstance(threads, int) and not hasattr(threads, "__index__"):
-            raise TypeError(f"`threads` must be a positive integer or None; found {threads!r}.")
+            raise TypeError(f"`threads` must be a positive integer or None; found {shown(threads)}.")
         threads = int(threads)
         if threads < 1:
             raise ValueError(f"`threads` must be >= 1 (or None for linpred's choice); found {threads}.")
@@ -83,8 +84,8 @@ def blas_threads() -> int | None:
         except ValueError:
             threads = 0
         if threads < 1:
-            raise ValueError(f"The environment variable {_ENVIRONMENT} must be a positive integer; found {value!r}. "
-                             "Unset it for linpred's choice.")
+            raise ValueError(f"The environment variable {_ENVIRONMENT} must be a positive integer; found "
+                             f"{shown(value)}. Unset it for linpred's choice.")
         return threads
     return None
 

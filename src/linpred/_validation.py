@@ -34,7 +34,7 @@ def _has_bool(value: object) -> bool:
 def _as_array(value: object, name: str, what: str) -> NDArray[Any]:
     """``np.array(value)``, with ragged nested sequences, booleans and non-numbers refused by name."""
     if _has_bool(value):
-        raise TypeError(f"`{name}` must be {what}; found a boolean in {value!r}. "
+        raise TypeError(f"`{name}` must be {what}; found a boolean in {shown(value)}. "
                         "Write the number itself (1.0 rather than True).")
     try:
         array = np.array(value)
@@ -77,7 +77,9 @@ def real_array(value: object, name: str, shape: Sequence[int | None], *, fix: st
             raise ValueError(f"`{name}` must be finite; found {array.item()}.")
         bad = np.argwhere(~np.isfinite(array))[0]
         where = tuple(int(b) for b in bad) if array.ndim > 1 else int(bad[0])
-        raise ValueError(f"`{name}` must be finite; found {array[tuple(bad)]} at index {where}.")
+        count = int(np.count_nonzero(~np.isfinite(array)))
+        others = f" ({count} of its {array.size} entries are not finite)" if count > 1 else ""
+        raise ValueError(f"`{name}` must be finite; found {array[tuple(bad)]} at index {where}{others}.")
     return array
 
 
@@ -107,7 +109,7 @@ def positive_scalar(value: object, name: str, *, allow_zero: bool = False) -> fl
     """
     value = _scalar(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise TypeError(f"`{name}` must be a real number; found {value!r} of type {type(value).__name__}.")
+        raise TypeError(f"`{name}` must be a real number; found {shown(value)} of type {type(value).__name__}.")
     value = float(_as_printed(np.asarray(value))) if isinstance(value, np.floating) else float(value)
     if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
         expected = ">= 0" if allow_zero else "> 0"
@@ -120,7 +122,7 @@ def positive_integer(value: object, name: str, *, allow_zero: bool = False) -> i
     value = _scalar(value)
     kind = "a nonnegative integer" if allow_zero else "a positive integer"
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"`{name}` must be {kind}; found {value!r} of type {type(value).__name__}.")
+        raise TypeError(f"`{name}` must be {kind}; found {shown(value)} of type {type(value).__name__}.")
     if value < (0 if allow_zero else 1):
         raise ValueError(f"`{name}` must be {kind}; found {value}.")
     return int(value)
@@ -253,3 +255,17 @@ def show_progress(progress: object) -> bool:
     if not isinstance(progress, bool):
         raise TypeError(f"`progress` must be True, False or None (auto); found {type(progress).__name__}.")
     return progress
+
+
+def _plain(value: object) -> object:
+    if isinstance(value, np.generic) or (isinstance(value, np.ndarray) and value.ndim == 0):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return type(value)(_plain(v) for v in value)
+    return value
+
+
+def shown(value: object) -> str:
+    """``repr(value)`` with NumPy scalars (also inside a list or tuple) shown as the Python numbers or strings
+    they hold: ``400.0``, not ``np.float64(400.0)``. For messages."""
+    return repr(_plain(value))

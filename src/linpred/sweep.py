@@ -46,7 +46,7 @@ from typing import Any
 
 from ._sweep_result import SweepError, SweepFailure, SweepResult
 from ._sweep_store import Store, name_of
-from ._validation import positive_integer, show_progress
+from ._validation import positive_integer, show_progress, shown
 
 __all__ = ["sweep", "grid", "SweepResult", "SweepFailure", "SweepError"]
 
@@ -127,9 +127,9 @@ def _check_executor(executor: object) -> None:
 
 def _check_choice(value: object, name: str, choices: tuple[str, ...]) -> None:
     if not isinstance(value, str):
-        raise TypeError(f"`{name}` must be one of {choices}; found {type(value).__name__} {value!r}.")
+        raise TypeError(f"`{name}` must be one of {choices}; found {type(value).__name__} {shown(value)}.")
     if value not in choices:
-        raise ValueError(f"`{name}` must be one of {choices}; found {value!r}.")
+        raise ValueError(f"`{name}` must be one of {choices}; found {shown(value)}.")
 
 
 class _Collector:

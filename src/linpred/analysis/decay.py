@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 from scipy.linalg import expm
 
 from .._result import Result
-from .._validation import positive_scalar, read_only, sign_hint
+from .._validation import positive_scalar, read_only, shown, sign_hint
 from ..loop._sampling import SNAP
 from ..loop.schedule import Schedule
 from ..loop.result import SimulationResult
@@ -219,7 +219,7 @@ def decay_norm(x: NDArray[np.float64], u: NDArray[np.float64], u_past: NDArray[n
                delays: NDArray[np.float64], norm: str) -> NDArray[np.float64]:
     """``Gamma`` (``norm="paper"``) or ``Gamma_2`` (``"quadratic"``) at every sample of a run's data."""
     if norm not in NORMS:
-        raise ValueError(f"`norm` must be one of {tuple(NORMS)}; found {norm!r}. {NORMS}")
+        raise ValueError(f"`norm` must be one of {tuple(NORMS)}; found {shown(norm)}. {NORMS}")
     scale = np.abs(x).max(axis=0)  # |x| = scale |x / scale|: no underflow of 1e-300 ** 2, no overflow of 1e200 ** 2
     with np.errstate(over="ignore", invalid="ignore"):
         state = scale * np.linalg.norm(x / np.where(scale > 0, scale, 1.0), axis=0)

@@ -203,9 +203,9 @@ class LiftedLoop:
         size = n + int(lags.sum())
         if size > MAX_ORDER:
             raise ValueError(f"The lifted loop at `dt` = {dt:g} would have order {size} (n = {n} states plus "
-                             f"{int(lags.sum())} held inputs for the delays {list(plant.delays)} and the controller's "
-                             f"history), more than {MAX_ORDER}: its dense matrix would not fit in memory or take "
-                             "minutes to analyse. Use a controller with a larger `dt` (the order is about "
+                             f"{int(lags.sum())} held inputs for the delays {plant.delays.tolist()} and the "
+                             f"controller's history), more than {MAX_ORDER}: its dense matrix would not fit in memory "
+                             "or take minutes to analyse. Use a controller with a larger `dt` (the order is about "
                              "n + sum_i D_i / dt).")
         c = np.zeros((m, size))
         c[:, :n] = controller.kernel[:, :n]

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from scipy.linalg import eigvals, solve_discrete_lyapunov
 
 from .._result import Result
-from .._validation import positive_scalar
+from .._validation import positive_scalar, shown
 from ..linear.system import DelaySystem
 from .loop import AnalyzedLaw, closed_loop
 from .stability import loop_stability
@@ -166,7 +166,7 @@ def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int) -
     elif isinstance(outputs, Sequence) or (isinstance(outputs, np.ndarray) and outputs.ndim == 1):
         items = list(outputs)
     else:
-        raise TypeError(f"{expected}; found {type(outputs).__name__} {outputs!r}.")
+        raise TypeError(f"{expected}; found {type(outputs).__name__} {shown(outputs)}.")
     index: list[int] = []
     for item in items:
         if isinstance(item, str) and item in names:
@@ -174,7 +174,7 @@ def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int) -
         elif isinstance(item, numbers.Integral) and not isinstance(item, bool) and 0 <= int(item) < len(names):
             index.append(int(item))
         else:
-            raise ValueError(f"{expected}; found {item!r}.")
+            raise ValueError(f"{expected}; found {shown(item)}.")
     if not index:
         raise ValueError("`outputs` must name at least one output; found an empty sequence.")
     return index, tuple(names[i] for i in index)

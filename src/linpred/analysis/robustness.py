@@ -22,7 +22,7 @@ from scipy.optimize import brentq
 
 from .._result import Result
 from .._threads import limited
-from .._validation import positive_scalar
+from .._validation import positive_scalar, shown
 from ..errors import IncompleteAnalysisWarning
 from ..linear.system import DelaySystem
 from ._winding import Characteristic
@@ -55,7 +55,7 @@ def _check_channel(channel: int | None, plant: DelaySystem, delays: str = "input
         raise ValueError("`channel` applies to delays='input' or delays='output'; with delays='both' every input "
                          "and sensor delay is wrong by the same factor. Leave `channel` out.")
     if isinstance(channel, bool) or not isinstance(channel, numbers.Integral):
-        raise TypeError(f"`channel` must be an integer {name} index or None (all); found {channel!r}.")
+        raise TypeError(f"`channel` must be an integer {name} index or None (all); found {shown(channel)}.")
     if not 0 <= channel < values.size:
         raise ValueError(f"`channel` must be in [0, {values.size - 1}]; found {channel}.")
     if values[channel] == 0:
@@ -215,9 +215,10 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     """
     dt = _check(plant, controller)
     if delays not in ERRORS:
-        raise ValueError(f"`delays` must be one of {ERRORS} (which delays of `plant` are wrong); found {delays!r}.")
+        raise ValueError(f"`delays` must be one of {ERRORS} (which delays of `plant` are wrong); found "
+                         f"{shown(delays)}.")
     if delays != "input" and not is_observer(controller):
-        raise ValueError(f"delays={delays!r} makes the sensor delays wrong, which a state-feedback controller "
+        raise ValueError(f"delays={shown(delays)} makes the sensor delays wrong, which a state-feedback controller "
                          f"({type(controller).__name__}) does not see (it reads the state). Use an output-feedback "
                          "controller (linpred.ObserverPredictorFeedback), or delays='input'.")
     step, limit, xtol = (positive_scalar(v, name) for v, name in ((step, "step"), (limit, "limit"), (xtol, "xtol")))

@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from .._result import Result
-from .._validation import positive_integer, read_only
+from .._validation import positive_integer, read_only, shown
 from ..errors import IncompleteAnalysisWarning
 from ..linear.system import DelaySystem, loop_terms
 from ._characteristic import GROUP, Equation, check_terms, distinct_roots, expand
@@ -149,9 +149,9 @@ def _check_size(N: object) -> int | None:
     if N is None:
         return None
     if isinstance(N, bool) or not isinstance(N, (int, np.integer)):
-        raise TypeError(f"`N` must be None (automatic) or an integer >= 2 (collocation intervals); found {N!r}.")
+        raise TypeError(f"`N` must be None (automatic) or an integer >= 2 (collocation intervals); found {shown(N)}.")
     if N < 2:
-        raise ValueError(f"`N` must be None (automatic) or an integer >= 2 (collocation intervals); found {N!r}.")
+        raise ValueError(f"`N` must be None (automatic) or an integer >= 2 (collocation intervals); found {shown(N)}.")
     return int(N)
 
 

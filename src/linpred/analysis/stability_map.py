@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
 from .._threads import limited
-from .._validation import real_array
+from .._validation import real_array, shown
 from ..linear.system import DelaySystem
 from .loop import AnalyzedLaw, _check, is_observer
 from .stability import Engine
@@ -75,16 +75,16 @@ def _axis(axis: object, plant: DelaySystem, controller: AnalyzedLaw, name: str) 
     """``(parameter, values)`` checked: parameter "delay", "delay[i]", "A", "output_delay" or "output_delay[j]"."""
     if not (isinstance(axis, tuple) and len(axis) == 2 and isinstance(axis[0], str)):
         raise TypeError(f"`{name}` must be a pair (parameter, values), e.g. ('delay[0]', np.linspace(-0.2, 0.2, 21)); "
-                        f"found {axis!r}.")
+                        f"found {shown(axis)}.")
     parameter, given = axis
     allowed = ["delay", "A"] + [f"delay[{i}]" for i in range(plant.m)]
     sensors = ["output_delay"] + [f"output_delay[{j}]" for j in range(plant.p)]
     if parameter in sensors and not is_observer(controller):
-        raise ValueError(f"`{name}` parameter {parameter!r} is a sensor-delay error, which a state-feedback "
+        raise ValueError(f"`{name}` parameter {shown(parameter)} is a sensor-delay error, which a state-feedback "
                          f"controller ({type(controller).__name__}) does not see (it reads the state). Use an "
                          "output-feedback controller (linpred.ObserverPredictorFeedback) or an input-delay axis.")
     if parameter not in allowed + sensors:
-        raise ValueError(f"`{name}` parameter must be one of {allowed + sensors}; found {parameter!r}.")
+        raise ValueError(f"`{name}` parameter must be one of {allowed + sensors}; found {shown(parameter)}.")
     values = real_array(given, f"{name}[1]", (None,), fix="Give the values of the parameter as a 1-D sequence.")
     if values.size == 0:
         raise ValueError(f"`{name}` values must be a nonempty 1-D array of finite numbers; found none.")

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import positive_scalar, real_array
+from .._validation import positive_scalar, real_array, shown
 from ..linear._modes import place as _place
 from ..linear._modes import unreachable as _unreachable
 from ..linear.system import DelaySystem, plant_matrices
@@ -121,7 +121,7 @@ def _require_stabilizable(A: NDArray[np.float64], B: NDArray[np.float64], func: 
 def _check_poles(poles: object, n: int) -> NDArray[np.complex128]:
     array = np.atleast_1d(np.asarray(poles))
     if array.dtype.kind not in "iufc":
-        raise TypeError(f"`poles` must be real or complex numbers; found {poles!r}.")
+        raise TypeError(f"`poles` must be real or complex numbers; found {shown(poles)}.")
     if array.ndim != 1 or array.size != n:
         raise ValueError(f"`poles` must hold one eigenvalue per state, {n} in all; found shape {array.shape}.")
     array = array.astype(complex)

@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import positive_scalar, read_only, real_array
+from .._validation import positive_scalar, read_only, real_array, shown
 
 __all__ = ["LinearForm", "MEASURED"]
 
@@ -129,7 +129,7 @@ class LinearForm:
         """
         dt = positive_scalar(dt, "dt")
         if measures not in MEASURED:
-            raise ValueError(f"`measures` must be one of {MEASURED}; found {measures!r}.")
+            raise ValueError(f"`measures` must be one of {MEASURED}; found {shown(measures)}.")
         D_w = real_array(D_w, "D_w", (None, None), fix="D_w is (m, p_w): one row per input channel.")
         m, p_w = D_w.shape
         q = 0 if A_xi is None else np.shape(A_xi)[0]

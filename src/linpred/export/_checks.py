@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..linear.system import DelaySystem
+from .._validation import real_array, shown
 
 #: Keywords of C99 and C11: not usable as a name.
 C_KEYWORDS = frozenset((
@@ -25,12 +26,12 @@ def check_name(name: object) -> None:
         raise TypeError(f"`name` must be a string, a C identifier; found {type(name).__name__}.")
     if not IDENTIFIER.match(name):
         raise ValueError(f"`name` must be a C identifier (letters, digits and underscores, not starting with a "
-                         f"digit); found {name!r}. It prefixes every C name written: {name}_step, {name}_state. "
+                         f"digit); found {shown(name)}. It prefixes every C name written: {name}_step, {name}_state. "
                          "Use for instance 'pitch_ctrl'.")
     if name in C_KEYWORDS:
-        raise ValueError(f"`name` must not be a C keyword; found {name!r}. Use for instance '{name}_ctrl'.")
+        raise ValueError(f"`name` must not be a C keyword; found {shown(name)}. Use for instance '{name}_ctrl'.")
     if name.startswith("_"):
-        raise ValueError(f"`name` must not start with an underscore; found {name!r}: such names are reserved "
+        raise ValueError(f"`name` must not start with an underscore; found {shown(name)}: such names are reserved "
                          f"for the C implementation. Use for instance '{name.lstrip('_') or 'ctrl'}'.")
 
 
@@ -47,12 +48,10 @@ def check_controller(controller: Any) -> NDArray[np.float64]:
     if controller.dt is None:
         raise ValueError(f"`controller` {controller!r} has no sample period, and the exported code runs at one: "
                          "build it as NominalFeedback(K, dt=...).")
-    kernel = np.asarray(kernel, dtype=float)
     width = controller.n + controller.history_length * controller.m
-    if kernel.shape != (controller.m, width) or not np.all(np.isfinite(kernel)):
-        raise ValueError(f"`controller.kernel` must be a finite array of shape ({controller.m}, {width}) "
-                         f"(m, n + L m); found shape {kernel.shape}.")
-    return kernel
+    return real_array(kernel, "controller.kernel", (controller.m, width),
+                      fix=f"The kernel of a law on n = {controller.n} states, m = {controller.m} inputs and "
+                          f"L = {controller.history_length} lags is (m, n + L m).")
 
 
 def check_directory(directory: Any, name: str) -> pathlib.Path:

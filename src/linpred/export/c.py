@@ -26,6 +26,7 @@ from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
 from . import _checks, _plan, _templates
 from ._results import CExport
+from .._validation import shown
 
 __all__ = ["export_c"]
 
@@ -121,7 +122,8 @@ def _comment(name: str, controller: Any, plant: DelaySystem | None, plan: _plan.
                           f"  states x = ({', '.join(shown.state_labels)}), "
                           f"inputs u = ({', '.join(shown.input_labels)})")
     paragraphs += [
-        f"Sample period dt = {controller.dt!r} s; n = {plan.n} states, m = {plan.m} inputs, L = {plan.length} lags.\n"
+        f"Sample period dt = {float(controller.dt)!r} s; n = {plan.n} states, m = {plan.m} inputs, "
+        f"L = {plan.length} lags.\n"
         f"Gain u = K x: K = {_matrix(gain, 18)}",
         f"Memory: state {plan.state_bytes(real_size)} B: {plan.held} past inputs (per channel "
         f"{plan.depths.tolist()}) and {len(plan.rings)} ring head(s); a full L x m history with the state takes "
@@ -272,9 +274,9 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     """
     _checks.check_name(name)
     if dtype not in DTYPES:
-        raise ValueError(f"`dtype` must be one of {DTYPES}; found {dtype!r}.")
+        raise ValueError(f"`dtype` must be one of {DTYPES}; found {shown(dtype)}.")
     if not isinstance(stability, (bool, np.bool_)):
-        raise TypeError(f"`stability` must be True or False; found {stability!r}.")
+        raise TypeError(f"`stability` must be True or False; found {shown(stability)}.")
     if isinstance(controller, ObserverPredictorFeedback):  # the one dispatch on the kind of law
         from ._observer import export_observer  # it builds on this module's pieces: imported when used
 

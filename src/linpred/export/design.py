@@ -18,6 +18,7 @@ import numpy as np
 from ..linear.controllers import METHODS, PredictorFeedback
 from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
+from .._validation import shown
 
 __all__ = ["load_design", "save_design"]
 
@@ -118,7 +119,7 @@ def load_design(file: str | os.PathLike[str]) -> PredictorFeedback | ObserverPre
                          f"{', '.join(KEYS)} (and optionally method). Found: {', '.join(sorted(arrays)) or 'none'}.")
     method = str(arrays["method"]) if "method" in arrays else "discrete"
     if method not in METHODS:
-        raise ValueError(f"`file` {path}: `method` must be one of {METHODS}; found {method!r}.")
+        raise ValueError(f"`file` {path}: `method` must be one of {METHODS}; found {shown(method)}.")
     if np.ndim(arrays["dt"]) != 0:
         raise ValueError(f"`file` {path}: `dt` must be a scalar; found shape {np.shape(arrays['dt'])}.")
     names = {key: [str(s) for s in arrays[key]] for key in ("states", "inputs", "outputs") if key in arrays}

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import check_gain, positive_scalar, read_only, real_array, warn_if_not_hurwitz
+from .._validation import check_gain, positive_scalar, read_only, real_array, shown, warn_if_not_hurwitz
 from ..errors import ConditioningWarning, outside_stacklevel
 from .system import DelaySystem
 from . import kernels as _kernels
@@ -283,7 +283,7 @@ class PredictorFeedback(LinearFeedback):
             raise TypeError(f"`sys` must be a linpred.DelaySystem; found {type(sys).__name__}. "
                             "Build one with DelaySystem(A, B, delays) or DelaySystem.from_statespace(sys, delays).")
         if method not in METHODS:
-            raise ValueError(f"`method` must be one of {METHODS}; found {method!r}.")
+            raise ValueError(f"`method` must be one of {METHODS}; found {shown(method)}.")
         dt = positive_scalar(dt, "dt")
         K = check_gain(K, sys.n, sys.m)
         warn_if_not_hurwitz(sys.A, sys.B, K, stacklevel=outside_stacklevel())

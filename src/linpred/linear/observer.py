@@ -51,6 +51,7 @@ from ._modes import place, unreachable
 from .controllers import PredictorFeedback
 from .plant import SampledPlant
 from .system import DelaySystem
+from .._validation import shown
 
 if TYPE_CHECKING:
     import control as _control  # the class has a method `control`: the module needs another name there
@@ -548,7 +549,7 @@ def _placed(F: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
     n = F.shape[0]
     poles = np.atleast_1d(np.asarray(observer_poles))
     if poles.dtype.kind not in "iufc":
-        raise TypeError(f"`observer_poles` must be real or complex numbers; found {observer_poles!r}.")
+        raise TypeError(f"`observer_poles` must be real or complex numbers; found {shown(observer_poles)}.")
     if poles.ndim != 1 or poles.size != n:
         raise ValueError(f"`observer_poles` must hold one continuous-time pole per state, {n} in all; found shape "
                          f"{poles.shape}.")

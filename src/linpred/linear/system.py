@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import check_delays, check_gain, check_plant_matrices, read_only, real_array, signal_names
+from .._validation import check_delays, check_gain, check_plant_matrices, read_only, real_array, shown, signal_names
 from ..loop.plant import DelayedInputs
 from .plant import SampledPlant
 
@@ -274,8 +274,9 @@ class DelaySystem(DelayedInputs):
         2
         """
         if substeps != 1:
-            raise ValueError(f"`substeps` applies to nonlinear plants only (RK4 steps); found substeps={substeps!r} "
-                             "for a linear plant, which is integrated exactly. Leave it at 1.")
+            raise ValueError(f"`substeps` applies to nonlinear plants only (RK4 steps); found "
+                             f"substeps={shown(substeps)} for a linear plant, which is integrated exactly. "
+                             "Leave it at 1.")
         return SampledPlant(self, dt)
 
     def _key(self) -> tuple[Any, ...]:

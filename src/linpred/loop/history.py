@@ -21,7 +21,7 @@ from typing import Any, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import positive_integer, real_array
+from .._validation import positive_integer, real_array, shown
 
 __all__ = ["Layout", "InputHistory", "initial_history"]
 
@@ -217,7 +217,7 @@ class InputHistory:
             A copy.
         """
         if isinstance(lag, (bool, np.bool_)) or not isinstance(lag, numbers.Integral):
-            raise TypeError(f"`lag` must be an integer in [1, {self.length}]; found {lag!r} of type "
+            raise TypeError(f"`lag` must be an integer in [1, {self.length}]; found {shown(lag)} of type "
                             f"{type(lag).__name__}.")
         if not 1 <= lag <= self.length:
             raise IndexError(f"`lag` must be in [1, {self.length}]; found {lag}.")
@@ -390,7 +390,8 @@ def _sample(entry: Callable[[float], Any], theta: float, i: int) -> float:
     if array.dtype.kind not in "biufc" or array.dtype == bool:
         raise TypeError(f"{expected} {type(value).__name__} {value!r:.40}.")
     if array.size != 1 or array.dtype.kind == "c":
-        raise ValueError(f"{expected} " + (f"shape {array.shape}." if array.size != 1 else f"the complex {value!r}."))
+        raise ValueError(f"{expected} " + (f"shape {array.shape}." if array.size != 1 else
+                                           f"the complex {shown(value)}."))
     return float(array.item())
 
 
@@ -402,5 +403,5 @@ def _number(entry: Any, name: str, expected: str) -> float:
     except (TypeError, ValueError):
         raise TypeError(f"`{name}` must be {expected}; found {type(entry).__name__}.") from None
     if value.imag != 0:
-        raise ValueError(f"`{name}` must be real; found {entry!r}.")
+        raise ValueError(f"`{name}` must be real; found {shown(entry)}.")
     return value.real

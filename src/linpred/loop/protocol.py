@@ -26,7 +26,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import positive_scalar
+from .._validation import positive_scalar, shown
 from .history import InputHistory, initial_history
 
 __all__ = ["Controller", "SampledController", "check_controller", "measures_outputs", "sample_period", "history_for"]
@@ -161,7 +161,7 @@ def check_controller(controller: Any, name: str = "controller") -> None:
     for member, least in (("m", 1), ("history_length", 0)):
         value = getattr(controller, member)
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-            raise TypeError(f"`{name}.{member}` must be {REQUIRED[member]}; found {value!r} of type "
+            raise TypeError(f"`{name}.{member}` must be {REQUIRED[member]}; found {shown(value)} of type "
                             f"{type(value).__name__}.")
         if value < least:
             raise ValueError(f"`{name}.{member}` must be {REQUIRED[member]}; found {value}.")
@@ -170,12 +170,12 @@ def check_controller(controller: Any, name: str = "controller") -> None:
     measures = getattr(controller, "measures", "state")
     if not isinstance(measures, str) or measures not in MEASURES:
         raise ValueError(f"`{name}.measures` must be one of {MEASURES} (what its control(t, ., history) reads); "
-                         f"found {measures!r}.")
+                         f"found {shown(measures)}.")
     if measures == "output":
         p = getattr(controller, "p", None)
         if isinstance(p, (bool, np.bool_)) or not isinstance(p, numbers.Integral) or p < 1:
             raise TypeError(f"`{name}` reads measured outputs (measures = 'output'), so it needs `p`, the number of "
-                            f"outputs it reads (an int >= 1); found {p!r}.")
+                            f"outputs it reads (an int >= 1); found {shown(p)}.")
 
 
 def measures_outputs(controller: Any) -> bool:

@@ -7,7 +7,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
-from .._validation import read_only
+from .._validation import read_only, shown
 from .protocol import Controller
 
 if TYPE_CHECKING:  # python-control is imported by to_timeresponse, not with linpred
@@ -168,7 +168,7 @@ class SimulationResult(Result):
                  disturbance: ArrayLike | None = None, status: str = "success", message: str = "",
                  label: str | None = None, y: ArrayLike | None = None, estimates: ArrayLike | None = None) -> None:
         if status not in STATUSES:
-            raise ValueError(f"`status` must be one of {STATUSES}; found {status!r}.")
+            raise ValueError(f"`status` must be one of {STATUSES}; found {shown(status)}.")
         arrays = (read_only(np.asarray(a, dtype=float)) for a in (t, x, u, u_past))
         for name, array in zip(("t", "x", "u", "u_past"), arrays):
             object.__setattr__(self, name, array)
@@ -252,10 +252,10 @@ class SimulationResult(Result):
         if self.traces is None:
             raise ValueError("`trace` applies to a batch run (x0 of shape (n, B)); this run has one trajectory.")
         if isinstance(b, bool) or not isinstance(b, (int, np.integer)):
-            raise TypeError(f"`b` must be an integer trace index in [0, {self.traces}); found {b!r} of type "
+            raise TypeError(f"`b` must be an integer trace index in [0, {self.traces}); found {shown(b)} of type "
                             f"{type(b).__name__}.")
         if not -self.traces <= b < self.traces:
-            raise IndexError(f"`b` must be an integer trace index in [0, {self.traces}); found {b!r}.")
+            raise IndexError(f"`b` must be an integer trace index in [0, {self.traces}); found {shown(b)}.")
         past = self.u_past[:, b] if self.u_past.ndim == 3 else self.u_past
         d = None if self.disturbance is None else (self.disturbance[:, b] if self.disturbance.ndim == 3
                                                    else self.disturbance)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import positive_integer, positive_scalar, real_array
+from .._validation import positive_integer, positive_scalar, real_array, shown
 from ..errors import DivergenceWarning, SimulationDivergedError
 from . import _generic
 from ._sampling import sample_count
@@ -147,7 +147,7 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
     T = _final_time(T)
     substeps = positive_integer(substeps, "substeps")
     if on_divergence not in POLICIES:
-        raise ValueError(f"`on_divergence` must be one of {POLICIES}; found {on_divergence!r}.")
+        raise ValueError(f"`on_divergence` must be one of {POLICIES}; found {shown(on_divergence)}.")
     n, m = plant.n, plant.m
     batch = np.ndim(np.asarray(x0, dtype=object)) == 2
     start = real_array(x0, "x0", (n, None) if batch else (n,),

@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 
 from .._figures import (add_legend, check_type, draw_inputs, draw_states, finish_run, indices, labels_for,
                         new_axes, subplots)
-from .._validation import check_delays
+from .._validation import check_delays, shown
 from ..analysis.compare import Comparison
 from ..loop.result import SimulationResult
 
@@ -229,7 +229,7 @@ def plot_predictions(result: SimulationResult, ax: Axes | None = None, *, channe
                          "(NominalFeedback). Simulate with a PredictorFeedback to plot its predictions.")
     m, n = result.predictions.shape[:2]
     if isinstance(channel, bool) or not isinstance(channel, (int, np.integer)):
-        raise TypeError(f"`channel` must be one channel index, an int from 0 to {m - 1}; found {channel!r}.")
+        raise TypeError(f"`channel` must be one channel index, an int from 0 to {m - 1}; found {shown(channel)}.")
     channel = indices(channel, m, "channel")[0]
     predicted_over = result.delays if delays is None else check_delays(delays, m)
     states = indices(states, n, "states")

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
 from .._threads import limited
-from .._validation import check_gain, positive_scalar, show_progress
+from .._validation import check_gain, positive_scalar, show_progress, shown
 from ..analysis.norms import h2_norm
 from ..analysis.robustness import mismatch_margin
 from ..analysis.stability import loop_stability
@@ -237,7 +237,7 @@ def _check_delay_error(delay_error: object, delays: NDArray[np.float64]) -> list
     if isinstance(delay_error, str):
         if delay_error != "each":
             raise ValueError(f"`delay_error` must be None (every delay by one factor), a channel index or "
-                             f"'each' (every channel's delay alone); found {delay_error!r}.")
+                             f"'each' (every channel's delay alone); found {shown(delay_error)}.")
         undelayed = sorted(set(range(m)) - set(delayed))
         if undelayed:
             raise ValueError(f"robust_gain: delay_error='each' maximizes the smallest of the per-channel margins, "
@@ -246,7 +246,7 @@ def _check_delay_error(delay_error: object, delays: NDArray[np.float64]) -> list
                              f"channel ({delayed}).")
         return list(range(m))
     if isinstance(delay_error, bool) or not isinstance(delay_error, numbers.Integral):
-        raise TypeError(f"`delay_error` must be None, a channel index or 'each'; found {delay_error!r}.")
+        raise TypeError(f"`delay_error` must be None, a channel index or 'each'; found {shown(delay_error)}.")
     if not 0 <= int(delay_error) < m:
         raise ValueError(f"`delay_error` must be a channel index in [0, {m - 1}]; found {delay_error}.")
     if int(delay_error) not in delayed:
@@ -391,7 +391,7 @@ def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int |
     dt = positive_scalar(dt, "dt")
     decay = positive_scalar(decay, "decay")
     if method not in METHODS:
-        raise ValueError(f"`method` must be one of {METHODS}; found {method!r}.")
+        raise ValueError(f"`method` must be one of {METHODS}; found {shown(method)}.")
     channels = _check_delay_error(delay_error, plant.delays)
     plants = _check_plants(plants, plant)
     show = show_progress(progress)
