@@ -259,3 +259,31 @@ def test_left_eigenvector_recursion_in_blocks_equals_the_plain_one(z, lags, rng)
         b = (h[i] + b) / z
         plain[i] = b
     np.testing.assert_allclose(_spectrum._backward(h, z), plain, rtol=1e-12)
+
+
+def _deep_characteristic():
+    """A predictor loop with 300 lags: z^-l overflows for |z| below about 0.1."""
+    sys = linpred.DelaySystem([[0.0, 1.0], [1.0, 0.0]], np.eye(2), [0.5, 1.5])
+    loop = linpred.lifted_loop(sys, linpred.PredictorFeedback(sys, linpred.lqr_gain(sys, np.eye(2), np.eye(2)), 0.005))
+    return loop, Characteristic(loop.characteristic_coefficients(), loop.dynamic)
+
+
+def test_newton_drops_starts_where_the_characteristic_matrix_overflows_without_a_warning():
+    """From |z| = 1e-6, z^-300 overflows: that start is no eigenvalue (it was taken for one, exact to rounding)."""
+    loop, char = _deep_characteristic()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        found = char.newton([1e-6, 1e-3 + 1e-3j])
+    assert np.all(np.isnan(found))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        z = np.linalg.eigvals(loop.M)
+        top = z[np.argmax(np.abs(z))]
+        assert abs(char.newton([top * (1 + 1e-6)])[0] - top) <= 1e-9 * abs(top)  # a start near a mode still converges
+
+
+def test_a_count_on_a_circle_too_small_to_sample_is_undecided_without_a_warning():
+    _, char = _deep_characteristic()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert char.outside_count(0.05) is None

@@ -96,7 +96,9 @@ class Characteristic:
     def newton(self, z: ArrayLike, rtol: float = 1e-14, max_iterations: int = 50) -> NDArray[np.complex128]:
         """Newton's method on ``det T`` from every start in `z` at once; NaN where it does not converge.
 
-        The step is ``-1 / trace(T(z)^{-1} T'(z))``.
+        The step is ``-1 / trace(T(z)^{-1} T'(z))``. A start so close to 0
+        that ``z^-l`` overflows for the deepest lags (``T(z)`` not finite)
+        is dropped (NaN), not taken for an eigenvalue.
         """
         z = np.array(z, dtype=complex, ndmin=1)
         done = np.zeros(z.size, bool)
@@ -105,14 +107,17 @@ class Characteristic:
             if live.size == 0:
                 break
             w = z[live]
-            Tz, dT = self.values(w)
-            with np.errstate(all="ignore"):
+            with np.errstate(all="ignore"):  # overflow of z^-l near 0 is expected: such starts are dropped below
+                Tz, dT = self.values(w)
+                finite = np.isfinite(Tz).all(axis=(1, 2)) & np.isfinite(dT).all(axis=(1, 2))
+                Tz[~finite], dT[~finite] = np.eye(self.p), 0
                 _, logdet = np.linalg.slogdet(Tz)
                 exact = ~np.isfinite(logdet)  # z is an eigenvalue to working precision
                 Tz[exact] = np.eye(self.p)
                 step = 1 / np.trace(np.linalg.solve(Tz, dT), axis1=1, axis2=2)
             self.work += w.size * (_NEWTON + _CUBE * self.p ** 3)
             step[exact] = 0
+            step[~finite] = np.nan
             z[live] = w - step
             done[live] = np.abs(step) <= rtol * np.abs(z[live])
         z[~done] = np.nan
@@ -124,16 +129,18 @@ class Characteristic:
         """The ``u`` columns of ``T(radius w)`` in powers of ``w^-1`` (the only ones with lags) and, per row block
         (``x``, ``u``), the sums giving ``R(h)``."""
         lags = np.arange(self.depth, dtype=float)
-        with np.errstate(over="ignore", under="ignore"):
+        # A small radius makes radius^-l overflow (inf, and inf * 0 = nan): outside_count checks the result and
+        # gives the count up (None), so the overflow is expected here.
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
             scale = np.exp(-lags * np.log(radius))
-        scaled = (self.T[:, :, self.n:] * scale[:, None, None]).reshape(self.depth, -1).astype(complex)
-        blocks = []
-        for rows, corner in ((slice(0, self.n), radius), (slice(self.n, None), 0.0)):
-            norms = np.linalg.norm(self.T[:, rows], axis=(1, 2)) * scale
-            rounding = 64 * np.finfo(float).eps * (corner + norms.sum()) * self.p
-            below = np.cumsum(norms * lags ** _ORDER)
-            above = np.cumsum((norms * lags ** np.arange(_ORDER)[:, None])[:, ::-1], axis=1)[:, ::-1]
-            blocks.append((corner, below, above, rounding))
+            scaled = (self.T[:, :, self.n:] * scale[:, None, None]).reshape(self.depth, -1).astype(complex)
+            blocks = []
+            for rows, corner in ((slice(0, self.n), radius), (slice(self.n, None), 0.0)):
+                norms = np.linalg.norm(self.T[:, rows], axis=(1, 2)) * scale
+                rounding = 64 * np.finfo(float).eps * (corner + norms.sum()) * self.p
+                below = np.cumsum(norms * lags ** _ORDER)
+                above = np.cumsum((norms * lags ** np.arange(_ORDER)[:, None])[:, ::-1], axis=1)[:, ::-1]
+                blocks.append((corner, below, above, rounding))
         return scaled, blocks
 
     @staticmethod
