@@ -287,6 +287,14 @@ def test_nominal_feedback_without_inputs_is_refused():
                                           r"which --method discrete .* needs; .* or --method continuous"),
     (["demo", "--dt", "5"], r"argument --dt: 5 s does not divide the delays"),
     (["demo", "--dt", "1e-9", "--T", "1e-3"], r"--dt 1e-09 makes the 0\.9 s delay span 9e\+08 samples; at most"),
+    (["demo", "--T", "1", "--dt", "1e-7"], r"--T 1 with --dt 1e-07 is 1e\+07 samples of a predictor that reads "
+                                           r"9e\+06 held inputs per channel at each: about 3\.6e\+14 multiply-adds "
+                                           r"\(4\.2 days at 1e9 per second\) and 3\.5 GB of memory, beyond the "
+                                           r"1e\+11 multiply-adds"),
+    (["demo", "--T", "0.5", "--dt", "0.7", "--method", "continuous"], r"--T 0\.5 is shorter than --dt 0\.7"),
+    (["unicycle", "--T", "0.5", "--dt", "0.7"], r"--T 0\.5 is shorter than --dt 0\.7: the run would hold the "
+                                                r"initial sample only"),
+    (["unicycle", "--T", "0.1", "--dt", "1e-6"], r"about 4e\+11 multiply-adds"),
     (["demo", "--method", "exact"], r"argument --method: invalid choice: 'exact' \(choose from"),
     (["demo", "--T", "1", "--bogus", "3"], r"unrecognized arguments: --bogus 3"),
     (["demo", "extra"], r"unrecognized arguments: extra"),

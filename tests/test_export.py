@@ -291,6 +291,34 @@ def test_design_errors(tmp_path):
         linpred.save_design(tmp_path / "x.npz", linpred.NominalFeedback([[1.0]]))
 
 
+def test_a_file_that_is_not_a_saved_design_is_named_so(tmp_path, capsys):
+    """np.load reads a text file as a pickle and advises allow_pickle: the message says what the file is not."""
+    (tmp_path / "bad.npz").write_text("A = [[1.0]]\n")
+    np.savez(tmp_path / "objects.npz", A=np.array([{"a": 1}], dtype=object))
+    for name in ("bad.npz", "objects.npz"):
+        with pytest.raises(ValueError, match="is not a design file saved by linpred.save_design") as info:
+            linpred.load_design(tmp_path / name)
+        assert "pickle" not in str(info.value)
+    with pytest.raises(SystemExit):
+        main(["export", str(tmp_path / "bad.npz"), "--out", str(tmp_path / "out")])
+    error = capsys.readouterr().err
+    assert "is not a design file saved by linpred.save_design: such a file is an .npz archive" in error
+    assert "allow_pickle" not in error
+
+
+def test_the_summary_compares_the_stored_kernel_with_the_double_one_only_for_float(tmp_path):
+    controller, _ = _case("m1")
+    double = linpred.export_c(controller, tmp_path / "double")
+    last = double.summary.splitlines()[-1]
+    assert last == (f"Sampled loop with the kernel as stored (double): stable, spectral radius "
+                    f"{double.spectral_radius:.12g}.")
+    single = linpred.export_c(controller, tmp_path / "float", dtype="float")
+    gap = single.spectral_radius - single.spectral_radius_double
+    assert single.summary.splitlines()[-1].endswith(
+        f"; with the double kernel {single.spectral_radius_double:.12g} (the rounding to float moves it by "
+        f"{gap:+.3g}).")
+
+
 def test_command_writes_the_code(tmp_path, capsys):
     controller, _ = _case("zero-delay")
     design = linpred.save_design(tmp_path / "design", controller)

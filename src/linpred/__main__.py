@@ -30,6 +30,11 @@ if TYPE_CHECKING:  # imported by the subcommands when they run, not with the com
 
 #: Most samples a command line run (or a delay) may span (about a minute of the nonlinear simulator).
 MAX_SAMPLES = 10**7
+#: Most multiply-adds a command line run may take (about two minutes at 1e9 per second): each sample of a
+#: predictor reads every held input of the longest delay, ``m (n + m L)`` of them, ``L = max(D) / dt``.
+MAX_WORK = 1e11
+#: Most memory a command line run may take (its predictor's kernels, ``m (n + 1)`` rows of ``n + m L``).
+MAX_BYTES = 2e9
 #: Relative gap between a run and the run with twice the RK4 substeps beyond which the run is not resolved
 #: (the tolerance of simulate's IntegrationAccuracyWarning).
 RESOLVED = 1e-6
@@ -53,14 +58,35 @@ def _told(name: str) -> Iterator[None]:
         print(f"{name}: {warning.category.__name__}: {warning.message}", file=sys.stderr)
 
 
-def _check_samples(args: argparse.Namespace, delay: float) -> None:
-    """`--T` and `--dt` within :data:`MAX_SAMPLES` samples, for the run and for the longest `delay`."""
+def _duration(seconds: float) -> str:
+    """A duration in the unit that reads best: ``40 s``, ``12 min``, ``3 h``, ``4 days``."""
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:.2g} {unit}"
+    return f"{seconds:.2g} s"
+
+
+def _check_samples(args: argparse.Namespace, delay: float, n: int, m: int) -> None:
+    """`--T` and `--dt` within :data:`MAX_SAMPLES` samples, for the run and for the longest `delay`, and the run's
+    estimated work and memory within :data:`MAX_WORK` and :data:`MAX_BYTES` (`n` states, `m` inputs)."""
+    if args.T < args.dt:
+        args.parser.error(f"--T {args.T:g} is shorter than --dt {args.dt:g}: the run would hold the initial sample "
+                          "only; give a --T of at least one --dt")
     if args.T / args.dt > MAX_SAMPLES:
         args.parser.error(f"--T {args.T:g} / --dt {args.dt:g} asks for {args.T / args.dt:.3g} samples; at most "
                           f"{MAX_SAMPLES:.0e}: raise --dt or lower --T")
     if delay / args.dt > MAX_SAMPLES:
         args.parser.error(f"--dt {args.dt:g} makes the {delay:g} s delay span {delay / args.dt:.3g} samples; at "
                           f"most {MAX_SAMPLES:.0e}: raise --dt")
+    samples, lags = args.T / args.dt, delay / args.dt
+    width = n + m * lags  # the kernel's columns: the state and the held inputs
+    work, memory = samples * m * width, 8.0 * 4 * m * (n + 1) * width  # the kernels and their construction
+    if work > MAX_WORK or memory > MAX_BYTES:
+        args.parser.error(f"--T {args.T:g} with --dt {args.dt:g} is {samples:.3g} samples of a predictor that reads "
+                          f"{lags:.3g} held inputs per channel at each: about {work:.2g} multiply-adds ("
+                          f"{_duration(work / 1e9)} at 1e9 per second) and {memory / 1e9:.2g} GB of memory, beyond "
+                          f"the {MAX_WORK:.0e} multiply-adds (about two minutes) and {MAX_BYTES / 1e9:g} GB a command "
+                          "line run takes: raise --dt or lower --T")
 
 
 def table_samples(times: Iterable[float], T: float, dt: float) -> list[int]:
@@ -78,7 +104,7 @@ def demo(args: argparse.Namespace) -> int:
     import linpred
 
     plant = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], np.eye(2), [0.4, 0.9])
-    _check_samples(args, plant.delays.max())
+    _check_samples(args, plant.delays.max(), plant.n, plant.m)
     K = linpred.place_gain(plant, [-2.5, -3.0])
     try:
         predictor = linpred.PredictorFeedback(plant, K, args.dt, method=args.method)
@@ -116,7 +142,7 @@ def unicycle(args: argparse.Namespace) -> int:
     from linpred.examples import unicycle as example
 
     case = example()
-    _check_samples(args, max(case.delays))
+    _check_samples(args, max(case.delays), len(case.x0), len(case.delays))
     out = pathlib.Path(args.out)
     if out.exists() and not out.is_dir():
         args.parser.error(f"--out {out}: is a file, not a directory; give a directory for the PNG files")

@@ -109,8 +109,11 @@ class CExport(Result):
                          "stability=False.")
         else:
             verdict = "stable" if self.stability.stable else "UNSTABLE"
-            lines.append(f"Sampled loop with the kernel as stored: {verdict}, spectral radius "
-                         f"{self.spectral_radius:.12g} ({self.dtype}) vs {self.spectral_radius_double:.12g} (double).")
+            stored = f"Sampled loop with the kernel as stored ({self.dtype}): {verdict}, spectral radius " \
+                     f"{self.spectral_radius:.12g}"
+            lines.append(f"{stored}." if self.dtype == "double" else
+                         f"{stored}; with the double kernel {self.spectral_radius_double:.12g} (the rounding to "
+                         f"{self.dtype} moves it by {self.spectral_radius - self.spectral_radius_double:+.3g}).")
         return "\n".join(lines)
 
 

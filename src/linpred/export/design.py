@@ -105,14 +105,21 @@ def load_design(file: str | os.PathLike[str]) -> PredictorFeedback | ObserverPre
     ('continuous', 3)
     """
     path = pathlib.Path(file)
+    if path.is_file() and not zipfile.is_zipfile(path):  # np.load reads any other file as a pickle, and says so
+        raise ValueError(f"`file` {path} is not a design file saved by linpred.save_design: such a file is an .npz "
+                         "archive (a zip of arrays), and this one is not. Write one with linpred.save_design.")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files}
     except FileNotFoundError:
         raise FileNotFoundError(f"`file` {path}: no such design file. Write one with linpred.save_design.") from None
-    except (ValueError, OSError, zipfile.BadZipFile) as error:
-        raise ValueError(f"`file` {path} is not a design file: NumPy cannot read it as an .npz of plain arrays "
-                         f"({error}). Write one with linpred.save_design.") from None
+    except ValueError:  # an array of Python objects: never written by save_design
+        raise ValueError(f"`file` {path} is not a design file saved by linpred.save_design: it holds an array of "
+                         "Python objects, where a design file holds numbers and one string. Write one with "
+                         "linpred.save_design.") from None
+    except (OSError, zipfile.BadZipFile) as error:
+        raise ValueError(f"`file` {path} is not a design file saved by linpred.save_design: NumPy cannot read it "
+                         f"as an .npz of plain arrays ({error}). Write one with linpred.save_design.") from None
     missing = [key for key in KEYS if key not in arrays]
     if missing:
         raise ValueError(f"`file` {path} lacks the array(s) {', '.join(missing)}; a design file holds "
