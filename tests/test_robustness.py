@@ -214,3 +214,15 @@ def test_a_plant_whose_step_overflows_is_named():
     K = [[-2.0]]
     with pytest.raises(ValueError, match=r"e\^\(A dt\) of the plant overflows at dt=0.1 .*Use a smaller dt or rescale"):
         linpred.stability_map(sys, linpred.PredictorFeedback(sys, K, 0.1), ("A", [1e300]), ("delay", [0.0]))
+
+
+def test_a_margin_at_the_search_limit_says_so_and_how_to_raise_it():
+    sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    ctrl = linpred.PredictorFeedback(sys, [[-2.0]], 0.1)
+    at_limit = linpred.mismatch_margin(sys, ctrl)
+    assert at_limit.upper_mode is None and at_limit.margin == at_limit.upper == 1.0
+    assert "margin 1, the search limit: no edge was found up to `limit` = 1" in at_limit.summary
+    assert "pass a larger `limit`" in at_limit.summary and "+-100 %" not in at_limit.summary
+    edged = linpred.mismatch_margin(sys, ctrl, limit=3.0)  # an edge inside the search: a margin, in percent
+    assert edged.upper_mode is not None and "search limit" not in edged.summary
+    assert f"margin {edged.margin:.6g} (+-{100 * edged.margin:.3g} %)" in edged.summary

@@ -124,8 +124,12 @@ class MismatchMargin(Result):
         which = {"input": ("every channel's delay", f"the delay of channel {self.channel}"),
                  "output": ("every sensor delay", f"the sensor delay of output {self.channel}"),
                  "both": ("every input and sensor delay", "")}[self.delays][self.channel is not None]
-        parts = [(f"Stable for relative errors of {which} in ({self.lower:.6g}, {self.upper:.6g}): "
-                  f"margin {self.margin:.6g} (+-{100 * self.margin:.3g} %), dt={self.dt:g}.")]
+        bound = (f"margin {self.margin:.6g}, the search limit: no edge was found up to `limit` = {self.upper:g}, "
+                 "so the margin may be larger; pass a larger `limit` to mismatch_margin (e.g. limit=2) to search "
+                 "further" if self.upper_mode is None and self.margin >= self.upper else
+                 f"margin {self.margin:.6g} (+-{100 * self.margin:.3g} %)")
+        parts = [f"Stable for relative errors of {which} in ({self.lower:.6g}, {self.upper:.6g}): {bound}, "
+                 f"dt={self.dt:g}."]
         for side, edge, mode in (("shorter", self.lower, self.lower_mode), ("longer", self.upper, self.upper_mode)):
             if mode is None:
                 parts.append(f"No loss of stability found with {side} delays up to {edge:+.6g}.")
