@@ -296,3 +296,62 @@ def test_a_diverging_output_feedback_run_stops_at_its_last_finite_sample():
     assert np.all(np.isfinite(run.x)) and run.predictions.shape[-1] == run.t.size
     both = linpred.simulate(plant, ctrl, [[1.0, 1e-300]], 400.0, on_divergence="ignore")
     assert both.status == "diverged" and np.isnan(both.y[0, 0, -1]) and np.isnan(both.estimates[0, 0, -1])
+
+
+def _three_states():
+    """n = 3 states, m = 1 input, p = 1 output, undelayed sensor: C_eff = C and F, G the plain ZOH pair."""
+    return linpred.DelaySystem(np.diag([0.1, -1.0, -2.0]), [[1.0], [1.0], [1.0]], [0.2], C=[[1.0, 1.0, 0.5]])
+
+
+def _zoh(plant, dt):
+    from scipy.linalg import expm
+
+    n, m = plant.n, plant.m
+    block = expm(np.block([[plant.A, plant.B], [np.zeros((m, n + m))]]) * dt)
+    return block[:n, :n], block[:n, n:]
+
+
+def test_noise_on_the_state_is_dlqes_identity_entry_and_on_the_inputs_its_G():
+    import control
+
+    plant, dt, V = _three_states(), 0.1, np.array([[0.5]])
+    F, G = _zoh(plant, dt)
+    W_state = np.diag([1.0, 2.0, 0.5])
+    by_shape = linpred.ObserverPredictorFeedback(plant, [[-1.0, 0.0, 0.0]], dt, noise=(W_state, V))
+    expected, P, _ = control.dlqe(F, np.eye(3), plant.C, W_state, V)
+    assert np.allclose(by_shape.observer_gain, expected, rtol=1e-9, atol=1e-12)
+    assert np.allclose(by_shape.error_covariance, P, rtol=1e-9, atol=1e-12)
+    on_inputs = linpred.ObserverPredictorFeedback(plant, [[-1.0, 0.0, 0.0]], dt, noise=([[2.0]], V))
+    assert np.allclose(on_inputs.observer_gain, control.dlqe(F, G, plant.C, [[2.0]], V)[0], rtol=1e-9, atol=1e-12)
+
+
+def test_a_square_plant_reads_a_square_W_on_the_inputs_unless_told_state():
+    import control
+
+    two = linpred.DelaySystem(DOUBLE_A, [[1.0, 0.0], [0.5, 1.0]], [0.1, 0.2], C=[[1.0, 0.0]])
+    F, G = _zoh(two, 0.05)
+    W, V = np.diag([1.0, 3.0]), np.array([[0.1]])
+    read = {on: linpred.ObserverPredictorFeedback(two, -np.eye(2), 0.05, noise=(W, V), noise_on=on).observer_gain
+            for on in (None, "input", "state")}
+    assert np.allclose(read[None], read["input"]) and not np.allclose(read["input"], read["state"])
+    assert np.allclose(read["state"], control.dlqe(F, np.eye(2), two.C, W, V)[0], rtol=1e-9, atol=1e-12)
+    assert np.allclose(read["input"], control.dlqe(F, G, two.C, W, V)[0], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("kwargs, error, message", [
+    ({"noise": (np.eye(2), [[1.0]])}, ValueError,
+     r"`W` must have shape \(1, 1\); found \(2, 2\)\. `W` is per input channel: the covariance of the load "
+     r"disturbance d_k on the m = 1 inputs .* For process noise on the n = 3 states give W of shape \(3, 3\)\.$"),
+    ({"noise": (np.eye(3), [[1.0]]), "noise_on": "input"}, ValueError,
+     r"`W` must have shape \(1, 1\); found \(3, 3\)\. `W` is per input channel.* with noise_on='state'\.$"),
+    ({"noise": ([[1.0]], [[1.0]]), "noise_on": "state"}, ValueError,
+     r"`W` must have shape \(3, 3\); found \(1, 1\)\. `W` is on the state \(noise_on='state'\).* give W of shape "
+     r"\(1, 1\) with noise_on='input'"),
+    ({"noise": (np.eye(3), [[1.0]]), "noise_on": "sensor"}, ValueError,
+     r"`noise_on` must be 'input' \(W per input channel, 1 x 1\), 'state' \(W on the state, 3 x 3\) or None"),
+    ({"observer_poles": [-2.0, -3.0, -4.0], "noise_on": "state"}, ValueError,
+     r"`noise_on` = 'state' applies to noise=\(W, V\), which is not given"),
+])
+def test_the_process_noise_says_where_it_enters(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        linpred.ObserverPredictorFeedback(_three_states(), [[-1.0, 0.0, 0.0]], 0.1, **kwargs)

@@ -88,8 +88,10 @@ class ObserverPredictorFeedback(SampledController):
     - `noise` ``= (W, V)``: the steady-state Kalman gain of
       :func:`control.dlqe` for a load disturbance ``d_k`` at the plant's
       input of covariance ``W`` (held per sample, as ``disturbance`` in
-      :func:`~linpred.simulate`: it enters as ``G d_k``) and measurement
-      noise of covariance ``V``. Exact for sensor delays that are equal and
+      :func:`~linpred.simulate`: it enters as ``G d_k``), or process noise
+      ``w_k`` on the sampled state of covariance ``W`` (``x_{k+1} = F x_k +
+      ... + w_k``: dlqe's ``G`` is the identity), and measurement noise of
+      covariance ``V``. Exact for sensor delays that are equal and
       multiples of ``dt``; otherwise the gain ignores the noise between the
       measured instants (still a valid observer).
 
@@ -107,9 +109,17 @@ class ObserverPredictorFeedback(SampledController):
     L : array_like, shape (n, p), optional
         Observer gain.
     noise : tuple of array_like, optional
-        ``(W, V)``: covariance ``W`` (m, m) of the load disturbance per
-        sample (symmetric positive semidefinite) and ``V`` (p, p) of the
-        measurement noise (symmetric positive definite).
+        ``(W, V)``: covariance ``W`` of the process noise per sample
+        (symmetric positive semidefinite) and ``V`` (p, p) of the
+        measurement noise (symmetric positive definite). ``W`` of shape
+        (m, m) is a load disturbance per input channel, (n, n) noise on the
+        state; see `noise_on`.
+    noise_on : {"input", "state"}, optional
+        Where the process noise of `noise` enters: ``"input"``, ``W`` is
+        (m, m), per input channel (through ``G``); ``"state"``, ``W`` is
+        (n, n), on the sampled state. Default: read from the shape of ``W``;
+        when ``n == m`` a square ``W`` is read as ``"input"``: pass
+        ``noise_on="state"`` for noise on the state.
     method : {"discrete", "continuous"}, optional
         The predictor's law (see :class:`~linpred.PredictorFeedback`).
         Default: "discrete" when every ``D_i + max_j Dy_j`` is a multiple of
@@ -216,7 +226,7 @@ class ObserverPredictorFeedback(SampledController):
 
     def __init__(self, model: DelaySystem, K: ArrayLike, dt: float, *, observer_poles: ArrayLike | None = None,
                  L: ArrayLike | None = None, noise: tuple[ArrayLike, ArrayLike] | None = None,
-                 method: str | None = None) -> None:
+                 noise_on: str | None = None, method: str | None = None) -> None:
         if not isinstance(model, DelaySystem):
             raise TypeError(f"`model` must be a linpred.DelaySystem with the outputs C and output_delays; found "
                             f"{type(model).__name__}. Build one with DelaySystem(A, B, delays, C=..., "
@@ -249,8 +259,8 @@ class ObserverPredictorFeedback(SampledController):
                                                               (lag - model.output_delays[j]) / dt, length)
                               for j in range(p)])
         C_eff = measured[:, :n]
-        observer_gain, covariance = _observer_gain(sampled.F, sampled.G, C_eff, dt, observer_poles, L, noise,
-                                                   level)
+        observer_gain, covariance = _observer_gain(sampled.F, sampled.G, C_eff, dt, observer_poles, L,
+                                                   (noise, noise_on), level)
         step = np.zeros((n, width))  # xi_{k+1} before the correction and u_k: F xi_k + sum_{l >= 1} G_l u_{k-l}
         step[:, :n] = sampled.F
         step[:, n:n + sampled.max_lag * m] = sampled.input_matrix[:, m:]
@@ -515,10 +525,16 @@ class ObserverHistory(InputHistory):
 
 
 def _observer_gain(F: NDArray[np.float64], G: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
-                   observer_poles: ArrayLike | None, L: ArrayLike | None, noise: object,
+                   observer_poles: ArrayLike | None, L: ArrayLike | None, noise: tuple[object, object],
                    level: int) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """``(L, P)``: the observer gain of the chosen design, and the Kalman error covariance (None otherwise)."""
+    """``(L, P)``: the observer gain of the chosen design, and the Kalman error covariance (None otherwise).
+
+    `noise` is ``(noise, noise_on)`` as the user gave them.
+    """
     n, p = F.shape[0], C_eff.shape[0]
+    if noise[1] is not None and noise[0] is None:
+        raise ValueError(f"`noise_on` = {shown(noise[1])} applies to noise=(W, V), which is not given: drop it, "
+                         "or design the Kalman gain with noise=(W, V).")
     if L is not None:
         fix = (f"The observer gain has one row per state ({n}) and one column per measured output ({p}): "
                "xi_(k+1) = F xi_k + ... + L (y_k - C xi_k).")
@@ -572,8 +588,8 @@ def _placed(F: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
     return placed.T
 
 
-def _covariance(value: ArrayLike, name: str, size: int, definite: bool) -> NDArray[np.float64]:
-    array = real_array(value, name, (size, size), fix=f"`{name}` is a covariance: {size} x {size}.")
+def _covariance(value: ArrayLike, name: str, size: int, definite: bool, fix: str = "") -> NDArray[np.float64]:
+    array = real_array(value, name, (size, size), fix=fix or f"`{name}` is a covariance: {size} x {size}.")
     scale = max(np.abs(array).max(), np.finfo(float).tiny)
     asymmetry = np.abs(array - array.T).max()
     if asymmetry > COVARIANCE_RTOL * scale:
@@ -591,20 +607,35 @@ def _covariance(value: ArrayLike, name: str, size: int, definite: bool) -> NDArr
 
 
 def _kalman(F: NDArray[np.float64], G: NDArray[np.float64], C_eff: NDArray[np.float64], dt: float,
-            noise: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            given: tuple[object, object]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     import control
 
+    noise, noise_on = given
+    n, m = G.shape
     if not isinstance(noise, (tuple, list)) or len(noise) != 2:
-        raise ValueError(f"`noise` must be a pair (W, V): the covariance W of the load disturbance per sample "
-                         f"(m x m) and V of the measurement noise (p x p); found {type(noise).__name__}"
+        raise ValueError(f"`noise` must be a pair (W, V): the covariance W of the process noise per sample "
+                         f"(m x m on the inputs, or n x n on the state) and V of the measurement noise (p x p); "
+                         f"found {type(noise).__name__}"
                          + (f" of length {len(noise)}." if isinstance(noise, (tuple, list)) else "."))
-    W = _covariance(noise[0], "W", G.shape[1], definite=False)
+    if noise_on not in (None, "input", "state"):
+        raise ValueError(f"`noise_on` must be 'input' (W per input channel, {m} x {m}), 'state' (W on the state, "
+                         f"{n} x {n}) or None (read from the shape of W); found {shown(noise_on)}.")
+    explicit, noise_on = noise_on is not None, noise_on or ("state" if np.shape(noise[0]) == (n, n) and n != m
+                                                            else "input")
+    entry = G if noise_on == "input" else np.eye(n)
+    fix = (f"`W` is per input channel: the covariance of the load disturbance d_k on the m = {m} inputs (it enters "
+           f"as G d_k). For process noise on the n = {n} states give W of shape ({n}, {n})"
+           + (" with noise_on='state'." if n == m or explicit else ".")
+           if noise_on == "input" else
+           f"`W` is on the state (noise_on='state'): the covariance of the process noise on the n = {n} states. For "
+           f"a load disturbance per input channel give W of shape ({m}, {m}) with noise_on='input'.")
+    W = _covariance(noise[0], "W", entry.shape[1], definite=False, fix=fix)
     V = _covariance(noise[1], "V", C_eff.shape[0], definite=True)
     _unobservable(F, C_eff, dt, "noise", stable_ok=True)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            L, P, _ = control.dlqe(F, G, C_eff, W, V)
+            L, P, _ = control.dlqe(F, entry, C_eff, W, V)
         L, P = np.asarray(L, dtype=float), np.asarray(P, dtype=float)
     # What dlqe can raise, none of which may leave linpred: LinAlgError and ControlDimension are ValueErrors,
     # ControlArgument a TypeError; slycot's errors (when installed) are ArithmeticError, ValueError, RuntimeError.
