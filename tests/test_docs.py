@@ -286,3 +286,22 @@ def test_version_is_written_once():
     elsewhere = [str(path.relative_to(root)) for folder in ("src", "docs") for path in (root / folder).rglob("*.py")
                  if path.name != "_version.py" and literal in path.read_text(encoding="utf-8")]
     assert not elsewhere, f"the version {literal} is also written in {elsewhere}"
+
+
+def test_theory_references_point_at_sections_that_exist():
+    """Every :ref:`theory-...` of the package names a label of docs/theory.md; the designs and norms have theirs."""
+    import re
+
+    theory = (Path(__file__).resolve().parents[1] / "docs" / "theory.md").read_text(encoding="utf-8")
+    labels = set(re.findall(r"^\((theory-[a-z0-9-]+)\)=$", theory, flags=re.M))
+    used = {}
+    for path in Path(linpred.__file__).parent.rglob("*.py"):
+        for label in re.findall(r":ref:`(theory-[a-z0-9-]+)`", path.read_text(encoding="utf-8")):
+            used.setdefault(label, path.name)
+    missing = {label: where for label, where in used.items() if label not in labels}
+    assert not missing, f"references to theory sections that do not exist: {missing}"
+    for func, label in ((linpred.robust_gain, "theory-robust-gain"), (linpred.minimize_abscissa, "theory-abscissa"),
+                        (linpred.h2_norm, "theory-norms"), (linpred.hinf_norm, "theory-norms")):
+        assert f":ref:`{label}`" in func.__doc__, f"{func.__name__} does not point at its theory section"
+        section = theory.split(f"({label})=")[1].split("\n(theory-")[0]
+        assert func.__name__ in section, f"the section {label} does not treat {func.__name__}"

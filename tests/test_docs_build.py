@@ -62,7 +62,8 @@ def test_readme_sections_theory_and_notebooks_are_pages(site):
     guide = sorted(path.name for path in (site / "guide").glob("*.html"))
     assert len(guide) == len(titles), f"README sections {titles} but guide pages {guide}"
     theory = (site / "theory.html").read_text(encoding="utf-8")
-    for label in ("theory-conventions", "theory-chain", "theory-lifted-loop", "theory-gamma", "theory-pitfalls"):
+    for label in ("theory-conventions", "theory-chain", "theory-lifted-loop", "theory-gamma", "theory-pitfalls",
+                  "theory-norms", "theory-sensitivity", "theory-robust-gain", "theory-abscissa"):
         assert f'id="{label}"' in theory, f"the theory page lost its section {label}"
     notebooks = sorted(path.stem for path in (ROOT / "notebooks").glob("*.ipynb"))
     assert notebooks, "no notebooks found"

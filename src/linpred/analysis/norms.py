@@ -204,6 +204,7 @@ def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seque
     discrete Lyapunov equation on the lifted loop beyond (the same equation,
     without python-control's dense pole check). Stability is decided first
     by :func:`~linpred.loop_stability`; an unstable loop has an infinite norm.
+    See :ref:`theory-norms`.
 
     Parameters
     ----------
@@ -281,7 +282,7 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
     is attained at ``frequency``, and no frequency exceeds ``upper =
     (1 + 2 rtol) value``. python-control's own H-infinity norm needs Slycot
     for a discrete loop with poles at 0 (the lifted loop's registers have
-    them), so this does not go through it.
+    them), so this does not go through it. See :ref:`theory-norms`.
 
     Parameters
     ----------

@@ -19,7 +19,7 @@ Uncompensated loop. With ``Delta(s) = s I - A - sum_i b_i k_i^T e^{-s D_i}``,
 
     ds / dK[i, j] = (w^H b_i) e^{-s D_i} v_j / (w^H Delta'(s) v),   Delta'(s) = I + sum_i D_i b_i k_i^T e^{-s D_i}.
 
-The theory page (docs/theory.md) derives both.
+The theory page derives both (:ref:`theory-sensitivity`).
 """
 
 import warnings

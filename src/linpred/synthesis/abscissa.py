@@ -245,7 +245,7 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
     ``ds = -(w^H dDelta v) / (w^H Delta'(s) v)``, the analytic gradient that
     BFGS (weak Wolfe line search, for a nonsmooth function) follows. Each
     start's run is restarted once from where it stopped; the best of all
-    runs is returned. See :doc:`/theory`.
+    runs is returned. See :ref:`theory-abscissa`.
 
     Parameters
     ----------
