@@ -29,11 +29,12 @@ def linpreds_own(error):
     return False
 
 
-def design(seed, n, delays, dt, method, flip, stretch, kind):
+def design(seed, n, delays, dt, method, flip, stretch, kind, noise_on=None):
     """A random plant, a gain (LQR, possibly sign-flipped: unstable), a controller and a mismatched plant.
 
     `kind` is the controller: ``"predictor"``, ``"nominal"`` (no compensation) or ``"observer"`` (output feedback
-    from random outputs with random sensor delays, its observer placed or Kalman).
+    from random outputs with random sensor delays, its observer placed or Kalman, the Kalman process noise on the
+    inputs or the state, as `noise_on` says, with a W of either shape).
     """
     rng = np.random.default_rng(seed)
     m = len(delays)
@@ -44,7 +45,8 @@ def design(seed, n, delays, dt, method, flip, stretch, kind):
     if kind == "nominal":
         ctrl = linpred.NominalFeedback(K, dt=dt)
     elif kind == "observer":
-        observer = ({"noise": (np.eye(m), np.eye(p))} if rng.random() < 0.5
+        W = np.eye(m) if rng.random() < 0.5 else np.eye(n)  # per input channel or on the state, as noise_on says
+        observer = ({"noise": (W, np.eye(p)), "noise_on": noise_on} if rng.random() < 0.5
                     else {"observer_poles": -1.0 - rng.random(n) * 4})
         ctrl = linpred.ObserverPredictorFeedback(model, K, dt, method=method, **observer)
     else:
@@ -54,8 +56,11 @@ def design(seed, n, delays, dt, method, flip, stretch, kind):
     return model, plant, K, ctrl
 
 
-def analyses(model, plant, K, ctrl):
-    """Each analysis as a thunk, named (the exact-loop ones, then the uncompensated loop's and the verdict)."""
+def analyses(model, plant, K, ctrl, outputs="x", rtol=1e-4):
+    """Each analysis as a thunk, named (the exact-loop ones, then the uncompensated loop's and the verdict).
+
+    `outputs` and `rtol` are drawn for the norms: names, indices, repeats, values out of range or of other types.
+    """
     return {
         "lifted_loop": lambda: linpred.lifted_loop(plant, ctrl),
         "closed_loop": lambda: linpred.closed_loop(plant, ctrl),
@@ -68,11 +73,22 @@ def analyses(model, plant, K, ctrl):
         "uncompensated_roots": lambda: linpred.uncompensated_roots(plant, K, count=3),
         "delay_margin": lambda: linpred.delay_margin(plant, K),
         "verify_decay": lambda: linpred.verify_decay(linpred.simulate(plant, ctrl, np.ones(plant.n), 2.0)),
-        "h2_norm": lambda: linpred.h2_norm(plant, ctrl),
-        "hinf_norm": lambda: linpred.hinf_norm(plant, ctrl, outputs="u", rtol=1e-4),
+        "h2_norm": lambda: linpred.h2_norm(plant, ctrl, outputs=outputs),
+        "hinf_norm": lambda: linpred.hinf_norm(plant, ctrl, outputs=outputs, rtol=rtol),
     } | ({"mismatch_margin[output]": lambda: linpred.mismatch_margin(plant, ctrl, delays="output", step=0.3,
                                                                       limit=0.6)}
          if getattr(ctrl, "measures", "state") == "output" else {})
+
+
+#: The norms' `outputs`: the named sets, names (also of the plant's own outputs, which the loop does not have),
+#: indices (also out of range, negative, NumPy's), repeats, and things that are no selection at all.
+OUTPUTS = st.one_of(
+    st.sampled_from(["x", "u", "xu", "y", "x[0]", "u[1]", "", 1.5, None, True, np.int64(1), np.float64(0.0)]),
+    st.lists(st.one_of(st.sampled_from(["x[0]", "x[1]", "u[0]", "u[1]", "y[0]", "x"]), st.integers(-2, 8),
+                       st.sampled_from([1.5, None, np.int64(0)])), max_size=4),
+    st.tuples(st.integers(0, 3), st.integers(0, 3)))
+#: `rtol` of hinf_norm: ordinary, at and beyond the bounds floating point supports, and not a number.
+RTOLS = st.sampled_from([1e-4, 1e-10, 0.5, 1e-300, 1e-11, 0.6, 0.0, -1e-3, float("nan"), float("inf"), "1e-4"])
 
 
 @settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)
@@ -80,16 +96,18 @@ def analyses(model, plant, K, ctrl):
        delays=st.lists(st.sampled_from([0.0, 0.1, 0.15, 0.3, 0.45, 1.2]), min_size=1, max_size=2),
        dt=st.sampled_from([0.05, 0.1, 0.01]), method=st.sampled_from(["discrete", "continuous"]),
        flip=st.sampled_from([1.0, 1.0, -0.5, 4.0]), stretch=st.sampled_from([1.0, 0.6, 1.3, 1.9]),
-       kind=st.sampled_from(["predictor", "nominal", "observer"]))
-def test_analyses_raise_only_linpreds_errors(seed, n, delays, dt, method, flip, stretch, kind):
+       kind=st.sampled_from(["predictor", "nominal", "observer"]), outputs=OUTPUTS, rtol=RTOLS,
+       noise_on=st.sampled_from([None, "input", "state", "sensor"]))
+def test_analyses_raise_only_linpreds_errors(seed, n, delays, dt, method, flip, stretch, kind, outputs, rtol,
+                                              noise_on):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # unstable designs warn, as they should; only exceptions matter here
         try:
-            model, plant, K, ctrl = design(seed, n, delays, dt, method, flip, stretch, kind)
+            model, plant, K, ctrl = design(seed, n, delays, dt, method, flip, stretch, kind, noise_on)
         except Exception as error:  # noqa: BLE001 - e.g. a discrete law on delays not multiples of dt: linpred says so
             assert linpreds_own(error), f"building the design raised {error!r}"
             return
-        for name, call in analyses(model, plant, K, ctrl).items():
+        for name, call in analyses(model, plant, K, ctrl, outputs, rtol).items():
             try:
                 call()
             except Exception as error:  # noqa: BLE001 - every exception is checked: linpred's own, or a failure
