@@ -421,8 +421,10 @@ def _priced(design: RobustDesign) -> RobustDesign:
     best = design.start_gains[int(np.argmax(design.start_margins))]
 
     def input_h2(K: NDArray[np.float64]) -> float:
-        return h2_norm(design.plant, PredictorFeedback(design.plant, K, design.dt, method=design.method),
-                       outputs="u").value
+        with warnings.catch_warnings():  # the law's construction warnings: silenced as for every gain of the design
+            warnings.simplefilter("ignore")
+            return h2_norm(design.plant, PredictorFeedback(design.plant, K, design.dt, method=design.method),
+                           outputs="u").value
 
     return replace(design, gain_norm=float(np.linalg.norm(design.K, 2)),
                    start_gain_norm=float(np.linalg.norm(best, 2)), input_h2=input_h2(design.K),
