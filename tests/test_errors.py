@@ -287,6 +287,14 @@ def test_nominal_feedback_without_inputs_is_refused():
                                           r"which --method discrete .* needs; .* or --method continuous"),
     (["demo", "--dt", "5"], r"argument --dt: 5 s does not divide the delays"),
     (["demo", "--dt", "1e-9", "--T", "1e-3"], r"--dt 1e-09 makes the 0\.9 s delay span 9e\+08 samples; at most"),
+    (["demo", "--T", "1", "--dt", "1e-7"], r"--T 1 with --dt 1e-07 is 1e\+07 samples of a predictor that reads "
+                                           r"9e\+06 held inputs per channel at each: about 3\.6e\+14 multiply-adds "
+                                           r"\(4\.2 days at 1e9 per second\) and 3\.5 GB of memory, beyond the "
+                                           r"1e\+11 multiply-adds"),
+    (["demo", "--T", "0.5", "--dt", "0.7", "--method", "continuous"], r"--T 0\.5 is shorter than --dt 0\.7"),
+    (["unicycle", "--T", "0.5", "--dt", "0.7"], r"--T 0\.5 is shorter than --dt 0\.7: the run would hold the "
+                                                r"initial sample only"),
+    (["unicycle", "--T", "0.1", "--dt", "1e-6"], r"about 4e\+11 multiply-adds"),
     (["demo", "--method", "exact"], r"argument --method: invalid choice: 'exact' \(choose from"),
     (["demo", "--T", "1", "--bogus", "3"], r"unrecognized arguments: --bogus 3"),
     (["demo", "extra"], r"unrecognized arguments: extra"),
@@ -401,3 +409,24 @@ def test_history_push_and_lag_reject_wrong_arguments():
     batch = linpred.InputHistory(2, 3, traces=4)
     with pytest.raises(ValueError, match=r"`u` must have shape \(2, 4\) \(one entry per channel, per trace\)"):
         batch.push(np.ones(2))
+
+
+def test_the_order_refusal_prints_plain_numbers():
+    plant = linpred.DelaySystem([[0.0]], [[1.0]], [np.float64(400.0)])
+    with pytest.raises(ValueError, match=r"for the delays \[400\.0\]") as info:
+        linpred.loop_stability(plant, linpred.NominalFeedback([[-1.0]], dt=0.01))
+    assert "np." not in str(info.value)
+
+
+@pytest.mark.parametrize("call, shown", [
+    (lambda s, c: linpred.mismatch_margin(s, c, channel=np.float64(0.5)), "found 0.5"),
+    (lambda s, c: linpred.h2_norm(s, c, outputs=[np.int64(99)]), "found 99"),
+    (lambda s, c: linpred.robust_gain(s, 0.1, decay=1.0, delay_error=np.float64(0.0)), "found 0.0"),
+    (lambda s, c: linpred.mismatch_margin(s, c, delays=np.str_("sensor")), "found 'sensor'"),
+    (lambda s, c: linpred.loop_stability(s, c, count=np.float64(2.5)), "found 2.5"),
+])
+def test_messages_show_numpy_scalars_as_plain_numbers(sys, call, shown):
+    ctrl = linpred.PredictorFeedback(sys, K2, 0.1)
+    with pytest.raises((TypeError, ValueError)) as info:
+        call(sys, ctrl)
+    assert shown in str(info.value) and "np." not in str(info.value)

@@ -291,6 +291,34 @@ def test_design_errors(tmp_path):
         linpred.save_design(tmp_path / "x.npz", linpred.NominalFeedback([[1.0]]))
 
 
+def test_a_file_that_is_not_a_saved_design_is_named_so(tmp_path, capsys):
+    """np.load reads a text file as a pickle and advises allow_pickle: the message says what the file is not."""
+    (tmp_path / "bad.npz").write_text("A = [[1.0]]\n")
+    np.savez(tmp_path / "objects.npz", A=np.array([{"a": 1}], dtype=object))
+    for name in ("bad.npz", "objects.npz"):
+        with pytest.raises(ValueError, match="is not a design file saved by linpred.save_design") as info:
+            linpred.load_design(tmp_path / name)
+        assert "pickle" not in str(info.value)
+    with pytest.raises(SystemExit):
+        main(["export", str(tmp_path / "bad.npz"), "--out", str(tmp_path / "out")])
+    error = capsys.readouterr().err
+    assert "is not a design file saved by linpred.save_design: such a file is an .npz archive" in error
+    assert "allow_pickle" not in error
+
+
+def test_the_summary_compares_the_stored_kernel_with_the_double_one_only_for_float(tmp_path):
+    controller, _ = _case("m1")
+    double = linpred.export_c(controller, tmp_path / "double")
+    last = double.summary.splitlines()[-1]
+    assert last == (f"Sampled loop with the kernel as stored (double): stable, spectral radius "
+                    f"{double.spectral_radius:.12g}.")
+    single = linpred.export_c(controller, tmp_path / "float", dtype="float")
+    gap = single.spectral_radius - single.spectral_radius_double
+    assert single.summary.splitlines()[-1].endswith(
+        f"; with the double kernel {single.spectral_radius_double:.12g} (the rounding to float moves it by "
+        f"{gap:+.3g}).")
+
+
 def test_command_writes_the_code(tmp_path, capsys):
     controller, _ = _case("zero-delay")
     design = linpred.save_design(tmp_path / "design", controller)
@@ -344,3 +372,21 @@ def test_stability_can_be_left_out_and_plant_is_checked(tmp_path):
         linpred.export_c(controller, tmp_path, plant=[[1.0]])
     with pytest.raises(ValueError, match="`plant` has n=2, m=2; the controller was built for n=1, m=1"):
         linpred.export_c(controller, tmp_path, plant=_case("zero-delay")[1])
+
+
+class _DuckLaw:
+    """A law-like object with a hand-made kernel (what check_controller reads)."""
+
+    def __init__(self, kernel):
+        self.kernel, self.history_length, self.n, self.m, self.dt = kernel, 0, 2, 1, 0.1
+
+
+@pytest.mark.parametrize("kernel, message", [
+    ([[np.nan, 1.0]], r"`controller.kernel` must be finite; found nan at index \(0, 0\)\.$"),
+    ([[np.inf, np.nan]], r"found inf at index \(0, 0\) \(2 of its 2 entries are not finite\)"),
+    ([[1.0, 2.0, 3.0]], r"`controller.kernel` must have shape \(1, 2\); found \(1, 3\)\. The kernel of a law on n = 2"),
+])
+def test_a_bad_kernel_is_described_as_found(kernel, message, tmp_path):
+    with pytest.raises(ValueError, match=message) as info:
+        _checks.check_controller(_DuckLaw(kernel))
+    assert "found shape (1, 2)" not in str(info.value)

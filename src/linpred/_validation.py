@@ -5,6 +5,7 @@ what the argument must be, what was found, and how to fix it.
 """
 
 import numbers
+import sys
 import warnings
 from collections.abc import Iterable, Sequence
 from typing import Any, TypeVar
@@ -33,7 +34,7 @@ def _has_bool(value: object) -> bool:
 def _as_array(value: object, name: str, what: str) -> NDArray[Any]:
     """``np.array(value)``, with ragged nested sequences, booleans and non-numbers refused by name."""
     if _has_bool(value):
-        raise TypeError(f"`{name}` must be {what}; found a boolean in {value!r}. "
+        raise TypeError(f"`{name}` must be {what}; found a boolean in {shown(value)}. "
                         "Write the number itself (1.0 rather than True).")
     try:
         array = np.array(value)
@@ -76,7 +77,9 @@ def real_array(value: object, name: str, shape: Sequence[int | None], *, fix: st
             raise ValueError(f"`{name}` must be finite; found {array.item()}.")
         bad = np.argwhere(~np.isfinite(array))[0]
         where = tuple(int(b) for b in bad) if array.ndim > 1 else int(bad[0])
-        raise ValueError(f"`{name}` must be finite; found {array[tuple(bad)]} at index {where}.")
+        count = int(np.count_nonzero(~np.isfinite(array)))
+        others = f" ({count} of its {array.size} entries are not finite)" if count > 1 else ""
+        raise ValueError(f"`{name}` must be finite; found {array[tuple(bad)]} at index {where}{others}.")
     return array
 
 
@@ -106,7 +109,7 @@ def positive_scalar(value: object, name: str, *, allow_zero: bool = False) -> fl
     """
     value = _scalar(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise TypeError(f"`{name}` must be a real number; found {value!r} of type {type(value).__name__}.")
+        raise TypeError(f"`{name}` must be a real number; found {shown(value)} of type {type(value).__name__}.")
     value = float(_as_printed(np.asarray(value))) if isinstance(value, np.floating) else float(value)
     if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
         expected = ">= 0" if allow_zero else "> 0"
@@ -119,7 +122,7 @@ def positive_integer(value: object, name: str, *, allow_zero: bool = False) -> i
     value = _scalar(value)
     kind = "a nonnegative integer" if allow_zero else "a positive integer"
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"`{name}` must be {kind}; found {value!r} of type {type(value).__name__}.")
+        raise TypeError(f"`{name}` must be {kind}; found {shown(value)} of type {type(value).__name__}.")
     if value < (0 if allow_zero else 1):
         raise ValueError(f"`{name}` must be {kind}; found {value}.")
     return int(value)
@@ -243,3 +246,26 @@ def signal_names(names: str | Iterable[str] | None, count: int, prefix: str, nam
     if len(set(names)) != count:
         raise ValueError(f"`{name}` must hold distinct names; found {names!r:.80}.")
     return names
+
+
+def show_progress(progress: object) -> bool:
+    """Whether to draw a progress bar: `progress` itself, or with None (auto) whether standard error is a terminal."""
+    if progress is None:  # auto: a bar on a terminal, none in CI logs or files
+        return bool(getattr(sys.stderr, "isatty", lambda: False)())
+    if not isinstance(progress, bool):
+        raise TypeError(f"`progress` must be True, False or None (auto); found {type(progress).__name__}.")
+    return progress
+
+
+def _plain(value: object) -> object:
+    if isinstance(value, np.generic) or (isinstance(value, np.ndarray) and value.ndim == 0):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return type(value)(_plain(v) for v in value)
+    return value
+
+
+def shown(value: object) -> str:
+    """``repr(value)`` with NumPy scalars (also inside a list or tuple) shown as the Python numbers or strings
+    they hold: ``400.0``, not ``np.float64(400.0)``. For messages."""
+    return repr(_plain(value))

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from ..exact.form import linear_form_of
 from ..linear.system import DelaySystem
+from .._validation import shown
 
 #: Keywords of C99 and C11: not usable as a name.
 C_KEYWORDS = frozenset((
@@ -26,12 +27,12 @@ def check_name(name: object) -> None:
         raise TypeError(f"`name` must be a string, a C identifier; found {type(name).__name__}.")
     if not IDENTIFIER.match(name):
         raise ValueError(f"`name` must be a C identifier (letters, digits and underscores, not starting with a "
-                         f"digit); found {name!r}. It prefixes every C name written: {name}_step, {name}_state. "
+                         f"digit); found {shown(name)}. It prefixes every C name written: {name}_step, {name}_state. "
                          "Use for instance 'pitch_ctrl'.")
     if name in C_KEYWORDS:
-        raise ValueError(f"`name` must not be a C keyword; found {name!r}. Use for instance '{name}_ctrl'.")
+        raise ValueError(f"`name` must not be a C keyword; found {shown(name)}. Use for instance '{name}_ctrl'.")
     if name.startswith("_"):
-        raise ValueError(f"`name` must not start with an underscore; found {name!r}: such names are reserved "
+        raise ValueError(f"`name` must not start with an underscore; found {shown(name)}: such names are reserved "
                          f"for the C implementation. Use for instance '{name.lstrip('_') or 'ctrl'}'.")
 
 

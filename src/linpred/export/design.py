@@ -18,6 +18,7 @@ import numpy as np
 from ..linear.controllers import METHODS, PredictorFeedback
 from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
+from .._validation import shown
 
 __all__ = ["load_design", "save_design"]
 
@@ -104,21 +105,28 @@ def load_design(file: str | os.PathLike[str]) -> PredictorFeedback | ObserverPre
     ('continuous', 3)
     """
     path = pathlib.Path(file)
+    if path.is_file() and not zipfile.is_zipfile(path):  # np.load reads any other file as a pickle, and says so
+        raise ValueError(f"`file` {path} is not a design file saved by linpred.save_design: such a file is an .npz "
+                         "archive (a zip of arrays), and this one is not. Write one with linpred.save_design.")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files}
     except FileNotFoundError:
         raise FileNotFoundError(f"`file` {path}: no such design file. Write one with linpred.save_design.") from None
-    except (ValueError, OSError, zipfile.BadZipFile) as error:
-        raise ValueError(f"`file` {path} is not a design file: NumPy cannot read it as an .npz of plain arrays "
-                         f"({error}). Write one with linpred.save_design.") from None
+    except ValueError:  # an array of Python objects: never written by save_design
+        raise ValueError(f"`file` {path} is not a design file saved by linpred.save_design: it holds an array of "
+                         "Python objects, where a design file holds numbers and one string. Write one with "
+                         "linpred.save_design.") from None
+    except (OSError, zipfile.BadZipFile) as error:
+        raise ValueError(f"`file` {path} is not a design file saved by linpred.save_design: NumPy cannot read it "
+                         f"as an .npz of plain arrays ({error}). Write one with linpred.save_design.") from None
     missing = [key for key in KEYS if key not in arrays]
     if missing:
         raise ValueError(f"`file` {path} lacks the array(s) {', '.join(missing)}; a design file holds "
                          f"{', '.join(KEYS)} (and optionally method). Found: {', '.join(sorted(arrays)) or 'none'}.")
     method = str(arrays["method"]) if "method" in arrays else "discrete"
     if method not in METHODS:
-        raise ValueError(f"`file` {path}: `method` must be one of {METHODS}; found {method!r}.")
+        raise ValueError(f"`file` {path}: `method` must be one of {METHODS}; found {shown(method)}.")
     if np.ndim(arrays["dt"]) != 0:
         raise ValueError(f"`file` {path}: `dt` must be a scalar; found shape {np.shape(arrays['dt'])}.")
     names = {key: [str(s) for s in arrays[key]] for key in ("states", "inputs", "outputs") if key in arrays}

@@ -319,7 +319,7 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
     BFGS (weak Wolfe line search, for a nonsmooth function) follows. Every
     start gets a run; the three whose runs ended lowest are restarted from
     where they stopped while that lowers the abscissa (up to three times);
-    the best is returned, its roots certified. See :doc:`/theory`.
+    the best is returned, its roots certified. See :ref:`theory-abscissa`.
 
     Parameters
     ----------
