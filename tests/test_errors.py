@@ -413,7 +413,7 @@ def test_history_push_and_lag_reject_wrong_arguments():
 
 def test_the_order_refusal_prints_plain_numbers():
     plant = linpred.DelaySystem([[0.0]], [[1.0]], [np.float64(400.0)])
-    with pytest.raises(ValueError, match=r"for the delays \[400\.0\]") as info:
+    with pytest.raises(ValueError, match=r"for the delays \[400\]") as info:
         linpred.loop_stability(plant, linpred.NominalFeedback([[-1.0]], dt=0.01))
     assert "np." not in str(info.value)
 

@@ -297,10 +297,9 @@ def kernel_form(controller: Any) -> LinearForm:
         raise ValueError(f"`controller` {controller!r} has no sample period (dt=None), and the sampled loop needs "
                          "one: build it with its period, e.g. linpred.NominalFeedback(K, dt=0.01).")
     n, m, L = controller.n, controller.m, controller.history_length
-    if np.shape(controller.kernel) != (m, n + L * m):
-        raise ValueError(f"`controller.kernel` must have shape (m, n + history_length m) = ({m}, {n + L * m}) for "
-                         f"n={n}, m={m}, history_length={L}; found {np.shape(controller.kernel)}.")
-    return LinearForm.from_kernel(controller.kernel, m, L, controller.dt)
+    kernel = real_array(controller.kernel, "controller.kernel", (m, n + L * m),
+                        fix=f"The kernel of a law on n = {n} states, m = {m} inputs and L = {L} lags is (m, n + L m).")
+    return LinearForm.from_kernel(kernel, m, L, controller.dt)
 
 
 def linear_form_of(controller: Any) -> LinearForm:
