@@ -17,16 +17,13 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
-from scipy.optimize import brentq
-
 from .._result import Result
 from .._threads import limited
 from .._validation import positive_scalar
 from ..errors import IncompleteAnalysisWarning
 from ..linear.system import DelaySystem
-from ._winding import Characteristic
-from .loop import AnalyzedLaw, AnalyzedLoop, _check, is_observer
+from ..exact.edges import DelayErrors, first_crossing
+from .loop import AnalyzedLaw, _check, is_observer
 from .stability import Engine
 
 __all__ = ["MismatchMargin", "mismatch_margin"]
@@ -73,11 +70,13 @@ class MismatchMargin(Result):
     ----------
     margin : float
         ``min(-lower, upper)``: the loop is stable for every ``delta`` in
-        ``[-margin, margin]`` (``float(result)`` gives it), up to windows of
-        instability narrower than `step` (see :func:`~linpred.mismatch_margin`).
+        ``[-margin, margin]`` (``float(result)`` gives it). Where `certified`,
+        proved on the whole interval; otherwise tested on a grid of spacing
+        `step` (see :func:`~linpred.mismatch_margin`).
     lower, upper : float
-        The edges: the first errors below and above 0 at which the loop
-        loses stability (``-1`` or ``limit`` if none was found there).
+        The edges: stable for every error in ``[lower, upper]``, and stability
+        is lost within `xtol` beyond an edge where a mode is given (``-1``
+        or ``limit`` if it was not lost there).
     lower_mode, upper_mode : complex or None
         The eigenvalue of the lifted loop on the unit circle at each edge
         (None where no edge was found); ``ln(z) / dt`` is the continuous
@@ -92,6 +91,11 @@ class MismatchMargin(Result):
     delays : str
         Which delays are wrong: ``"input"``, ``"output"`` (the sensor
         delays) or ``"both"``.
+    certified : bool
+        Whether ``[lower, upper]`` is proved stable as a whole (state
+        feedback, input delays); False: tested on the grid and at the
+        crossings only, and a window of instability narrower than `step`
+        can be missed.
 
     Examples
     --------
@@ -112,6 +116,7 @@ class MismatchMargin(Result):
     step: float = 0.02
     undelayed: tuple[int, ...] = ()
     delays: str = "input"
+    certified: bool = False
 
     _repr_fields = ("margin", "lower", "upper", "channel")
 
@@ -133,8 +138,11 @@ class MismatchMargin(Result):
                 s = np.log(complex(mode)) / self.dt
                 parts.append(f"With {side} delays it is lost at {edge:+.6g} through z = {mode:.6g} "
                              f"(oscillation at {abs(s.imag):.4g} rad/s).")
-        parts.append(f"Searched on a grid of spacing {self.step:g}: a window of instability narrower than that "
-                     "between two stable points can be missed.")
+        if self.certified:
+            parts.append("Proved stable on the whole interval (a certificate between the points of the search).")
+        else:
+            parts.append(f"Searched on a grid of spacing {self.step:g}: a window of instability narrower than that "
+                         "between two stable points can be missed.")
         if self.undelayed:
             parts.append(f"Channel(s) {list(self.undelayed)} have no delay and stay undelayed.")
         return " ".join(parts)
@@ -155,13 +163,25 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     the unit circle, counted by the certified path of
     :func:`~linpred.loop_stability` or from the dense spectrum), until one
     is unstable. The crossing is then refined to `xtol`: Brent's method on
-    the modulus of the mode that crosses (Newton's method on the ``(n + m)``
-    characteristic matrix), accepted only if the loop just inside the edge
-    is proved stable and just outside unstable; otherwise, whatever went
-    wrong, bisection on the exact stability test. The edges do not depend
-    on `step` beyond its resolution: a window of instability narrower than
-    `step` between two stable grid points can be missed (lower `step` to
-    rule that out).
+    the modulus of each mode outside the circle there (Newton's method on
+    the ``(n + m)`` characteristic matrix), the earliest crossing taken;
+    whatever goes wrong, bisection on the exact stability test.
+
+    A grid can step over a window of instability. For a state-feedback
+    controller and input delays the interval is then proved stable as a
+    whole (``certified``): the characteristic matrix ``T(z)`` moves with the
+    delays at a rate bounded in closed form, continuously across the points
+    where a delay crosses a whole sample, and from ``delta = 0`` each step
+    covers the errors over which that movement stays below the smallest
+    singular value of ``T`` along the unit circle (bounded between the
+    points where it is computed), so no eigenvalue can reach the circle
+    (:mod:`linpred.exact.edges`; the one assumption on floating point is
+    that LAPACK's singular values are exact to a stated rounding allowance).
+    The edges are where the proof ends: at most about `xtol` before a point
+    proved unstable, a window the grid missed included, or, where a mode
+    only touches the circle, at the touch. Otherwise (an output-feedback
+    controller, sensor delays) the interval is tested only at the grid's
+    points (lower `step` to narrow what can be missed).
 
     Parameters
     ----------
@@ -232,92 +252,17 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
              np.ones(plant.p) if delays == "both" else picked if delays == "output" else np.zeros(plant.p))
     undelayed = tuple(int(i) for i in np.flatnonzero(plant.delays == 0)) if channel is None and delays != "output" \
         else ()
+    family = DelayErrors(plant, *wrong)
+    certify = family.lipschitz(dt, max(limit, 1.0)) if delays == "input" and not is_observer(controller) else None
     with limited():
-        search = _Search(plant, controller, wrong, xtol)
-        if search.unstable(0.0):
+        engine = Engine(controller)
+        if engine.unstable(engine.loop(plant)):
             warnings.warn("The nominal loop (no delay error) is already unstable: the mismatch margin is 0. "
                           "Check the gain (F + G K must be Schur) and the plant.", IncompleteAnalysisWarning,
                           stacklevel=2)
-            return MismatchMargin(0.0, 0.0, 0.0, None, None, channel, dt, step, undelayed, delays)
-        edges = []
-        for end in (-1.0, limit):
-            grid = np.append(np.arange(step, abs(end), step), abs(end)) * np.sign(end)
-            inside, edge, mode = 0.0, end, None
-            for delta in grid:
-                if search.unstable(delta):
-                    edge, mode = search.crossing(inside, delta)
-                    break
-                inside = delta
-            edges.append((float(edge), mode))
-    (lower, lower_mode), (upper, upper_mode) = edges
-    return MismatchMargin(min(-lower, upper), lower, upper, lower_mode, upper_mode, channel, dt, step, undelayed,
-                          delays)
-
-
-class _Lost(Exception):
-    """The fast path cannot decide (Newton lost the tracked mode, no sign change, the check failed)."""
-
-
-class _Search:
-    """The plants ``D (1 + delta wrong)`` of one search, tested by one engine (its coarse controller kept)."""
-
-    def __init__(self, plant: DelaySystem, controller: AnalyzedLaw,
-                 wrong: tuple[NDArray[np.float64], NDArray[np.float64]], xtol: float) -> None:
-        self.plant, self.wrong, self.xtol = plant, wrong, xtol
-        self.engine = Engine(controller)
-
-    def plant_at(self, delta: float) -> DelaySystem:
-        inputs, outputs = self.wrong
-        return self.plant.with_delays(self.plant.delays * (1 + delta * inputs)).with_output_delays(
-            self.plant.output_delays * (1 + delta * outputs))
-
-    def loop(self, delta: float) -> AnalyzedLoop:
-        return self.engine.loop(self.plant_at(delta))
-
-    def unstable(self, delta: float) -> bool:
-        return self.engine.unstable(self.loop(delta))
-
-    def crossing(self, inside: float, outside: float) -> tuple[float, complex]:
-        """The error in ``(inside, outside)`` where the loop loses stability, and the mode on the unit circle.
-
-        Fast path (see :func:`mismatch_margin`), then, on any failure of it,
-        bisection on the exact test, with the dominant mode at the unstable
-        end of the final bracket.
-        """
-        try:
-            return self._tracked(inside, outside)
-        except Exception:  # noqa: BLE001 - whatever failed in the fast path (_Lost, SciPy, LAPACK): bisection
-            pass
-        stable, unstable = inside, outside
-        while abs(unstable - stable) > self.xtol:
-            middle = (stable + unstable) / 2
-            if self.unstable(middle):
-                unstable = middle
-            else:
-                stable = middle
-        loop = self.loop(unstable)
-        mode = self.engine.stability(loop, self.plant_at(unstable), 1).modes[0]
-        return float(unstable), complex(mode)
-
-    def _tracked(self, inside: float, outside: float) -> tuple[float, complex]:
-        loop = self.loop(outside)
-        tracked = [self.engine.stability(loop, self.plant_at(outside), 1).modes[0]]
-
-        def modulus(delta: float) -> float:
-            lifted = self.loop(delta)
-            z = Characteristic(lifted.characteristic_coefficients(), lifted.dynamic).newton([tracked[0]])[0]
-            if not np.isfinite(z):
-                raise _Lost
-            tracked[0] = z
-            return abs(z) - 1
-
-        if not modulus(outside) > 0:
-            raise _Lost
-        if not modulus(inside) < 0:  # the tracked mode is not the one that crossed (or Newton jumped)
-            raise _Lost
-        edge = float(brentq(modulus, inside, outside, xtol=self.xtol / 4))
-        mode = complex(tracked[0])
-        toward = np.sign(outside - inside) * self.xtol / 2
-        if self.unstable(edge - toward) or not self.unstable(edge + toward) or not abs(abs(mode) - 1) <= 1e-6:
-            raise _Lost  # another mode crossed first, or the tracked one is not the crossing one
-        return edge, mode
+            return MismatchMargin(0.0, 0.0, 0.0, None, None, channel, dt, step, undelayed, delays,
+                                  certify is not None)
+        lower, upper = (first_crossing(engine, family, sign, end, step=step, xtol=xtol, certify=certify)
+                        for sign, end in ((-1.0, 1.0), (1.0, limit)))
+    return MismatchMargin(min(lower.distance, upper.distance), -lower.distance, upper.distance, lower.mode,
+                          upper.mode, channel, dt, step, undelayed, delays, certify is not None)

@@ -209,6 +209,18 @@ class Engine:
                 return found > 0
         return spectrum(loop, 1).spectral_radius >= 1
 
+    def dominant(self, loop: AnalyzedLoop, plant: DelaySystem) -> NDArray[np.complex128]:
+        """Every eigenvalue with ``|z| >= 1``, one per conjugate pair, by decreasing modulus; at least the largest."""
+        found = self.stability(loop, plant, 8)
+        if found.certified_radius >= 1:  # more modes outside than were kept: take them all
+            found = spectrum(loop, loop.order)
+        modes = found.modes[found.modes.imag >= 0]
+        return modes[:max(1, int(np.count_nonzero(np.abs(modes) >= 1)))]
+
+    def refine(self, loop: AnalyzedLoop, z: complex) -> complex | None:
+        """:func:`refine_mode`: the eigenvalue of `loop` near `z`, by Newton's method; None if it does not converge."""
+        return refine_mode(loop, z)
+
     def _certified(self, loop: AnalyzedLoop, plant: DelaySystem, count: int) -> LoopStability | None:
         """The certified :class:`LoopStability` (see :func:`loop_stability`), or None to compute all eigenvalues."""
         budget = _SHARE * dense_work(loop.order)

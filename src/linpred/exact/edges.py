@@ -1,0 +1,386 @@
+"""The first loss of stability along a family of plants with wrong delays: one search, and a certificate before it.
+
+The plants are ``D (1 + delta w)``: the delays of some channels (weights
+``w``, 1 or 0) wrong by the relative error ``delta``. On one side of
+``delta = 0`` the search tests the loop on a grid (:func:`first_crossing`)
+until it is unstable, then refines the crossing on every mode outside the
+circle there (Brent's method on the modulus of each, followed by Newton's
+method), the earliest one first; where a mode is lost, bisection on the
+stability test. The stability test is the caller's engine, one rule for
+every caller.
+
+A grid misses a window of instability between two of its points. The
+certificate closes the gaps (:func:`clearance`). The loop's nonzero
+spectrum is the set of roots of ``det T(z, delta)``, ``T`` its ``(n + m)``
+characteristic matrix, and ``T`` is continuous in ``delta``: the input
+``u_{k-l}`` of a channel whose delay is ``(d + f) dt`` weighs
+``int_0^{(1 - f) dt} e^{A s} ds b`` at lag ``d`` and the rest of the step,
+``int_{(1 - f) dt}^{dt} e^{A s} ds b``, at lag ``d + 1``; when the delay
+crosses a whole sample, the weight moves continuously from one lag to the
+next (a new lag appears with weight 0). Its derivative in the delay is
+``(z^{-(d+1)} - z^{-d}) e^{A (1 - f) dt} b`` on the plant's rows, so on the
+unit circle, across the breakpoints too,
+
+    ||T(e^{i theta}, delta) - T(e^{i theta}, a)|| <= 2 |sin(theta / 2)| c |delta - a|,
+    c = sqrt(sum_i (beta_i D_i w_i)^2),  beta_i = e^{mu(A) dt} ||b_i|| >= max_{s <= dt} ||e^{A s} b_i||
+
+(``mu`` the logarithmic norm). While that stays below the smallest singular
+value of ``T(., a)`` along the circle, no eigenvalue reaches the circle, so
+the number outside it does not change (the argument principle: it is ``n``
+minus the winding number of ``det T``). From ``delta = 0`` (proved stable)
+the certificate steps by the length this proves, until the crossing the
+search found; a window the grid missed stops it, and the window is then
+found beyond where it stopped. The edge reported is where the certificate
+ends: every error between 0 and it is proved stable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import brentq
+
+from ..linear.system import DelaySystem
+from ..loop._sampling import SNAP
+
+__all__ = ["DelayErrors", "Edge", "Tester", "clearance", "first_crossing"]
+
+#: Grid spacing of the outward search (mismatch_margin's default and the robust design's).
+STEP = 0.02
+#: Steps of one certificate at most (each one loop and one sweep of the circle); beyond, it ends there.
+MAX_STEPS = 4000
+_ROUNDS = 40  # refinements of the arcs that bind the step
+_SPLIT = 64  # sub-arcs of a binding arc at most
+_UNIFORM = 1 << 13  # most points of the uniform grid
+_BINDING = 512  # arcs split per round at most (those that bind the step most)
+
+
+class Tester(Protocol):
+    """What the search reads of the exact analysis: the loop of a plant, the one stability rule, the modes.
+
+    ``dominant`` gives every eigenvalue on or outside the unit circle, one per
+    conjugate pair, by decreasing modulus, and at least the largest;
+    ``refine`` is Newton's method on ``det T`` from a start (None if it does
+    not converge).
+    """
+
+    def loop(self, plant: DelaySystem) -> Any: ...  # pragma: no cover
+    def unstable(self, loop: Any) -> bool: ...  # pragma: no cover
+    def dominant(self, loop: Any, plant: DelaySystem) -> NDArray[np.complex128]: ...  # pragma: no cover
+    def refine(self, loop: Any, z: complex) -> complex | None: ...  # pragma: no cover
+
+
+class DelayErrors:
+    """Plants whose delays are ``D (1 + delta w)``: input delays (and sensor delays) of the weighted channels wrong.
+
+    Parameters
+    ----------
+    plant : DelaySystem
+        The nominal plant.
+    inputs : array_like, shape (m,)
+        Weights of the input delays (1: wrong, 0: right).
+    outputs : array_like, shape (p,), optional
+        Weights of the sensor delays (default: none wrong).
+    """
+
+    def __init__(self, plant: DelaySystem, inputs: Any, outputs: Any = None) -> None:
+        self.model = plant
+        self.inputs = np.asarray(inputs, dtype=float)
+        self.outputs = np.zeros(plant.p) if outputs is None else np.asarray(outputs, dtype=float)
+
+    @classmethod
+    def channel(cls, plant: DelaySystem, channel: int | None) -> DelayErrors:
+        """All input delays by one factor (`channel` None) or one channel's alone."""
+        return cls(plant, np.ones(plant.m) if channel is None else np.eye(plant.m)[channel])
+
+    def plant(self, delta: float) -> DelaySystem:
+        """The plant with the relative error `delta` (``>= -1``: a delay never goes below zero)."""
+        model = self.model
+        return model.with_delays(model.delays * np.maximum(1 + delta * self.inputs, 0.0)).with_output_delays(
+            model.output_delays * np.maximum(1 + delta * self.outputs, 0.0))
+
+    def lipschitz(self, dt: float, reach: float) -> tuple[float, float]:
+        """``(c, slack)``: ``||T(delta) - T(a)|| <= 2 |sin(theta / 2)| c |delta - a| + slack`` on the unit circle.
+
+        For the state-feedback loop and input delays only (see the module
+        documentation); `slack` bounds what the sampled plant's snapping of
+        delays within ``1e-9`` of a whole sample moves, for errors up to
+        `reach` in modulus.
+        """
+        A, B, D = self.model.A, self.model.B, self.model.delays
+        mu = max(float(np.linalg.eigvalsh((A + A.T) / 2).max()), 0.0)
+        beta = np.exp(mu * dt) * np.linalg.norm(B, axis=0) * (1 + 1e-12)
+        c = float(np.sqrt(np.sum((beta * D * self.inputs) ** 2)))
+        longest = D * (1 + reach * self.inputs)
+        slack = float(np.sqrt(np.sum((beta * SNAP * dt * (4 + 2 * np.maximum(1, longest / dt))) ** 2)))
+        return c, slack
+
+
+@dataclass(frozen=True)
+class Edge:
+    """The first loss of stability on one side, as far as the search went.
+
+    Attributes
+    ----------
+    distance : float
+        ``|delta|`` of the edge: where the certificate ends (every error
+        closer to 0 proved stable), or the search's end if nothing was lost.
+    mode : complex or None
+        The eigenvalue on (or nearest) the unit circle there; None if nothing was lost.
+    found : bool
+        Whether stability is lost (False: stable up to the end searched).
+    certified : bool
+        Whether the interval up to `distance` is proved stable (False: only tested on the grid).
+    steps : int
+        Steps of the certificate (loops swept around the circle).
+    """
+
+    distance: float
+    mode: complex | None
+    found: bool
+    certified: bool
+    steps: int = 0
+
+
+def first_crossing(tester: Tester, family: DelayErrors, sign: float, end: float, *, step: float = STEP,
+                   xtol: float = 1e-8, certify: tuple[float, float] | None = None) -> Edge:
+    """The first error of sign `sign` in ``(0, end]`` at which the loop loses stability.
+
+    The loop at ``delta = 0`` must be stable (the caller has tested it).
+
+    Parameters
+    ----------
+    tester : Tester
+        The exact analysis of the controller (its stability rule).
+    family : DelayErrors
+    sign : {1, -1}
+        The side searched.
+    end : float
+        Farthest ``|delta|`` searched.
+    step : float, optional
+        Spacing of the grid.
+    xtol : float, optional
+        Accuracy of the crossing; the certificate ends at most about this
+        far before a point proved unstable.
+    certify : (c, slack), optional
+        :meth:`DelayErrors.lipschitz` of the family: prove the interval
+        before the edge stable (:func:`clearance`). Without it the
+        interval is only tested on the grid.
+
+    Returns
+    -------
+    Edge
+    """
+    grid = np.append(np.arange(step, end, step), end) if end > step else np.array([end])
+    inside, crossing, mode = 0.0, float(end), None
+    for distance in grid:
+        if tester.unstable(tester.loop(family.plant(sign * distance))):
+            crossing, mode = _crossing(tester, family, sign, inside, float(distance), xtol)
+            break
+        inside = float(distance)
+    if certify is None:
+        return Edge(crossing, mode, mode is not None, False)
+    return _certified(tester, family, sign, crossing, mode, xtol, certify)
+
+
+def _certified(tester: Tester, family: DelayErrors, sign: float, crossing: float, mode: complex | None,
+               xtol: float, lipschitz: tuple[float, float]) -> Edge:
+    """Prove ``[0, crossing - xtol]`` stable step by step (``crossing`` if no edge); stop at a window the grid missed.
+
+    The certificate also stops where its step falls below ``xtol``: an
+    eigenvalue is at (or, near a double eigenvalue, within rounding of) the
+    circle there, the start of a window the grid missed or a mode that
+    touches the circle; the edge is put there (conservative), its mode
+    taken from the loop ``xtol`` beyond if that is unstable, else from
+    where the certificate ended.
+    """
+    c, slack = lipschitz
+    target = crossing - xtol if mode is not None else crossing
+    # reached: proved stable up to there. Each step proves [base - length, base + length]; the base goes
+    # ahead of `reached` by the last length (most of it when the lengths shrink), back to `reached` on a miss.
+    reached, ahead, steps = 0.0, 0.0, 0
+    while reached < target and steps < MAX_STEPS:
+        base = min(reached + ahead, target)
+        loop = tester.loop(family.plant(sign * base))
+        length = clearance(loop.characteristic_coefficients(), loop.dynamic, c, slack)
+        steps += 1
+        if base - length > reached:  # a gap before the base: try again closer
+            ahead = 0.9 * length if ahead > 0 else 0.0
+            continue
+        if length < xtol:
+            break
+        reached, ahead = min(base + length, target), 0.9 * length
+    if reached >= target:
+        return Edge(float(crossing if mode is None else reached), mode, mode is not None, True, steps)
+    near = family.plant(sign * (reached + xtol))
+    if not tester.unstable(tester.loop(near)):  # not lost there: the mode nearest the circle where it ended
+        near = family.plant(sign * reached)
+    return Edge(float(reached), complex(tester.dominant(tester.loop(near), near)[0]), True, True, steps)
+
+
+def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> float:
+    """How far the error may move from the loop with characteristic coefficients `T` before a mode reaches the circle.
+
+    A lower bound of ``sigma_min(T(e^{i theta}))`` on every arc of a grid of
+    the circle (Weyl: ``sigma_min`` moves by at most ``||T(theta) - T_k|| <=
+    h ||T'_k|| + h^2 / 2 sum_l l^2 ||T_l||`` along an arc of length ``h``
+    from a point ``theta_k``), divided by the bound ``2 |sin(theta / 2)| c``
+    of how fast ``T`` moves with the error there (the module
+    documentation); the smallest over the arcs. The arcs that bind are
+    split until the bound stops improving. Singular values are LAPACK's,
+    exact to rounding (an allowance of ``64 eps p sum_l ||T_l||`` is taken
+    off); that is the certificate's one assumption on floating point.
+
+    Parameters
+    ----------
+    T : numpy.ndarray, shape (L + 1, p, p)
+        ``T(z) = z E_x + sum_l T_l z^-l`` (``E_x`` the identity on the first `n` coordinates).
+    n : int
+    c : float
+        The rate ``c`` of :meth:`DelayErrors.lipschitz`.
+    slack : float, optional
+        What may move besides (not proportional to the error).
+    Returns
+    -------
+    float
+        Length of error, on either side, over which no eigenvalue crosses the unit circle (0 if none is proved).
+    """
+    depth, p = T.shape[0], T.shape[1]
+    lags = np.arange(depth, dtype=float)
+    norms = np.linalg.norm(T, axis=(1, 2))
+    curvature = float(np.sum(lags ** 2 * norms)) + 1.0  # ||T''(theta)||: the lags', and z E_x's
+    rounding = 64 * np.finfo(float).eps * p * (float(norms.sum()) + 1.0)
+    points = max(256, 1 << int(np.ceil(np.log2(8 * depth))))
+    while True:  # uniform grids (FFT) until the Taylor bound holds on most arcs
+        theta = 2 * np.pi * np.arange(points) / points
+        values = np.fft.fft(T, n=points, axis=0)
+        derivatives = np.fft.fft(-1j * lags[:, None, None] * T, n=points, axis=0)
+        diagonal = np.arange(n)
+        w = np.exp(1j * theta)
+        values[:, diagonal, diagonal] += w[:, None]
+        derivatives[:, diagonal, diagonal] += 1j * w[:, None]
+        sigma, speed = _measures(values, derivatives)
+        h = 2 * np.pi / points
+        held = np.maximum(sigma, np.roll(sigma, -1)) - h * np.maximum(speed, np.roll(speed, -1)) - h ** 2 / 2 * curvature
+        if np.count_nonzero(held <= 0) <= points / 8 or points >= _UNIFORM:
+            break
+        points *= 2
+    best = 0.0
+    for _ in range(_ROUNDS):
+        following = np.append(theta[1:], 2 * np.pi)
+        h = following - theta
+        ends = np.array([sigma, np.roll(sigma, -1)]) - h * np.array([speed, np.roll(speed, -1)])
+        lower = ends.max(axis=0) - h ** 2 / 2 * curvature - rounding - slack
+        rate = 2 * c * np.where((theta <= np.pi) & (following >= np.pi), 1.0,
+                                np.maximum(np.abs(np.sin(theta / 2)), np.abs(np.sin(following / 2))))
+        with np.errstate(divide="ignore"):
+            lengths = np.where(lower > 0, lower / rate, 0.0)  # rate 0 (no delay moves): any length
+        best = float(lengths.min())
+        exact = np.minimum(sigma, np.roll(sigma, -1)) - rounding - slack  # what a finer grid could reach
+        with np.errstate(divide="ignore"):
+            hope = np.where(exact > 0, exact / rate, 0.0)
+        binding = np.flatnonzero((lengths <= 2 * best) & (lengths < 0.9 * hope))
+        if binding.size == 0:
+            break
+        binding = np.sort(binding[np.argsort(lengths[binding])[:_BINDING]])
+        # Pieces short enough that the Taylor bound takes at most a tenth of the smaller end's sigma.
+        room = 0.1 * np.minimum(sigma, np.roll(sigma, -1))[binding]
+        slope = np.maximum(speed, np.roll(speed, -1))[binding]
+        short = 2 * room / (slope + np.sqrt(slope ** 2 + 2 * room * curvature))
+        pieces = np.clip(np.ceil(h[binding] / np.maximum(short, 1e-300)), 2, _SPLIT).astype(int)
+        owner = np.repeat(np.arange(binding.size), pieces - 1)
+        index = np.arange(owner.size) - np.repeat(np.cumsum(pieces - 1) - (pieces - 1), pieces - 1) + 1
+        middle = theta[binding][owner] + h[binding][owner] * index / pieces[owner]
+        new_values, new_derivatives = _evaluate(T, n, middle)
+        new_sigma, new_speed = _measures(new_values, new_derivatives)
+        where = binding[owner] + 1
+        theta = np.insert(theta, where, middle)
+        sigma = np.insert(sigma, where, new_sigma)
+        speed = np.insert(speed, where, new_speed)
+    return max(best * (1 - 1e-9), 0.0)
+
+
+def _evaluate(T: NDArray[np.float64], n: int, theta: NDArray[np.float64]) -> tuple[NDArray[np.complex128],
+                                                                                     NDArray[np.complex128]]:
+    """``T(e^{i theta})`` and ``dT / dtheta`` at the angles `theta`, each of shape (q, p, p)."""
+    depth, p = T.shape[0], T.shape[1]
+    lags = np.arange(depth)
+    powers = np.empty((theta.size, depth), complex)
+    powers[:, 0] = 1
+    powers[:, 1:] = np.exp(-1j * theta)[:, None]
+    powers = np.cumprod(powers, axis=1)
+    flat = T.reshape(depth, -1).astype(complex)
+    values = (powers @ flat).reshape(theta.size, p, p)
+    derivatives = ((powers * (-1j * lags)) @ flat).reshape(theta.size, p, p)
+    diagonal = np.arange(n)
+    w = np.exp(1j * theta)
+    values[:, diagonal, diagonal] += w[:, None]
+    derivatives[:, diagonal, diagonal] += 1j * w[:, None]
+    return values, derivatives
+
+
+def _measures(values: NDArray[np.complex128], derivatives: NDArray[np.complex128]) -> tuple[NDArray[np.float64],
+                                                                                             NDArray[np.float64]]:
+    """A lower bound ``1 / ||T^-1||_F`` of the smallest singular value of each ``T(theta_k)`` (0 where singular),
+    and the Frobenius norm (>= the 2-norm) of ``T'(theta_k)``."""
+    try:
+        inverse = np.linalg.inv(values)
+        with np.errstate(divide="ignore"):
+            sigma = 1 / np.sqrt(np.sum(inverse.real ** 2 + inverse.imag ** 2, axis=(1, 2)))
+        sigma[~np.isfinite(sigma)] = 0.0
+    except np.linalg.LinAlgError:  # exactly singular somewhere: the singular values themselves
+        sigma = np.linalg.svd(values, compute_uv=False)[:, -1]
+    speed = np.sqrt(np.sum(derivatives.real ** 2 + derivatives.imag ** 2, axis=(1, 2)))
+    return sigma, speed
+
+
+def _crossing(tester: Tester, family: DelayErrors, sign: float, inside: float, outside: float,
+              xtol: float) -> tuple[float, complex]:
+    """The distance in ``(inside, outside)`` where the loop first loses stability, and the mode on the circle.
+
+    Stable at `inside`, not at `outside`: every mode outside the circle at
+    `outside` crossed in between; the first crossing is the earliest of
+    theirs, each found by Brent's method on the modulus of that mode
+    (followed by Newton's method), accepted if the loop just beyond it is
+    unstable. Where a mode is lost, bisection on the stability test, with
+    the dominant mode at the unstable end.
+    """
+    def loop(distance: float) -> Any:
+        return tester.loop(family.plant(sign * distance))
+
+    edges: list[tuple[float, complex]] = []
+    far = family.plant(sign * outside)
+    try:
+        starts = tester.dominant(tester.loop(far), far)
+        for start in starts[np.abs(starts) >= 1]:
+            tracked = [complex(start)]
+
+            def modulus(distance: float, tracked: list[complex] = tracked) -> float:
+                z = tester.refine(loop(distance), tracked[0])
+                if z is None or not np.isfinite(z):
+                    raise ArithmeticError("Newton lost the mode")
+                tracked[0] = z
+                return abs(z) - 1
+
+            if modulus(outside) < 0 or modulus(inside) >= 0:
+                raise ArithmeticError("the mode does not cross in this interval")
+            edge = float(brentq(modulus, inside, outside, xtol=xtol / 4))
+            modulus(edge)
+            edges.append((edge, tracked[0]))
+        if edges:
+            edge, mode = min(edges, key=lambda found: found[0])
+            if tester.unstable(loop(min(edge + xtol / 2, outside))) and abs(abs(mode) - 1) <= 1e-6:
+                return edge, mode
+    except Exception:  # noqa: BLE001 - whatever failed in the fast path (lost mode, SciPy, LAPACK): bisection
+        pass
+    while outside - inside > xtol:
+        middle = (inside + outside) / 2
+        if tester.unstable(loop(middle)):
+            outside = middle
+        else:
+            inside = middle
+    far = family.plant(sign * outside)
+    return float(outside), complex(tester.dominant(tester.loop(far), far)[0])
