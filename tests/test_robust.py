@@ -200,13 +200,15 @@ def test_no_warning_escapes_a_converged_design():
 
 def test_a_crossing_whose_mode_is_lost_falls_back_to_a_bisection(monkeypatch):
     """Newton that jumps between modes (no sign change for Brent) must not leak SciPy's ValueError."""
-    import linpred.synthesis._edges as edges
+    from linpred.analysis.stability import Engine
+    from linpred.exact import edges
+    from linpred.synthesis._problem import XTOL
     from linpred.synthesis._sensitivity import GainFamily
 
     sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     ctrl = GainFamily(sys, 0.05, "discrete").controller([[-2.0]])
     expected = linpred.mismatch_margin(sys, ctrl, limit=3.0).upper  # in (1, 3)
     flips = iter(range(10 ** 6))
-    monkeypatch.setattr(edges, "refine_mode", lambda loop, z: (1.5 if next(flips) % 3 else 0.5) + 0j)
-    distance, found = edges.first_crossing(edges.ErrorDirection(sys, None), ctrl, 1, 3.0)
-    assert found and abs(distance - expected) <= 2 * edges.XTOL
+    monkeypatch.setattr(Engine, "refine", lambda self, loop, z: (1.5 if next(flips) % 3 else 0.5) + 0j)
+    edge = edges.first_crossing(Engine(ctrl), edges.DelayErrors.channel(sys, None), 1, 3.0, xtol=XTOL)
+    assert edge.found and abs(edge.distance - expected) <= 2 * XTOL

@@ -133,15 +133,15 @@ def test_zero_delay_channel_has_no_relative_margin():
 
 @pytest.mark.slow
 def test_edges_without_the_newton_fast_path_are_the_same(design, monkeypatch):
-    from linpred.analysis import robustness
+    from linpred.exact import edges
     sys, K = design
     ctrl = linpred.PredictorFeedback(sys, K, DT)
     fast = linpred.mismatch_margin(sys, ctrl, xtol=1e-10)
 
-    def fails(*args):
-        raise robustness._Lost
+    def fails(*args, **kwargs):
+        raise ArithmeticError("lost")
 
-    monkeypatch.setattr(robustness._Search, "_tracked", fails)  # the fast path fails: certified bisection
+    monkeypatch.setattr(edges, "brentq", fails)  # the fast path fails: bisection on the exact test
     slow = linpred.mismatch_margin(sys, ctrl, xtol=1e-10)
     assert slow.lower == pytest.approx(fast.lower, abs=2e-10)
     assert slow.upper == pytest.approx(fast.upper, abs=2e-10)
@@ -152,7 +152,8 @@ def test_edges_without_the_newton_fast_path_are_the_same(design, monkeypatch):
 def test_any_failure_of_the_fast_path_falls_back_to_the_certified_bisection(design, monkeypatch, failure):
     # Was: the mode tracked by Newton jumped, both ends came out negative and SciPy's
     # "f(a) and f(b) must have different signs" escaped; only one exception type fell back.
-    from linpred.analysis import robustness
+    from linpred.analysis._winding import Characteristic
+    from linpred.exact import edges
     sys, K = design
     ctrl = linpred.PredictorFeedback(sys, K, DT)
     reference = linpred.mismatch_margin(sys, ctrl, xtol=1e-9)
@@ -167,11 +168,11 @@ def test_any_failure_of_the_fast_path_falls_back_to_the_certified_bisection(desi
         raise np.linalg.LinAlgError("Singular matrix")
 
     if failure == "brentq":
-        monkeypatch.setattr(robustness, "brentq", brentq)
+        monkeypatch.setattr(edges, "brentq", brentq)
     elif failure == "newton":
-        monkeypatch.setattr(robustness.Characteristic, "newton", newton)
+        monkeypatch.setattr(Characteristic, "newton", newton)
     else:
-        monkeypatch.setattr(robustness, "brentq", lapack)
+        monkeypatch.setattr(edges, "brentq", lapack)
     result = linpred.mismatch_margin(sys, ctrl, xtol=1e-9)
     assert result.lower == pytest.approx(reference.lower, abs=2e-9)
     assert result.upper == pytest.approx(reference.upper, abs=2e-9)

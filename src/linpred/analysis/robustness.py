@@ -139,7 +139,8 @@ class MismatchMargin(Result):
                 parts.append(f"With {side} delays it is lost at {edge:+.6g} through z = {mode:.6g} "
                              f"(oscillation at {abs(s.imag):.4g} rad/s).")
         if self.certified:
-            parts.append("Proved stable on the whole interval (a certificate between the points of the search).")
+            parts.append(f"Searched on a grid of spacing {self.step:g}, and proved stable on the whole interval "
+                         "between its points.")
         else:
             parts.append(f"Searched on a grid of spacing {self.step:g}: a window of instability narrower than that "
                          "between two stable points can be missed.")

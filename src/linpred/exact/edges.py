@@ -55,7 +55,7 @@ MAX_STEPS = 4000
 _ROUNDS = 40  # refinements of the arcs that bind the step
 _SPLIT = 64  # sub-arcs of a binding arc at most
 _UNIFORM = 1 << 13  # most points of the uniform grid
-_BINDING = 512  # arcs split per round at most (those that bind the step most)
+_GOAL = 0.8  # the step sought: this share of what the smallest singular value at the grid's points allows
 
 
 class Tester(Protocol):
@@ -199,8 +199,8 @@ def _certified(tester: Tester, family: DelayErrors, sign: float, crossing: float
     """
     c, slack = lipschitz
     target = crossing - xtol if mode is not None else crossing
-    # reached: proved stable up to there. Each step proves [base - length, base + length]; the base goes
-    # ahead of `reached` by the last length (most of it when the lengths shrink), back to `reached` on a miss.
+    # reached: proved stable up to there. Each step proves [base - length, base + length], its base ahead of
+    # `reached` by what the last step suggests (length ~ distance to the crossing / C), back on a miss.
     reached, ahead, steps = 0.0, 0.0, 0
     while reached < target and steps < MAX_STEPS:
         base = min(reached + ahead, target)
@@ -208,11 +208,13 @@ def _certified(tester: Tester, family: DelayErrors, sign: float, crossing: float
         length = clearance(loop.characteristic_coefficients(), loop.dynamic, c, slack)
         steps += 1
         if base - length > reached:  # a gap before the base: try again closer
-            ahead = 0.9 * length if ahead > 0 else 0.0
+            ahead = 0.9 * length
             continue
         if length < xtol:
             break
-        reached, ahead = min(base + length, target), 0.9 * length
+        reached = min(base + length, target)
+        ratio = max((crossing - base) / length, 1.0)
+        ahead = 0.9 * (crossing - reached) / (ratio + 1) if mode is not None else 0.9 * length
     if reached >= target:
         return Edge(float(crossing if mode is None else reached), mode, mode is not None, True, steps)
     near = family.plant(sign * (reached + xtol))
@@ -264,32 +266,36 @@ def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> f
         derivatives[:, diagonal, diagonal] += 1j * w[:, None]
         sigma, speed = _measures(values, derivatives)
         h = 2 * np.pi / points
-        held = np.maximum(sigma, np.roll(sigma, -1)) - h * np.maximum(speed, np.roll(speed, -1)) - h ** 2 / 2 * curvature
-        if np.count_nonzero(held <= 0) <= points / 8 or points >= _UNIFORM:
+        held = np.maximum(speed * h + h ** 2 / 2 * curvature / np.maximum(sigma, 1e-300), 0) < 0.5
+        if np.count_nonzero(~held) <= points / 2 or points >= _UNIFORM:
             break
         points *= 2
     best = 0.0
     for _ in range(_ROUNDS):
         following = np.append(theta[1:], 2 * np.pi)
         h = following - theta
-        ends = np.array([sigma, np.roll(sigma, -1)]) - h * np.array([speed, np.roll(speed, -1)])
-        lower = ends.max(axis=0) - h ** 2 / 2 * curvature - rounding - slack
+        with np.errstate(divide="ignore", invalid="ignore"):
+            moved = (h * np.array([speed, np.roll(speed, -1)])
+                     + h ** 2 / 2 * curvature / np.array([sigma, np.roll(sigma, -1)]))  # ||E|| from each end
+            ends = np.where(moved < 1, np.array([sigma, np.roll(sigma, -1)]) * (1 - moved), 0.0)
+        lower = ends.max(axis=0) - rounding - slack
         rate = 2 * c * np.where((theta <= np.pi) & (following >= np.pi), 1.0,
                                 np.maximum(np.abs(np.sin(theta / 2)), np.abs(np.sin(following / 2))))
         with np.errstate(divide="ignore"):
             lengths = np.where(lower > 0, lower / rate, 0.0)  # rate 0 (no delay moves): any length
         best = float(lengths.min())
-        exact = np.minimum(sigma, np.roll(sigma, -1)) - rounding - slack  # what a finer grid could reach
-        with np.errstate(divide="ignore"):
-            hope = np.where(exact > 0, exact / rate, 0.0)
-        binding = np.flatnonzero((lengths <= 2 * best) & (lengths < 0.9 * hope))
+        exact = np.minimum(sigma, np.roll(sigma, -1)) - rounding - slack  # about what a finer grid reaches
+        with np.errstate(divide="ignore", invalid="ignore"):
+            goal = _GOAL * float(np.min(np.where(exact > 0, exact / rate, 0.0)))
+        binding = np.flatnonzero(lengths < goal)  # the arcs that keep the step below what the grid points allow
         if binding.size == 0:
             break
-        binding = np.sort(binding[np.argsort(lengths[binding])[:_BINDING]])
-        # Pieces short enough that the Taylor bound takes at most a tenth of the smaller end's sigma.
-        room = 0.1 * np.minimum(sigma, np.roll(sigma, -1))[binding]
+        # Pieces short enough that the Taylor bound leaves each the goal (and at least a twentieth of sigma).
+        ends_sigma = np.minimum(sigma, np.roll(sigma, -1))[binding]
+        room = np.clip(1 - (goal * rate[binding] + rounding + slack) / ends_sigma, 0.05, 1.0)
         slope = np.maximum(speed, np.roll(speed, -1))[binding]
-        short = 2 * room / (slope + np.sqrt(slope ** 2 + 2 * room * curvature))
+        bend = curvature / ends_sigma
+        short = 2 * room / (slope + np.sqrt(slope ** 2 + 2 * room * bend))
         pieces = np.clip(np.ceil(h[binding] / np.maximum(short, 1e-300)), 2, _SPLIT).astype(int)
         owner = np.repeat(np.arange(binding.size), pieces - 1)
         index = np.arange(owner.size) - np.repeat(np.cumsum(pieces - 1) - (pieces - 1), pieces - 1) + 1
@@ -324,16 +330,24 @@ def _evaluate(T: NDArray[np.float64], n: int, theta: NDArray[np.float64]) -> tup
 
 def _measures(values: NDArray[np.complex128], derivatives: NDArray[np.complex128]) -> tuple[NDArray[np.float64],
                                                                                              NDArray[np.float64]]:
-    """A lower bound ``1 / ||T^-1||_F`` of the smallest singular value of each ``T(theta_k)`` (0 where singular),
-    and the Frobenius norm (>= the 2-norm) of ``T'(theta_k)``."""
+    """At each point: ``1 / ||T^-1||_F`` (a lower bound of the smallest singular value of ``T``; 0 where
+    singular) and ``||T^-1 T'||_F`` (bounds how fast ``T`` moves relative to itself; inf where singular)."""
+    count, p = values.shape[0], values.shape[1]
     try:
         inverse = np.linalg.inv(values)
-        with np.errstate(divide="ignore"):
-            sigma = 1 / np.sqrt(np.sum(inverse.real ** 2 + inverse.imag ** 2, axis=(1, 2)))
-        sigma[~np.isfinite(sigma)] = 0.0
-    except np.linalg.LinAlgError:  # exactly singular somewhere: the singular values themselves
-        sigma = np.linalg.svd(values, compute_uv=False)[:, -1]
-    speed = np.sqrt(np.sum(derivatives.real ** 2 + derivatives.imag ** 2, axis=(1, 2)))
+    except np.linalg.LinAlgError:  # exactly singular somewhere: a zero bound there
+        inverse = np.full((count, p, p), np.inf + 0j)
+        for k in range(count):
+            try:
+                inverse[k] = np.linalg.inv(values[k])
+            except np.linalg.LinAlgError:
+                pass
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        sigma = 1 / np.sqrt(np.sum(inverse.real ** 2 + inverse.imag ** 2, axis=(1, 2)))
+        relative = inverse @ derivatives
+        speed = np.sqrt(np.sum(relative.real ** 2 + relative.imag ** 2, axis=(1, 2)))
+    sigma[~np.isfinite(sigma)] = 0.0
+    speed[~np.isfinite(speed)] = np.inf
     return sigma, speed
 
 

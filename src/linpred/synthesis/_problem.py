@@ -12,7 +12,9 @@ In the variables ``(K, t)`` the problem is to maximize ``t`` such that
 
 Every constraint is linearized at the current gain (:mod:`._sensitivity`),
 the step comes from :func:`._ascent.ascend`, and each candidate is judged
-by its true margin (:mod:`._edges`) and true eigenvalues: the decay is met
+by its true margin (:func:`linpred.exact.edges.first_crossing`, on the
+grid only: the final design is certified by
+:func:`~linpred.mismatch_margin`) and true eigenvalues: the decay is met
 exactly at every accepted gain (a violated eigenvalue is moved back by
 Newton steps before the margin is computed).
 """
@@ -24,10 +26,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..analysis.loop import LiftedLoop, lifted_loop
-from ..analysis.stability import loop_stability, refine_mode
+from ..analysis.stability import Engine, loop_stability, refine_mode
+from ..exact.edges import STEP, DelayErrors, first_crossing
 from ..linear.controllers import PredictorFeedback
 from ..linear.system import DelaySystem
-from ._edges import STEP, ErrorDirection, first_crossing
 from ._sensitivity import GainFamily, closed_loop_eigenvalues, mode_gradient
 
 #: Modes per point whose rate is a constraint (two modes crossing at once make the optimum nonsmooth).
@@ -38,6 +40,8 @@ BACKOFF = 1e-9
 DELTA_STEP = 1e-7
 #: A margin this close to its largest possible value (1) is taken as reached.
 CAP_TOL = 0.01
+#: Accuracy of the edges during the optimization (the final margin is recomputed to mismatch_margin's own).
+XTOL = 1e-7
 
 
 @dataclass
@@ -68,12 +72,12 @@ class RobustProblem:
     Parameters
     ----------
     family : GainFamily
-    directions : list of ErrorDirection
+    directions : list of DelayErrors
     decay : float
     plants : tuple of DelaySystem
     """
 
-    def __init__(self, family: GainFamily, directions: Sequence[ErrorDirection], decay: float,
+    def __init__(self, family: GainFamily, directions: Sequence[DelayErrors], decay: float,
                  plants: Sequence[DelaySystem]) -> None:
         self.family, self.directions, self.decay, self.plants = family, directions, decay, plants
         self.dt = family.dt
@@ -101,11 +105,12 @@ class RobustProblem:
             sides.sort(key=lambda side: order.get(side, np.inf))
         margin = self.cap
         edges: dict[tuple[int, int], float] = {}
+        engine = Engine(controller)
         for index, sign in sides:
-            distance, found = first_crossing(self.directions[index], controller, sign, margin)
-            if found:
-                edges[index, sign] = distance
-                margin = min(margin, distance)
+            edge = first_crossing(engine, self.directions[index], sign, margin, xtol=XTOL)
+            if edge.found:
+                edges[index, sign] = edge.distance
+                margin = min(margin, edge.distance)
         return Point(K, controller, margin, edges, violation)
 
     def repair(self, K: NDArray[np.float64], iterations: int = 6) -> NDArray[np.float64] | None:
@@ -149,7 +154,7 @@ class RobustProblem:
         rows: list[NDArray[np.float64]] = []
         values: list[float] = []
 
-        def add(loop: LiftedLoop, plant: DelaySystem, sign: int = 0, direction: ErrorDirection | None = None,
+        def add(loop: LiftedLoop, plant: DelaySystem, sign: int = 0, direction: DelayErrors | None = None,
                 delta: float = 0.0) -> None:
             for z in _top_modes(plant, controller):
                 rate_gradient = -mode_gradient(loop, plant, jacobian, z) / (abs(z) * self.dt)
@@ -158,7 +163,7 @@ class RobustProblem:
                 slope = 0.0
                 if sign and direction is not None:  # the endpoint moves with t: d rate / dt = sign * d rate / d delta
                     hi, lo = min(delta + DELTA_STEP, 1.0), max(delta - DELTA_STEP, -1.0)
-                    up, down = (refine_mode(direction.loop(controller, d), z) for d in (hi, lo))
+                    up, down = (refine_mode(lifted_loop(direction.plant(d), controller), z) for d in (hi, lo))
                     if up is not None and down is not None:
                         slope = -sign * (abs(up) - abs(down)) / (hi - lo) / (abs(z) * self.dt)
                 rows.append(np.append(rate_gradient.ravel(), slope))
@@ -167,11 +172,11 @@ class RobustProblem:
         for direction in self.directions:
             for sign in (1, -1):
                 delta = sign * t
-                add(direction.loop(controller, delta), direction.plant(delta), sign, direction, delta)
+                add(lifted_loop(direction.plant(delta), controller), direction.plant(delta), sign, direction, delta)
         for delta, index in self.inner:
             if abs(delta) < t:
                 direction = self.directions[index]
-                add(direction.loop(controller, delta), direction.plant(delta))
+                add(lifted_loop(direction.plant(delta), controller), direction.plant(delta))
         for plant in self.plants:
             add(lifted_loop(plant, controller), plant)
         real, gradient = closed_loop_eigenvalues(self.family.model.A, self.family.model.B, K)

@@ -28,10 +28,10 @@ from ..analysis.robustness import mismatch_margin
 from ..analysis.stability import loop_stability
 from ..design.gains import _require_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from ..errors import DesignAccuracyWarning
+from ..exact.edges import DelayErrors
 from ..linear.controllers import METHODS, PredictorFeedback
 from ..linear.system import DelaySystem
 from ._ascent import ascend
-from ._edges import ErrorDirection
 from ._problem import RobustProblem
 from ._sensitivity import GainFamily
 
@@ -370,7 +370,7 @@ def _design(plant: DelaySystem, dt: float, decay: float, delay_error: int | str 
     """The ascents from every start and the certified best (see :func:`robust_gain`)."""
     family = GainFamily(plant, dt, method)
     family.controller(np.zeros((plant.m, plant.n)))  # a dt that does not divide the delays is named here
-    problem = RobustProblem(family, [ErrorDirection(plant, channel) for channel in channels], decay, plants)
+    problem = RobustProblem(family, [DelayErrors.channel(plant, channel) for channel in channels], decay, plants)
 
     names, points = [], []
     for name, K in _starts(plant, decay, start):
