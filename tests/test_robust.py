@@ -207,7 +207,8 @@ def test_a_crossing_whose_mode_is_lost_falls_back_to_a_bisection(monkeypatch):
 
     sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     ctrl = GainFamily(sys, 0.05, "discrete").controller([[-2.0]])
-    expected = linpred.mismatch_margin(sys, ctrl, limit=3.0).upper  # in (1, 3)
+    expected = edges.first_crossing(Engine(ctrl), edges.DelayErrors.channel(sys, None), 1, 3.0, xtol=XTOL).distance
+    assert 1 < expected < 3
     flips = iter(range(10 ** 6))
     monkeypatch.setattr(Engine, "refine", lambda self, loop, z: (1.5 if next(flips) % 3 else 0.5) + 0j)
     edge = edges.first_crossing(Engine(ctrl), edges.DelayErrors.channel(sys, None), 1, 3.0, xtol=XTOL)

@@ -190,7 +190,7 @@ def _certified(tester: Tester, family: DelayErrors, sign: float, crossing: float
                xtol: float, lipschitz: tuple[float, float]) -> Edge:
     """Prove ``[0, crossing - xtol]`` stable step by step (``crossing`` if no edge); stop at a window the grid missed.
 
-    The certificate also stops where its step falls below ``xtol``: an
+    The certificate also stops where its step falls below ``xtol / 64``: an
     eigenvalue is at (or, near a double eigenvalue, within rounding of) the
     circle there, the start of a window the grid missed or a mode that
     touches the circle; the edge is put there (conservative), its mode
@@ -210,7 +210,7 @@ def _certified(tester: Tester, family: DelayErrors, sign: float, crossing: float
         if base - length > reached:  # a gap before the base: try again closer
             ahead = 0.9 * length
             continue
-        if length < xtol:
+        if length < xtol / 64:
             break
         reached = min(base + length, target)
         ratio = max((crossing - base) / length, 1.0)
