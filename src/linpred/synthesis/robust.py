@@ -278,7 +278,7 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
     on the plant shifted by `decay` and the user's `start`; a margin within
     0.01 of its largest possible value (1: delays from 0 to twice the
     model's) ends the search. The margin reported is recomputed by
-    :func:`~linpred.mismatch_margin`. See :doc:`/theory`.
+    :func:`~linpred.mismatch_margin`, which proves it on the whole interval. See :doc:`/theory`.
 
     Parameters
     ----------
