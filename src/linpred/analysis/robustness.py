@@ -22,7 +22,7 @@ from .._threads import limited
 from .._validation import positive_scalar
 from ..errors import IncompleteAnalysisWarning
 from ..linear.system import DelaySystem
-from ..exact.edges import DelayErrors, first_crossing
+from ..exact.edges import STEP, DelayErrors, first_crossing
 from .loop import AnalyzedLaw, _check, is_observer
 from .stability import Engine
 
@@ -113,7 +113,7 @@ class MismatchMargin(Result):
     upper_mode: complex | None
     channel: int | None
     dt: float
-    step: float = 0.02
+    step: float = STEP
     undelayed: tuple[int, ...] = ()
     delays: str = "input"
     certified: bool = False
@@ -149,7 +149,7 @@ class MismatchMargin(Result):
         return " ".join(parts)
 
 
-def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int | None = None, step: float = 0.02,
+def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int | None = None, step: float = STEP,
                     limit: float = 1.0, xtol: float = 1e-8, delays: str = "input") -> MismatchMargin:
     """Largest ``eps`` such that the loop stays stable for every delay error ``delta`` in ``[-eps, eps]``.
 

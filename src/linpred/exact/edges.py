@@ -227,14 +227,17 @@ def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> f
     """How far the error may move from the loop with characteristic coefficients `T` before a mode reaches the circle.
 
     A lower bound of ``sigma_min(T(e^{i theta}))`` on every arc of a grid of
-    the circle (Weyl: ``sigma_min`` moves by at most ``||T(theta) - T_k|| <=
-    h ||T'_k|| + h^2 / 2 sum_l l^2 ||T_l||`` along an arc of length ``h``
-    from a point ``theta_k``), divided by the bound ``2 |sin(theta / 2)| c``
-    of how fast ``T`` moves with the error there (the module
-    documentation); the smallest over the arcs. The arcs that bind are
-    split until the bound stops improving. Singular values are LAPACK's,
-    exact to rounding (an allowance of ``64 eps p sum_l ||T_l||`` is taken
-    off); that is the certificate's one assumption on floating point.
+    the circle, divided by the bound ``2 |sin(theta / 2)| c`` of how fast
+    ``T`` moves with the error there (the module documentation); the
+    smallest over the arcs. At a point ``sigma_min(T_k) >= 1 / ||T_k^-1||_F``;
+    along an arc of length ``h`` from it ``T(theta) = T_k (I + E)`` with
+    ``||E|| <= h ||T_k^-1 T'_k|| + ||T_k^-1|| h^2 / 2 max ||T''||`` (Taylor,
+    ``||T''|| <= 1 + sum_l l^2 ||T_l||``), so ``sigma_min(T(theta)) >=
+    sigma_min(T_k) (1 - ||E||)``, the better of the arc's two ends. Uniform
+    grids (FFT) first, then the arcs that keep the length below what the
+    grid's points allow are split. The inverses are LAPACK's, exact to
+    rounding (an allowance of ``64 eps p sum_l ||T_l||`` is taken off): the
+    certificate's one assumption on floating point.
 
     Parameters
     ----------
@@ -245,6 +248,7 @@ def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> f
         The rate ``c`` of :meth:`DelayErrors.lipschitz`.
     slack : float, optional
         What may move besides (not proportional to the error).
+
     Returns
     -------
     float
