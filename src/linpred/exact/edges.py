@@ -54,7 +54,7 @@ STEP = 0.02
 MAX_STEPS = 4000
 _ROUNDS = 40  # refinements of the arcs that bind the step
 _SPLIT = 64  # sub-arcs of a binding arc at most
-_UNIFORM = 1 << 13  # most points of the uniform grid
+_UNIFORM = 1 << 16  # most points of the uniform grid
 _GOAL = 0.8  # the step sought: this share of what the smallest singular value at the grid's points allows
 
 
@@ -269,9 +269,13 @@ def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> f
         values[:, diagonal, diagonal] += w[:, None]
         derivatives[:, diagonal, diagonal] += 1j * w[:, None]
         sigma, speed = _measures(values, derivatives)
+        # The pieces the refinement would add for a Taylor bound of 1/2 on every arc: where they would cost
+        # more than the next uniform grid (direct evaluation costs the depth per point), double it.
         h = 2 * np.pi / points
-        held = np.maximum(speed * h + h ** 2 / 2 * curvature / np.maximum(sigma, 1e-300), 0) < 0.5
-        if np.count_nonzero(~held) <= points / 2 or points >= _UNIFORM:
+        bend = curvature / np.maximum(sigma, 1e-300)
+        short = 2 * 0.5 / (speed + np.sqrt(speed ** 2 + bend))
+        added = float(np.sum(np.minimum(np.ceil(h / short), _SPLIT) - 1))
+        if added * depth <= 16 * points * np.log2(points) or points >= _UNIFORM:
             break
         points *= 2
     best = 0.0
@@ -318,13 +322,18 @@ def _evaluate(T: NDArray[np.float64], n: int, theta: NDArray[np.float64]) -> tup
     """``T(e^{i theta})`` and ``dT / dtheta`` at the angles `theta`, each of shape (q, p, p)."""
     depth, p = T.shape[0], T.shape[1]
     lags = np.arange(depth)
-    powers = np.empty((theta.size, depth), complex)
-    powers[:, 0] = 1
-    powers[:, 1:] = np.exp(-1j * theta)[:, None]
-    powers = np.cumprod(powers, axis=1)
     flat = T.reshape(depth, -1).astype(complex)
-    values = (powers @ flat).reshape(theta.size, p, p)
-    derivatives = ((powers * (-1j * lags)) @ flat).reshape(theta.size, p, p)
+    values = np.empty((theta.size, p, p), complex)
+    derivatives = np.empty((theta.size, p, p), complex)
+    chunk = max(1, 2 ** 22 // depth)  # points per block of powers (64 MB)
+    for start in range(0, theta.size, chunk):
+        part = slice(start, start + chunk)
+        powers = np.empty((theta[part].size, depth), complex)
+        powers[:, 0] = 1
+        powers[:, 1:] = np.exp(-1j * theta[part])[:, None]
+        powers = np.cumprod(powers, axis=1)
+        values[part] = (powers @ flat).reshape(-1, p, p)
+        derivatives[part] = ((powers * (-1j * lags)) @ flat).reshape(-1, p, p)
     diagonal = np.arange(n)
     w = np.exp(1j * theta)
     values[:, diagonal, diagonal] += w[:, None]
