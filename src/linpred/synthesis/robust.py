@@ -30,10 +30,10 @@ from ..analysis.robustness import mismatch_margin
 from ..analysis.stability import loop_stability
 from ..design.gains import _require_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from ..errors import DesignAccuracyWarning
+from ..exact.edges import DelayErrors
 from ..linear.controllers import METHODS, PredictorFeedback
 from ..linear.system import DelaySystem
 from ._ascent import ascend
-from ._edges import ErrorDirection
 from ._problem import RobustProblem
 from ._sensitivity import GainFamily
 
@@ -312,7 +312,7 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
     on the plant shifted by `decay` and the user's `start`; a margin within
     0.01 of its largest possible value (1: delays from 0 to twice the
     model's) ends the search. The margin reported is recomputed by
-    :func:`~linpred.mismatch_margin`. See :ref:`theory-robust-gain`.
+    :func:`~linpred.mismatch_margin`, which proves it on the whole interval. See :ref:`theory-robust-gain`.
 
     Parameters
     ----------
@@ -485,7 +485,7 @@ def _design(plant: DelaySystem, dt: float, decay: float, delay_error: int | str 
     family = GainFamily(plant, dt, method)
     family.controller(np.zeros((plant.m, plant.n)))  # a dt that does not divide the delays is named here
     _require_sampled_decay(family, decay, start)
-    problem = RobustProblem(family, [ErrorDirection(plant, channel) for channel in channels], decay, plants)
+    problem = RobustProblem(family, [DelayErrors.channel(plant, channel) for channel in channels], decay, plants)
     problem.progress = bar
 
     names, points = [], []
