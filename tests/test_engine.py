@@ -9,7 +9,7 @@ import scipy.linalg
 
 import linpred
 from linpred.exact import lifted
-from linpred.exact.form import LinearForm, linear_form_of
+from linpred.loop.form import LinearForm, linear_form_of
 
 DT = 0.1
 A = np.array([[0.0, 1.0], [-1.0, -1.5]])
@@ -196,9 +196,9 @@ def test_linear_form_of_says_what_to_provide():
             return np.eye(2)
 
     with pytest.raises(TypeError, match=r"must be a linear sampled controller: an object with a method "
-                                        r"`linear_form\(\)` that returns a linpred.exact.form.LinearForm .*found Bare"):
+                                        r"`linear_form\(\)` that returns a linpred.loop.form.LinearForm .*found Bare"):
         linear_form_of(Bare())
-    with pytest.raises(TypeError, match=r"`controller.linear_form\(\)` must return a linpred.exact.form.LinearForm .*"
+    with pytest.raises(TypeError, match=r"`controller.linear_form\(\)` must return a linpred.loop.form.LinearForm .*"
                                         r"Wrong's returned ndarray"):
         linpred.loop_stability(linpred.DelaySystem(A, B, [0.2]), Wrong())
     form = LinearForm.build(DT, D_w=[[1.0]])

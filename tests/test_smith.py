@@ -14,7 +14,7 @@ import pytest
 from scipy.linalg import expm
 
 import linpred
-from linpred.exact.form import LinearForm
+from linpred.loop.form import LinearForm
 
 DT = 0.1
 

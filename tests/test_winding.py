@@ -24,8 +24,10 @@ def test_the_doubled_loop_has_the_margin_of_one_copy():
     one = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
     single = linpred.mismatch_margin(one, linpred.PredictorFeedback(one, [[-3.0]], 0.05))
     double = linpred.mismatch_margin(*doubled([-3.0, -3.0]))
-    assert double.lower == pytest.approx(single.lower, abs=1e-8)
-    assert double.upper == pytest.approx(single.upper, abs=1e-8)
+    # The certified edge ends at most about xtol (1e-8) before the crossing for a simple mode; at a double mode
+    # the smallest singular value of T shrinks faster than the mode moves, so the proof may end a little earlier.
+    assert double.lower == pytest.approx(single.lower, abs=1e-7) and double.lower >= single.lower
+    assert double.upper == pytest.approx(single.upper, abs=1e-7) and double.upper <= single.upper
     assert 0.3 < float(double) < 0.6
 
 

@@ -16,7 +16,7 @@ from .analysis.compare import Comparison, compare
 from .analysis.decay import DecayReport, verify_decay
 from .analysis.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
 from .analysis.observer_loop import ObserverLoop
-from .exact.form import LinearForm
+from .loop.form import LinearForm
 from .linear.external import from_control
 from .loop.form_feedback import FormFeedback
 from .analysis.margin import DelayMargin, abscissa_sweep, delay_margin

@@ -1,7 +1,7 @@
 """The exact sampled loop of a linear controller on a linear plant: :func:`lifted_loop` and its realizations.
 
 Every linear sampled controller is read through its
-:class:`~linpred.exact.form.LinearForm` (:func:`~linpred.exact.form.linear_form_of`),
+:class:`~linpred.loop.form.LinearForm` (:func:`~linpred.loop.form.linear_form_of`),
 and its loop is the one :class:`~linpred.exact.lifted.LiftedLoop`: the state
 feedback laws (``u_k = kernel @ [x_k; u_{k-1}; ...]``, no controller state),
 an observer-based controller (its estimate and the measurements in flight
@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ..exact.form import LinearController, LinearForm, linear_form_of
+from ..loop.form import LinearController, LinearForm, linear_form_of
 from ..exact.lifted import MAX_ORDER, LiftedLoop
 from ..linear.system import DelaySystem
 
@@ -32,7 +32,7 @@ class LinearLaw(Protocol):
     """A linear state-feedback law by its kernel: ``u_k = kernel @ [x_k; u_{k-1}; ...]``.
 
     Read when a controller has no ``linear_form()`` (see
-    :func:`~linpred.exact.form.linear_form_of`); :class:`~linpred.PredictorFeedback`
+    :func:`~linpred.loop.form.linear_form_of`); :class:`~linpred.PredictorFeedback`
     and :class:`~linpred.NominalFeedback` have both.
     """
 

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from .._threads import limited
 from .._validation import positive_integer
 from ..errors import UnstableGainWarning
-from ..exact.form import linear_form_of
+from ..loop.form import linear_form_of
 from ..linear.controllers import NominalFeedback, PredictorFeedback
 from ..linear.observer import ObserverPredictorFeedback
 from ._spectrum import LoopStability, _result, _sorted_modes, spectrum

@@ -43,7 +43,6 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
-from ..linear.system import DelaySystem
 from ..loop._sampling import SNAP
 
 __all__ = ["DelayErrors", "Edge", "Tester", "clearance", "first_crossing"]
@@ -61,15 +60,18 @@ _GOAL = 0.8  # the step sought: this share of what the smallest singular value a
 class Tester(Protocol):
     """What the search reads of the exact analysis: the loop of a plant, the one stability rule, the modes.
 
+    Plants are :class:`~linpred.DelaySystem` objects, typed ``Any`` here: this layer sits below the linear
+    family and reads a plant only through its members (``delays``, ``with_delays``, ``A``, ``B``, ...).
+
     ``dominant`` gives every eigenvalue on or outside the unit circle, one per
     conjugate pair, by decreasing modulus, and at least the largest;
     ``refine`` is Newton's method on ``det T`` from a start (None if it does
     not converge).
     """
 
-    def loop(self, plant: DelaySystem) -> Any: ...  # pragma: no cover
+    def loop(self, plant: Any) -> Any: ...  # pragma: no cover
     def unstable(self, loop: Any) -> bool: ...  # pragma: no cover
-    def dominant(self, loop: Any, plant: DelaySystem) -> NDArray[np.complex128]: ...  # pragma: no cover
+    def dominant(self, loop: Any, plant: Any) -> NDArray[np.complex128]: ...  # pragma: no cover
     def refine(self, loop: Any, z: complex) -> complex | None: ...  # pragma: no cover
 
 
@@ -86,17 +88,17 @@ class DelayErrors:
         Weights of the sensor delays (default: none wrong).
     """
 
-    def __init__(self, plant: DelaySystem, inputs: Any, outputs: Any = None) -> None:
+    def __init__(self, plant: Any, inputs: Any, outputs: Any = None) -> None:
         self.model = plant
         self.inputs = np.asarray(inputs, dtype=float)
         self.outputs = np.zeros(plant.p) if outputs is None else np.asarray(outputs, dtype=float)
 
     @classmethod
-    def channel(cls, plant: DelaySystem, channel: int | None) -> DelayErrors:
+    def channel(cls, plant: Any, channel: int | None) -> DelayErrors:
         """All input delays by one factor (`channel` None) or one channel's alone."""
         return cls(plant, np.ones(plant.m) if channel is None else np.eye(plant.m)[channel])
 
-    def plant(self, delta: float) -> DelaySystem:
+    def plant(self, delta: float) -> Any:
         """The plant with the relative error `delta` (``>= -1``: a delay never goes below zero)."""
         model = self.model
         return model.with_delays(model.delays * np.maximum(1 + delta * self.inputs, 0.0)).with_output_delays(

@@ -1,6 +1,6 @@
 """The sampled loop of any linear controller on a linear plant as one finite linear system, exact under mismatch.
 
-A controller in its :class:`~linpred.exact.form.LinearForm` drives a plant
+A controller in its :class:`~linpred.loop.form.LinearForm` drives a plant
 integrated exactly over each step (split where a delayed input switches),
 measured, for output feedback, through sensors that are exact linear maps of
 the state and the held inputs (:mod:`linpred.linear.sensor`). Both are
@@ -31,7 +31,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .form import LinearForm, linear_form_of
+from ..loop.form import LinearForm, linear_form_of
 
 __all__ = ["LiftedLoop", "MAX_ORDER", "check_order"]
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..exact.form import linear_form_of
+from ..loop.form import linear_form_of
 from ..linear.system import DelaySystem
 from .._validation import shown
 

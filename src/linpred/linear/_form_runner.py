@@ -1,4 +1,4 @@
-"""The linear form runner: a controller that runs its ``LinearForm`` (``linpred.exact.form``) in a loop.
+"""The linear form runner: a controller that runs its ``LinearForm`` (``linpred.loop.form``) in a loop.
 
 A controller given as a linear form,
 
@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import real_array, read_only
-from ..exact.form import LinearForm
+from ..loop.form import LinearForm
 from ..loop.history import InputHistory, initial_history
 from ..loop.protocol import SampledController
 
@@ -70,7 +70,7 @@ def setpoint_function(setpoint: Any, size: int, name: str = "setpoint") -> Setpo
 class FormController(SampledController):
     """A sampled controller that is its linear form: ``control`` and the history's ``push`` run the form's matrices.
 
-    A subclass builds its ``LinearForm`` (``linpred.exact.form``) and calls
+    A subclass builds its ``LinearForm`` (``linpred.loop.form``) and calls
     ``_run_form`` in its ``__init__``; this class then supplies the
     :class:`~linpred.Controller` contract (``control``, ``load_history``,
     ``new_history``, ``step``) and ``linear_form``. It takes a batch
@@ -103,7 +103,7 @@ class FormController(SampledController):
                   _from_r=read_only(np.vstack([form.D_r, form.B_r])))
 
     def linear_form(self) -> LinearForm:
-        """The controller as a ``LinearForm`` (``linpred.exact.form``): what it runs, step by step.
+        """The controller as a ``LinearForm`` (``linpred.loop.form``): what it runs, step by step.
 
         Returns
         -------

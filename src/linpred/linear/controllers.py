@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validation import check_gain, positive_scalar, read_only, real_array, shown, warn_if_not_hurwitz
 from ..errors import ConditioningWarning, outside_stacklevel
-from ..exact.form import LinearForm, kernel_form
+from ..loop.form import LinearForm, kernel_form
 from .system import DelaySystem
 from . import kernels as _kernels
 from ..loop._sampling import delay_in_samples

@@ -15,7 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validation import positive_scalar
-from ..exact.form import MEASURED, LinearForm
+from ..loop.form import MEASURED, LinearForm
 from ..loop.form_feedback import FormFeedback
 
 __all__ = ["from_control"]

@@ -43,7 +43,7 @@ from .._validation import (
     real_array,
 )
 from ..errors import UnstableGainWarning, outside_stacklevel
-from ..exact.form import LinearForm
+from ..loop.form import LinearForm
 from ..loop._sampling import delay_in_samples
 from ..loop.form_feedback import StateHistory
 from ..loop.history import InputHistory, initial_history

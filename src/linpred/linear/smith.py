@@ -17,7 +17,7 @@ fed back, ``yhat_k``, is the prediction of the delay-free output:
   with no unstable mode.
 
 Every controller here is a ``FormController`` (``linpred.linear._form_runner``):
-the structure is written once, as a ``LinearForm`` (``linpred.exact.form``),
+the structure is written once, as a ``LinearForm`` (``linpred.loop.form``),
 and that form is what runs in :func:`~linpred.simulate`.
 """
 
@@ -31,7 +31,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from .._validation import positive_scalar, real_array
-from ..exact.form import LinearForm
+from ..loop.form import LinearForm
 from ..loop._sampling import delay_in_samples
 from . import kernels as _kernels
 from ._form_runner import FormController

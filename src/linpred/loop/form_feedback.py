@@ -1,4 +1,4 @@
-"""A linear sampled controller run from its :class:`~linpred.exact.form.LinearForm`, its state in the history.
+"""A linear sampled controller run from its :class:`~linpred.loop.form.LinearForm`, its state in the history.
 
 Per sample, one product gives the input and the next controller state
 before the input's own weight:
@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import real_array
-from ..exact.form import LinearForm
+from .form import LinearForm
 from .history import InputHistory
 from .protocol import SampledController
 
@@ -96,7 +96,7 @@ class StateHistory(InputHistory):
 
 
 class FormFeedback(SampledController):
-    """A linear sampled controller given by its :class:`~linpred.exact.form.LinearForm`, ready for ``simulate``.
+    """A linear sampled controller given by its :class:`~linpred.loop.form.LinearForm`, ready for ``simulate``.
 
     ``u_k = C_xi xi_k + D_w w_k + D_r r_k + sum_l H_l u_{k-l}`` and
     ``xi_{k+1} = A_xi xi_k + B_w w_k + B_r r_k + sum_l G_l u_{k-l}``, with

@@ -13,7 +13,7 @@ reference signals it reads: :func:`~linpred.simulate` then calls
 ``control(t, x, history, r)`` with ``r_k`` (shape (p_r,)) when it is given a
 ``reference``; a controller without ``p_r`` (or with ``p_r = 0``) is always
 called with three arguments, as before. A linear controller may also give
-its :class:`~linpred.exact.form.LinearForm` (``linear_form()``): every
+its :class:`~linpred.loop.form.LinearForm` (``linear_form()``): every
 exact analysis reads it, and ``simulate`` runs an object that has only that
 method as a :class:`~linpred.FormFeedback`.
 
@@ -74,7 +74,7 @@ class Controller(Protocol):
     uses when present: ``n`` (the number of states it reads, checked against
     the plant), ``predicts`` with ``predict(t, x, history) -> (m, n)``
     (recorded as ``run.predictions``), ``linear_form()`` (the
-    :class:`~linpred.exact.form.LinearForm` every exact analysis reads),
+    :class:`~linpred.loop.form.LinearForm` every exact analysis reads),
     ``step(t, x, history)`` and ``new_history()`` for a loop of your own.
 
     A controller that tracks a reference declares ``p_r`` (the number of

@@ -66,7 +66,7 @@ class LinearForm:
     --------
     A PI controller ``u_k = xi_k + 2 (r_k - x_k)``, ``xi_{k+1} = xi_k + 0.1 (r_k - x_k)``:
 
-    >>> from linpred.exact.form import LinearForm
+    >>> from linpred.loop.form import LinearForm
     >>> form = LinearForm.build(0.1, A_xi=[[1.0]], B_w=[[-0.1]], B_r=[[0.1]], C_xi=[[1.0]],
     ...                         D_w=[[-2.0]], D_r=[[2.0]])
     >>> form.q, form.m, form.p_w, form.p_r, form.history_length
@@ -142,7 +142,7 @@ class LinearForm:
 
         Examples
         --------
-        >>> from linpred.exact.form import LinearForm
+        >>> from linpred.loop.form import LinearForm
         >>> pi = LinearForm.build(0.1, A_xi=[[1.0]], B_w=[[-0.1]], C_xi=[[1.0]], D_w=[[-2.0]])
         >>> pi.statespace().nstates, pi.statespace().dt
         (1, 0.1)
@@ -197,7 +197,7 @@ class LinearForm:
 
         Examples
         --------
-        >>> from linpred.exact.form import LinearForm
+        >>> from linpred.loop.form import LinearForm
         >>> form = LinearForm.from_kernel([[-1.0, 0.5]], m=1, history_length=1, dt=0.1)
         >>> form.D_w, form.H[1], form.kernel
         (array([[-1.]]), array([[0.5]]), array([[-1. ,  0.5]]))
@@ -327,7 +327,7 @@ def linear_form_of(controller: Any) -> LinearForm:
     Examples
     --------
     >>> import linpred
-    >>> from linpred.exact.form import linear_form_of
+    >>> from linpred.loop.form import linear_form_of
     >>> linear_form_of(linpred.NominalFeedback([[-2.0]], dt=0.1)).D_w
     array([[-2.]])
     """
@@ -337,14 +337,14 @@ def linear_form_of(controller: Any) -> LinearForm:
     if callable(method):
         form = method()
         if not isinstance(form, LinearForm):
-            raise TypeError(f"`controller.linear_form()` must return a linpred.exact.form.LinearForm (build it with "
+            raise TypeError(f"`controller.linear_form()` must return a linpred.loop.form.LinearForm (build it with "
                             f"LinearForm.build(dt, D_w=..., ...)); {type(controller).__name__}'s returned "
                             f"{type(form).__name__}.")
         return form
     if getattr(controller, "kernel", None) is not None and all(hasattr(controller, name) for name in KERNEL_MEMBERS):
         return kernel_form(controller)
     raise TypeError(f"`controller` must be a linear sampled controller: an object with a method `linear_form()` that "
-                    f"returns a linpred.exact.form.LinearForm (linpred.PredictorFeedback, linpred.NominalFeedback, "
+                    f"returns a linpred.loop.form.LinearForm (linpred.PredictorFeedback, linpred.NominalFeedback, "
                     f"linpred.ObserverPredictorFeedback and linpred.from_control(...) have one), or a kernel law with "
                     f"`kernel`, `n`, `m`, `history_length` and `dt`; found {type(controller).__name__}. The exact loop "
                     "analysis is for linear plants and linear controllers; study a nonlinear loop by simulation.")
