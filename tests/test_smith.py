@@ -118,8 +118,8 @@ def delay_free_loop(primary, steps, r=1.0, half=False):
 def test_setpoint_response_is_the_delay_free_loops_shifted_by_whole_samples():
     primary = linpred.simc_pi(2.0, 1.0, 0.8, DT)
     plant = linpred.DelaySystem(FIRST_ORDER["A"], FIRST_ORDER["B"], [0.8], C=[[1.0]])
-    smith = linpred.SmithPredictor(plant, primary, DT, setpoint=1.0)
-    run = linpred.simulate(plant, smith, [0.0], T=15.0)
+    smith = linpred.SmithPredictor(plant, primary, DT)
+    run = linpred.simulate(plant, smith, [0.0], T=15.0, reference=1.0)
     free = delay_free_loop(primary, 150)
     assert np.array_equal(run.y[0, :8], np.zeros(8))
     assert np.abs(run.y[0, 8:] - free[:-8]).max() < 1e-12
@@ -129,7 +129,7 @@ def test_setpoint_response_is_the_delay_free_loops_shifted_by_whole_samples():
 def test_setpoint_response_with_a_sensor_delay_is_shifted_by_both_delays():
     primary = linpred.simc_pi(2.0, 1.0, 0.8, DT)
     plant = linpred.DelaySystem(FIRST_ORDER["A"], FIRST_ORDER["B"], [0.5], C=[[1.0]], output_delays=[0.3])
-    run = linpred.simulate(plant, linpred.SmithPredictor(plant, primary, DT, setpoint=1.0), [0.0], T=15.0)
+    run = linpred.simulate(plant, linpred.SmithPredictor(plant, primary, DT), [0.0], T=15.0, reference=1.0)
     free = delay_free_loop(primary, 150)
     assert np.abs(run.y[0, 8:] - free[:-8]).max() < 1e-12
     assert np.abs(run.y[0, :8]).max() == 0
@@ -139,7 +139,7 @@ def test_setpoint_response_with_a_fractional_delay_is_the_delay_free_loop_betwee
     # D = 9.5 samples: y(t_k) = y_free(t_k - 9.5 dt), half a step after sample k - 10 of the delay-free loop.
     primary = linpred.simc_pi(2.0, 1.0, 0.95, DT)
     plant = linpred.DelaySystem(FIRST_ORDER["A"], FIRST_ORDER["B"], [0.95], C=[[1.0]])
-    run = linpred.simulate(plant, linpred.SmithPredictor(plant, primary, DT, setpoint=1.0), [0.0], T=15.0)
+    run = linpred.simulate(plant, linpred.SmithPredictor(plant, primary, DT), [0.0], T=15.0, reference=1.0)
     _, between = delay_free_loop(primary, 150, half=True)
     assert np.abs(run.y[0, 10:] - between[:-10]).max() < 1e-12
     assert np.abs(run.y[0, :10]).max() == 0  # t_9 = 0.9 < D: nothing has arrived yet
@@ -148,8 +148,8 @@ def test_setpoint_response_with_a_fractional_delay_is_the_delay_free_loop_betwee
 def test_setpoint_as_a_function_of_time():
     primary = linpred.simc_pi(2.0, 1.0, 0.8, DT)
     plant = linpred.DelaySystem(FIRST_ORDER["A"], FIRST_ORDER["B"], [0.8], C=[[1.0]])
-    stepped = linpred.SmithPredictor(plant, primary, DT, setpoint=lambda t: 1.0 if t >= 2.0 - 1e-9 else 0.0)
-    run = linpred.simulate(plant, stepped, [0.0], T=12.0)
+    stepped = linpred.SmithPredictor(plant, primary, DT)
+    run = linpred.simulate(plant, stepped, [0.0], T=12.0, reference=lambda t: 1.0 if t >= 2.0 - 1e-9 else 0.0)
     free = delay_free_loop(primary, 120)
     assert np.abs(run.y[0, 28:] - free[:-28]).max() < 1e-12 and np.abs(run.y[0, :28]).max() == 0
 
@@ -276,7 +276,7 @@ def test_default_filter_on_a_stable_plant_is_a_unit_gain_low_pass():
 def test_filtered_smith_with_a_unit_filter_is_the_classic_on_a_stable_plant():
     plant = linpred.DelaySystem(FIRST_ORDER["A"], FIRST_ORDER["B"], [0.75], C=[[1.0]], output_delays=[0.12])
     primary = linpred.simc_pi(2.0, 1.0, 0.87, DT)
-    runs = [linpred.simulate(plant, cls(plant, primary, DT, setpoint=1.0, **extra), [0.3], T=10.0)
+    runs = [linpred.simulate(plant, cls(plant, primary, DT, **extra), [0.3], T=10.0, reference=1.0)
             for cls, extra in ((linpred.SmithPredictor, {}), (linpred.FilteredSmithPredictor, {"filter": 1.0}))]
     assert np.abs(runs[0].u - runs[1].u).max() < 1e-12
 
@@ -292,11 +292,11 @@ def test_matched_predictors_drive_the_delay_free_loop_on_two_channels_and_sensor
                          [[0.3, 0.0], [0.1, 0.2]], DT)
     r = np.array([1.0, -0.4])
     if kind == "classic":
-        controller = linpred.SmithPredictor(plant, primary, DT, setpoint=r)
+        controller = linpred.SmithPredictor(plant, primary, DT)
     else:
-        controller = linpred.FilteredSmithPredictor(plant, primary, DT, setpoint=r,
+        controller = linpred.FilteredSmithPredictor(plant, primary, DT,
                                                     filter=[control.tf([0.4], [1.0, -0.6], DT), 1.0])
-    run = linpred.simulate(plant, controller, np.zeros(3), T=8.0)
+    run = linpred.simulate(plant, controller, np.zeros(3), T=8.0, reference=r)
     F, G = zoh(A, B, DT)
     model = control.ss(F, G, C, np.zeros((2, 2)), DT)
     expected = control.forced_response(control.feedback(primary, model), np.arange(81) * DT,
@@ -331,8 +331,9 @@ def test_the_form_is_what_simulate_runs(kind, rng):
     r = np.array([1.0, -0.5])
     extra = {"filter": control.tf([0.3], [1.0, -0.7], DT)} if kind == "filtered" else {}
     cls = linpred.SmithPredictor if kind == "classic" else linpred.FilteredSmithPredictor
-    controller = cls(plant, primary, DT, setpoint=r, **extra)
-    run = linpred.simulate(plant, controller, rng.normal(size=3), T=5.0, u_history=rng.normal(size=(2, 6)))
+    controller = cls(plant, primary, DT, **extra)
+    run = linpred.simulate(plant, controller, rng.normal(size=3), T=5.0, u_history=rng.normal(size=(2, 6)),
+                           reference=r)
     expected = form_recursion(controller.linear_form(), run.y, r, run.u_past, 50)
     assert np.abs(run.u - expected).max() < 1e-12 * max(1.0, np.abs(expected).max())
     assert isinstance(controller.linear_form(), LinearForm) and controller.linear_form().measures == "output"
@@ -368,13 +369,13 @@ def test_bad_primary_and_model():
         linpred.SmithPredictor(UNSTABLE, control.tf([1.0, 0.0, 0.0], [1.0, 0.5], DT), DT)
     with pytest.raises(ValueError, match="`measures` must be 'output'"):
         linpred.SmithPredictor(UNSTABLE, [[1.0]], DT, measures="y")
-    with pytest.raises(ValueError, match="one reference value per fed-back signal"):
-        linpred.SmithPredictor(UNSTABLE, [[1.0]], DT, setpoint=[1.0, 2.0])
-    wrong = linpred.SmithPredictor(UNSTABLE, [[1.0]], DT, setpoint=lambda t: [t, 1.0])
-    with pytest.raises(ValueError, match=r"`setpoint\(0\)` must have shape \(1,\)"):
-        linpred.simulate(UNSTABLE, wrong, [0.0], T=1.0)
+    smith = linpred.SmithPredictor(UNSTABLE, [[1.0]], DT)
+    with pytest.raises(ValueError, match="one value per reference signal"):
+        linpred.simulate(UNSTABLE, smith, [0.0], T=1.0, reference=[1.0, 2.0])
+    with pytest.raises(ValueError, match=r"`reference` must return 1 real number r\(t\); at t=0"):
+        linpred.simulate(UNSTABLE, smith, [0.0], T=1.0, reference=lambda t: [t, 1.0])
     with pytest.raises(ValueError, match="`initial_estimate` is not taken by SmithPredictor"):
-        linpred.simulate(UNSTABLE, wrong, [0.0], T=1.0, initial_estimate=[0.0])
+        linpred.simulate(UNSTABLE, smith, [0.0], T=1.0, initial_estimate=[0.0])
 
 
 def test_continuous_primary_and_sample_period():

@@ -16,9 +16,10 @@ fed back, ``yhat_k``, is the prediction of the delay-free output:
   delayed one; for whole-sample delays ``S = G0 (1 - z^-d F_r)``), realized
   with no unstable mode.
 
-Every controller here is a ``FormController`` (``linpred.linear._form_runner``):
-the structure is written once, as a ``LinearForm`` (``linpred.exact.form``),
-and that form is what runs in :func:`~linpred.simulate`.
+Both are a :class:`~linpred.FormFeedback`: the structure is written once, as a
+:class:`~linpred.LinearForm`, and that form is what runs in
+:func:`~linpred.simulate` (the reference ``r_k`` from its ``reference=``,
+one value per fed-back signal) and what every exact analysis reads.
 """
 
 from __future__ import annotations
@@ -33,8 +34,8 @@ from numpy.typing import NDArray
 from .._validation import positive_scalar, real_array
 from ..exact.form import LinearForm
 from ..loop._sampling import delay_in_samples
+from ..loop.form_feedback import FormFeedback, StateHistory
 from . import kernels as _kernels
-from ._form_runner import FormController
 from .plant import SampledPlant
 from .system import DelaySystem
 
@@ -145,7 +146,34 @@ def _signals(model: DelaySystem, measures: str) -> tuple[int, str]:
     return (model.n, "the state") if measures == "state" else (model.p, "the measured outputs")
 
 
-class SmithPredictor(FormController):
+class _Predictor(FormFeedback):
+    """What both Smith predictors share: a :class:`~linpred.FormFeedback` whose state (models, filters, the
+    primary's state) starts at zero."""
+
+    def load_history(self, past: NDArray[np.float64], *, traces: int | None = None,
+                     estimate: Any = None) -> StateHistory:
+        """The held inputs `past` (lag order) and the predictor's state, zero at the start.
+
+        Parameters
+        ----------
+        past : numpy.ndarray, shape (m, L') or (m, B, L'), ``L' >= history_length``
+            Held inputs before ``t = 0``, ``[..., l - 1]`` is ``u_{-l}``.
+        traces : int, optional
+            ``B`` for a batch.
+        estimate : None
+            Not taken: the internal state (models, filters, the primary) starts at zero.
+
+        Returns
+        -------
+        StateHistory
+        """
+        if estimate is not None:
+            raise ValueError(f"`initial_estimate` is not taken by {type(self).__name__}: its internal state (models, "
+                             "filters, the primary controller) starts at zero. Leave it out.")
+        return super().load_history(past, traces=traces)
+
+
+class SmithPredictor(_Predictor):
     """The classic Smith predictor, sampled: a primary controller on the prediction of the delay-free output.
 
     With the model sampled exactly at `dt` (delay-free ``xh_{k+1} = F xh_k +
@@ -179,9 +207,6 @@ class SmithPredictor(FormController):
     measures : {"output", "state"}, optional
         What the predictor reads: the measured outputs ``y_k`` (default) or
         the state ``x_k`` (then ``C = I`` and no sensor delay).
-    setpoint : None, array_like or callable, optional
-        The reference ``r_k``, one value per fed-back signal: a constant or
-        a callable ``t -> r(t)``; default zero.
 
     Attributes
     ----------
@@ -196,6 +221,9 @@ class SmithPredictor(FormController):
     measures : str
     history_length : int
         Past inputs the delayed model reads.
+    p_r : int
+        Reference signals: one per fed-back signal, given to
+        :func:`~linpred.simulate` as ``reference=`` (default zero).
 
     Raises
     ------
@@ -211,11 +239,11 @@ class SmithPredictor(FormController):
     >>> import numpy as np, linpred
     >>> plant = linpred.DelaySystem([[-1.0]], [[1.0]], [1.0], C=[[1.0]])
     >>> pi = linpred.simc_pi(1.0, 1.0, 0.5, 0.1)
-    >>> smith = linpred.SmithPredictor(plant, pi, 0.1, setpoint=[1.0])
+    >>> smith = linpred.SmithPredictor(plant, pi, 0.1)
     >>> form = smith.linear_form()
     >>> form.q, form.history_length      # [xh; xt; the PI's state]; the delayed model reads 10 past inputs
     (3, 10)
-    >>> run = linpred.simulate(plant, smith, [0.0], T=20.0)
+    >>> run = linpred.simulate(plant, smith, [0.0], T=20.0, reference=1.0)
     >>> bool(abs(run.x[0, -1] - 1.0) < 1e-6)
     True
     """
@@ -223,8 +251,7 @@ class SmithPredictor(FormController):
     model: DelaySystem
     primary: control.StateSpace
 
-    def __init__(self, model: DelaySystem, primary: Any, dt: float, *, measures: str = "output",
-                 setpoint: Any = None) -> None:
+    def __init__(self, model: DelaySystem, primary: Any, dt: float, *, measures: str = "output") -> None:
         dt = positive_scalar(dt, "dt")
         parts = _model(model, dt, measures)
         p_w, what = _signals(model, measures)
@@ -232,8 +259,8 @@ class SmithPredictor(FormController):
         form = _smith_form(parts, (Ac, Bc, Cc, Dc), dt, measures)
         import control
 
+        super().__init__(form)
         self._set(model=model, primary=control.ss(Ac, Bc, Cc, Dc, dt))
-        self._run_form(form, setpoint)
 
     def __repr__(self) -> str:
         return f"SmithPredictor({self.model!r}, dt={self.dt:g}, measures={self.measures!r})"
@@ -261,7 +288,7 @@ def _smith_form(parts: _Model, primary: Realization, dt: float, measures: str) -
                             D_w=-Dc, D_r=Dc, H=Dc @ W)
 
 
-class FilteredSmithPredictor(FormController):
+class FilteredSmithPredictor(_Predictor):
     """The filtered Smith predictor (Normey-Rico and Camacho): dead-time compensation for unstable plants too.
 
     The fed-back signal is the prediction ``yhat_k = F_r(z) y_k + S(z) u_k``,
@@ -314,8 +341,6 @@ class FilteredSmithPredictor(FormController):
         `dt`.
     measures : {"output", "state"}, optional
         What the predictor reads (see :class:`~linpred.SmithPredictor`).
-    setpoint : None, array_like or callable, optional
-        The reference ``r_k`` (see :class:`~linpred.SmithPredictor`).
 
     Attributes
     ----------
@@ -360,7 +385,7 @@ class FilteredSmithPredictor(FormController):
     prediction: control.StateSpace
 
     def __init__(self, model: DelaySystem, primary: Any, dt: float, *, filter: Any = None,
-                 filter_time: float | None = None, measures: str = "output", setpoint: Any = None) -> None:
+                 filter_time: float | None = None, measures: str = "output") -> None:
         import control
 
         dt = positive_scalar(dt, "dt")
@@ -381,11 +406,10 @@ class FilteredSmithPredictor(FormController):
         if bad.size:
             raise ValueError(_cancellation_message(parts, model, dt, measures, int(bad[0]), float(residual[bad[0]]),
                                                    filter is None))
-        form = _filtered_form(S, filters, (Ac, Bc, Cc, Dc), dt, measures)
+        super().__init__(_filtered_form(S, filters, (Ac, Bc, Cc, Dc), dt, measures))
         self._set(model=model, primary=control.ss(Ac, Bc, Cc, Dc, dt),
                   filters=tuple(control.tf(control.ss(*f, dt)) for f in filters),
                   prediction=control.ss(*S, dt))
-        self._run_form(form, setpoint)
 
     def __repr__(self) -> str:
         return f"FilteredSmithPredictor({self.model!r}, dt={self.dt:g}, measures={self.measures!r})"
