@@ -13,6 +13,7 @@ from ._result import Result
 from ._threads import blas_threads, set_blas_threads
 from .analysis.certificate import DecayCertificate, decay_certificate
 from .analysis.compare import Comparison, compare
+from .analysis.scorecard import Scorecard
 from .analysis.decay import DecayReport, verify_decay
 from .analysis.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
 from .analysis.observer_loop import ObserverLoop
@@ -88,6 +89,7 @@ __all__ = [
     "DecayCertificate",
     "compare",
     "Comparison",
+    "Scorecard",
     "IncompleteAnalysisWarning",
     "SimulationDivergedError",
     "DivergenceWarning",

@@ -1,6 +1,8 @@
-"""The predictor loop and the loop closed without prediction, side by side.
+"""The predictor loop and the loop closed without prediction, side by side; or several named controllers.
 
-:func:`compare` takes the predictor controller and builds its uncompensated
+With a dict of named controllers, :func:`compare` gives their
+:class:`~linpred.analysis.scorecard.Scorecard` (exact analyses and runs in
+one table). With one predictor controller it builds its uncompensated
 twin itself, ``NominalFeedback(K, dt=controller.dt)``: ``u(t_k) = K x(t_k)``
 applied through the delays as if there were none. ``K`` is the predictor's
 own gain, or another one (``uncompensated_gain=``), for instance a gain
@@ -8,7 +10,9 @@ tuned for the delayed loop without prediction, so that the best each loop
 can do is put side by side.
 """
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -22,6 +26,7 @@ from ..linear.system import DelaySystem
 from ._gain import read_controller
 from .margin import DelayMargin, delay_margin
 from .roots import CharacteristicRoots, uncompensated_roots
+from .scorecard import Scorecard, scorecard
 
 __all__ = ["Comparison", "compare"]
 
@@ -131,11 +136,34 @@ class Comparison(Result):
                 f"same_gain={self.same_gain})")
 
 
+@overload
+def compare(plant: DelaySystem, controller: Mapping[str, Any], x0: None = None, T: float | None = None, *,
+            load: ArrayLike = 1.0, margin: bool = True) -> Scorecard: ...  # pragma: no cover
+
+
+@overload
 def compare(plant: DelaySystem, controller: PredictorFeedback, x0: ArrayLike, T: float, *,
+            u_history: ArrayLike | None = None, count: int = 10, N: int | None = None,
+            max_scale: float | None = None, uncompensated_gain: ArrayLike | None = None) -> Comparison: ...  # pragma: no cover
+
+
+def compare(plant: DelaySystem, controller: Any, x0: ArrayLike | None = None, T: float | None = None, *,
             u_history: ArrayLike | None = None, count: int = 10,
             N: int | None = None, max_scale: float | None = None,
-            uncompensated_gain: ArrayLike | None = None) -> Comparison:
+            uncompensated_gain: ArrayLike | None = None, load: ArrayLike = 1.0,
+            margin: bool = True) -> Comparison | Scorecard:
     """Simulate and analyze the predictor loop beside the same gain (or another) applied without prediction.
+
+    With a dict of named controllers instead,
+    ``compare(plant, {"predictor": c1, "filtered Smith": c2, "PI": c3}, T=30.0)``
+    returns their :class:`~linpred.analysis.scorecard.Scorecard`: for each,
+    the spectral radius and decay rate of the exact loop, the load-step
+    response from rest (IAE, peak, settling time, peak input), the unit
+    setpoint response (for a controller that reads a reference), the
+    H-infinity norm from the load to the state, the mismatch margin and the
+    H2 gain from measurement noise to the input, each from the exact lifted
+    loop or a run (``scorecard.sources`` says which). ``x0`` is not taken
+    there (the runs start at rest); `load` and `margin` are its options.
 
     The uncompensated twin is ``NominalFeedback(K, dt=controller.dt)`` with
     ``K = controller.gain``, or ``K = uncompensated_gain`` when given. Both
@@ -162,10 +190,16 @@ def compare(plant: DelaySystem, controller: PredictorFeedback, x0: ArrayLike, T:
     uncompensated_gain : array_like, shape (m, n), optional
         Gain of the loop without prediction, when it is not the predictor's:
         for instance one tuned for the delayed loop (``u = K x``).
+    load : float or array_like, shape (m,), optional
+        With a dict: the load step on each input channel (default 1).
+    margin : bool, optional
+        With a dict: whether to compute the mismatch margins (default True).
 
     Returns
     -------
-    Comparison
+    Comparison or Scorecard
+        A :class:`Comparison` for one controller, a
+        :class:`~linpred.analysis.scorecard.Scorecard` for a dict.
 
     Raises
     ------
@@ -198,6 +232,18 @@ def compare(plant: DelaySystem, controller: PredictorFeedback, x0: ArrayLike, T:
     rightmost root -0.6553+1.183j (stable), delay margin 2.327 (critical delays 0.9308, 2.094 s);
     |x| = 0.0029 at t = 10
     """
+    if isinstance(controller, Mapping):
+        given = {"x0": x0 is not None, "u_history": u_history is not None, "count": count != 10, "N": N is not None,
+                 "max_scale": max_scale is not None, "uncompensated_gain": uncompensated_gain is not None}
+        if any(given.values()):
+            raise ValueError(f"compare with a dict of controllers runs each from rest and takes `T`, `load` and "
+                             f"`margin`; found {[name for name, value in given.items() if value]}. Leave them out.")
+        if T is None:
+            raise ValueError("compare with a dict of controllers needs `T`, the length of the runs: "
+                             "compare(plant, {...}, T=30.0).")
+        return scorecard(plant, controller, T, load=load, margin=margin)
+    if x0 is None or T is None:
+        raise ValueError("compare(plant, controller, x0, T) needs the initial state `x0` and the final time `T`.")
     plant, K = read_controller(plant, controller, "compare")
     Ku = K if uncompensated_gain is None else check_gain(uncompensated_gain, plant.n, plant.m,
                                                            name="uncompensated_gain")

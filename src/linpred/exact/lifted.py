@@ -83,7 +83,7 @@ def _lagged_reach(weights: NDArray[np.float64]) -> NDArray[np.int_]:
 
 
 class LiftedLoop:
-    """The loop ``z_{k+1} = M z_k + E d_k + R r_k``, ``[x_k; u_k] = C z_k``, of a linear controller on a plant.
+    """The loop ``z_{k+1} = M z_k + E d_k + R r_k + V v_k``, ``[x_k; u_k] = C z_k``, of a linear controller on a plant.
 
     Build it with :func:`~linpred.lifted_loop`, which checks the arguments.
     The state feedback laws are the case ``q = 0`` measuring the state:
@@ -104,6 +104,9 @@ class LiftedLoop:
         Load disturbance input (on ``x`` and on the sensor's newest values).
     R : numpy.ndarray, shape (N, p_r)
         Reference input.
+    V : numpy.ndarray, shape (N, p_w)
+        Measurement noise input (on what the controller measures; its
+        direct term on ``u_k`` is the form's ``D_w``).
     C : numpy.ndarray, shape (n + m, N)
         Outputs ``x_k`` then ``u_k`` (the controller's row is ``C[n:]``).
     lags, offsets : numpy.ndarray of int, shape (m + p,)
@@ -188,8 +191,11 @@ class LiftedLoop:
         self._rows, self._now, self._E, self._sensor = blocks, now, E, sensor
         self.C = np.vstack([np.eye(n, size), c])
         self._reference = {"x": now["x"] @ form.D_r, "xi": form.B_r + form.G[0] @ form.D_r, "u": form.D_r}
+        # Measurement noise v_k enters where w_k does: w_k + v_k in u_k (D_w) and in xi_{k+1} (B_w).
+        self._noise = {"x": now["x"] @ form.D_w, "xi": form.B_w + form.G[0] @ form.D_w, "u": form.D_w}
         if sensor is not None:
             self._reference["s"] = now["s"] @ form.D_r
+            self._noise["s"] = now["s"] @ form.D_w
         memory = np.array(plant.delays, dtype=float)
         window = np.zeros(size)
         window[:dynamic] = 1.0
@@ -239,6 +245,16 @@ class LiftedLoop:
     def R(self) -> NDArray[np.float64]:
         """Reference input, shape (N, p_r): ``D_r`` through the input computed this sample, and ``B_r``."""
         return self._stacked(self._reference, self.form.p_r)
+
+    @property
+    def V(self) -> NDArray[np.float64]:
+        """Measurement noise input, shape (N, p_w): ``v_k`` added to what the controller measures, ``w_k + v_k``.
+
+        ``z_{k+1} = M z_k + V v_k`` and ``u_k = C[n:] z_k + D_w v_k``: the
+        noise enters where ``w_k`` enters the controller, through ``D_w`` (and
+        the input it computes) and ``B_w``.
+        """
+        return self._stacked(self._noise, self.form.p_w)
 
     @property
     def rows(self) -> NDArray[np.float64]:

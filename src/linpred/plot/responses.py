@@ -12,6 +12,7 @@ from .._figures import (add_legend, check_type, draw_inputs, draw_states, finish
                         new_axes, subplots)
 from .._validation import check_delays
 from ..analysis.compare import Comparison
+from ..analysis.scorecard import Scorecard
 from ..loop.result import SimulationResult
 
 if TYPE_CHECKING:
@@ -256,7 +257,7 @@ def plot_predictions(result: SimulationResult, ax: Axes | None = None, *, channe
     return ax
 
 
-def plot_comparison(comparison: Comparison, *, states: ArrayLike | None = None, labels: Sequence[str] | None = None,
+def plot_comparison(comparison: Comparison | Scorecard, *, states: ArrayLike | None = None, labels: Sequence[str] | None = None,
                     input_labels: Sequence[str] | None = None, ylim: tuple[float, float] | None = None,
                     input_ylim: tuple[float, float] | None = None, title: str | None = None) -> np.ndarray:
     """Plot the predictor loop and the uncompensated loop of a :func:`~linpred.compare` side by side.
@@ -264,9 +265,16 @@ def plot_comparison(comparison: Comparison, *, states: ArrayLike | None = None, 
     Left column: with the predictor; right column: the same gain without
     compensation. Top row: states; bottom row: inputs.
 
+    For the :class:`~linpred.analysis.scorecard.Scorecard` of a dict of
+    controllers: the top row has the load-step outputs, the setpoint outputs
+    and the load-step inputs of every controller (runs) and which is best by
+    what; the bottom row the spectral radius, the mismatch margin, the
+    H-infinity norm and the noise gain as bars (exact). `title` applies; the
+    other options are for the two-loop figure.
+
     Parameters
     ----------
-    comparison : Comparison
+    comparison : Comparison or Scorecard
         The result of :func:`linpred.compare`.
     states : sequence of int, optional
         Which states (default: all).
@@ -283,7 +291,7 @@ def plot_comparison(comparison: Comparison, *, states: ArrayLike | None = None, 
 
     Returns
     -------
-    numpy.ndarray of matplotlib.axes.Axes, shape (2, 2)
+    numpy.ndarray of matplotlib.axes.Axes, shape (2, 2) (a Scorecard: (2, 4))
         ``axes[0]`` the states, ``axes[1]`` the inputs; column 0 with the
         predictor, column 1 without; on a new pyplot figure
         (``axes[0, 0].figure``).
@@ -299,6 +307,10 @@ def plot_comparison(comparison: Comparison, *, states: ArrayLike | None = None, 
     >>> [ax.get_title().splitlines()[0] for ax in axes[0]]
     ['with predictor', 'uncompensated']
     """
+    if isinstance(comparison, Scorecard):
+        from .scorecard import draw_scorecard
+
+        return draw_scorecard(comparison, title)
     check_type(comparison, Comparison, "comparison", "Pass the result of linpred.compare.")
     fig, axes = subplots(2, 2, width=11.0, height=6.4)
     runs = (comparison.predictor, comparison.uncompensated)
