@@ -445,3 +445,53 @@ def test_simc_pi_integrating_plant_and_errors():
         linpred.simc_pi(0.0, 1.0, 1.0, DT)
     with pytest.raises(ValueError, match="`theta` must be finite and >= 0"):
         linpred.simc_pi(1.0, 1.0, -1.0, DT)
+
+
+# --- the exact analyses answer for them directly ------------------------------------------------------------
+
+@pytest.mark.parametrize("name", list(PRIMARIES))
+def test_loop_stability_of_the_classic_smith_on_the_unstable_plant_is_at_least_e_dt(name):
+    stability = linpred.loop_stability(UNSTABLE, linpred.SmithPredictor(UNSTABLE, PRIMARIES[name], DT))
+    assert not stability.stable and stability.spectral_radius >= math.exp(DT) * (1 - 1e-12)
+
+
+def test_exact_analyses_of_the_filtered_smith_and_the_predictor_match_their_runs():
+    smith = linpred.SmithPredictor(UNSTABLE, [[2.0]], DT)
+    radius = linpred.loop_stability(UNSTABLE, smith).spectral_radius
+    assert rate(linpred.simulate(UNSTABLE, smith, [1.0], T=30.0).x, 250, 300) == pytest.approx(math.log(radius),
+                                                                                               rel=0.01)
+    for controller in (linpred.FilteredSmithPredictor(UNSTABLE, [[1.5]], DT, filter_time=0.5),
+                       linpred.PredictorFeedback(UNSTABLE, [[-2.0]], DT)):
+        stability = linpred.loop_stability(UNSTABLE, controller)
+        assert stability.stable
+        run = linpred.simulate(UNSTABLE, controller, [1.0], T=30.0)
+        assert rate(run.x, 250, 300) == pytest.approx(math.log(stability.spectral_radius), rel=0.01)
+        system = linpred.closed_loop(UNSTABLE, controller)
+        assert np.abs(np.linalg.eigvals(system.A)).max() == pytest.approx(stability.spectral_radius, rel=1e-9)
+        assert 0 < linpred.h2_norm(UNSTABLE, controller).value < linpred.hinf_norm(UNSTABLE, controller).value * 10
+        assert float(linpred.mismatch_margin(UNSTABLE, controller)) > 0
+    assert linpred.h2_norm(UNSTABLE, smith).value == math.inf
+
+
+# --- PID ------------------------------------------------------------------------------------------------------
+
+def pid(kp, ti, td, tf):
+    """``kp (1 + 1 / (ti s) + td s / (tf s + 1))`` sampled with a zero-order hold (python-control)."""
+    return control.sample_system(kp * (1 + control.tf([1.0], [ti, 0.0]) + control.tf([td, 0.0], [tf, 1.0])), DT,
+                                 "zoh")
+
+
+def test_a_python_control_pid_as_primary_and_alone():
+    plant = linpred.DelaySystem([[0.0, 1.0], [-2.0, -3.0]], [[0.0], [2.0]], [0.8], C=[[1.0, 0.0]])
+    C = pid(2.0, 1.5, 0.3, 0.05)
+    smith = linpred.SmithPredictor(plant, C, DT)
+    run = linpred.simulate(plant, smith, [0.0, 0.0], T=15.0, reference=1.0)
+    # Matched: the inputs are the PID's around the delay-free sampled model (python-control).
+    F, G = zoh(plant.A, plant.B, DT)
+    model = control.ss(F, G, plant.C, [[0.0]], DT)
+    expected = control.forced_response(control.feedback(C, model), np.arange(151) * DT, np.ones(151)).outputs
+    assert np.abs(run.u[0] - expected).max() < 1e-11 * np.abs(expected).max()
+    alone = linpred.from_control(C)
+    M = lifted(alone.linear_form(), F, G, plant.C, 8)
+    assert linpred.loop_stability(plant, alone).spectral_radius == pytest.approx(np.abs(np.linalg.eigvals(M)).max(),
+                                                                                  rel=1e-9)
