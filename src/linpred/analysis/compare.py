@@ -144,7 +144,8 @@ def compare(plant: DelaySystem, controller: Mapping[str, Any], x0: None = None, 
 @overload
 def compare(plant: DelaySystem, controller: PredictorFeedback, x0: ArrayLike, T: float, *,
             u_history: ArrayLike | None = None, count: int = 10, N: int | None = None,
-            max_scale: float | None = None, uncompensated_gain: ArrayLike | None = None) -> Comparison: ...  # pragma: no cover
+            max_scale: float | None = None,
+            uncompensated_gain: ArrayLike | None = None) -> Comparison: ...  # pragma: no cover
 
 
 def compare(plant: DelaySystem, controller: Any, x0: ArrayLike | None = None, T: float | None = None, *,

@@ -157,7 +157,8 @@ def _row(plant: DelaySystem, controller: Any, T: float, load: NDArray[np.float64
     y = plant.C @ run.x
     stable = stability.stable
     row = {"spectral radius": float(stability.spectral_radius), "decay rate": 0.0 - float(stability.rate),
-           "load IAE": _iae(run.t, y) if stable else math.inf, "load peak |y|": float(np.abs(y).max()) if np.all(np.isfinite(y)) else math.inf,
+           "load IAE": _iae(run.t, y) if stable else math.inf,
+           "load peak |y|": float(np.abs(y).max()) if np.all(np.isfinite(y)) else math.inf,
            "load settling time": settling_time(run.t, y) if stable else math.inf,
            "load peak |u|": float(np.abs(run.u).max()) if np.all(np.isfinite(run.u)) else math.inf,
            "setpoint IAE": math.nan, "setpoint settling time": math.nan,
@@ -246,7 +247,7 @@ class Scorecard(Result):
         pandas.DataFrame
         """
         try:
-            import pandas
+            import pandas  # type: ignore[import-untyped]
         except ImportError:
             raise ImportError("Scorecard.to_pandas needs pandas (pip install pandas); without it, read "
                               "`scorecard.table` (a dict of rows) or `print(scorecard)`.") from None

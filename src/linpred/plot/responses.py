@@ -257,7 +257,8 @@ def plot_predictions(result: SimulationResult, ax: Axes | None = None, *, channe
     return ax
 
 
-def plot_comparison(comparison: Comparison | Scorecard, *, states: ArrayLike | None = None, labels: Sequence[str] | None = None,
+def plot_comparison(comparison: Comparison | Scorecard, *, states: ArrayLike | None = None,
+                    labels: Sequence[str] | None = None,
                     input_labels: Sequence[str] | None = None, ylim: tuple[float, float] | None = None,
                     input_ylim: tuple[float, float] | None = None, title: str | None = None) -> np.ndarray:
     """Plot the predictor loop and the uncompensated loop of a :func:`~linpred.compare` side by side.

@@ -8,6 +8,7 @@ import numpy as np
 
 from .._figures import subplots
 from ..analysis.scorecard import Scorecard
+from ..linear.system import DelaySystem
 
 __all__ = ["draw_scorecard"]
 
@@ -21,11 +22,13 @@ def draw_scorecard(card: Scorecard, title: str | None = None) -> np.ndarray:
     for name in card.names:
         run = card.load_runs[name]
         plant = run.system
-        axes[0, 0].plot(run.t, (plant.C @ run.x).T, label=name)  # type: ignore[union-attr]
+        assert isinstance(plant, DelaySystem), "compare runs every loop on its DelaySystem `plant`"
+        C = plant.C
+        axes[0, 0].plot(run.t, (C @ run.x).T, label=name)
         axes[0, 2].plot(run.t, run.u.T, label=name)
         tracked = card.setpoint_runs[name]
         if tracked is not None:
-            axes[0, 1].plot(tracked.t, (plant.C @ tracked.x).T, label=name)  # type: ignore[union-attr]
+            axes[0, 1].plot(tracked.t, (C @ tracked.x).T, label=name)
     heads = ("load step: output y (run)", "unit setpoint: output y (run)", "load step: input u (run)")
     for ax, head in zip(axes[0, :3], heads):
         ax.set_title(head)
@@ -47,8 +50,7 @@ def draw_scorecard(card: Scorecard, title: str | None = None) -> np.ndarray:
         values = np.array([card.table[name][column] for name in card.names])
         finite = np.isfinite(values)
         top = values[finite].max() if finite.any() else 1.0
-        ax.bar(positions, np.where(finite, values, 1.1 * top), color=["C%d" % i for i in range(len(values))],
-               hatch=None)
+        ax.bar(positions, np.where(finite, values, 1.1 * top), color=[f"C{i}" for i in range(len(values))])
         for i in np.flatnonzero(~finite):
             ax.text(i, 1.1 * top, "inf", ha="center", va="bottom")
         if column == "spectral radius":
