@@ -5,6 +5,7 @@ import functools
 import operator
 import pickle
 
+import control
 import numpy as np
 import pytest
 
@@ -53,6 +54,12 @@ def _delay_margin():
 def _comparison():
     sys, controller = _scalar_loop()
     return linpred.compare(sys, controller, [1.0], 1.0, count=2)
+
+
+def _scorecard():
+    sys, controller = _scalar_loop()
+    pi = linpred.from_control(control.tf([1.0, -0.95], [1.0, -1.0], controller.dt), measures="state")
+    return linpred.compare(sys, {"predictor": controller, "PI": pi}, T=1.0, margin=False)
 
 
 def _decay_report():
@@ -141,6 +148,7 @@ EXAMPLES = {
     "CharacteristicRoots": _characteristic_roots,
     "DelayMargin": _delay_margin,
     "Comparison": _comparison,
+    "Scorecard": _scorecard,
     "DecayReport": _decay_report,
     "DecayCertificate": _decay_certificate,
     "SimulationResult": _simulation,

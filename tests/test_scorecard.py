@@ -84,7 +84,7 @@ def test_the_table_of_each_notebook_plant_is_reproduced(name):
             expected = trapezoid(t, 1 - plant.C @ x) if stable else math.inf
             assert row["setpoint IAE"] == pytest.approx(expected, rel=1e-8), label
         else:
-            assert math.isnan(row["setpoint IAE"]) and card.setpoint_runs[label] is None
+            assert math.isnan(row["setpoint IAE"]) and card.setpoint_runs[card.names.index(label)] is None
         if not stable:
             assert row["Hinf load->x"] == math.inf and row["noise gain H2 v->u"] == math.inf
             continue

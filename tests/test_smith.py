@@ -495,3 +495,12 @@ def test_a_python_control_pid_as_primary_and_alone():
     M = lifted(alone.linear_form(), F, G, plant.C, 8)
     assert linpred.loop_stability(plant, alone).spectral_radius == pytest.approx(np.abs(np.linalg.eigvals(M)).max(),
                                                                                   rel=1e-9)
+
+
+def test_equal_when_built_alike():
+    # FormFeedback compares by its form (as linpred's other controllers by their configuration): runs and
+    # scorecards holding one compare by value.
+    one, again = (linpred.FilteredSmithPredictor(UNSTABLE, [[1.5]], DT) for _ in range(2))
+    assert one == again and hash(one) == hash(again)
+    assert one != linpred.FilteredSmithPredictor(UNSTABLE, [[2.0]], DT)
+    assert linpred.SmithPredictor(UNSTABLE, [[1.5]], DT) != linpred.FilteredSmithPredictor(UNSTABLE, [[1.5]], DT)

@@ -183,15 +183,19 @@ class Scorecard(Result):
     ----------
     names : tuple of str
         The controllers' names, in the order given.
+    values : numpy.ndarray, shape (controllers, columns)
+        The table: one row per controller, the columns of :data:`COLUMNS`
+        in order (``nan``: not applicable, a setpoint figure for a
+        controller without a reference; ``inf``: an unstable loop's norm
+        or IAE).
     table : dict of str to dict of str to float
-        ``table[name][column]``; the columns are :data:`COLUMNS`
-        (``nan``: not applicable, a setpoint figure for a controller
-        without a reference; ``inf``: an unstable loop's norm, or a run
-        that diverged).
-    load_runs : dict of str to SimulationResult
-        The load-step runs, from rest.
-    setpoint_runs : dict of str to SimulationResult or None
+        The same as ``table[name][column]``.
+    runs : tuple of SimulationResult
+        The load-step runs from rest, in the order of `names`.
+    setpoint_runs : tuple of SimulationResult or None
         The unit setpoint runs (None for a controller without a reference).
+    load_runs : dict of str to SimulationResult
+        `runs` by name.
     sources : dict of str to str
         Where each column comes from (:data:`SOURCES`).
     load : numpy.ndarray, shape (m,)
@@ -210,14 +214,25 @@ class Scorecard(Result):
     """
 
     names: tuple[str, ...]
-    table: dict[str, dict[str, float]]
-    load_runs: dict[str, SimulationResult]
-    setpoint_runs: dict[str, SimulationResult | None]
+    values: NDArray[np.float64]
+    runs: tuple[SimulationResult, ...]
+    setpoint_runs: tuple[SimulationResult | None, ...]
     sources: dict[str, str]
     load: NDArray[np.float64]
     T: float
 
     _repr_fields = ("names", "T")
+
+    @property
+    def table(self) -> dict[str, dict[str, float]]:
+        """``table[name][column]``: the rows of `values` by controller and column name."""
+        return {name: {column: float(value) for column, value in zip(COLUMNS, row)}
+                for name, row in zip(self.names, self.values)}
+
+    @property
+    def load_runs(self) -> dict[str, SimulationResult]:
+        """The load-step runs by controller name."""
+        return dict(zip(self.names, self.runs))
 
     def best(self, column: str) -> str:
         """The name of the best controller by `column` (largest margin, decay rate; smallest for the rest).
@@ -233,7 +248,8 @@ class Scorecard(Result):
         """
         if column not in COLUMNS:
             raise ValueError(f"`column` must be one of {list(COLUMNS)}; found {column!r}.")
-        values = {name: self.table[name][column] for name in self.names if not math.isnan(self.table[name][column])}
+        table = self.table
+        values = {name: table[name][column] for name in self.names if not math.isnan(table[name][column])}
         if not values:
             raise ValueError(f"No controller has a value in column {column!r} (none reads a reference?).")
         larger = column in ("decay rate", "mismatch margin")
@@ -251,18 +267,18 @@ class Scorecard(Result):
         except ImportError:
             raise ImportError("Scorecard.to_pandas needs pandas (pip install pandas); without it, read "
                               "`scorecard.table` (a dict of rows) or `print(scorecard)`.") from None
-        return pandas.DataFrame.from_dict(self.table, orient="index")[list(COLUMNS)]
+        return pandas.DataFrame(self.values, index=list(self.names), columns=list(COLUMNS))
 
     @property
     def summary(self) -> str:
         """The table as text, then where each column comes from."""
         width = max(len(name) for name in self.names) + 2
-        columns = list(COLUMNS)
+        columns, table = list(COLUMNS), self.table
         lines = [f"{len(self.names)} controllers, load step {np.array2string(self.load, precision=3)} from rest, "
                  f"runs of {self.T:g} s"]
         for column in columns:
             unit = f" [{COLUMNS[column]}]" if COLUMNS[column] else ""
-            cells = "".join(f"{self.table[name][column]:>{width}.4g}" for name in self.names)
+            cells = "".join(f"{table[name][column]:>{width}.4g}" for name in self.names)
             lines.append(f"{column + unit:<28}{cells}")
         header = "".join(f"{name:>{width}}" for name in self.names)
         lines.insert(1, f"{'':<28}{header}")
@@ -303,7 +319,7 @@ def scorecard(plant: DelaySystem, controllers: Mapping[str, Any], T: float, *, l
     shape = () if np.ndim(load) == 0 else (plant.m,)
     loads = np.broadcast_to(real_array(load, "load", shape, fix=f"One load per input channel ({plant.m})."),
                             (plant.m,)).astype(float)
-    table, runs, tracked = {}, {}, {}
-    for name, controller in controllers.items():
-        table[name], runs[name], tracked[name] = _row(plant, controller, T, loads, margin)
-    return Scorecard(tuple(controllers), table, runs, tracked, dict(SOURCES), loads, T)
+    rows = [_row(plant, controller, T, loads, margin) for controller in controllers.values()]
+    values = np.array([[row[column] for column in COLUMNS] for row, _, _ in rows])
+    return Scorecard(tuple(controllers), values, tuple(run for _, run, _ in rows),
+                     tuple(tracked for _, _, tracked in rows), dict(SOURCES), loads, T)

@@ -157,6 +157,20 @@ class FormFeedback(SampledController):
         self._set(**{"n" if form.measures == "state" else "p": form.p_w})
         maps.flags.writeable = False
 
+    def _configuration(self) -> tuple[Any, ...]:
+        """What the controller is made of: its form's matrices (equality and hashing compare it)."""
+        form = self.form
+        return (form.dt, form.measures, form.labels) + tuple(
+            (matrix.shape, matrix.tobytes()) for matrix in (form.A_xi, form.B_w, form.B_r, form.G, form.C_xi,
+                                                            form.D_w, form.D_r, form.H))
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, FormFeedback) and type(other) is type(self)
+                and self._configuration() == other._configuration())
+
+    def __hash__(self) -> int:
+        return hash((type(self).__name__,) + self._configuration())
+
     def linear_form(self) -> LinearForm:
         """The controller's form: what every exact analysis reads.
 

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .._figures import subplots
-from ..analysis.scorecard import Scorecard
+from ..analysis.scorecard import COLUMNS, Scorecard
 from ..linear.system import DelaySystem
 
 __all__ = ["draw_scorecard"]
@@ -19,14 +17,12 @@ BARS = ("spectral radius", "mismatch margin", "Hinf load->x", "noise gain H2 v->
 def draw_scorecard(card: Scorecard, title: str | None = None) -> np.ndarray:
     """Top: the load-step outputs, the setpoint outputs, the load-step inputs; bottom: the exact figures as bars."""
     fig, axes = subplots(2, 4, width=15.0, height=6.8, sharex=False)
-    for name in card.names:
-        run = card.load_runs[name]
+    for name, run, tracked in zip(card.names, card.runs, card.setpoint_runs):
         plant = run.system
         assert isinstance(plant, DelaySystem), "compare runs every loop on its DelaySystem `plant`"
         C = plant.C
         axes[0, 0].plot(run.t, (C @ run.x).T, label=name)
         axes[0, 2].plot(run.t, run.u.T, label=name)
-        tracked = card.setpoint_runs[name]
         if tracked is not None:
             axes[0, 1].plot(tracked.t, (C @ tracked.x).T, label=name)
     heads = ("load step: output y (run)", "unit setpoint: output y (run)", "load step: input u (run)")
@@ -42,12 +38,12 @@ def draw_scorecard(card: Scorecard, title: str | None = None) -> np.ndarray:
     axes[0, 3].text(0, 1, "\n".join(f"{column}: {card.best(column)}" for column in
                                     ("decay rate", "load IAE", "setpoint IAE", "mismatch margin",
                                      "noise gain H2 v->u")
-                                    if any(not math.isnan(card.table[n][column]) for n in card.names)),
+                                    if not np.all(np.isnan(card.values[:, list(COLUMNS).index(column)]))),
                     va="top", fontsize="small", transform=axes[0, 3].transAxes)
     axes[0, 3].set_title("best by")
     positions = np.arange(len(card.names))
     for ax, column in zip(axes[1], BARS):
-        values = np.array([card.table[name][column] for name in card.names])
+        values = card.values[:, list(COLUMNS).index(column)]
         finite = np.isfinite(values)
         top = values[finite].max() if finite.any() else 1.0
         ax.bar(positions, np.where(finite, values, 1.1 * top), color=[f"C{i}" for i in range(len(values))])
