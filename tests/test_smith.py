@@ -504,3 +504,25 @@ def test_equal_when_built_alike():
     assert one == again and hash(one) == hash(again)
     assert one != linpred.FilteredSmithPredictor(UNSTABLE, [[2.0]], DT)
     assert linpred.SmithPredictor(UNSTABLE, [[1.5]], DT) != linpred.FilteredSmithPredictor(UNSTABLE, [[1.5]], DT)
+
+
+def test_simc_pid_is_the_series_rule_with_a_zoh_sampled_filtered_derivative():
+    K, tau1, tau2, theta = 2.0, 3.0, 0.8, 0.5
+    C = linpred.simc_pid(K, tau1, tau2, theta, DT, filter_ratio=0.2)
+    Kc, tau_i, tau_f = tau1 / (K * 2 * theta), min(tau1, 8 * theta), 0.2 * tau2
+    # Independently: the PI of the rule and python-control's ZOH of the filtered derivative.
+    lead = control.sample_system(control.tf([tau2, 1.0], [tau_f, 1.0]), DT, "zoh")
+    for z in (1.5, 0.3 + 0.8j, -0.7):
+        expected = Kc * (1 + DT / (tau_i * (z - 1))) * lead(z)
+        assert abs(C(z) - expected) < 1e-12 * abs(expected)
+    # On its plant with dead time, alone: stable, and a constant load leaves no offset.
+    plant = linpred.DelaySystem([[-1 / tau1, 1 / tau1], [0.0, -1 / tau2]], [[0.0], [K / tau2]], [theta],
+                                C=[[1.0, 0.0]])
+    pid = linpred.from_control(C)
+    assert linpred.loop_stability(plant, pid).stable
+    run = linpred.simulate(plant, pid, [0.0, 0.0], T=40.0, disturbance=np.full((1, 401), 0.3))
+    assert abs(run.y[0, -1]) < 1e-6
+    with pytest.raises(ValueError, match="`tau1` must be"):
+        linpred.simc_pid(K, -1.0, tau2, theta, DT)
+    with pytest.raises(ValueError, match="`tau2` must be"):
+        linpred.simc_pid(K, tau1, 0.0, theta, DT)

@@ -35,7 +35,7 @@ from .errors import (ConditioningWarning, DesignAccuracyWarning, DesignInfeasibl
                      SimulationDivergedError, UnstableGainWarning, VectorizationWarning)
 from .linear.controllers import NominalFeedback, PredictorFeedback
 from .linear.observer import ObserverPredictorFeedback
-from .linear.pid import simc_pi
+from .linear.pid import simc_pi, simc_pid
 from .linear.smith import FilteredSmithPredictor, SmithPredictor
 from .loop.history import InputHistory
 from .loop.protocol import Controller
@@ -64,6 +64,7 @@ __all__ = [
     "SmithPredictor",
     "FilteredSmithPredictor",
     "simc_pi",
+    "simc_pid",
     "SimulationResult",
     "simulate",
     "linearize",

@@ -1,4 +1,4 @@
-"""PI controllers from named tuning rules, as discrete python-control transfer functions."""
+"""PI and PID controllers from Skogestad's SIMC rules, as discrete python-control transfer functions."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from .._validation import positive_scalar
 if TYPE_CHECKING:
     import control
 
-__all__ = ["simc_pi"]
+__all__ = ["simc_pi", "simc_pid"]
 
 
 def simc_pi(K: float, tau: float, theta: float, dt: float, *, tau_c: float | None = None) -> control.TransferFunction:
@@ -71,6 +71,12 @@ def simc_pi(K: float, tau: float, theta: float, dt: float, *, tau_c: float | Non
     """
     import control
 
+    gain, tau_i = _simc(K, tau, theta, dt, tau_c, "tau")
+    return control.tf([gain, gain * (dt / tau_i - 1)], [1.0, -1.0], dt)
+
+
+def _simc(K: float, tau: float, theta: float, dt: float, tau_c: float | None, name: str) -> tuple[float, float]:
+    """SIMC's ``(Kc, tau_I)`` for ``K e^(-theta s) / (tau s + 1)`` (``tau = inf``: integrating), arguments checked."""
     if isinstance(K, (bool, np.bool_)) or not isinstance(K, (int, float, np.integer, np.floating)) \
             or not math.isfinite(K) or K == 0:
         raise ValueError(f"`K` must be the plant's gain, a finite nonzero number; found {K!r}.")
@@ -78,7 +84,7 @@ def simc_pi(K: float, tau: float, theta: float, dt: float, *, tau_c: float | Non
             and tau == math.inf:
         integrating = True
     else:
-        tau = positive_scalar(tau, "tau")
+        tau = positive_scalar(tau, name)
         integrating = False
     theta = positive_scalar(theta, "theta", allow_zero=True)
     dt = positive_scalar(dt, "dt")
@@ -92,4 +98,71 @@ def simc_pi(K: float, tau: float, theta: float, dt: float, *, tau_c: float | Non
     horizon = tau_c + theta
     gain = 1 / (float(K) * horizon) if integrating else tau / (float(K) * horizon)
     tau_i = 4 * horizon if integrating else min(tau, 4 * horizon)
-    return control.tf([gain, gain * (dt / tau_i - 1)], [1.0, -1.0], dt)
+    return gain, tau_i
+
+
+def simc_pid(K: float, tau1: float, tau2: float, theta: float, dt: float, *, tau_c: float | None = None,
+             filter_ratio: float = 0.1) -> control.TransferFunction:
+    """A discrete PID controller by Skogestad's SIMC rule for a second-order plant with dead time.
+
+    For ``g(s) = K e^(-theta s) / ((tau1 s + 1) (tau2 s + 1))``, ``tau1 >= tau2``
+    (Skogestad, J. Process Control 13 (2003) 291-309), the series-form PID
+
+    ``c(s) = Kc (1 + 1 / (tau_I s)) (tau_D s + 1)``,
+    ``Kc = tau1 / (K (tau_c + theta))``, ``tau_I = min(tau1, 4 (tau_c + theta))``, ``tau_D = tau2``:
+
+    the PI of :func:`simc_pi` for the dominant lag, and a derivative that
+    cancels the second lag. ``tau1 = inf`` is the integrating plant with a
+    lag, ``K e^(-theta s) / (s (tau2 s + 1))``. The derivative is filtered,
+    ``(tau_D s + 1) / (tau_F s + 1)`` with ``tau_F = filter_ratio tau_D``
+    (else it is not proper), and sampled with the zero-order hold; the
+    integral as in :func:`simc_pi`:
+
+    ``C(z) = Kc (1 + dt / (tau_I (z - 1))) (r + (1 - r) (1 - a) / (z - a))``,
+    ``r = tau_D / tau_F``, ``a = e^(-dt / tau_F)``,
+
+    connected as ``u = C(z) (r - y)``.
+
+    Parameters
+    ----------
+    K : float
+        Plant gain (nonzero), or the slope of an integrating plant.
+    tau1 : float
+        Dominant time constant (> 0), or ``math.inf`` for an integrating plant.
+    tau2 : float
+        Second time constant (> 0), the derivative time.
+    theta : float
+        Dead time (>= 0).
+    dt : float
+        Sample period.
+    tau_c : float, optional
+        Desired closed-loop time constant (default `theta`).
+    filter_ratio : float, optional
+        ``tau_F / tau_D`` of the derivative filter (> 0, default 0.1).
+
+    Returns
+    -------
+    control.TransferFunction
+        ``C(z)``, discrete with sample period `dt`.
+
+    Raises
+    ------
+    ValueError
+        As :func:`simc_pi`, and for `tau2` or `filter_ratio` not positive.
+
+    Examples
+    --------
+    >>> import linpred
+    >>> C = linpred.simc_pid(1.0, 4.0, 1.0, 0.5, 0.1)   # tau_c = theta = 0.5: Kc = 4 / (0.5 + 0.5) = 4
+    >>> C.dt, round(float(C.num[0][0][0]), 12)           # the leading coefficient: Kc tau_D / tau_F
+    (0.1, 40.0)
+    """
+    import control
+
+    gain, tau_i = _simc(K, tau1, theta, dt, tau_c, "tau1")
+    tau_d = positive_scalar(tau2, "tau2")
+    tau_f = positive_scalar(filter_ratio, "filter_ratio") * tau_d
+    r, a = tau_d / tau_f, float(np.exp(-dt / tau_f))
+    pi = control.tf([gain, gain * (dt / tau_i - 1)], [1.0, -1.0], dt)
+    lead = control.tf([r, -r * a + (1 - r) * (1 - a)], [1.0, -a], dt)
+    return pi * lead
