@@ -115,17 +115,27 @@ def test_the_table_of_each_notebook_plant_is_reproduced(name):
 
 def test_where_each_wins_on_the_notebook_plants():
     # What the notebook states, checked: the classic Smith predictor is not asymptotically stable on the
-    # integrating and unstable plants, the filtered one is; predictor feedback decays fastest everywhere but, having
-    # no integral action, leaves the largest load IAE (an offset).
+    # integrating and unstable plants, the filtered one is; predictor feedback decays fastest and has the smallest
+    # H-infinity norm everywhere but, having no integral action, leaves the largest load IAE of the stable loops.
     cards = {name: linpred.compare(plant, controllers, T=T, margin=False)
              for name, (plant, controllers) in notebook_plants().items()}
     for name, card in cards.items():
         assert card.best("decay rate") == "predictor", name
         assert card.best("load IAE") != "predictor", name
+        finite = [row["load IAE"] for row in card.table.values() if math.isfinite(row["load IAE"])]
+        assert card.table["predictor"]["load IAE"] == max(finite), name  # no integral action: an offset
         assert card.table["filtered Smith"]["spectral radius"] < 1, name
+        assert card.best("Hinf load->x") == "predictor", name
     assert cards["integrating"].table["Smith"]["spectral radius"] == pytest.approx(1.0, abs=1e-9)
     assert cards["unstable"].table["Smith"]["spectral radius"] >= math.exp(DT) * (1 - 1e-12)
     assert cards["stable"].best("setpoint IAE") in ("Smith", "filtered Smith")
+    stable = cards["stable"].table
+    assert cards["stable"].best("load IAE") == "Smith"
+    assert cards["stable"].best("noise gain H2 v->u") == "filtered Smith"
+    assert max(stable, key=lambda name: stable[name]["noise gain H2 v->u"]) == "Smith"
+    assert cards["stable"].best("decay rate") == "predictor" and min(
+        stable, key=lambda name: stable[name]["decay rate"]) == "PI"
+    assert cards["integrating"].best("load IAE") == "filtered Smith" == cards["unstable"].best("load IAE")
 
 
 def test_settling_time_of_an_exponential():
