@@ -526,3 +526,8 @@ def test_simc_pid_is_the_series_rule_with_a_zoh_sampled_filtered_derivative():
         linpred.simc_pid(K, -1.0, tau2, theta, DT)
     with pytest.raises(ValueError, match="`tau2` must be"):
         linpred.simc_pid(K, tau1, 0.0, theta, DT)
+
+
+def test_export_refuses_them_with_the_reason(tmp_path):
+    with pytest.raises(TypeError, match="a law with a state of its own is not such a kernel"):
+        linpred.export_c(linpred.FilteredSmithPredictor(UNSTABLE, [[1.5]], DT), tmp_path)
