@@ -59,7 +59,7 @@ SOURCES = {
     "setpoint IAE": "run: trapezoid of sum_j |r_j - y_j| on the samples of the setpoint run",
     "setpoint settling time": "run: as the load's, on y of the setpoint run",
     "Hinf load->x": "exact: certified level-set H-infinity norm of the lifted loop (hinf_norm)",
-    "mismatch margin": "exact: relative delay error the lifted loop tolerates (mismatch_margin)",
+    "mismatch margin": "exact: relative delay error the lifted loop tolerates (mismatch_margin; 0 when unstable)",
     "noise gain H2 v->u": "exact: H2 norm of the lifted loop from measurement noise to u (discrete Lyapunov)",
 }
 #: Band of the settling time, relative to the largest deviation from the final value.
