@@ -13,6 +13,7 @@ from ._result import Result
 from ._threads import blas_threads, set_blas_threads
 from .analysis.certificate import DecayCertificate, decay_certificate
 from .analysis.compare import Comparison, compare
+from .analysis.scorecard import Scorecard
 from .analysis.decay import DecayReport, verify_decay
 from .analysis.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
 from .analysis.observer_loop import ObserverLoop
@@ -34,7 +35,7 @@ from .errors import (ConditioningWarning, DesignAccuracyWarning, DesignInfeasibl
                      SimulationDivergedError, UnstableGainWarning, VectorizationWarning)
 from .linear.controllers import NominalFeedback, PredictorFeedback
 from .linear.observer import ObserverPredictorFeedback
-from .linear.pid import simc_pi
+from .linear.pid import simc_pi, simc_pid
 from .linear.smith import FilteredSmithPredictor, SmithPredictor
 from .loop.history import InputHistory
 from .loop.protocol import Controller
@@ -63,6 +64,7 @@ __all__ = [
     "SmithPredictor",
     "FilteredSmithPredictor",
     "simc_pi",
+    "simc_pid",
     "SimulationResult",
     "simulate",
     "linearize",
@@ -88,6 +90,7 @@ __all__ = [
     "DecayCertificate",
     "compare",
     "Comparison",
+    "Scorecard",
     "IncompleteAnalysisWarning",
     "SimulationDivergedError",
     "DivergenceWarning",
