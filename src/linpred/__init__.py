@@ -36,6 +36,7 @@ from .linear.controllers import NominalFeedback, PredictorFeedback
 from .linear.observer import ObserverPredictorFeedback
 from .linear.pid import simc_pi
 from .linear.smith import FilteredSmithPredictor, SmithPredictor
+from .linear.tracking import TrackingFeedback, with_integrators
 from .loop.history import InputHistory
 from .loop.protocol import Controller
 from .loop.result import SimulationResult
@@ -63,6 +64,8 @@ __all__ = [
     "SmithPredictor",
     "FilteredSmithPredictor",
     "simc_pi",
+    "TrackingFeedback",
+    "with_integrators",
     "SimulationResult",
     "simulate",
     "linearize",

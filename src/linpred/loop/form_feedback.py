@@ -74,6 +74,13 @@ class StateHistory(InputHistory):
         """Leave the next state without the weight of the input being computed (``control`` calls it)."""
         self._next = upcoming
 
+    @property
+    def upcoming(self) -> NDArray[np.float64]:
+        """The next state as :meth:`prepare` left it, before the weight of the input (a law that clips reads it)."""
+        if self._next is None:
+            raise ValueError("upcoming is the state control(t, w, history) prepares: call control first.")
+        return self._next
+
     def push(self, u: ArrayLike) -> None:
         """Store ``u_k`` and move the state to the next sample.
 

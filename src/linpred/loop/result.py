@@ -201,6 +201,29 @@ class SimulationResult(Result):
         return predictions
 
     @property
+    def tracking_error(self) -> NDArray[np.float64] | None:
+        """``r_k - C_r x_k``, shape (p_r, N + 1) (a batch: (p_r, B, N + 1)), or None.
+
+        For a controller that names its tracked outputs (``tracked_outputs``,
+        the matrix ``C_r``, as :class:`~linpred.TrackingFeedback`) in a run
+        with a reference. The tracked outputs are those of the plant now,
+        ``C_r x(t_k)``, also when the controller measures them late.
+
+        Examples
+        --------
+        >>> import linpred
+        >>> plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.1])
+        >>> ctrl = linpred.TrackingFeedback(plant, [[-1.0, 2.0]], 0.1, outputs=0)
+        >>> run = linpred.simulate(plant, ctrl, [0.0], T=1.0, reference=1.0)
+        >>> run.tracking_error[:, 0]
+        array([1.])
+        """
+        C_r = getattr(self.controller, "tracked_outputs", None)
+        if C_r is None or self.r is None:
+            return None
+        return read_only(self.r - np.einsum("pn,n...->p...", np.asarray(C_r, dtype=float), self.x))
+
+    @property
     def delays(self) -> NDArray[np.float64]:
         """Delays of the simulated plant, shape (m,)."""
         return self.system.delays

@@ -1,0 +1,191 @@
+"""Reference tracking: integral action in the predictor loop, feedforward, anti-windup, refusals."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import linpred
+
+DT = 0.05
+#: The model: an unstable plant with one delayed input, its position tracked.
+MODEL = linpred.DelaySystem([[0.0, 1.0], [0.5, -1.0]], [[0.0], [1.0]], [0.3], C=[[1.0, 0.0]])
+#: The plant: 10% error in A and B.
+PLANT = linpred.DelaySystem([[0.0, 1.1], [0.55, -1.1]], [[0.0], [0.9]], [0.3], C=[[1.0, 0.0]])
+POLES = [-0.8, -2.0, -3.0]
+
+
+def _gain():
+    return linpred.place_gain(linpred.with_integrators(MODEL, 0), POLES)
+
+
+def _fixed_point(plant, ctrl, d, r):
+    """The steady state of ``z = M z + E d + R r`` of the lifted loop."""
+    loop = linpred.lifted_loop(plant, ctrl)
+    return loop, np.linalg.solve(np.eye(loop.order) - loop.M, loop.E @ d + loop.R @ r)
+
+
+def _sampled_pair(A, B, dt):
+    """``(e^{A dt}, int_0^dt e^{A s} ds B)`` by one exponential of the block matrix (independent of linpred)."""
+    n, m = B.shape
+    block = expm(np.block([[A, B], [np.zeros((m, n + m))]]) * dt)
+    return block[:n, :n], block[:n, n:]
+
+
+@pytest.mark.slow
+def test_integral_predictor_has_no_offset_under_load_and_model_error_and_the_rate_is_the_spectral_radius():
+    ctrl = linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=0)
+    d, r = np.array([0.5]), np.array([1.0])
+    loop, z = _fixed_point(PLANT, ctrl, d, r)
+    eigenvalues = np.linalg.eigvals(loop.M)
+    rho = np.abs(eigenvalues).max()
+    assert rho < 1 and abs(eigenvalues[np.argmax(np.abs(eigenvalues))].imag) == 0  # a real dominant mode
+    assert abs(r[0] - PLANT.C[0] @ z[:2]) < 1e-12  # the fixed point has no error
+    run = linpred.simulate(PLANT, ctrl, [0.0, 0.0], T=60.0, reference=1.0, disturbance=lambda t: d)
+    assert np.abs(run.tracking_error[:, -200:]).max() < 1e-9
+    assert np.allclose(run.tracking_error, run.r - PLANT.C @ run.x, atol=0)
+    gap = np.linalg.norm(run.x - z[:2, None], axis=0)
+    window = np.flatnonzero((gap < 1e-4) & (gap > 1e-8))
+    measured = np.polyfit(window, np.log(gap[window]), 1)[0]
+    assert measured == pytest.approx(np.log(rho), rel=0.01)
+
+
+@pytest.mark.slow
+def test_the_plain_predictor_offset_under_a_load_is_the_lifted_fixed_point():
+    K_x = linpred.place_gain(MODEL, [-1.0, -2.0])
+    d = np.array([0.5])
+    for plant in (MODEL, PLANT):
+        ctrl = linpred.PredictorFeedback(MODEL, K_x, DT)
+        _, z = _fixed_point(plant, ctrl, d, np.zeros(0))
+        run = linpred.simulate(plant, ctrl, [0.0, 0.0], T=60.0, disturbance=lambda t: d)
+        assert np.abs(run.x[:, -1] - z[:2]).max() < 1e-10
+        assert abs(z[0]) > 0.1  # a real offset
+    F, G = _sampled_pair(MODEL.A, MODEL.B, DT)  # matched, not the delay-free loop's -(A + B K)^-1 B d
+    assert np.abs(z[:2] - np.linalg.solve(np.eye(2) - F - G @ K_x, G @ d)).max() > 1e-3
+
+
+def test_feedforward_tracks_without_load_and_its_offset_under_a_load_is_the_fixed_point():
+    K_x = linpred.place_gain(MODEL, [-1.0, -2.0])
+    ctrl = linpred.TrackingFeedback(MODEL, K_x, DT, outputs="y[0]", integral=False)
+    assert ctrl.linear_form().q == 0 and ctrl.linear_form().p_r == 1
+    assert np.allclose(MODEL.A @ ctrl.N_x + MODEL.B @ ctrl.N_u, 0, atol=1e-14) and ctrl.N_x[0, 0] == pytest.approx(1)
+    _, z = _fixed_point(MODEL, ctrl, np.zeros(1), np.array([2.0]))
+    assert abs(z[0] - 2.0) < 1e-12
+    run = linpred.simulate(MODEL, ctrl, [0.0, 0.0], T=40.0, reference=2.0)
+    assert abs(run.tracking_error[0, -1]) < 1e-10
+    d = np.array([0.5])
+    _, z = _fixed_point(MODEL, ctrl, d, np.array([2.0]))
+    run = linpred.simulate(MODEL, ctrl, [0.0, 0.0], T=60.0, reference=2.0, disturbance=lambda t: d)
+    assert np.abs(run.x[:, -1] - z[:2]).max() < 1e-10 and abs(z[0] - 2.0) > 0.1
+
+
+#: Two inputs with distinct delays, both outputs tracked.
+MIMO = linpred.DelaySystem([[0.1, 1.0, 0.0], [0.0, -0.5, 1.0], [0.2, 0.0, -1.0]],
+                           [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]], [0.2, 0.4], C=[[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+@pytest.mark.parametrize("design", ["place", "lqr"])
+def test_matched_spectrum_is_the_sampled_augmented_plant_under_K(design):
+    augmented = linpred.with_integrators(MIMO, ["y[0]", "y[1]"])
+    assert augmented.n == 5 and np.array_equal(augmented.delays, MIMO.delays)
+    if design == "place":
+        K = linpred.place_gain(augmented, [-0.8, -1.0, -1.3, -1.6, -2.0])
+    else:
+        K = linpred.lqr_gain(augmented, np.eye(5), np.eye(2))
+    dt = 0.02
+    ctrl = linpred.TrackingFeedback(MIMO, K, dt, outputs=["y[0]", "y[1]"])
+    F, G = _sampled_pair(MIMO.A, MIMO.B, dt)
+    F_a = np.block([[F, np.zeros((3, 2))], [-dt * MIMO.C, np.eye(2)]])
+    G_a = np.vstack([G, np.zeros((2, 2))])
+    expected = np.linalg.eigvals(F_a + G_a @ K)
+    found = np.linalg.eigvals(linpred.lifted_loop(MIMO, ctrl).M)
+    found = found[np.argsort(-np.abs(found))]
+    assert np.abs(found[5:]).max() < 0.5  # the rest: zeros of the input memory (smeared by eigvals)
+    assert np.abs(np.sort_complex(found[:5]) - np.sort_complex(expected)).max() < 1e-12
+    continuous = linpred.PredictorFeedback(augmented, K, dt)  # the continuous augmented design's loop
+    reference = np.abs(np.linalg.eigvals(linpred.lifted_loop(augmented, continuous).M)).max()
+    assert np.log(np.abs(expected).max()) == pytest.approx(np.log(reference), rel=0.05)  # O(dt): rectangle integrator
+    assert linpred.loop_stability(MIMO, ctrl).stable
+
+
+def test_the_observer_based_tracking_loop_separates_and_has_no_offset():
+    model = MODEL.with_output_delays([0.1])
+    plant = PLANT.with_output_delays([0.1])
+    ctrl = linpred.TrackingFeedback(model, _gain(), DT, outputs=0, measures="output", observer_poles=[-3.0, -4.0])
+    form = ctrl.linear_form()
+    assert (form.measures, form.q, ctrl.p) == ("output", 3, 1)
+    F, G = _sampled_pair(MODEL.A, MODEL.B, DT)
+    F_a = np.block([[F, np.zeros((2, 1))], [-DT * MODEL.C, np.eye(1)]])
+    expected = np.concatenate([np.linalg.eigvals(F_a + np.vstack([G, [[0.0]]]) @ _gain()),
+                               np.exp(np.array([-3.0, -4.0]) * DT)])
+    found = np.linalg.eigvals(linpred.lifted_loop(model, ctrl).M)
+    found = found[np.argsort(-np.abs(found))]
+    assert np.abs(np.sort_complex(found[:5]) - np.sort_complex(expected)).max() < 1e-10
+    assert np.abs(found[5:]).max() < 0.1
+    run = linpred.simulate(plant, ctrl, [0.0, 0.0], T=60.0, reference=1.0, disturbance=lambda t: [0.5])
+    assert np.abs(run.tracking_error[:, -100:]).max() < 1e-9
+
+
+def _anti_windup_runs():
+    model = linpred.DelaySystem([[-0.2]], [[1.0]], [0.5])
+    K = linpred.place_gain(linpred.with_integrators(model, 0), [-1.5, -2.0])
+    runs = {}
+    for name, options in {"linear": {}, "none": {"saturation": 0.5}, "back": {"saturation": 0.5, "anti_windup": 2.0},
+                          "conditional": {"saturation": 0.5, "anti_windup": "conditional"}}.items():
+        ctrl = linpred.TrackingFeedback(model, K, 0.05, outputs=0, **options)
+        runs[name] = linpred.simulate(model, ctrl, [0.0], T=40.0, reference=2.0)
+    return runs
+
+
+def test_anti_windup_bounds_the_overshoot_and_without_it_the_windup_is_visible():
+    runs = _anti_windup_runs()
+    overshoot = {name: run.x[0].max() / 2.0 - 1.0 for name, run in runs.items()}
+    assert np.abs(runs["none"].u).max() <= 0.5 and np.abs(runs["linear"].u).max() > 2.0  # the actuator saturates
+    assert overshoot["none"] > 0.2  # windup: the integrator charged while the input was at its limit
+    for name in ("back", "conditional"):
+        assert overshoot[name] <= max(overshoot["linear"], 0.0) + 0.02  # documented: about the unsaturated loop's
+        assert abs(runs[name].tracking_error[0, -1]) < 1e-6
+    assert overshoot["none"] > 5 * max(overshoot["back"], overshoot["conditional"], 0.02)
+
+
+def test_conditional_integration_freezes_the_integrator_while_saturated_and_history_holds_the_applied_input():
+    model = linpred.DelaySystem([[-0.2]], [[1.0]], [0.5])
+    K = linpred.place_gain(linpred.with_integrators(model, 0), [-1.5, -2.0])
+    ctrl = linpred.TrackingFeedback(model, K, 0.05, outputs=0, saturation=0.5, anti_windup="conditional")
+    history = ctrl.new_history()
+    x = np.array([0.0])
+    for k in range(5):
+        before = history.state.copy()
+        u = ctrl.control(k * 0.05, x, history, [2.0])
+        history.push(u)
+        assert abs(u[0]) == 0.5 and history.lag(1)[0] == u[0]
+        assert np.array_equal(history.state, before)  # saturated: zeta frozen
+    free = linpred.TrackingFeedback(model, K, 0.05, outputs=0)
+    history = free.new_history()
+    u = free.control(0.0, [0.25], history, [1.0])
+    history.push(u)
+    assert history.state[0] == pytest.approx(0.05 * (1.0 - 0.25), abs=1e-15)  # zeta_1 = dt (r_0 - C_r x_0)
+
+
+def test_refusals_name_why():
+    one_input = linpred.DelaySystem(np.diag([-1.0, -2.0]), [[1.0], [1.0]], [0.1])
+    with pytest.raises(ValueError, match=r"Cannot track 2 outputs .* with 1 input"):
+        linpred.with_integrators(one_input, [0, 1])
+    blocked = linpred.DelaySystem(np.diag([-1.0, -2.0]), [[1.0], [1.0]], [0.1], C=[[2.0, -4.0]])
+    with pytest.raises(linpred.NotStabilizableError, match=r"transmission zero at s = 0"):
+        linpred.with_integrators(blocked, 0)
+    with pytest.raises(linpred.NotStabilizableError, match=r"transmission zero at s = 0"):
+        linpred.TrackingFeedback(blocked, [[-1.0, -1.0, 1.0]], 0.1, outputs=0)
+    with pytest.raises(ValueError, match=r"not an output of the model"):
+        linpred.with_integrators(MODEL, "speed")
+    with pytest.raises(ValueError, match=r"whole multiples of `dt`"):
+        linpred.TrackingFeedback(MODEL, _gain(), 0.07, outputs=0)
+    with pytest.raises(ValueError, match=r"no `saturation` is given"):
+        linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=0, anti_windup=1.0)
+    with pytest.raises(ValueError, match=r"back-calculation gain"):
+        linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=0, saturation=1.0, anti_windup="clamp")
+    with pytest.raises(ValueError, match=r"u_min < u_max"):
+        linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=0, saturation=(1.0, -1.0))
+    with pytest.raises(ValueError, match=r"must be measured"):
+        linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=[[1.0, 0.0]], measures="output", L=[[0.5], [0.5]])
+    with pytest.warns(linpred.UnstableGainWarning, match=r"not Hurwitz"):
+        linpred.TrackingFeedback(MODEL, [[0.0, 0.0, 1.0]], DT, outputs=0)
