@@ -189,3 +189,37 @@ def test_refusals_name_why():
         linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=[[1.0, 0.0]], measures="output", L=[[0.5], [0.5]])
     with pytest.warns(linpred.UnstableGainWarning, match=r"not Hurwitz"):
         linpred.TrackingFeedback(MODEL, [[0.0, 0.0, 1.0]], DT, outputs=0)
+
+
+def test_step_info_of_a_first_order_decay_is_its_closed_form():
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.0])
+    dt, T = 0.01, 12.0
+    run = linpred.simulate(plant, linpred.NominalFeedback([[0.0]], dt=dt), [1.0], T=T)  # x = e^-t
+    info = linpred.step_info(run, [[1.0]])
+    assert info.target[0] == pytest.approx(np.exp(-T), rel=1e-12) and info.initial[0] == 1.0
+    assert info.rise_time[0] == pytest.approx(np.log(9.0), abs=dt)  # 90% to 10% of the way
+    assert info.settling_time[0] == pytest.approx(np.log(50.0), abs=dt)
+    assert info.overshoot[0] == 0.0
+    e = np.exp(-T)
+    assert info.iae[0] == pytest.approx(1 - e - T * e, rel=1e-4)  # int |e^-T - e^-t| dt
+    assert info.itae[0] == pytest.approx(1 - (1 + T) * e - T ** 2 * e / 2, rel=1e-4)
+
+
+def test_step_info_and_plot_of_a_tracking_run():
+    import matplotlib.pyplot as plt
+
+    K_x = linpred.place_gain(MODEL, [-1.0, -2.0])
+    ctrl = linpred.TrackingFeedback(MODEL, K_x, DT, outputs=0, integral=False)
+    run = linpred.simulate(MODEL, ctrl, [0.0, 0.0], T=20.0, reference=2.0, disturbance=lambda t: [0.5])
+    info = run.step_info()
+    assert info.outputs == ("y[0]",) and info.target[0] == 2.0
+    assert info.steady_state_error[0] == run.tracking_error[0, -1] and abs(info.steady_state_error[0]) > 0.1
+    assert info.overshoot[0] == pytest.approx(100 * max(run.x[0].max() - 2.0, 0) / 2.0, abs=1e-9)
+    assert "overshoot" in info.summary and info.as_dict()["output"] == ["y[0]"]
+    states, _ = run.plot()
+    assert [line.get_label() for line in states.get_lines()].count("reference y[0]") == 1
+    plt.close(states.figure)
+    with pytest.raises(ValueError, match=r"`outputs` is needed"):
+        linpred.step_info(linpred.simulate(MODEL, linpred.NominalFeedback(K_x, dt=DT), [1.0, 0.0], T=1.0))
+    with pytest.raises(ValueError, match=r"run.trace\(b\)"):
+        linpred.step_info(linpred.simulate(MODEL, ctrl, [[0.0, 1.0], [0.0, 0.0]], T=1.0, reference=1.0))

@@ -41,6 +41,7 @@ from .loop.history import InputHistory
 from .loop.protocol import Controller
 from .loop.result import SimulationResult
 from .loop.simulate import simulate
+from .loop.step_info import StepInfo, step_info
 from .nonlinear.linearize import linearize
 from .linear.system import DelaySystem
 from .loop.delay_schedule import DelaySchedule, PeriodicDelay
@@ -68,6 +69,8 @@ __all__ = [
     "with_integrators",
     "SimulationResult",
     "simulate",
+    "step_info",
+    "StepInfo",
     "linearize",
     "is_stabilizable",
     "uncontrollable_modes",

@@ -228,6 +228,16 @@ def draw_inputs(result: Any, ax: Axes | None = None, *, channels: Any = None, la
                     ylim, held=True)
 
 
+def draw_reference(result: Any, ax: Axes) -> None:
+    """The reference of a run, dashed, on the states' panel (one trace: a batch's references are not drawn)."""
+    if result.r.ndim != 2:
+        return
+    names = getattr(result.controller, "output_names", None) or [f"r[{i}]" for i in range(result.r.shape[0])]
+    for i, name in enumerate(names):
+        ax.plot(result.t, result.r[i], linestyle="--", color="0.3", linewidth=1.0, label=f"reference {name}")
+    ax.legend(loc="best", fontsize="small")
+
+
 def draw_run(result: Any, axes: Any = None, *, title: str | None = None) -> np.ndarray:
     """States above, inputs below, on a new two-panel figure or on the two `axes` given; the two Axes."""
     if axes is None:
@@ -238,6 +248,8 @@ def draw_run(result: Any, axes: Any = None, *, title: str | None = None) -> np.n
             raise ValueError(f"`axes` must be two matplotlib Axes (states, inputs); found {axes.size} objects of type "
                              f"{sorted({type(ax).__name__ for ax in axes})}. Leave it None for a new figure.")
     draw_states(result, axes[0], title=result.label if title is None else title)
+    if result.r is not None:
+        draw_reference(result, axes[0])
     draw_inputs(result, axes[1])
     if axes[0].get_shared_x_axes().joined(axes[0], axes[1]):
         axes[0].set_xlabel("")  # the panels share the time axis, labelled once at the bottom

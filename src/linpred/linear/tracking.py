@@ -386,7 +386,7 @@ class TrackingFeedback(FormFeedback):
         --------
         >>> import linpred
         >>> plant = linpred.DelaySystem([[0.0]], [[1.0]], [0.1])
-        >>> ctrl = linpred.TrackingFeedback(plant, [[-2.0, 1.0]], 0.1, outputs=0, saturation=0.5)
+        >>> ctrl = linpred.TrackingFeedback(plant, [[-2.0, 10.0]], 0.1, outputs=0, saturation=0.5)
         >>> ctrl.control(0.0, [0.0], ctrl.new_history(), [1.0])  # the law asks for more than the limit
         array([0.5])
         """

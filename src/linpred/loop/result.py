@@ -11,6 +11,7 @@ from .._validation import read_only
 from .protocol import Controller
 
 if TYPE_CHECKING:  # python-control is imported by to_timeresponse, not with linpred
+    from .step_info import StepInfo
     import control
 
 __all__ = ["SimulationResult", "diverged_traces", "mark_diverged", "OVERFLOW"]
@@ -379,6 +380,37 @@ class SimulationResult(Result):
         traces = "" if self.traces is None else f", traces={self.traces}"
         return (f"SimulationResult(n={self.x.shape[0]}, m={self.u.shape[0]}, steps={self.t.size - 1}{traces}, "
                 f"dt={self.dt:g}, status={self.status!r})")
+
+    def step_info(self, outputs: Any = None, *, settling_threshold: float = 0.02,
+                  rise_limits: tuple[float, float] = (0.1, 0.9)) -> "StepInfo":
+        """Step-response figures of the tracked outputs: :func:`linpred.step_info` of this run.
+
+        Parameters
+        ----------
+        outputs : str, int, sequence of them, or array_like, optional
+            Rows of the plant's ``C`` or ``C_r`` (default: the controller's tracked outputs).
+        settling_threshold : float, optional
+            Settling band relative to the step (default 0.02).
+        rise_limits : tuple of float, optional
+            Fractions of the step between which the rise time is measured.
+
+        Returns
+        -------
+        StepInfo
+
+        Examples
+        --------
+        >>> import linpred
+        >>> plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.2])
+        >>> K = linpred.place_gain(linpred.with_integrators(plant, 0), [-2.0, -3.0])
+        >>> run = linpred.simulate(plant, linpred.TrackingFeedback(plant, K, 0.05, outputs=0), [0.0], T=8.0,
+        ...                        reference=1.0)
+        >>> bool(run.step_info().settling_time[0] < 4.0)
+        True
+        """
+        from .step_info import step_info
+
+        return step_info(self, outputs, settling_threshold=settling_threshold, rise_limits=rise_limits)
 
     def plot(self, axes: "list | tuple | np.ndarray | None" = None, *, title: "str | None" = None) -> np.ndarray:
         """Draw the run: the states on top, the held inputs below, sharing the time axis.
