@@ -129,9 +129,9 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
     >>> import linpred
     >>> plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.2])
     >>> run = linpred.simulate(plant, linpred.PredictorFeedback(plant, [[-1.0]], 0.05), [1.0], T=8.0)
-    >>> info = linpred.step_info(run, 0)  # the decay from 1 to 0 is a step too
-    >>> info.target, bool(info.rise_time[0] > 0)
-    (array([0.]), True)
+    >>> info = linpred.step_info(run, 0)  # the decay from 1 to (about) 0 is a step too: to its last value
+    >>> bool(abs(info.target[0]) < 1e-6), bool(info.rise_time[0] > 0), info.overshoot
+    (True, True, array([0.]))
     """
     import control
 
