@@ -223,3 +223,10 @@ def test_step_info_and_plot_of_a_tracking_run():
         linpred.step_info(linpred.simulate(MODEL, linpred.NominalFeedback(K_x, dt=DT), [1.0, 0.0], T=1.0))
     with pytest.raises(ValueError, match=r"run.trace\(b\)"):
         linpred.step_info(linpred.simulate(MODEL, ctrl, [[0.0, 1.0], [0.0, 0.0]], T=1.0, reference=1.0))
+
+
+def test_export_c_refuses_a_tracking_controller_clearly(tmp_path):
+    for K, integral in ((_gain(), True), (linpred.place_gain(MODEL, [-1.0, -2.0]), False)):
+        ctrl = linpred.TrackingFeedback(MODEL, K, DT, outputs=0, integral=integral)
+        with pytest.raises(TypeError, match=r"reads a reference r_k \(p_r=1\).*not yet"):
+            linpred.export_c(ctrl, tmp_path)

@@ -44,6 +44,13 @@ def check_controller(controller: Any) -> NDArray[np.float64]:
         form = linear_form_of(controller)
     except TypeError:
         form = None
+    if form is not None and form.p_r:
+        raise TypeError(f"`controller` ({type(controller).__name__}) reads a reference r_k (p_r={form.p_r}) "
+                        f"{'and has a state of its own (q=' + str(form.q) + ')' if form.q else ''}: export_c writes "
+                        "the laws u_k = kernel @ [x_k; u_(k-1); ...] and the observer-predictor, not yet a "
+                        "controller with a reference input (a tracking controller's NAME_step(s, x, r, u) with its "
+                        "integrators in the state). Run it in Python, or export the regulator part "
+                        "(linpred.PredictorFeedback(model, K_x, dt)) and add the reference in your own code.")
     if form is None or form.q or form.measures != "state":
         raise TypeError(
             f"`controller` must be a linear sampled law u_k = kernel @ [x_k; u_(k-1); ...; u_(k-L)] "
