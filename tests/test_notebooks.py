@@ -24,7 +24,7 @@ def test_the_notebooks_are_there():
                                              "03_uncompensated_comparison.ipynb", "04_unicycle.ipynb",
                                              "05_robustness.ipynb", "06_many_runs.ipynb",
                                              "07_output_feedback.ipynb", "08_robust_design.ipynb",
-                                             "11_time_varying_delays.ipynb"]
+                                             "09_tracking.ipynb", "11_time_varying_delays.ipynb"]
 
 
 @pytest.mark.parametrize("path", PATHS, ids=[path.stem for path in PATHS])
