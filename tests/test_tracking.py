@@ -230,3 +230,34 @@ def test_export_c_refuses_a_tracking_controller_clearly(tmp_path):
         ctrl = linpred.TrackingFeedback(MODEL, K, DT, outputs=0, integral=integral)
         with pytest.raises(TypeError, match=r"reads a reference r_k \(p_r=1\).*not yet"):
             linpred.export_c(ctrl, tmp_path)
+
+
+@pytest.mark.slow
+def test_the_exact_analyses_answer_for_the_tracking_controller():
+    ctrl = linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=0)
+    loop = linpred.lifted_loop(PLANT, ctrl)
+    h, total = loop.E.copy(), 0.0
+    for _ in range(3000):  # sum_k ||C_x M^(k-1) E||^2, the impulse response from the load to x
+        total += float(np.sum((loop.C[:2] @ h) ** 2))
+        h = loop.M @ h
+    assert linpred.h2_norm(PLANT, ctrl).value == pytest.approx(np.sqrt(total), rel=1e-9)
+    margin = linpred.mismatch_margin(MODEL, ctrl)
+    assert 0 < margin.margin < np.inf
+    for delta in (-0.98 * margin.margin, 0.98 * margin.margin):
+        assert linpred.loop_stability(MODEL.with_delays(MODEL.delays * (1 + delta)), ctrl).stable
+    closed = linpred.closed_loop(PLANT, ctrl)
+    assert "int(e_y[0])" in closed.state_labels
+
+
+@pytest.mark.parametrize("anti_windup", [2.0, "conditional"])
+def test_a_saturated_batch_runs_as_its_traces(anti_windup):
+    model = linpred.DelaySystem([[-0.2]], [[1.0]], [0.5])
+    K = linpred.place_gain(linpred.with_integrators(model, 0), [-1.5, -2.0])
+    ctrl = linpred.TrackingFeedback(model, K, 0.05, outputs=0, saturation=(-0.3, 0.5), anti_windup=anti_windup)
+    x0 = np.array([[0.0, 1.5, -1.0]])
+    batch = linpred.simulate(model, ctrl, x0, T=10.0, reference=2.0)
+    for b in range(3):
+        one = linpred.simulate(model, ctrl, x0[:, b], T=10.0, reference=2.0)
+        assert np.allclose(batch.x[:, b], one.x, rtol=1e-12, atol=1e-14)  # the same loop, up to rounding
+        assert np.allclose(batch.u[:, b], one.u, rtol=1e-12, atol=1e-14)
+    assert batch.u.max() == 0.5 and batch.u.min() == -0.3
