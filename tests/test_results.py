@@ -131,6 +131,12 @@ def _output_feedback():
     return linpred.simulate(plant, ctrl, [1.0], T=1.0, measurement_noise=np.full((1, 11), 0.01))
 
 
+def _step_info():
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.2])
+    ctrl = linpred.TrackingFeedback(plant, [[-1.0, 2.0]], 0.1, outputs=0)
+    return linpred.simulate(plant, ctrl, [0.0], T=5.0, reference=1.0).step_info()
+
+
 EXAMPLES = {
     "LoopStability": _loop_stability,
     "MismatchMargin": _mismatch_margin,
@@ -154,6 +160,7 @@ EXAMPLES = {
     "AbscissaDesign": _abscissa_design,
     "H2Norm": _h2_norm,
     "HinfNorm": _hinf_norm,
+    "StepInfo": _step_info,
 }
 
 

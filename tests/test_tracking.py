@@ -261,3 +261,16 @@ def test_a_saturated_batch_runs_as_its_traces(anti_windup):
         assert np.allclose(batch.x[:, b], one.x, rtol=1e-12, atol=1e-14)  # the same loop, up to rounding
         assert np.allclose(batch.u[:, b], one.u, rtol=1e-12, atol=1e-14)
     assert batch.u.max() == 0.5 and batch.u.min() == -0.3
+
+
+def test_feedforward_with_an_observer_and_outputs_given_as_a_matrix():
+    model = MODEL.with_output_delays([0.1])
+    K_x = linpred.place_gain(MODEL, [-1.0, -2.0])
+    ctrl = linpred.TrackingFeedback(model, K_x, DT, outputs="y[0]", measures="output", integral=False,
+                                    observer_poles=[-3.0, -4.0])
+    assert (ctrl.linear_form().measures, ctrl.linear_form().q) == ("output", 2)
+    _, z = _fixed_point(model, ctrl, np.zeros(1), np.array([1.5]))
+    assert abs(z[0] - 1.5) < 1e-12  # matched, no load: no offset
+    assert np.array_equal(linpred.with_integrators(MODEL, [[1.0, 0.0]]).A, linpred.with_integrators(MODEL, 0).A)
+    with pytest.raises(ValueError, match=r"call control first"):
+        _ = ctrl.new_history().upcoming

@@ -234,7 +234,11 @@ class TrackingFeedback(FormFeedback):
     - ``"conditional"``: conditional integration, ``zeta`` frozen at every
       sample where some input is at its limit.
 
-    Saturation makes the loop nonlinear: it runs in
+    For a step from rest either keeps the overshoot at about that of the
+    unsaturated loop (within 2 percentage points in the tests' example),
+    whereas without anti-windup the integrator charges while the input is
+    at its limit: the response overshoots (23% there), or an unstable plant
+    runs away (notebook 9). Saturation makes the loop nonlinear: it runs in
     :func:`~linpred.simulate` only, and :meth:`linear_form` (which every
     exact analysis reads) is the unsaturated loop.
 
