@@ -187,8 +187,11 @@ def test_refusals_name_why():
         linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=0, saturation=(1.0, -1.0))
     with pytest.raises(ValueError, match=r"must be measured"):
         linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=[[1.0, 0.0]], measures="output", L=[[0.5], [0.5]])
-    with pytest.warns(linpred.UnstableGainWarning, match=r"not Hurwitz"):
+    with pytest.raises(ValueError, match=r"integral action needs K = \[K_x, K_I\] of shape \(1, 3\)"):
+        linpred.TrackingFeedback(MODEL, [[-1.0, -1.0]], DT, outputs=0)
+    with pytest.warns(linpred.UnstableGainWarning, match=r"not Hurwitz") as caught:
         linpred.TrackingFeedback(MODEL, [[0.0, 0.0, 1.0]], DT, outputs=0)
+    assert caught[0].filename == __file__  # the warning names the user's line
 
 
 def test_step_info_of_a_first_order_decay_is_its_closed_form():

@@ -340,6 +340,10 @@ class TrackingFeedback(FormFeedback):
                              f"C by label or index (its outputs are {list(model.output_labels)}), not a matrix C_r.")
         _check_trackable(model, C_r, names)
         n, m, p_r = model.n, model.m, C_r.shape[0]
+        if integral and np.shape(K) == (m, n):
+            raise ValueError(f"`K` has shape ({m}, {n}), a gain on the state alone; integral action needs K = [K_x, "
+                             f"K_I] of shape ({m}, {n + p_r}), designed on linpred.with_integrators(model, outputs). "
+                             "For the feedforward law without integrators pass integral=False.")
         K = check_gain(K, n + (p_r if integral else 0), m)
         limits = _limits(saturation, m)
         if anti_windup is not None:
@@ -354,9 +358,8 @@ class TrackingFeedback(FormFeedback):
             else:
                 anti_windup = positive_scalar(anti_windup, "anti_windup")
         N_x, N_u = _feedforward(model, C_r)
-        level = outside_stacklevel()
         if integral:
-            form, augmented = _integral_form(model, K, dt, C_r, rows, names, measures, observer, level)
+            form, augmented = _integral_form(model, K, dt, C_r, rows, names, measures, observer)
             integrators = slice(form.q - p_r, form.q)
             back = np.linalg.pinv(K[:, n:]) * dt * anti_windup if isinstance(anti_windup, float) else None
         else:
@@ -430,8 +433,8 @@ def _whole_steps(delays: NDArray[np.float64], dt: float, what: str) -> NDArray[n
 
 
 def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: NDArray[np.float64],
-                   rows: list[int] | None, names: tuple[str, ...], measures: str, observer: dict[str, Any],
-                   level: int) -> tuple[LinearForm, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+                   rows: list[int] | None, names: tuple[str, ...], measures: str,
+                   observer: dict[str, Any]) -> tuple[LinearForm, tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """The form of the integral predictor, and the sampled augmented pair ``(F_a, G_a)``."""
     n, m, p_r = model.n, model.m, C_r.shape[0]
     lag = 0.0
@@ -445,7 +448,7 @@ def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: N
                              f"{early} are measured sooner. Track outputs with the largest sensor delay, or measure "
                              "the state.")
     steps = _whole_steps(model.delays + lag, dt, "input delay" if measures == "state" else "input plus sensor delay")
-    warn_if_unstable(model, K, C_r, level)
+    warn_if_unstable(model, K, C_r)
     F, G = flow(model.A, model.B, dt)
     size = n + 2 * p_r  # [x; zeta; r]: the reference is a constant state of the prediction
     F_s = np.zeros((size, size))
@@ -489,7 +492,7 @@ def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: N
     return form, augmented
 
 
-def warn_if_unstable(model: DelaySystem, K: NDArray[np.float64], C_r: NDArray[np.float64], level: int) -> None:
+def warn_if_unstable(model: DelaySystem, K: NDArray[np.float64], C_r: NDArray[np.float64]) -> None:
     """Warn with UnstableGainWarning when ``K`` does not stabilize the continuous augmented plant."""
     n, p_r = model.n, C_r.shape[0]
     A = np.block([[model.A, np.zeros((n, p_r))], [-C_r, np.zeros((p_r, p_r))]])
@@ -498,7 +501,8 @@ def warn_if_unstable(model: DelaySystem, K: NDArray[np.float64], C_r: NDArray[np
     if abscissa >= 0:
         warnings.warn(f"TrackingFeedback: A_a + B_a K of the plant augmented with the integrators is not Hurwitz "
                       f"(spectral abscissa {abscissa:.4g} >= 0): the tracking loop will not settle. Design K = [K_x, "
-                      "K_I] on linpred.with_integrators(model, outputs).", UnstableGainWarning, stacklevel=level + 1)
+                      "K_I] on linpred.with_integrators(model, outputs).", UnstableGainWarning,
+                      stacklevel=outside_stacklevel())
 
 
 def _feedforward_form(model: DelaySystem, K: NDArray[np.float64], dt: float, N_x: NDArray[np.float64],
