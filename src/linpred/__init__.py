@@ -37,10 +37,12 @@ from .linear.controllers import NominalFeedback, PredictorFeedback
 from .linear.observer import ObserverPredictorFeedback
 from .linear.pid import simc_pi, simc_pid
 from .linear.smith import FilteredSmithPredictor, SmithPredictor
+from .linear.tracking import TrackingFeedback, with_integrators
 from .loop.history import InputHistory
 from .loop.protocol import Controller
 from .loop.result import SimulationResult
 from .loop.simulate import simulate
+from .loop.step_info import StepInfo, step_info
 from .nonlinear.linearize import linearize
 from .linear.system import DelaySystem
 from .loop.delay_schedule import DelaySchedule, PeriodicDelay
@@ -65,8 +67,12 @@ __all__ = [
     "FilteredSmithPredictor",
     "simc_pi",
     "simc_pid",
+    "TrackingFeedback",
+    "with_integrators",
     "SimulationResult",
     "simulate",
+    "step_info",
+    "StepInfo",
     "linearize",
     "is_stabilizable",
     "uncontrollable_modes",

@@ -11,6 +11,7 @@ from .._validation import read_only, shown
 from .protocol import Controller
 
 if TYPE_CHECKING:  # python-control is imported by to_timeresponse, not with linpred
+    from .step_info import StepInfo
     import control
 
 __all__ = ["SimulationResult", "diverged_traces", "mark_diverged", "OVERFLOW"]
@@ -201,6 +202,29 @@ class SimulationResult(Result):
         return predictions
 
     @property
+    def tracking_error(self) -> NDArray[np.float64] | None:
+        """``r_k - C_r x_k``, shape (p_r, N + 1) (a batch: (p_r, B, N + 1)), or None.
+
+        For a controller that names its tracked outputs (``tracked_outputs``,
+        the matrix ``C_r``, as :class:`~linpred.TrackingFeedback`) in a run
+        with a reference. The tracked outputs are those of the plant now,
+        ``C_r x(t_k)``, also when the controller measures them late.
+
+        Examples
+        --------
+        >>> import linpred
+        >>> plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.1])
+        >>> ctrl = linpred.TrackingFeedback(plant, [[-1.0, 2.0]], 0.1, outputs=0)
+        >>> run = linpred.simulate(plant, ctrl, [0.0], T=1.0, reference=1.0)
+        >>> run.tracking_error[:, 0]
+        array([1.])
+        """
+        C_r = getattr(self.controller, "tracked_outputs", None)
+        if C_r is None or self.r is None:
+            return None
+        return read_only(self.r - np.einsum("pn,n...->p...", np.asarray(C_r, dtype=float), self.x))
+
+    @property
     def delays(self) -> NDArray[np.float64]:
         """Delays of the simulated plant, shape (m,)."""
         return self.system.delays
@@ -356,6 +380,37 @@ class SimulationResult(Result):
         traces = "" if self.traces is None else f", traces={self.traces}"
         return (f"SimulationResult(n={self.x.shape[0]}, m={self.u.shape[0]}, steps={self.t.size - 1}{traces}, "
                 f"dt={self.dt:g}, status={self.status!r})")
+
+    def step_info(self, outputs: Any = None, *, settling_threshold: float = 0.02,
+                  rise_limits: tuple[float, float] = (0.1, 0.9)) -> "StepInfo":
+        """Step-response figures of the tracked outputs: :func:`linpred.step_info` of this run.
+
+        Parameters
+        ----------
+        outputs : str, int, sequence of them, or array_like, optional
+            Rows of the plant's ``C`` or ``C_r`` (default: the controller's tracked outputs).
+        settling_threshold : float, optional
+            Settling band relative to the step (default 0.02).
+        rise_limits : tuple of float, optional
+            Fractions of the step between which the rise time is measured.
+
+        Returns
+        -------
+        StepInfo
+
+        Examples
+        --------
+        >>> import linpred
+        >>> plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.2])
+        >>> K = linpred.place_gain(linpred.with_integrators(plant, 0), [-2.0, -3.0])
+        >>> run = linpred.simulate(plant, linpred.TrackingFeedback(plant, K, 0.05, outputs=0), [0.0], T=8.0,
+        ...                        reference=1.0)
+        >>> bool(run.step_info().settling_time[0] < 4.0)
+        True
+        """
+        from .step_info import step_info
+
+        return step_info(self, outputs, settling_threshold=settling_threshold, rise_limits=rise_limits)
 
     def plot(self, axes: "list | tuple | np.ndarray | None" = None, *, title: "str | None" = None) -> np.ndarray:
         """Draw the run: the states on top, the held inputs below, sharing the time axis.
