@@ -1,7 +1,8 @@
 """Sphinx configuration: ``python -m sphinx -n -W -b html docs <outdir>``.
 
-The user guide and the API pages are generated from README.md and from
-``__all__`` (``_ext/linpred_pages.py``). The notebooks are executed during the
+The user guide is written in ``guide/`` (its code names are linked to the API
+pages as it is read) and "Getting started" includes README.md; the API pages are
+generated from ``__all__`` (``_ext/linpred_pages.py``). The notebooks are executed during the
 build, each result cached by jupyter-cache beside the output directory
 (``<outdir>/../.jupyter_cache``: outside the source tree), so a rebuild runs
 only the notebooks whose code changed; delete that cache to rerun them all

@@ -3,8 +3,10 @@
 The build runs once for the module, from the notebooks as the suite executed
 them (``executed_notebooks``, tests/conftest.py: one execution serves this
 file and test_notebooks.py). The tests then check that every public name has
-its entry in the API reference, that the README and the theory became pages,
-and that every notebook page shows its figures and printed results. Skipped
+its entry in the API reference, that the README (Getting started), every
+guide page of ``docs/guide/`` and the theory became pages, that the guide's
+code names link to the API, and that every notebook page shows its figures
+and printed results. Skipped
 only when the ``[docs]`` extra is not installed.
 """
 
@@ -26,8 +28,8 @@ DOCS = ROOT / "docs"
 MISSING = [name for name in ("sphinx", "numpydoc", "myst_parser", "myst_nb") if importlib.util.find_spec(name) is None]
 
 sys.path.insert(0, str(DOCS / "_ext"))
-import linpred_guide  # noqa: E402  (the README as guide pages)
-import linpred_pages  # noqa: E402  (the generator of the guide and API pages)
+import linpred_guide  # noqa: E402  (the guide's code names as links)
+import linpred_pages  # noqa: E402  (the generator of the API pages)
 
 needs_sphinx = pytest.mark.skipif(bool(MISSING), reason=f"the docs extra is not installed (missing {MISSING}): "
                                                         "pip install '.[docs]'")
@@ -59,11 +61,16 @@ def test_every_public_name_is_in_the_api_reference(site):
 
 @needs_sphinx
 @pytest.mark.slow
-def test_readme_sections_theory_and_notebooks_are_pages(site):
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    titles = [title for title, _ in linpred_pages.readme_sections(readme)]
-    guide = sorted(path.name for path in (site / "guide").glob("*.html"))
-    assert len(guide) == len(titles), f"README sections {titles} but guide pages {guide}"
+def test_readme_guide_theory_and_notebooks_are_pages(site):
+    start = _text((site / "start.html").read_text(encoding="utf-8"))
+    assert "Quickstart" in start and "linpred.PredictorFeedback(plant, K, dt=0.01)" in start, \
+        "the README is not on the Getting started page"
+    pages = sorted(path.stem for path in (DOCS / "guide").glob("*.md"))
+    guide = sorted(path.stem for path in (site / "guide").glob("*.html"))
+    assert pages and guide == pages, f"guide pages {pages} but HTML pages {guide}"
+    analysis = (site / "guide" / "analysis.html").read_text(encoding="utf-8")
+    assert re.search(r'href="\.\./api/generated/[^"#]+\.html#linpred\.characteristic_roots"', analysis), \
+        "the guide's code names are not linked to the API pages"
     theory = (site / "theory.html").read_text(encoding="utf-8")
     for label in ("theory-conventions", "theory-chain", "theory-lifted-loop", "theory-gamma", "theory-pitfalls",
                   "theory-norms", "theory-sensitivity", "theory-robust-gain", "theory-abscissa"):
@@ -103,15 +110,6 @@ def test_site_carries_the_package_version(site):
     assert f"linpred {linpred.__version__}" in (site / "index.html").read_text(encoding="utf-8")
 
 
-def test_readme_sections_split_at_level_two_outside_code():
-    text = ("# Title\n\nIntro.\n\n## First\n\nA.\n\n### Sub\n\n```python\n## not a heading\n```\n\n"
-            "## Second\n\nB.\n")
-    sections = linpred_pages.readme_sections(text)
-    assert [title for title, _ in sections] == ["Overview", "First", "Second"]
-    assert sections[0][1] == "# Overview\n\nIntro.\n"
-    assert sections[1][1] == "# First\n\nA.\n\n## Sub\n\n```python\n## not a heading\n```\n"
-
-
 def test_guide_links_code_names_to_the_api_and_leaves_the_rest():
     targets = linpred_guide.code_targets()
     text = ("Use `place_gain(plant, poles)`, `nl.PredictorFeedback`, `DelaySystem.from_statespace(sys, d)`,\n"
@@ -125,16 +123,3 @@ def test_guide_links_code_names_to_the_api_and_leaves_the_rest():
     assert "{py:obj}`linpred.nonlinear <linpred.nonlinear>`" in linked
     for plain in ("`run.trace(b)`", "`x0`", "`a | b`", "x = `place_gain`", "## `simulate` in a heading"):
         assert plain in linked
-
-
-def test_guide_points_readme_anchors_to_the_page_that_holds_them():
-    readme = ("# linpred\n\nSee [the loop](#the-loop-under-mismatch-exactly), [a subsection](#two-laws) and\n"
-              "[the theory](docs/theory.md).\n\n## Analysis\n\n### Two laws\n\nText.\n\n"
-              "## The loop under mismatch, exactly\n\nMore.\n")
-    pages = dict(linpred_guide.guide_pages(readme))
-    overview = pages["00-overview.md"]
-    assert "](02-the-loop-under-mismatch-exactly.md)" in overview
-    assert "](01-analysis.md#two-laws)" in overview
-    assert "](../theory.md)" in overview
-    with pytest.raises(ValueError, match=r"links to #nowhere, which is none of its headings"):
-        linpred_guide.guide_pages("# t\n\n[x](#nowhere)\n")

@@ -344,12 +344,12 @@ def test_command_errors_are_the_usage_and_one_line(tmp_path, capsys):
         assert found in lines[-1]
 
 
-def test_readme_shows_the_generated_header(tmp_path):
-    """The header in the README is what export_c writes for its example (the version line aside)."""
+def test_guide_shows_the_generated_header(tmp_path):
+    """The header on the export guide page is what export_c writes for its example (the version line aside)."""
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    shown = re.search(r"```c\n(/\* cart\.h: .*?#endif /\* CART_H \*/)\n```", readme, re.DOTALL).group(1)
+    guide = (Path(__file__).resolve().parents[1] / "docs" / "guide" / "export.md").read_text(encoding="utf-8")
+    shown = re.search(r"```c\n(/\* cart\.h: .*?#endif /\* CART_H \*/)\n```", guide, re.DOTALL).group(1)
     plant = linpred.DelaySystem(A=[[0, 1], [0, 0]], B=np.eye(2), delays=[0.4, 0.9],
                                 states=["position", "velocity"], inputs=["force", "thrust"])
     ctrl = linpred.PredictorFeedback(plant, linpred.place_gain(plant, [-2.5, -3.0]), dt=0.01)

@@ -179,7 +179,7 @@ def test_any_failure_of_the_fast_path_falls_back_to_the_certified_bisection(desi
 
 
 def test_margin_does_not_depend_on_step_beyond_its_resolution():
-    # The README's example with step=0.2 raised SciPy's ValueError.
+    # The mismatch guide's example (docs/guide/mismatch.md) with step=0.2 raised SciPy's ValueError.
     model = linpred.DelaySystem([[0, 1], [2, 0.5]], np.eye(2), [0.4, 0.9])
     ctrl = linpred.PredictorFeedback(model, linpred.place_gain(model, [-2.5, -3.0]), dt=0.02)
     fine = linpred.mismatch_margin(model, ctrl)

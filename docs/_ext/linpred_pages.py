@@ -1,9 +1,8 @@
 """Pages generated at build time, so that nothing is written twice.
 
-* ``guide/``: one page per ``##`` section of the README (the text before the
-  first section is the overview), headings promoted one level, code names
-  linked to the API pages (``linpred_guide.py``). The README stays the single
-  source of the user guide; a new section becomes a page.
+* ``guide/``: not generated. The pages are written in ``docs/guide/``; as
+  Sphinx reads them, their code names are linked to the API pages
+  (``linpred_guide.py``).
 * ``notebooks/``: the notebooks of the repository's ``notebooks/`` (or of the
   directory that the ``linpred_notebooks`` setting names: the test suite's
   executed copies), which myst-nb executes or shows. They are placed inside
@@ -17,14 +16,14 @@
   "Other", so nothing public is ever left out.
 
 Files are rewritten only when their text changes, so incremental builds stay
-incremental. The three directories are build products (see ``docs/.gitignore``).
+incremental. The two generated directories are build products (see ``docs/.gitignore``).
 """
 
 import inspect
 from pathlib import Path
 
 from linpred._public import public_objects
-from linpred_guide import guide_pages, readme_sections  # noqa: F401  (readme_sections: for the tests)
+from linpred_guide import code_targets, link_code
 
 # (file stem, title, module prefixes, introduction). Order: the page order; first match wins.
 LAYERS = [
@@ -58,15 +57,6 @@ def _remove_stale(directory, pattern, wanted):
     for stale in directory.glob(pattern):
         if stale.name not in wanted:
             stale.unlink()
-
-
-def generate_guide(srcdir, readme):
-    wanted = set()
-    note = "<!-- Generated from README.md by docs/_ext/linpred_pages.py: edit the README, not this file. -->\n\n"
-    for name, text in guide_pages(readme.read_text(encoding="utf-8")):
-        _write(srcdir / "guide" / name, note + text)
-        wanted.add(name)
-    _remove_stale(srcdir / "guide", "*.md", wanted)
 
 
 def place_notebooks(srcdir, notebooks):
@@ -127,12 +117,18 @@ def generate_api(srcdir):
 
 def _generate(app):
     srcdir = Path(app.srcdir)
-    generate_guide(srcdir, srcdir.parent / "README.md")
     place_notebooks(srcdir, Path(app.config.linpred_notebooks or srcdir.parent / "notebooks"))
     generate_api(srcdir)
+
+
+def _link_guide(app, docname, source):
+    """A guide page's code names as links to their API entries (the page's file is left as written)."""
+    if docname.startswith("guide/"):
+        source[0] = link_code(source[0], code_targets())
 
 
 def setup(app):
     app.add_config_value("linpred_notebooks", None, "env")
     app.connect("builder-inited", _generate)
+    app.connect("source-read", _link_guide)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
