@@ -4,7 +4,7 @@ import numpy as np
 
 import linpred
 from bench_linear import DT, T, case
-from linpred._threads import limited
+from linpred.blas import limited
 from run import Row, median_time
 
 #: Collocation size of the baseline: a generous fixed size, without the root-bound rule.

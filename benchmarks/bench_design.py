@@ -7,7 +7,7 @@ import numpy as np
 
 import linpred
 from bench_linear import case
-from linpred._threads import limited
+from linpred.blas import limited
 from run import Row, median_time
 
 

@@ -3,7 +3,7 @@
 Each row against a baseline measured in the same run: the dense spectrum of the
 same lifted matrix (or of the padded one), or the same call at dt = 0.01.
 Timings are single-process wall times; linpred's analyses run on one BLAS thread
-(linpred._threads), the dense baselines too (set below), so that both sides
+(linpred.blas), the dense baselines too (set below), so that both sides
 compete for the same core.
 """
 
@@ -15,8 +15,8 @@ from run import Row, median_time
 from threadpoolctl import threadpool_limits
 
 import linpred
-from linpred.analysis.loop import lifted_loop
-from linpred.analysis.stability import outside_count, spectrum
+from linpred.exact.loop import lifted_loop
+from linpred.analysis.sampled.stability import outside_count, spectrum
 from linpred.linear.plant import SampledPlant
 
 

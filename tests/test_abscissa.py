@@ -94,7 +94,7 @@ def test_a_delay_stabilized_gain_is_named_so():
 
 
 def test_an_optimizer_cut_short_says_so_and_warns(monkeypatch):
-    import linpred.synthesis.abscissa as abscissa
+    import linpred.design.abscissa as abscissa
 
     monkeypatch.setattr(abscissa, "MAX_ITERATIONS", 1)
     monkeypatch.setattr(abscissa, "ROUNDS", 1)
@@ -145,7 +145,7 @@ def test_an_unbounded_abscissa_is_refused():
 
 
 def test_an_uncertified_final_root_computation_says_which_gain_and_what_to_do(monkeypatch):
-    import linpred.synthesis.abscissa as abscissa
+    import linpred.design.abscissa as abscissa
 
     def unchecked(*args, **kwargs):  # the real roots, with the warning of a check that did not pass
         found = linpred.uncompensated_roots(*args, **kwargs)

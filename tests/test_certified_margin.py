@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import linpred
-from linpred.analysis.stability import Engine
+from linpred.analysis.sampled.stability import Engine
 from linpred.exact import edges
 
 #: The hostile case of the issue: robust_gain(..., decay=1, delay_error="each") returned this gain, with a
@@ -114,8 +114,8 @@ def test_an_output_feedback_margin_says_it_is_searched_on_the_grid_only():
 
 
 def test_both_searches_are_one_and_use_one_stability_rule(monkeypatch):
-    from linpred.synthesis import _problem
-    from linpred.synthesis._sensitivity import GainFamily
+    from linpred.design import _problem
+    from linpred.exact._sensitivity import GainFamily
 
     assert _problem.first_crossing is edges.first_crossing and _problem.STEP is edges.STEP
     assert inspect.signature(linpred.mismatch_margin).parameters["step"].default == edges.STEP

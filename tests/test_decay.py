@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import linpred
-from linpred.analysis.decay import decay_norm
+from linpred.analysis.runs.decay import decay_norm
 from _reference import block_flow
 
 

@@ -6,7 +6,7 @@ import pytest
 from scipy.linalg import expm
 
 import linpred
-from linpred.analysis.certificate import _segment_norms, _segments, _squared_bound
+from linpred.analysis.runs.certificate import _segment_norms, _segments, _squared_bound
 from _reference import random_plant
 
 

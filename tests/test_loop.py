@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import linpred
-from linpred.analysis import loop as loop_module
+from linpred.exact import loop as loop_module
 from _reference import block_flow, fitted_rate, history_callables, padded_matrix, random_plant
 
 
@@ -176,7 +176,7 @@ def test_bad_input():
 
 def gamma2(run, delays):
     """Gamma_2 at every sample of a run: |x|^2 plus the exact energy of the held inputs in each window."""
-    from linpred.analysis.decay import input_energy
+    from linpred.analysis.runs.decay import input_energy
     return np.sum(run.x ** 2, axis=0) + input_energy(run.u, run.u_past, run.dt, delays)
 
 
@@ -238,7 +238,7 @@ def test_characteristic_matrix_carries_the_spectrum(name, rng):
 
 
 def test_outside_count_equals_dense_count(rng):
-    from linpred.analysis.stability import outside_count
+    from linpred.analysis.sampled.stability import outside_count
     model, K = random_plant(rng, 3, [0.3, 0.5, 0.2])
     ctrl = linpred.PredictorFeedback(model, K, 0.02)
     for scale in (0.6, 1.0, 1.15, 1.4, 2.0):
@@ -278,7 +278,7 @@ def test_worst_case_integrates_over_the_memory_the_controller_reads(rng):
 
 
 def test_refine_mode_converges_to_the_dense_eigenvalues(rng):
-    from linpred.analysis.stability import refine_mode
+    from linpred.analysis.sampled.stability import refine_mode
     plant, ctrl = loops(np.random.default_rng(0))["continuous-mismatched"]
     loop = linpred.lifted_loop(plant, ctrl)
     dense = np.linalg.eigvals(loop.M)
@@ -309,7 +309,7 @@ def long_delay_loops(rng):
 
 @pytest.mark.parametrize("share", [0.4, np.inf], ids=["budget", "no-budget"])
 def test_certified_spectrum_equals_dense_eigenvalues(rng, monkeypatch, share):
-    from linpred.analysis import stability
+    from linpred.analysis.sampled import stability
     monkeypatch.setattr(stability, "_SHARE", share)  # no-budget: the certified path is taken wherever it decides
     methods, verdicts = [], set()
     for plant, ctrl in long_delay_loops(rng):
@@ -336,7 +336,7 @@ def test_certified_spectrum_equals_dense_eigenvalues(rng, monkeypatch, share):
 
 
 def test_missed_dominant_mode_falls_back_to_dense(rng, monkeypatch):
-    from linpred.analysis import stability
+    from linpred.analysis.sampled import stability
     plant, ctrl = long_delay_loops(rng)[1]
     dense = np.abs(np.linalg.eigvals(linpred.lifted_loop(plant, ctrl).M)).max()
     seeds = stability.Engine.seeds

@@ -7,7 +7,7 @@ import pytest
 from scipy.special import lambertw
 
 import linpred
-from linpred.analysis import margin as margin_module
+from linpred.analysis.delay_equation import margin as margin_module
 from _reference import random_plant, scalar_delay_margin
 
 

@@ -55,7 +55,7 @@ def test_h2_norm_is_the_markov_parameter_sum(outputs, rows):
 
 
 def test_h2_norm_beyond_python_control_is_the_same_lyapunov_solution(monkeypatch):
-    import linpred.analysis.norms as norms
+    import linpred.analysis.sampled.norms as norms
 
     plant, ctrl = _loop()
     expected = linpred.h2_norm(plant, ctrl).value

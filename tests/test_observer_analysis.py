@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 
 import linpred
 from linpred.analysis.observer_loop import ObserverLoop
-from linpred.analysis._winding import Characteristic
-from linpred.analysis.stability import refine_mode
+from linpred.exact._winding import Characteristic
+from linpred.analysis.sampled.stability import refine_mode
 from linpred.linear._modes import unreachable
 
 

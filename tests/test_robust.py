@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import linpred
-from linpred.analysis.stability import spectrum
+from linpred.analysis.sampled.stability import spectrum
 
 
 def _margin(sys, K, dt, *, method="discrete", **options):
@@ -118,7 +118,7 @@ def test_the_continuous_law_takes_fractional_delays():
 
 
 def test_an_ascent_cut_short_says_so_and_warns(monkeypatch):
-    import linpred.synthesis.robust as robust
+    import linpred.design.robust as robust
 
     monkeypatch.setattr(robust, "EXPLORE", 1)
     monkeypatch.setattr(robust, "BUDGET", 5)
@@ -250,10 +250,10 @@ def test_no_warning_escapes_a_converged_design():
 
 def test_a_crossing_whose_mode_is_lost_falls_back_to_a_bisection(monkeypatch):
     """Newton that jumps between modes (no sign change for Brent) must not leak SciPy's ValueError."""
-    from linpred.analysis.stability import Engine
+    from linpred.analysis.sampled.stability import Engine
     from linpred.exact import edges
-    from linpred.synthesis._problem import XTOL
-    from linpred.synthesis._sensitivity import GainFamily
+    from linpred.design._problem import XTOL
+    from linpred.exact._sensitivity import GainFamily
 
     sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     ctrl = GainFamily(sys, 0.05, "discrete").controller([[-2.0]])

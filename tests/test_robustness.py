@@ -152,7 +152,7 @@ def test_edges_without_the_newton_fast_path_are_the_same(design, monkeypatch):
 def test_any_failure_of_the_fast_path_falls_back_to_the_certified_bisection(design, monkeypatch, failure):
     # Was: the mode tracked by Newton jumped, both ends came out negative and SciPy's
     # "f(a) and f(b) must have different signs" escaped; only one exception type fell back.
-    from linpred.analysis._winding import Characteristic
+    from linpred.exact._winding import Characteristic
     from linpred.exact import edges
     sys, K = design
     ctrl = linpred.PredictorFeedback(sys, K, DT)

@@ -5,7 +5,7 @@ import pytest
 from scipy.special import lambertw
 
 import linpred
-from linpred.analysis import roots as roots_module
+from linpred.analysis.delay_equation import roots as roots_module
 from _reference import lambert_roots, random_plant
 
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import linpred
-from linpred.analysis.stability import spectrum
-from linpred.synthesis._sensitivity import (GainFamily, closed_loop_eigenvalues, mode_gradient, refine_roots,
+from linpred.analysis.sampled.stability import spectrum
+from linpred.exact._sensitivity import (GainFamily, closed_loop_eigenvalues, mode_gradient, refine_roots,
                                             root_gradient)
 
 

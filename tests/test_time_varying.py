@@ -191,7 +191,7 @@ def test_constant_schedules_reduce_to_the_discrete_predictor():
         assert not np.any(kernel[:, 2 + L * 2:])
     # the period map of a constant-delay loop has the spectral radius of its lifted matrix
     plant = linpred.DelaySystem(A, B, [0.32, 0.1])
-    from linpred.analysis.periodic import periodic_stability
+    from linpred.analysis.sampled.periodic import periodic_stability
     exact = np.abs(np.linalg.eigvals(linpred.lifted_loop(plant, constant).M)).max()
     assert abs(periodic_stability(plant, constant).spectral_radius - exact) <= 1e-10 * exact
 
@@ -308,7 +308,7 @@ def test_period_map_of_a_model_and_a_plant_with_different_periods():
     model = linpred.DelaySystem([[0.5]], [[1.0]], [linpred.PeriodicDelay(lambda t: 0.4 + 0.02 * np.cos(10 * np.pi * t),
                                                                          0.2)])
     ctrl = linpred.PredictorFeedback(model, [[-3.0]], dt=0.01)
-    from linpred.analysis.periodic import period_map
+    from linpred.analysis.sampled.periodic import period_map
     assert period_map(plant, ctrl).phases == 100
     result = linpred.loop_stability(plant, ctrl)
     run = linpred.simulate(plant, ctrl, [1.0], T=30.0, u_history=[0.2])

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 import linpred
-from linpred.analysis import _spectrum, stability
-from linpred.analysis._winding import Characteristic
-from linpred.analysis.stability import outside_count
+from linpred.exact import _spectrum
+from linpred.analysis.sampled import stability
+from linpred.exact._winding import Characteristic
+from linpred.analysis.sampled.stability import outside_count
 
 
 def doubled(gains, delta=0.0, dt=0.05):
@@ -208,7 +209,7 @@ def test_worst_case_lanczos_path_equals_dense_powers(rng):
 def test_analyses_run_on_one_blas_thread_unless_told(monkeypatch):
     from threadpoolctl import threadpool_info
 
-    from linpred.analysis import worst_case
+    from linpred.analysis.sampled import worst_case
     seen = []
     original = worst_case._top
 

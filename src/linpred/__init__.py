@@ -10,23 +10,24 @@ series indexed ``(signal, time)``.
 
 from ._version import __version__ as __version__
 from ._result import Result
-from ._threads import blas_threads, set_blas_threads
-from .analysis.certificate import DecayCertificate, decay_certificate
+from .blas import blas_threads, set_blas_threads
+from .analysis.runs.certificate import DecayCertificate, decay_certificate
 from .analysis.compare import Comparison, compare
 from .analysis.scorecard import Scorecard
-from .analysis.decay import DecayReport, verify_decay
-from .analysis.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
+from .analysis.runs.decay import DecayReport, verify_decay
+from .exact.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
 from .analysis.observer_loop import ObserverLoop
 from .loop.form import LinearForm
 from .linear.external import from_control
 from .loop.form_feedback import FormFeedback
-from .analysis.margin import DelayMargin, abscissa_sweep, delay_margin
-from .analysis.norms import H2Norm, HinfNorm, h2_norm, hinf_norm
-from .analysis.robustness import MismatchMargin, mismatch_margin
-from .analysis.stability_map import StabilityMap, stability_map
-from .analysis.roots import CharacteristicRoots, characteristic_roots, spectral_abscissa, uncompensated_roots
-from .analysis.stability import LoopStability, loop_stability
-from .analysis.worst_case import WorstCaseDecay, worst_case_decay
+from .analysis.delay_equation.margin import DelayMargin, abscissa_sweep, delay_margin
+from .analysis.sampled.norms import H2Norm, HinfNorm, h2_norm, hinf_norm
+from .analysis.sampled.robustness import MismatchMargin, mismatch_margin
+from .analysis.sampled.stability_map import StabilityMap, stability_map
+from .analysis.delay_equation.roots import (CharacteristicRoots, characteristic_roots, spectral_abscissa,
+                                            uncompensated_roots)
+from .analysis.sampled.stability import LoopStability, loop_stability
+from .analysis.sampled.worst_case import WorstCaseDecay, worst_case_decay
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
 from .export import CExport, ObserverCExport, export_c, load_design, save_design
@@ -46,10 +47,10 @@ from .loop.step_info import StepInfo, step_info
 from .nonlinear.linearize import linearize
 from .linear.system import DelaySystem
 from .loop.delay_schedule import DelaySchedule, PeriodicDelay
-from .sweep import SweepError, SweepFailure, SweepResult, grid, sweep
-from .synthesis.abscissa import AbscissaDesign, minimize_abscissa
-from .synthesis.robust import RobustDesign, robust_gain
-from .synthesis.tradeoff import RobustTradeoff, robust_tradeoff
+from .sweeps.sweep import SweepError, SweepFailure, SweepResult, grid, sweep
+from .design.abscissa import AbscissaDesign, minimize_abscissa
+from .design.robust import RobustDesign, robust_gain
+from .design.tradeoff import RobustTradeoff, robust_tradeoff
 
 from . import examples, nonlinear, plot  # plot imports matplotlib on first use
 

@@ -24,8 +24,8 @@ from ..loop.result import SimulationResult
 from ..loop.simulate import simulate
 from ..linear.system import DelaySystem
 from ._gain import read_controller
-from .margin import DelayMargin, delay_margin
-from .roots import CharacteristicRoots, uncompensated_roots
+from .delay_equation.margin import DelayMargin, delay_margin
+from .delay_equation.roots import CharacteristicRoots, uncompensated_roots
 from .scorecard import Scorecard, scorecard
 
 __all__ = ["Comparison", "compare"]

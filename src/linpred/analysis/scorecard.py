@@ -35,10 +35,10 @@ from ..loop.form import linear_form_of
 from ..linear.system import DelaySystem
 from ..loop.result import SimulationResult
 from ..loop.simulate import simulate
-from .loop import checked_form, make_loop
-from .norms import hinf_norm
-from .robustness import mismatch_margin
-from .stability import loop_stability
+from ..exact.loop import checked_form, make_loop
+from .sampled.norms import hinf_norm
+from .sampled.robustness import mismatch_margin
+from .sampled.stability import loop_stability
 
 __all__ = ["Scorecard", "SOURCES", "COLUMNS", "scorecard", "noise_gain", "settling_time"]
 

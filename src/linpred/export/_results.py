@@ -7,7 +7,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._result import Result
-from ..analysis.stability import LoopStability
+from ..analysis.sampled.stability import LoopStability
 
 __all__ = ["CExport", "ObserverCExport"]
 

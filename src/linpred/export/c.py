@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._version import __version__
-from ..analysis.stability import LoopStability, loop_stability
+from ..analysis.sampled.stability import LoopStability, loop_stability
 from ..errors import ConditioningWarning
 from ..linear.controllers import LinearFeedback
 from ..linear.observer import ObserverPredictorFeedback

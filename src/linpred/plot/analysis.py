@@ -10,12 +10,12 @@ from numpy.typing import ArrayLike
 
 from .._figures import check_type, finish, new_axes
 from .._validation import real_array
-from ..analysis.certificate import DecayCertificate
+from ..analysis.runs.certificate import DecayCertificate
 from ..analysis.compare import Comparison
-from ..analysis.decay import NORMS, DecayReport
-from ..analysis.margin import DelayMargin
-from ..analysis.roots import CharacteristicRoots
-from ..analysis.worst_case import WorstCaseDecay
+from ..analysis.runs.decay import NORMS, DecayReport
+from ..analysis.delay_equation.margin import DelayMargin
+from ..analysis.delay_equation.roots import CharacteristicRoots
+from ..analysis.sampled.worst_case import WorstCaseDecay
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

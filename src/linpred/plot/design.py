@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._figures import check_type, finish, new_axes
-from ..synthesis.tradeoff import RobustTradeoff
+from ..design.tradeoff import RobustTradeoff
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

@@ -15,8 +15,8 @@ from numpy.typing import ArrayLike
 
 from .._figures import check_type, finish, new_axes
 from .._validation import real_array
-from ..analysis.robustness import MismatchMargin
-from ..analysis.stability_map import StabilityMap
+from ..analysis.sampled.robustness import MismatchMargin
+from ..analysis.sampled.stability_map import StabilityMap
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

@@ -13,9 +13,9 @@ model.
 import numpy as np
 from numpy.typing import NDArray
 
-from ..linear._flow import flow
-from ..linear.system import DelaySystem
-from ..loop.result import SimulationResult
+from ...linear._flow import flow
+from ...linear.system import DelaySystem
+from ...loop.result import SimulationResult
 
 __all__ = ["rate_of", "why_faster"]
 

@@ -26,12 +26,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..analysis.loop import LiftedLoop, lifted_loop
-from ..analysis.stability import Engine, loop_stability, refine_mode
+from ..exact.loop import LiftedLoop, lifted_loop
+from ..analysis.sampled.stability import Engine, loop_stability, refine_mode
 from ..exact.edges import STEP, DelayErrors, first_crossing
 from ..linear.controllers import PredictorFeedback
 from ..linear.system import DelaySystem
-from ._sensitivity import GainFamily, closed_loop_eigenvalues, mode_gradient
+from ..exact._sensitivity import GainFamily, closed_loop_eigenvalues, mode_gradient
 
 #: Modes per point whose rate is a constraint (two modes crossing at once make the optimum nonsmooth).
 MODES = 3

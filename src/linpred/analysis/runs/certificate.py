@@ -9,7 +9,7 @@ What is certified. For the continuous-time loop with the exact predictor
 
 The homogeneous (quadratic) norm is the one a constant ``mu`` can hold for:
 the paper's ``Gamma`` uses ``|X|`` and is not homogeneous (see
-:ref:`theory-gamma` and :mod:`linpred.analysis.decay`). Sampled
+:ref:`theory-gamma` and :mod:`linpred.analysis.runs.decay`). Sampled
 implementations approach this loop as ``dt -> 0``. The argument is laid out
 in :ref:`theory-certificate`.
 
@@ -58,14 +58,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
-from .._cvx import solve_lmi, symmetric
-from .._result import Result
-from .._validation import positive_scalar, read_only, sign_hint
-from ..errors import DesignInfeasibleError
-from ..loop.result import SimulationResult
-from ..linear.controllers import PredictorFeedback
-from ..linear.system import DelaySystem
-from ._gain import GainOrController, read_gain
+from ..._cvx import solve_lmi, symmetric
+from ..._result import Result
+from ..._validation import positive_scalar, read_only, sign_hint
+from ...errors import DesignInfeasibleError
+from ...loop.result import SimulationResult
+from ...linear.controllers import PredictorFeedback
+from ...linear.system import DelaySystem
+from .._gain import GainOrController, read_gain
 from .decay import NORMS, linear_run
 
 __all__ = ["DecayCertificate", "decay_certificate"]

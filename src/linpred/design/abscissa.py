@@ -28,15 +28,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
-from .._threads import limited
+from ..blas import limited
 from .._validation import positive_integer
-from ..analysis.roots import collocation_estimates, uncompensated_roots
-from ..design.gains import PBH_TOL, _require_stabilizable, lqr_gain
+from ..analysis.delay_equation.roots import collocation_estimates, uncompensated_roots
+from .gains import PBH_TOL, _require_stabilizable, lqr_gain
 from ..errors import DesignAccuracyWarning, IncompleteAnalysisWarning
 from ..linear._modes import unreachable
 from ..linear.system import DelaySystem
 from . import _bfgs
-from ._sensitivity import refine_roots, root_gradient
+from ..exact._sensitivity import refine_roots, root_gradient
 
 __all__ = ["AbscissaDesign", "minimize_abscissa"]
 

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..loop.form import LinearController, LinearForm, linear_form_of
-from ..exact.lifted import MAX_ORDER, LiftedLoop
+from .lifted import MAX_ORDER, LiftedLoop
 from ..linear.system import DelaySystem
 
 if TYPE_CHECKING:

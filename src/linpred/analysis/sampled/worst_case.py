@@ -38,15 +38,15 @@ from numpy.typing import NDArray
 from scipy.linalg import eigh
 from scipy.linalg.lapack import dpotrf
 
-from .._result import Result
-from .._threads import limited
-from .._validation import positive_scalar
-from ..loop._sampling import sample_count
-from .loop import AnalyzedLaw, AnalyzedLoop, _check, make_loop
+from ..._result import Result
+from ...blas import limited
+from ..._validation import positive_scalar
+from ...loop._sampling import sample_count
+from ...exact.loop import AnalyzedLaw, AnalyzedLoop, _check, make_loop
 from .stability import Engine
 
 if TYPE_CHECKING:
-    from ..linear.system import DelaySystem
+    from ...linear.system import DelaySystem
 
 __all__ = ["WorstCaseDecay", "worst_case_decay"]
 

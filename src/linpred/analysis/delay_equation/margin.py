@@ -54,13 +54,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._result import Result
-from .._validation import positive_scalar, read_only, real_array, sign_hint
-from ..errors import IncompleteAnalysisWarning
-from ..linear.system import DelaySystem, loop_terms
+from ..._result import Result
+from ..._validation import positive_scalar, read_only, real_array, sign_hint
+from ...errors import IncompleteAnalysisWarning
+from ...linear.system import DelaySystem, loop_terms
 from ._characteristic import check_terms
 from ._crossings import Branches, crossings_in, period_of, track
-from ._gain import GainOrController, read_gain
+from .._gain import GainOrController, read_gain
 from .roots import characteristic_roots
 
 __all__ = ["DelayMargin", "delay_margin", "abscissa_sweep"]

@@ -23,12 +23,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._threads import limited
-from ..linear.controllers import LinearFeedback
-from ..linear.plant import SampledPlant
-from ..linear.system import DelaySystem
-from ..linear.varying import VaryingPredictorFeedback, VaryingSampledPlant
-from ._spectrum import LoopStability
+from ...blas import limited
+from ...linear.controllers import LinearFeedback
+from ...linear.plant import SampledPlant
+from ...linear.system import DelaySystem
+from ...linear.varying import VaryingPredictorFeedback, VaryingSampledPlant
+from ...exact._spectrum import LoopStability
 
 __all__ = ["PeriodMap", "period_map", "periodic_stability"]
 

@@ -5,7 +5,7 @@ equation becomes ``M'(s') = s' I - A0 tau_max - sum_k A_k tau_max e^{-s' tau_k /
 (``M = M' / tau_max``): the longest delay is 1, so the collocation, Newton's
 stopping rule and the contours below do not depend on the time unit (a delay
 of ``1e-6`` is no harder than a delay of 1). Everything here works in these
-units; :mod:`linpred.analysis.roots` converts at the boundary.
+units; :mod:`linpred.analysis.delay_equation.roots` converts at the boundary.
 
 The checks of the arguments (:func:`check_terms`) and the grouping of
 refined values into distinct roots with their multiplicities
@@ -27,7 +27,7 @@ from collections.abc import Iterable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import positive_scalar, real_array
+from ..._validation import positive_scalar, real_array
 
 #: Newton iterations per root; multiple roots converge linearly (halving the error per step).
 NEWTON_STEPS = 60

@@ -44,9 +44,9 @@ from itertools import islice, product
 from os import PathLike
 from typing import Any
 
-from ._sweep_result import SweepError, SweepFailure, SweepResult
-from ._sweep_store import Store, name_of
-from ._validation import positive_integer, show_progress, shown
+from ._result import SweepError, SweepFailure, SweepResult
+from ._store import Store, name_of
+from .._validation import positive_integer, show_progress, shown
 
 __all__ = ["sweep", "grid", "SweepResult", "SweepFailure", "SweepError"]
 

@@ -1,7 +1,7 @@
 """Crossings of the imaginary axis by the eigenvalue branches of ``M(theta) = A + sum_i b_i k_i^T e^{-i theta D_i}``.
 
 The scan primitives of :func:`~linpred.delay_margin` (see
-:mod:`linpred.analysis.margin` for why the scan finds every crossing): the
+:mod:`linpred.analysis.delay_equation.margin` for why the scan finds every crossing): the
 period of ``M`` in ``theta`` for commensurate delays, the branches
 tracked from one grid point to the next, and the sign changes (and brief
 excursions) of their real parts, solved by Brent's method.

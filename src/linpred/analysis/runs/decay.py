@@ -42,12 +42,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from .._result import Result
-from .._validation import positive_scalar, read_only, shown, sign_hint
-from ..loop._sampling import SNAP
-from ..loop.schedule import Schedule
-from ..loop.result import SimulationResult
-from ..linear.system import DelaySystem
+from ..._result import Result
+from ..._validation import positive_scalar, read_only, shown, sign_hint
+from ...loop._sampling import SNAP
+from ...loop.schedule import Schedule
+from ...loop.result import SimulationResult
+from ...linear.system import DelaySystem
 from ._faster import rate_of, why_faster
 
 __all__ = ["DecayReport", "verify_decay", "NORMS"]

@@ -28,10 +28,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import eigvals, solve_discrete_lyapunov
 
-from .._result import Result
-from .._validation import positive_scalar, shown
-from ..linear.system import DelaySystem
-from .loop import AnalyzedLaw, closed_loop
+from ..._result import Result
+from ..._validation import positive_scalar, shown
+from ...linear.system import DelaySystem
+from ...exact.loop import AnalyzedLaw, closed_loop
 from .stability import loop_stability
 
 __all__ = ["H2Norm", "HinfNorm", "h2_norm", "hinf_norm"]

@@ -17,13 +17,13 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from .._result import Result
-from .._threads import limited
-from .._validation import positive_scalar, shown
-from ..errors import IncompleteAnalysisWarning
-from ..linear.system import DelaySystem
-from ..exact.edges import STEP, DelayErrors, first_crossing
-from .loop import AnalyzedLaw, _check, reads_outputs
+from ..._result import Result
+from ...blas import limited
+from ..._validation import positive_scalar, shown
+from ...errors import IncompleteAnalysisWarning
+from ...linear.system import DelaySystem
+from ...exact.edges import STEP, DelayErrors, first_crossing
+from ...exact.loop import AnalyzedLaw, _check, reads_outputs
 from .stability import Engine
 
 __all__ = ["MismatchMargin", "mismatch_margin"]

@@ -1,7 +1,7 @@
 """The spectrum of a lifted loop as a result: :class:`LoopStability`, the dense path and the modes' condition numbers.
 
 :func:`spectrum` takes all eigenvalues of the lifted matrix (LAPACK);
-:func:`~linpred.analysis.stability.loop_stability` proves the dominant ones
+:func:`~linpred.analysis.sampled.stability.loop_stability` proves the dominant ones
 when that is cheaper. Either way each mode kept gets its eigenvalue condition
 number, from the null vectors of the ``(n + m)`` characteristic matrix at an
 ``O(N (n + m))`` cost: a matched loop's delay lines make the zero eigenvalue a
@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._result import Result
-from .._threads import limited
+from ..blas import limited
 from ._winding import Characteristic
 from .loop import AnalyzedLoop
 
@@ -131,7 +131,7 @@ def spectrum(loop: AnalyzedLoop, count: int = 10) -> LoopStability:
     Examples
     --------
     >>> import linpred
-    >>> from linpred.analysis.stability import spectrum
+    >>> from linpred.analysis.sampled.stability import spectrum
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     >>> spectrum(linpred.lifted_loop(sys, linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)), 2).method
     'dense'

@@ -23,19 +23,19 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
-from .._threads import limited
+from ..blas import limited
 from .._validation import check_gain, positive_scalar, show_progress, shown
-from ..analysis.norms import h2_norm
-from ..analysis.robustness import mismatch_margin
-from ..analysis.stability import loop_stability
-from ..design.gains import _require_stabilizable, lqr_gain, place_gain, uncontrollable_modes
+from ..analysis.sampled.norms import h2_norm
+from ..analysis.sampled.robustness import mismatch_margin
+from ..analysis.sampled.stability import loop_stability
+from .gains import _require_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from ..errors import DesignAccuracyWarning
 from ..exact.edges import DelayErrors
 from ..linear.controllers import METHODS, PredictorFeedback
 from ..linear.system import DelaySystem
 from ._ascent import ascend
 from ._problem import RobustProblem
-from ._sensitivity import GainFamily
+from ..exact._sensitivity import GainFamily
 
 __all__ = ["RobustDesign", "robust_gain"]
 

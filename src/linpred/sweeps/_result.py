@@ -7,7 +7,7 @@ from typing import Any
 from concurrent.futures import BrokenExecutor
 from dataclasses import dataclass
 
-from ._result import Result
+from .._result import Result
 
 __all__ = ["SweepResult", "SweepFailure", "SweepError"]
 

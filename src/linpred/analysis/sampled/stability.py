@@ -20,18 +20,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from .._threads import limited
-from .._validation import positive_integer
-from ..errors import UnstableGainWarning
-from ..loop.form import linear_form_of
-from ..linear.controllers import NominalFeedback, PredictorFeedback
-from ..linear.observer import ObserverPredictorFeedback
-from ._spectrum import LoopStability, _result, _sorted_modes, spectrum
-from ._winding import Characteristic
-from .loop import AnalyzedLaw, AnalyzedLoop, _check, make_loop
+from ...blas import limited
+from ..._validation import positive_integer
+from ...errors import UnstableGainWarning
+from ...loop.form import linear_form_of
+from ...linear.controllers import NominalFeedback, PredictorFeedback
+from ...linear.observer import ObserverPredictorFeedback
+from ...exact._spectrum import LoopStability, _result, _sorted_modes, spectrum
+from ...exact._winding import Characteristic
+from ...exact.loop import AnalyzedLaw, AnalyzedLoop, _check, make_loop
 
 if TYPE_CHECKING:
-    from ..linear.system import DelaySystem
+    from ...linear.system import DelaySystem
 
 __all__ = ["LoopStability", "loop_stability", "outside_count", "refine_mode", "spectrum"]
 
@@ -57,7 +57,7 @@ def loop_stability(plant: DelaySystem, controller: AnalyzedLaw, *, count: int = 
     Delay schedules (:class:`~linpred.PeriodicDelay`, on the plant or the
     controller's model): the exact spectral radius per sample of the period
     map, ``rho(M_{N-1} ... M_0)^(1/N)``, ``method = "periodic"`` (see
-    :func:`linpred.analysis.periodic.periodic_stability`).
+    :func:`linpred.analysis.sampled.periodic.periodic_stability`).
 
     The loop is ``z_{k+1} = M z_k`` on the minimal lifted state of
     :func:`lifted_loop` (order ``N = n + sum_i N_i``, ``N_i`` about
@@ -327,7 +327,7 @@ def outside_count(loop: AnalyzedLoop, radius: float = 1.0, *, max_points: int | 
     Examples
     --------
     >>> import linpred
-    >>> from linpred.analysis.stability import outside_count
+    >>> from linpred.analysis.sampled.stability import outside_count
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
     >>> outside_count(linpred.lifted_loop(sys, ctrl)), outside_count(linpred.lifted_loop(sys, ctrl), 0.85)
@@ -361,7 +361,7 @@ def refine_mode(loop: AnalyzedLoop, z: complex, *, rtol: float = 1e-14, max_iter
     Examples
     --------
     >>> import numpy as np, linpred
-    >>> from linpred.analysis.stability import refine_mode
+    >>> from linpred.analysis.sampled.stability import refine_mode
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     >>> loop = linpred.lifted_loop(sys, linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1))
     >>> bool(np.isclose(refine_mode(loop, 0.8), np.exp(0.1) - 2 * np.expm1(0.1), rtol=1e-13))

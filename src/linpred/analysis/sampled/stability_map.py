@@ -13,11 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._result import Result
-from .._threads import limited
-from .._validation import real_array, shown
-from ..linear.system import DelaySystem
-from .loop import AnalyzedLaw, _check, reads_outputs
+from ..._result import Result
+from ...blas import limited
+from ..._validation import real_array, shown
+from ...linear.system import DelaySystem
+from ...exact.loop import AnalyzedLaw, _check, reads_outputs
 from .stability import Engine
 
 #: One axis of a map: a parameter name and its values.

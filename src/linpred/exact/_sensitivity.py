@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import eig, lu_factor, lu_solve
 
-from ..analysis.loop import LiftedLoop
+from .loop import LiftedLoop
 from ..linear import kernels as _kernels
 from ..linear.controllers import PredictorFeedback
 from ..linear.plant import SampledPlant

@@ -39,12 +39,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
-from .._result import Result
-from .._validation import positive_integer, read_only, shown
-from ..errors import IncompleteAnalysisWarning
-from ..linear.system import DelaySystem, loop_terms
+from ..._result import Result
+from ..._validation import positive_integer, read_only, shown
+from ...errors import IncompleteAnalysisWarning
+from ...linear.system import DelaySystem, loop_terms
 from ._characteristic import GROUP, Equation, check_terms, distinct_roots, expand, generator
-from ._gain import GainOrController, read_gain
+from .._gain import GainOrController, read_gain
 
 __all__ = ["CharacteristicRoots", "characteristic_roots", "uncompensated_roots", "spectral_abscissa"]
 

@@ -1,0 +1,1 @@
+"""Analyses of the continuous delay equation: characteristic roots and the delay margin."""

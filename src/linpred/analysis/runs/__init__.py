@@ -1,0 +1,1 @@
+"""Analyses of measured runs: the decay of a simulation and its certificate."""
