@@ -35,7 +35,7 @@ from ..linear.system import DelaySystem
 from ..loop.schedule import Schedule
 from . import _checks, _plan, _templates
 from ._results import ObserverCExport
-from .c import (_comment_block, _construction, _matrix, _refuse_float, _stability,
+from ._emit import (_comment_block, _construction, _matrix, _refuse_float, _stability,
                 _stability_paragraph, _up, _write)
 
 __all__ = ["export_observer"]
