@@ -1,12 +1,15 @@
-"""The package's parts import each other in one direction only: no cycle, lazy imports included.
+"""The package's parts and files import each other in one direction only: no cycle, lazy imports included.
 
-A part is a subpackage of linpred or a top-level module. The graph is read
+A part is a subpackage of linpred or a top-level module. The graphs are read
 from the source with ``ast`` (every ``import`` statement, also inside
-functions), so that an upward import hidden in a function body counts.
+functions and under ``TYPE_CHECKING``), so that an upward import hidden in a
+function body or a type-only import counts.
 """
 
 import ast
 import pathlib
+
+import pytest
 
 import linpred
 
@@ -55,6 +58,47 @@ def graph():
     return edges
 
 
+def _known(name):
+    """The linpred module that dotted `name` is (or holds, for ``from module import attribute``), or None."""
+    while name.count("."):
+        relative = name.removeprefix("linpred").lstrip(".").replace(".", "/")
+        if (ROOT / f"{relative}.py").exists() or (ROOT / relative / "__init__.py").exists():
+            return name
+        name = name.rsplit(".", 1)[0]
+    return None
+
+
+def file_graph():
+    """``{module: {modules it imports}}`` over every file of the package but ``linpred/__init__.py``.
+
+    A package's ``__init__.py`` counts as a file of its own; ``from . import x`` names the module ``x``, not
+    the package.
+    """
+    edges = {}
+    for path in ROOT.rglob("*.py"):
+        module, targets = _imports(path)
+        module = module.removesuffix(".__init__")
+        if module == "linpred":
+            continue
+        found = {_known(target) for target in targets} - {None, module, "linpred"}
+        # `from .sub import a` names the module `a`: the package `sub` on its own only when nothing below it is named
+        edges[module] = {target for target in found if not any(other.startswith(target + ".") for other in found)}
+    return edges
+
+
+def _floor(edges, module):
+    """The file-level floor of a module: 0 for a module that imports none, else one above its highest import."""
+    floors = {}
+
+    def visit(node):
+        if node not in floors:
+            floors[node] = 0
+            floors[node] = 1 + max((visit(nxt) for nxt in edges.get(node, ())), default=-1)
+        return floors[node]
+
+    return visit(module)
+
+
 def _cycle(edges):
     """One cycle of the graph as a list of parts, or None."""
     state = {}
@@ -90,6 +134,72 @@ def test_no_import_cycle_between_parts():
     assert cycle is None, "import cycle between parts: " + " -> ".join(cycle)
 
 
+# The files of these two plant families still import each other (the plant, its controllers and its runner
+# type one another); every other file is already on a floor of its own.
+UNTANGLED_YET = ("linpred.linear.", "linpred.nonlinear.")
+
+
+def _inside(module, edges_of):
+    return [t for t in edges_of if not any(module.startswith(p) and t.startswith(p) for p in UNTANGLED_YET)]
+
+
+def test_no_import_cycle_between_files():
+    edges = {module: set(_inside(module, targets)) for module, targets in file_graph().items()}
+    cycle = _cycle(edges)
+    assert cycle is None, "import cycle between files: " + " -> ".join(cycle)
+
+
+@pytest.mark.xfail(strict=True, reason="the linear and nonlinear families' files still import each other")
+def test_no_import_cycle_between_files_of_the_plant_families():
+    cycle = _cycle(file_graph())
+    assert cycle is None, "import cycle between files: " + " -> ".join(cycle)
+
+
+def test_the_file_graph_is_read_from_the_source():
+    edges = file_graph()
+    assert "linpred.loop.form" in edges["linpred.exact.lifted"]  # from ..loop.form import ...
+    assert "linpred.export._emit" in edges["linpred.export.c"] and "linpred.export._emit" in edges[
+        "linpred.export._observer"]
+    assert "linpred.linear.kernels" in edges["linpred.linear.controllers"]  # from . import kernels as _kernels
+
+
+# The floors, bottom up: each part imports only parts on floors below it (and its own files).
+FLOORS = [
+    {"_version", "errors", "_figures"},
+    {"_validation", "_result", "_public"},
+    {"_cvx", "blas"},
+    {"loop"},
+    {"linear"},
+    {"nonlinear"},
+    {"exact"},
+    {"analysis", "sweeps"},
+    {"design"},
+    {"export", "plot", "examples"},
+    {"__main__"},
+]
+
+
+def test_the_parts_sit_on_their_floors():
+    edges = graph()
+    level = {part: floor for floor, parts in enumerate(FLOORS) for part in parts}
+    assert set(edges) <= set(level), f"parts without a floor: {set(edges) - set(level)}"
+    upward = {(part, other) for part, others in edges.items() for other in others if level[other] >= level[part]}
+    assert not upward, f"imports that do not go down a floor: {sorted(upward)}"
+
+
+def test_the_analyses_are_grouped_by_engine():
+    edges = file_graph()
+    groups = ("sampled", "delay_equation", "runs")
+    for module, targets in edges.items():
+        for group in groups:
+            if module.startswith(f"linpred.analysis.{group}."):
+                others = {g for g in groups if g != group and any(t.startswith(f"linpred.analysis.{g}.")
+                                                                  for t in targets)}
+                assert not others, f"{module} reads the engine of {others}"
+    assert not any(t.startswith("linpred.analysis") for m, ts in edges.items() if m.startswith("linpred.exact")
+                   for t in ts), "the exact layer imports an analysis"
+
+
 def test_the_loop_layer_knows_neither_plant_family():
     edges = graph()
     assert not edges["loop"] & {"linear", "nonlinear", "analysis", "design", "plot"}, edges["loop"]
@@ -98,3 +208,22 @@ def test_the_loop_layer_knows_neither_plant_family():
 def test_the_cycle_finder_finds_a_planted_cycle():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_the_file_level_finder_finds_a_planted_cycle(tmp_path, monkeypatch):
+    package = tmp_path / "linpred"
+    (package / "sub").mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    (package / "sub" / "__init__.py").write_text("")
+    (package / "sub" / "a.py").write_text("from . import b\n")
+    (package / "sub" / "b.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                                          "    from .c import C\n")
+    (package / "sub" / "c.py").write_text("def f():\n    from linpred.sub.a import g\n")
+    (package / "d.py").write_text("from .sub import a\n")
+    monkeypatch.setattr(__import__(__name__), "ROOT", package)
+    edges = file_graph()
+    assert edges["linpred.d"] == {"linpred.sub.a"}
+    assert _cycle(edges) == ["linpred.sub.a", "linpred.sub.b", "linpred.sub.c", "linpred.sub.a"]
+    (package / "sub" / "c.py").write_text("")  # the lazy import removed: no cycle
+    assert _cycle(file_graph()) is None
+    assert _floor(file_graph(), "linpred.d") == 3
