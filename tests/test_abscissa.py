@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import linpred
+from linpred.errors import DesignAccuracyWarning, IncompleteAnalysisWarning, NotStabilizableError
 
 
 def _unstable_three_state():
@@ -98,7 +99,7 @@ def test_an_optimizer_cut_short_says_so_and_warns(monkeypatch):
 
     monkeypatch.setattr(abscissa, "MAX_ITERATIONS", 1)
     monkeypatch.setattr(abscissa, "ROUNDS", 1)
-    with pytest.warns(linpred.DesignAccuracyWarning, match="minimize_abscissa did not converge: the iteration limit"):
+    with pytest.warns(DesignAccuracyWarning, match="minimize_abscissa did not converge: the iteration limit"):
         best = linpred.minimize_abscissa(linpred.DelaySystem([[1.0]], [[1.0]], [0.5]), starts=1)
     assert not best.converged and "NOT CONVERGED" in best.summary
 
@@ -124,7 +125,7 @@ def test_bad_arguments_are_named(kwargs, error, message):
 
 def test_an_unstabilizable_plant_is_refused():
     sys = linpred.DelaySystem([[1.0, 0.0], [0.0, 2.0]], [[1.0], [0.0]], [0.2])
-    with pytest.raises(linpred.NotStabilizableError, match="not stabilizable"):
+    with pytest.raises(NotStabilizableError, match="not stabilizable"):
         linpred.minimize_abscissa(sys)
     with pytest.raises(TypeError, match="`plant` must be a linpred.DelaySystem"):
         linpred.minimize_abscissa((sys.A, sys.B))
@@ -149,11 +150,11 @@ def test_an_uncertified_final_root_computation_says_which_gain_and_what_to_do(mo
 
     def unchecked(*args, **kwargs):  # the real roots, with the warning of a check that did not pass
         found = linpred.uncompensated_roots(*args, **kwargs)
-        warnings.warn("characteristic_roots: the check was disabled.", linpred.IncompleteAnalysisWarning, stacklevel=2)
+        warnings.warn("characteristic_roots: the check was disabled.", IncompleteAnalysisWarning, stacklevel=2)
         return found
 
     monkeypatch.setattr(abscissa, "uncompensated_roots", unchecked)
-    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"minimize_abscissa: the roots of the best gain found, "
+    with pytest.warns(IncompleteAnalysisWarning, match=r"minimize_abscissa: the roots of the best gain found, "
                       r"K = \[\[-1\.\d+\]\], are not certified complete: characteristic_roots: .*the check was "
                       r"disabled.*uncompensated_roots\(plant, result.K"):
         best = linpred.minimize_abscissa(linpred.DelaySystem([[1.0]], [[1.0]], [0.5]), starts=1)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import linpred
+from linpred.errors import DivergenceWarning, UnstableGainWarning
 from _reference import random_plant
 
 
@@ -68,7 +69,7 @@ def test_a_diverging_trace_is_nan_from_then_on_and_named():
     ctrl = linpred.NominalFeedback([[-1.0]], dt=0.1)
     H = np.zeros((1, 3, 3))
     H[0, 1] = 1e300
-    with pytest.warns(linpred.DivergenceWarning, match=r"1 of 3 traces diverged \(trace 1: .*Diverged traces: \[1\]"):
+    with pytest.warns(DivergenceWarning, match=r"1 of 3 traces diverged \(trace 1: .*Diverged traces: \[1\]"):
         batch = linpred.simulate(sys, ctrl, np.ones((1, 3)), 2.0, u_history=H)
     assert np.all(np.isfinite(batch.x[:, [0, 2]])) and np.isnan(batch.x[0, 1, -1])
     assert batch.status == "diverged" and batch.trace(0).success and not batch.trace(1).success
@@ -81,7 +82,7 @@ def test_a_superposed_batch_whose_basis_overflows_runs_its_traces_as_blocks():
     x0 = np.array([[0.0, 1e-300, 1.0]])
     singles = [linpred.simulate(sys, ctrl, x0[:, b], 20.0, on_divergence="ignore") for b in range(3)]
     assert singles[0].success and not singles[2].success  # zero stays zero; the unit state overflows
-    with pytest.warns(linpred.DivergenceWarning, match=r"traces diverged"):
+    with pytest.warns(DivergenceWarning, match=r"traces diverged"):
         batch = linpred.simulate(sys, ctrl, x0, 20.0)
     for b, single in enumerate(singles):
         reached = single.t.size
@@ -132,15 +133,15 @@ def test_superposed_batch_that_overflows_is_reported_as_diverged():
     # A shared-history batch is a superposition of finite basis runs; a huge x0 overflowed only in the
     # combination and the run said "success" with inf in x.
     sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
-    with pytest.warns(linpred.UnstableGainWarning):
+    with pytest.warns(UnstableGainWarning):
         unstable = linpred.PredictorFeedback(sys, [[0.5]], 0.1)
-    with pytest.warns(linpred.DivergenceWarning, match=r"1 of 3 traces diverged \(trace 1"):
+    with pytest.warns(DivergenceWarning, match=r"1 of 3 traces diverged \(trace 1"):
         run = linpred.simulate(sys, unstable, [[1.0, 1e300, -1.0]], 50.0)
     assert run.status == "diverged"
     assert np.all(np.isfinite(run.x[:, [0, 2]]))
     first = int(np.argmin(np.isfinite(run.x[0, 1])))
     assert first > 0 and np.all(np.isnan(run.x[0, 1, first:]))
-    with pytest.warns(linpred.DivergenceWarning) as single:  # the same sample as the single run
+    with pytest.warns(DivergenceWarning) as single:  # the same sample as the single run
         alone = linpred.simulate(sys, unstable, [1e300], 50.0)
     assert alone.t[alone.x.shape[1] - 1] == pytest.approx(run.t[first - 1]) and single
     assert np.all(np.isnan(run.predictions[:, :, 1, first:])) and np.all(np.isfinite(run.predictions[:, :, [0, 2]]))

@@ -216,7 +216,7 @@ def test_a_scalar_is_the_input_of_a_single_channel():
 def test_a_diverging_user_loop_ends_as_diverged_not_as_an_error():
     plant = linpred.DelaySystem([[0.0]], [[1.0]], [0.1])
     grow = Missing(dt=0.1, m=1, history_length=0, control=lambda t, x, h: 1e30 * x)
-    with pytest.warns(linpred.DivergenceWarning):
+    with pytest.warns(linpred.errors.DivergenceWarning):
         run = linpred.simulate(plant, grow, [1.0], 5.0)
     assert run.status == "diverged" and np.all(np.isfinite(run.x))
 

@@ -206,7 +206,7 @@ def test_close_eigenvalues_are_a_window_effect_not_a_failure():
 
 def test_marginal_closed_loop_summary_does_not_divide_by_zero():
     sys = linpred.DelaySystem([[0.0, 1.0], [-1.0, 0.0]], [[0.0], [1.0]], [0.2])
-    with pytest.warns(linpred.UnstableGainWarning):
+    with pytest.warns(linpred.errors.UnstableGainWarning):
         run = linpred.simulate(sys, linpred.PredictorFeedback(sys, [[0.0, 0.0]], 0.01), [1.0, 0.0], 5.0, 0.01)
     report = linpred.verify_decay(run)
     assert report.expected_rate == pytest.approx(0.0, abs=1e-12) and not report.holds
@@ -273,7 +273,7 @@ def test_a_sign_flipped_gain_is_named_in_the_report():
     A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
     K = control.place(A, B, [-1.0, -2.0])
     plant = linpred.DelaySystem(A, B, [0.3])
-    with pytest.warns(linpred.UnstableGainWarning, match=r"opposite sign is stabilizing .*control\.place and "
+    with pytest.warns(linpred.errors.UnstableGainWarning, match=r"opposite sign is stabilizing .*control\.place and "
                                                           r"control\.lqr return K for u = -K x\. Pass -K"):
         controller = linpred.PredictorFeedback(plant, K, dt=0.1)
     report = linpred.verify_decay(linpred.simulate(plant, controller, [1.0, 0.0], 3.0, on_divergence="ignore"))

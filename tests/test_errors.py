@@ -67,11 +67,11 @@ def test_gain_functions_reject(sys):
 def test_unstabilizable_pair_lists_the_modes():
     A = [[1.0, 0.0], [0.0, 2.0]]
     B = [[1.0], [0.0]]
-    with pytest.raises(linpred.NotStabilizableError, match=r"not stabilizable; no gain moves the eigenvalues "
+    with pytest.raises(linpred.errors.NotStabilizableError, match=r"not stabilizable; no gain moves the eigenvalues "
                                                            r"\[2\.\+0\.j\]") as info:
         linpred.lqr_gain((A, B), np.eye(2), [[1.0]])
     np.testing.assert_allclose(info.value.eigenvalues, [2.0])
-    with pytest.raises(linpred.NotStabilizableError, match=r"eigenvalues \[2\.\+0\.j\] of A are uncontrollable"):
+    with pytest.raises(linpred.errors.NotStabilizableError, match=r"eigenvalues \[2\.\+0\.j\] of A are uncontrollable"):
         linpred.place_gain((A, B), [-1.0, -2.0])
 
 

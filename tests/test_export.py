@@ -237,14 +237,14 @@ def test_refuses_an_unwritable_directory(tmp_path, monkeypatch):
 
 def test_refuses_float_beyond_its_range(tmp_path):
     plant = linpred.DelaySystem([[1.0]], [[1.0]], [100.0])
-    with pytest.warns(linpred.ConditioningWarning):
+    with pytest.warns(linpred.errors.ConditioningWarning):
         controller = linpred.PredictorFeedback(plant, [[-2.0]], dt=1.0)
     assert np.abs(controller.kernel).max() > np.finfo(np.float32).max
     with pytest.raises(ValueError, match=r"dtype='float' refused: .* exceeds the kernel's own size .* beyond the "
                                          r"largest float 3.4e\+38"):
         linpred.export_c(controller, tmp_path / "out1", dtype="float")
     with warnings.catch_warnings():  # the stability analysis of this ill-conditioned loop warns as well
-        warnings.simplefilter("ignore", linpred.ConditioningWarning)
+        warnings.simplefilter("ignore", linpred.errors.ConditioningWarning)
         assert np.isfinite(linpred.export_c(controller, tmp_path / "out2").rounding_bound).all()  # double carries it
 
 

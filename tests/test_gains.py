@@ -138,13 +138,13 @@ def test_plant_forms_are_checked():
 
 def test_poles_in_the_right_half_plane_warn_with_the_likely_intent():
     A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
-    with pytest.warns(linpred.UnstableGainWarning, match=r"poles \[1, 2\] include some with Re >= 0.*not decay "
+    with pytest.warns(linpred.errors.UnstableGainWarning, match=r"poles \[1, 2\] include some with Re >= 0.*not decay "
                                                           r"rates\. Did you mean \[-1, -2\]\?"):
         K = linpred.place_gain((A, B), [1.0, 2.0])
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(A + B @ K).real), [1.0, 2.0], rtol=1e-9)  # still placed
-    with pytest.warns(linpred.UnstableGainWarning, match=r"Did you mean \[-1\+2j, -1-2j\]\?"):
+    with pytest.warns(linpred.errors.UnstableGainWarning, match=r"Did you mean \[-1\+2j, -1-2j\]\?"):
         linpred.place_gain((A, B), [1 + 2j, 1 - 2j])
-    with pytest.warns(linpred.UnstableGainWarning, match=r"poles \[0, -1\] include some") as record:
+    with pytest.warns(linpred.errors.UnstableGainWarning, match=r"poles \[0, -1\] include some") as record:
         linpred.place_gain((A, B), [0.0, -1.0])
     assert "Did you mean" not in str(record[0].message)
 
@@ -155,11 +155,11 @@ def test_a_python_control_gain_gets_the_sign_hint_where_a_stable_one_would_not()
     A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
     plant = linpred.DelaySystem(A, B, [0.3])
     for K in (control.place(A, B, [-1.0, -2.0]), control.lqr(A, B, np.eye(2), np.eye(1))[0]):
-        with pytest.warns(linpred.UnstableGainWarning, match=r"not Hurwitz .*The gain with the opposite sign is "
+        with pytest.warns(linpred.errors.UnstableGainWarning, match=r"not Hurwitz .*The gain with the opposite sign is "
                                                               r"stabilizing .*Pass -K"):
             linpred.PredictorFeedback(plant, K, dt=0.1)
-        with pytest.raises(linpred.DesignInfeasibleError, match=r"not Hurwitz .*Pass -K"):
+        with pytest.raises(linpred.errors.DesignInfeasibleError, match=r"not Hurwitz .*Pass -K"):
             linpred.decay_certificate(plant, K)
-    with pytest.warns(linpred.UnstableGainWarning) as record:  # unstable either way: no hint
+    with pytest.warns(linpred.errors.UnstableGainWarning) as record:  # unstable either way: no hint
         linpred.PredictorFeedback(linpred.DelaySystem([[1.0]], [[1.0]], [0.3]), [[-0.5]], dt=0.1)
     assert "opposite sign" not in str(record[0].message)

@@ -7,6 +7,7 @@ from scipy.linalg import expm
 
 import linpred
 from linpred.analysis.runs.certificate import _segment_norms, _segments, _squared_bound
+from linpred.errors import DesignInfeasibleError
 from _reference import random_plant
 
 
@@ -40,7 +41,7 @@ def test_lmi_gain_respects_the_norm_bound(rng):
     bound = 1.05 * np.linalg.norm(free, 2)
     K = linpred.lmi_gain((A, B), decay=1.0, max_gain=bound)
     assert np.linalg.norm(K, 2) <= bound and abscissa(A + B @ K) <= -1.0
-    with pytest.raises(linpred.DesignInfeasibleError, match=r"above max_gain=0.1; the LMI is sufficient, not "
+    with pytest.raises(DesignInfeasibleError, match=r"above max_gain=0.1; the LMI is sufficient, not "
                                                             r"necessary.*Use a smaller `decay` or a larger `max_gain`"):
         linpred.lmi_gain((A, B), decay=1.0, max_gain=0.1)
 
@@ -56,11 +57,11 @@ def test_lmi_gain_accepts_systems(rng):
 def test_unmovable_modes_make_the_lmi_infeasible():
     A = np.diag([1.0, -0.5])
     B = np.array([[1.0], [0.0]])
-    with pytest.raises(linpred.DesignInfeasibleError, match=r"cannot be moved by any input.*Use decay < 0\.5"):
+    with pytest.raises(DesignInfeasibleError, match=r"cannot be moved by any input.*Use decay < 0\.5"):
         linpred.lmi_gain((A, B), decay=1.0)
     K = linpred.lmi_gain((A, B), decay=0.3)
     assert abscissa(A + B @ K) <= -0.3
-    with pytest.raises(linpred.DesignInfeasibleError, match=r"real part above -decay = -0"):
+    with pytest.raises(DesignInfeasibleError, match=r"real part above -decay = -0"):
         linpred.lmi_gain((np.diag([1.0, 2.0]), B), decay=0.0)  # not stabilizable
 
 
@@ -68,7 +69,7 @@ def test_a_decay_beyond_floating_point_is_named():
     """Reachable in exact arithmetic, but 1e8 times the plant's time scale: say so (was a Riccati message about Q)."""
     double = ([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]])
     assert abscissa(np.array(double[0]) + np.array(double[1]) @ linpred.lmi_gain(double, decay=1e5)) <= -1e5
-    with pytest.raises(linpred.DesignInfeasibleError, match=r"no gain reaches `decay` = 1e\+08 to working precision: "
+    with pytest.raises(DesignInfeasibleError, match=r"no gain reaches `decay` = 1e\+08 to working precision: "
                                                             r"the plant's own time scale is \|\|A\|\|_2 = 1"):
         linpred.lmi_gain(double, decay=1e8)
 
@@ -164,9 +165,9 @@ def test_certificate_without_delay_is_a_lyapunov_bound(rng):
 
 def test_certificate_refuses_what_cannot_hold():
     sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
-    with pytest.raises(linpred.DesignInfeasibleError, match=r"A \+ B K is not Hurwitz"):
+    with pytest.raises(DesignInfeasibleError, match=r"A \+ B K is not Hurwitz"):
         linpred.decay_certificate(sys, [[-0.5]])
-    with pytest.raises(linpred.DesignInfeasibleError, match=r"decays at most at 2 alpha = 2 .*; found rate=2"):
+    with pytest.raises(DesignInfeasibleError, match=r"decays at most at 2 alpha = 2 .*; found rate=2"):
         linpred.decay_certificate(sys, [[-2.0]], rate=2.0)
     with pytest.raises(ValueError, match=r"`gain_or_controller` must have shape \(1, 1\)"):
         linpred.decay_certificate(sys, [[-2.0, 1.0]])
@@ -235,8 +236,8 @@ def test_long_delays_are_certified_or_refused_by_name():
     infeasible (the solver's strictness was relative to t ~ e^15); rate D above 20 is refused before the solver."""
     cert = linpred.decay_certificate(linpred.DelaySystem([[0.0]], [[1.0]], [15.0]), [[-1.0]])
     assert cert.rate == 1.0 and np.exp(15.0) <= cert.mu < 1e4 * np.exp(15.0)
-    with pytest.raises(linpred.DesignInfeasibleError, match=r"rate x longest delay = 1 x 1e\+06 = 1e\+06.*Ask for "
+    with pytest.raises(DesignInfeasibleError, match=r"rate x longest delay = 1 x 1e\+06 = 1e\+06.*Ask for "
                                                            r"rate <= 2e-05"):
         linpred.decay_certificate(linpred.DelaySystem([[0.0]], [[1.0]], [1e6]), [[-1.0]])
-    with pytest.raises(linpred.DesignInfeasibleError, match=r"rate x longest delay = 1e\+08 x 1"):
+    with pytest.raises(DesignInfeasibleError, match=r"rate x longest delay = 1e\+08 x 1"):
         linpred.decay_certificate(linpred.DelaySystem([[0.0]], [[1.0]], [1.0]), [[-1e8]])

@@ -31,7 +31,7 @@ def _loop():
     F, G = block_flow(A, B, DT)
     K = -control.place(F, G, np.exp([2j * DT, -2j * DT]))  # python-control: u = -K x
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", linpred.UnstableGainWarning)  # marginal on purpose
+        warnings.simplefilter("ignore", linpred.errors.UnstableGainWarning)  # marginal on purpose
         ctrl = linpred.PredictorFeedback(sys, K, DT)
     return sys, ctrl, F + G @ K
 

@@ -8,6 +8,7 @@ from scipy.special import lambertw
 
 import linpred
 from linpred.analysis.delay_equation import margin as margin_module
+from linpred.errors import IncompleteAnalysisWarning
 from _reference import random_plant, scalar_delay_margin
 
 
@@ -84,7 +85,7 @@ def test_delay_independent_stability_is_infinite(recwarn):
 
 def test_incommensurate_delays_without_crossing_warn():
     sys = linpred.DelaySystem(-3 * np.eye(2), np.eye(2), [1.0, np.sqrt(2.0)])
-    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"not commensurate; the scan stopped at .*scale 5, "
+    with pytest.warns(IncompleteAnalysisWarning, match=r"not commensurate; the scan stopped at .*scale 5, "
                                                                r"and no crossing was found"):
         result = linpred.delay_margin(sys, [[-1.0, 0.5], [0.2, -1.0]], max_scale=5.0)
     assert float(result) == np.inf and not result.complete and result.examined_scale == pytest.approx(5.0)

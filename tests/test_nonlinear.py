@@ -167,7 +167,7 @@ def escape_f(kind):
     }[kind]
 
 
-@pytest.mark.filterwarnings("ignore::linpred.IntegrationAccuracyWarning")  # a blow-up is inaccurate near its end
+@pytest.mark.filterwarnings("ignore::linpred.errors.IntegrationAccuracyWarning")  # a blow-up is inaccurate near its end
 @pytest.mark.parametrize("kind", ["math-overflow", "numpy-inf", "math-domain"])
 @pytest.mark.parametrize("predict", [False, True], ids=["nominal", "predictor"])
 def test_blow_up_stops_with_status_diverged(kind, predict):

@@ -93,20 +93,20 @@ def blow_up_plant():
     return nl.NonlinearDelaySystem(lambda t, x, u: [x[0] * x[0] + u[0]], 1, [0.1])
 
 
-@pytest.mark.filterwarnings("ignore::linpred.IntegrationAccuracyWarning")  # a blow-up is inaccurate near its end
+@pytest.mark.filterwarnings("ignore::linpred.errors.IntegrationAccuracyWarning")  # a blow-up is inaccurate near its end
 @pytest.mark.parametrize("kind", ["predictor", "nominal"])
 def test_a_diverged_trace_is_nan_from_its_first_non_finite_sample(kind):
     plant, laws = blow_up_plant(), [lambda t, x: -x[0]]
     ctrl = nl.PredictorFeedback(plant, laws, DT) if kind == "predictor" else nl.NominalFeedback(laws)
     x0 = np.array([[0.5, 3.0, 0.2, 4.0]])
-    with pytest.warns(linpred.DivergenceWarning, match=r"2 of 4 traces diverged .*Diverged traces: \[1, 3\]"):
+    with pytest.warns(linpred.errors.DivergenceWarning, match=r"2 of 4 traces diverged .*Diverged traces: \[1, 3\]"):
         run = linpred.simulate(plant, ctrl, x0, T, DT)
     assert run.status == "diverged" and run.t.size == int(round(T / DT)) + 1
     assert "trace 1: " in run.message and "trace 3: " in run.message
     np.testing.assert_array_equal(np.isfinite(run.x[0, :, -1]), [True, False, True, False])
-    with pytest.warns(linpred.DivergenceWarning):
+    with pytest.warns(linpred.errors.DivergenceWarning):
         assert_traces_are_single_runs(run, ctrl, x0, [None] * 4)
-    with pytest.raises(linpred.SimulationDivergedError) as info:
+    with pytest.raises(linpred.errors.SimulationDivergedError) as info:
         linpred.simulate(plant, ctrl, x0, T, DT, on_divergence="raise")
     assert info.value.result.x.shape == run.x.shape
 

@@ -42,7 +42,7 @@ def test_an_exact_initial_estimate_gives_the_state_feedback_run(case, design):
     plant, K = plant_and_gain(1, delays, output_delays)
     options = {"observer_poles": [-3.0, -4.0, -5.0]} if design == "poles" else {"L": np.zeros((3, 2))}
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", linpred.UnstableGainWarning)  # L = 0 leaves an unstable A unobserved
+        warnings.simplefilter("ignore", linpred.errors.UnstableGainWarning)  # L = 0 leaves an unstable A unobserved
         ctrl = linpred.ObserverPredictorFeedback(plant, K, dt, **options)
     x0 = np.array([1.0, -0.5, 0.3])
     before = consistent_history(plant, x0)
@@ -216,13 +216,13 @@ def test_asymmetric_covariances_and_unobservable_modes_are_named():
 
 def test_an_observer_gain_that_destabilizes_the_error_warns_at_the_callers_line():
     plant = linpred.DelaySystem(DOUBLE_A, DOUBLE_B, [0.2], C=[[1.0, 0.0]], output_delays=[0.1])
-    with pytest.warns(linpred.UnstableGainWarning, match=r"the observer gain `L` leaves the estimation error "
+    with pytest.warns(linpred.errors.UnstableGainWarning, match=r"the observer gain `L` leaves the estimation error "
                                                          r"unstable: F - L C_eff has spectral radius") as caught:
         linpred.ObserverPredictorFeedback(plant, [[-1.0, -2.0]], 0.05, L=[[-1.0], [0.0]])
     assert caught[0].filename == __file__
-    with pytest.warns(linpred.UnstableGainWarning, match=r"`observer_poles` \(some with Re >= 0\)"):
+    with pytest.warns(linpred.errors.UnstableGainWarning, match=r"`observer_poles` \(some with Re >= 0\)"):
         linpred.ObserverPredictorFeedback(plant, [[-1.0, -2.0]], 0.05, observer_poles=[1.0, -2.0])
-    with pytest.warns(linpred.UnstableGainWarning, match=r"A \+ B K is not Hurwitz") as caught:
+    with pytest.warns(linpred.errors.UnstableGainWarning, match=r"A \+ B K is not Hurwitz") as caught:
         linpred.ObserverPredictorFeedback(plant, [[1.0, 2.0]], 0.05, observer_poles=[-3.0, -4.0])
     assert caught[0].filename == __file__ and len(caught) == 1
     with pytest.raises(TypeError, match=r"`model` must be a linpred.DelaySystem with the outputs C"):
@@ -290,7 +290,7 @@ def test_the_fused_loop_is_the_generic_loop(case):
 def test_a_diverging_output_feedback_run_stops_at_its_last_finite_sample():
     plant = linpred.DelaySystem([[3.0]], [[1.0]], [0.5], C=[[1.0]], output_delays=[0.1])
     ctrl = linpred.ObserverPredictorFeedback(plant.with_delays([0.1]), [[-4.0]], 0.05, observer_poles=[-6.0])
-    with pytest.warns(linpred.DivergenceWarning):
+    with pytest.warns(linpred.errors.DivergenceWarning):
         run = linpred.simulate(plant, ctrl, [1.0], 400.0)
     assert run.status == "diverged" and run.y.shape[1] == run.t.size == run.estimates.shape[1] == run.x.shape[1]
     assert np.all(np.isfinite(run.x)) and run.predictions.shape[-1] == run.t.size

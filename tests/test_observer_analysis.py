@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import linpred
-from linpred.analysis.observer_loop import ObserverLoop
+from linpred import LiftedLoop
 from linpred.exact._winding import Characteristic
 from linpred.analysis.sampled.stability import refine_mode
 from linpred.linear._modes import unreachable
@@ -204,7 +204,7 @@ def test_condition_numbers_of_an_observer_loop_match_the_dense_eigenvectors():
     ctrl = linpred.ObserverPredictorFeedback(model, K, 0.05, observer_poles=[-5.0, -6.0])
     plant = model.with_delays([0.12, 0.3]).with_output_delays([0.07, 0.1])  # mismatched: simple modes
     result = linpred.loop_stability(plant, ctrl, count=4)
-    assert isinstance(linpred.lifted_loop(plant, ctrl), ObserverLoop)
+    assert isinstance(linpred.lifted_loop(plant, ctrl), LiftedLoop)
     w, left, right = scipy.linalg.eig(linpred.lifted_loop(plant, ctrl).M, left=True)
     dense = np.linalg.norm(left, axis=0) * np.linalg.norm(right, axis=0) / np.abs(np.sum(left.conj() * right, axis=0))
     for mode, condition in zip(result.modes, result.condition):

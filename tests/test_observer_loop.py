@@ -5,7 +5,7 @@ import pytest
 from scipy.linalg import expm
 
 import linpred
-from linpred.analysis.observer_loop import ObserverLoop
+from linpred import LiftedLoop
 
 #: (input delays, sensor delays, dt) of the model; the plant differs from it in every part.
 CASES = {
@@ -30,7 +30,7 @@ def test_the_lifted_loop_is_the_simulation_under_any_mismatch(case):
     ctrl = linpred.ObserverPredictorFeedback(model, K, dt, observer_poles=[-3.0, -4.0, -5.0])
     plant = linpred.DelaySystem(model.A * 1.1, model.B * 0.95, model.delays * 1.13 + 0.01, C=model.C * 0.9,
                                 output_delays=model.output_delays * 1.3 + 0.011)
-    loop = ObserverLoop(plant, ctrl)
+    loop = LiftedLoop(plant, ctrl)
     x0, estimate = np.array([1.0, -0.5, 0.3]), np.array([0.2, 0.1, 0.0])
     rng = np.random.default_rng(4)
     past, load = rng.standard_normal((2, ctrl.history_length)), 0.1 * rng.standard_normal((2, 41))
@@ -60,7 +60,7 @@ def test_the_characteristic_matrix_is_singular_exactly_at_the_loops_eigenvalues(
     delays, output_delays, dt = CASES[case]
     model, K = model_and_gain(5, delays, output_delays)
     ctrl = linpred.ObserverPredictorFeedback(model, K, dt, observer_poles=[-3.0, -4.0, -5.0])
-    loop = ObserverLoop(model.with_output_delays(model.output_delays + 0.03), ctrl)
+    loop = LiftedLoop(model.with_output_delays(model.output_delays + 0.03), ctrl)
     T = loop.characteristic_coefficients()
     mask = np.zeros(T.shape[1])
     mask[:loop.dynamic] = 1.0
@@ -87,6 +87,6 @@ def test_matched_separation_in_the_dense_spectrum_of_a_small_loop(design):
     ctrl = linpred.ObserverPredictorFeedback(model, K, 0.05, **options)
     sampled = model.sampled(0.05)
     expected = np.concatenate([np.linalg.eigvals(sampled.F + sampled.G @ K), np.linalg.eigvals(ctrl.error_dynamics)])
-    found = np.linalg.eigvals(ObserverLoop(model, ctrl).M)
+    found = np.linalg.eigvals(LiftedLoop(model, ctrl).M)
     found = found[np.argsort(-np.abs(found))][:6]
     np.testing.assert_allclose(np.sort(np.abs(found)), np.sort(np.abs(expected)), rtol=0, atol=1e-9)

@@ -232,7 +232,7 @@ def test_step_loop_matches_simulate(rng):
 
 def test_unstable_gain_warns_not_raises():
     sys = linpred.DelaySystem([[1.0, 0.0], [0.0, -1.0]], [[1.0], [0.0]], [0.1])
-    with pytest.warns(linpred.UnstableGainWarning, match=r"spectral abscissa 0\.5"):
+    with pytest.warns(linpred.errors.UnstableGainWarning, match=r"spectral abscissa 0\.5"):
         ctrl = linpred.PredictorFeedback(sys, [[-0.5, 0.0]], DT)
     assert ctrl.kernel.shape == (1, 2 + 10)
 
@@ -254,7 +254,7 @@ def test_overflowing_horizon_is_refused_with_the_delay_and_growth(A, delay, dt, 
         linpred.PredictorFeedback(sys, [[-2.0 * A[0][0]]], dt, method=method)
 
 
-@pytest.mark.filterwarnings("ignore::linpred.UnstableGainWarning")  # eig of this extreme A + B K rounds to 0
+@pytest.mark.filterwarnings("ignore::linpred.errors.UnstableGainWarning")  # eig of this extreme A + B K rounds to 0
 def test_overflow_found_only_in_the_kernel_is_refused_too():
     """Growth by non-normality (exp(0) per eigenvalue, a huge Jordan coupling): caught after the computation."""
     sys = linpred.DelaySystem([[0.0, 1e308], [0.0, 0.0]], [[0.0], [1.0]], [10.0])
@@ -296,7 +296,7 @@ def test_rounding_bound_holds_for_a_non_symmetric_plant(rng):
     lam, b = np.array([0.8, -0.3]), np.array([0.0, 1.0])
     A, D, dt = V @ np.diag(lam) @ Vinv, 25.0, 0.5
     sys = linpred.DelaySystem(A, b[:, None], [D])
-    with pytest.warns(linpred.ConditioningWarning, match=r"relative error of about"):
+    with pytest.warns(linpred.errors.ConditioningWarning, match=r"relative error of about"):
         ctrl = linpred.PredictorFeedback(sys, linpred.place_gain(sys, [-1.0, -1.5]), dt)
     Vl, Vil, laml = V.astype(np.longdouble), Vinv.astype(np.longdouble), lam.astype(np.longdouble)
 
@@ -318,7 +318,7 @@ def test_rounding_bound_holds_for_a_non_symmetric_plant(rng):
 
 def test_conditioning_warning_just_above_the_threshold_and_not_below():
     sys_above, sys_below = (linpred.DelaySystem([[1.0]], [[1.0]], [D]) for D in (18.0, 17.0))
-    with pytest.warns(linpred.ConditioningWarning, match=r"channel 0 \(delay 18\) to a relative error of about "
+    with pytest.warns(linpred.errors.ConditioningWarning, match=r"channel 0 \(delay 18\) to a relative error of about "
                                                          r"[\d.e-]+ \(bound; tolerance 1e-06\).*shorter delays"):
         above = linpred.PredictorFeedback(sys_above, [[-2.0]], 0.5)
     assert 1e-6 < above.rounding_bound[0] < 3e-6

@@ -159,7 +159,7 @@ def test_zero_delays_match_python_control(seed, n, m, method):
 
 
 # The coarsest step is coarse on purpose (the order is fitted over dt, 2 dt, 4 dt); its estimate may pass 1e-6.
-@pytest.mark.filterwarnings("ignore::linpred.IntegrationAccuracyWarning")
+@pytest.mark.filterwarnings("ignore::linpred.errors.IntegrationAccuracyWarning")
 @settings(settings_here, max_examples=max(3, settings().max_examples // 4))
 @given(st.one_of(cases(on_grid=False, m=1), cases(on_grid=False, equal=True)))
 def test_nonlinear_module_on_a_linear_plant_converges_to_the_linear_predictor(case):

@@ -7,6 +7,7 @@ import pytest
 
 import linpred
 from linpred.analysis.sampled.stability import spectrum
+from linpred.errors import DesignAccuracyWarning, NotStabilizableError
 
 
 def _margin(sys, K, dt, *, method="discrete", **options):
@@ -123,7 +124,7 @@ def test_an_ascent_cut_short_says_so_and_warns(monkeypatch):
     monkeypatch.setattr(robust, "EXPLORE", 1)
     monkeypatch.setattr(robust, "BUDGET", 5)
     sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.5])
-    with pytest.warns(linpred.DesignAccuracyWarning, match="robust_gain did not converge: the evaluation budget ran"):
+    with pytest.warns(DesignAccuracyWarning, match="robust_gain did not converge: the evaluation budget ran"):
         design = linpred.robust_gain(sys, 0.1, decay=2.0)
     assert not design.converged and "NOT CONVERGED" in design.summary
 
@@ -197,7 +198,7 @@ def test_the_summary_states_the_price_against_the_best_start():
 
 def test_an_unstabilizable_plant_is_refused():
     sys = linpred.DelaySystem([[1.0, 0.0], [0.0, 2.0]], [[1.0], [0.0]], [0.2])
-    with pytest.raises(linpred.NotStabilizableError, match="not stabilizable"):
+    with pytest.raises(NotStabilizableError, match="not stabilizable"):
         linpred.robust_gain(sys, 0.1, decay=1.0)
 
 

@@ -90,9 +90,9 @@ def test_stability_map_agrees_with_loop_stability_and_the_margin(design):
 
 def test_margin_is_zero_for_an_unstable_nominal_loop():
     sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
-    with pytest.warns(linpred.UnstableGainWarning):
+    with pytest.warns(linpred.errors.UnstableGainWarning):
         ctrl = linpred.PredictorFeedback(sys, [[-0.5]], DT)
-    with pytest.warns(linpred.IncompleteAnalysisWarning, match="already unstable"):
+    with pytest.warns(linpred.errors.IncompleteAnalysisWarning, match="already unstable"):
         result = linpred.mismatch_margin(sys, ctrl)  # F + G K = e^{h} - 0.5 (e^{h} - 1) > 1
     assert float(result) == 0.0
 

@@ -183,7 +183,7 @@ def test_uncompensated_roots_are_those_of_the_delayed_loop(rng):
 
 def test_cap_on_the_discretization_warns(monkeypatch):
     monkeypatch.setattr(roots_module, "MAX_ORDER", 40)
-    with pytest.warns(linpred.IncompleteAnalysisWarning,
+    with pytest.warns(linpred.errors.IncompleteAnalysisWarning,
                       match=r"the cap N = 39 \(matrix order 40\) was reached before the completeness check passed"):
         found = linpred.characteristic_roots([[0.5]], [([[-2.0]], 1.0)], count=30)
     assert found.discretization == 39
@@ -220,7 +220,7 @@ def test_uncompensated_roots_checks_the_gain():
 
 
 def test_a_fixed_small_size_returns_only_the_roots_it_resolves():
-    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"only \d of the 10 roots asked for were found"):
+    with pytest.warns(linpred.errors.IncompleteAnalysisWarning, match=r"only \d of the 10 roots asked for were found"):
         found = linpred.characteristic_roots([[0.5]], [([[-2.0]], 1.0)], count=10, N=3)
     assert 0 < found.roots.size < 10 and found.discretization == 3
     np.testing.assert_allclose(found.roots, lambert_roots(0.5, -2.0, 1.0, found.roots.size), atol=1e-10)
@@ -279,7 +279,7 @@ def test_a_skipped_root_is_reported(monkeypatch):
         return distinct[:1] + distinct[2:], confirmed
 
     monkeypatch.setattr(roots_module, "distinct_roots", lossy)
-    with pytest.warns(linpred.IncompleteAnalysisWarning, match=r"argument principle counts \d+ roots"):
+    with pytest.warns(linpred.errors.IncompleteAnalysisWarning, match=r"argument principle counts \d+ roots"):
         found = linpred.characteristic_roots([[0.0]], [([[-1.0]], 1.0)], count=3)
     assert np.isnan(found.complete_right_of)
 

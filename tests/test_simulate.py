@@ -8,6 +8,7 @@ import pytest
 from scipy.linalg import expm
 
 import linpred
+from linpred.errors import DivergenceWarning, SimulationDivergedError
 from _reference import block_flow, random_plant
 
 
@@ -117,7 +118,7 @@ def test_result_shapes_and_timeresponse(rng):
 
 def test_growing_loop_stops_with_diverged_status():
     sys = linpred.DelaySystem([[400.0]], [[1.0]], [0.1])
-    with pytest.warns(linpred.DivergenceWarning, match=r"The loop diverged after t = .*on_divergence=\"ignore\""):
+    with pytest.warns(DivergenceWarning, match=r"The loop diverged after t = .*on_divergence=\"ignore\""):
         run = linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], 5.0, 0.01)
     assert run.status == "diverged" and not run.success
     assert "floating-point range" in run.message
@@ -141,7 +142,7 @@ def test_input_history_matches_a_naive_queue(rng):
 def test_divergence_policy_warns_raises_or_stays_silent():
     sys = linpred.DelaySystem([[400.0]], [[1.0]], [0.1])
     ctrl = linpred.NominalFeedback([[0.0]])
-    with pytest.raises(linpred.SimulationDivergedError, match=r"The loop diverged after t = ") as caught:
+    with pytest.raises(SimulationDivergedError, match=r"The loop diverged after t = ") as caught:
         linpred.simulate(sys, ctrl, [1.0], 5.0, 0.01, on_divergence="raise")
     assert caught.value.result.status == "diverged" and np.all(np.isfinite(caught.value.result.x))
     with warnings.catch_warnings():

@@ -171,9 +171,9 @@ def test_refusals_name_why():
     with pytest.raises(ValueError, match=r"Cannot track 2 outputs .* with 1 input"):
         linpred.with_integrators(one_input, [0, 1])
     blocked = linpred.DelaySystem(np.diag([-1.0, -2.0]), [[1.0], [1.0]], [0.1], C=[[2.0, -4.0]])
-    with pytest.raises(linpred.NotStabilizableError, match=r"transmission zero at s = 0"):
+    with pytest.raises(linpred.errors.NotStabilizableError, match=r"transmission zero at s = 0"):
         linpred.with_integrators(blocked, 0)
-    with pytest.raises(linpred.NotStabilizableError, match=r"transmission zero at s = 0"):
+    with pytest.raises(linpred.errors.NotStabilizableError, match=r"transmission zero at s = 0"):
         linpred.TrackingFeedback(blocked, [[-1.0, -1.0, 1.0]], 0.1, outputs=0)
     with pytest.raises(ValueError, match=r"not an output of the model"):
         linpred.with_integrators(MODEL, "speed")
@@ -189,7 +189,7 @@ def test_refusals_name_why():
         linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=[[1.0, 0.0]], measures="output", L=[[0.5], [0.5]])
     with pytest.raises(ValueError, match=r"integral action needs K = \[K_x, K_I\] of shape \(1, 3\)"):
         linpred.TrackingFeedback(MODEL, [[-1.0, -1.0]], DT, outputs=0)
-    with pytest.warns(linpred.UnstableGainWarning, match=r"not Hurwitz") as caught:
+    with pytest.warns(linpred.errors.UnstableGainWarning, match=r"not Hurwitz") as caught:
         linpred.TrackingFeedback(MODEL, [[0.0, 0.0, 1.0]], DT, outputs=0)
     assert caught[0].filename == __file__  # the warning names the user's line
 

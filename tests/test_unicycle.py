@@ -101,7 +101,7 @@ def test_uncompensated_laws_do_not_stabilize():
     """What happens (checked at dt = 0.02, 0.01, 0.005): |X| grows past 5 near t = 13 s and the
     loop leaves the floating-point range a few seconds later; the predictor loop decays meanwhile."""
     dt = 0.01
-    with pytest.warns(linpred.DivergenceWarning), pytest.warns(linpred.IntegrationAccuracyWarning):
+    with pytest.warns(linpred.errors.DivergenceWarning), pytest.warns(linpred.errors.IntegrationAccuracyWarning):
         nominal = linpred.simulate(CASE.plant, nl.NominalFeedback(CASE.kappas), CASE.x0, 25.0, dt)
     predictor = linpred.simulate(CASE.plant, nl.PredictorFeedback(CASE.plant, CASE.kappas, dt), CASE.x0, 14.0, dt)
     assert np.abs(nominal.x[:, nominal.t <= 14.0]).max() > 5.0
@@ -124,7 +124,7 @@ def test_cli_writes_three_figures_and_a_table(tmp_path, capsys):
     assert float(rows[0][1]) == pytest.approx(np.linalg.norm(CASE.x0), rel=1e-3)
 
 
-@pytest.mark.filterwarnings("ignore::linpred.IntegrationAccuracyWarning")  # of the independent check's runs
+@pytest.mark.filterwarnings("ignore::linpred.errors.IntegrationAccuracyWarning")  # of the independent check's runs
 def test_cli_stops_the_uncompensated_loop_where_rk4_no_longer_resolves_it(tmp_path, capsys, monkeypatch):
     """At dt = 0.05 the uncompensated run parts from its twin with twice the RK4 substeps near t = 11.8 s
     (|X| about 4): the table, the figure and one line stop there; no raw warning is printed."""

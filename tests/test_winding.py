@@ -54,7 +54,7 @@ def test_count_is_right_with_double_and_nearly_double_modes_near_the_circle(spli
 
 def test_count_of_a_double_eigenvalue_on_the_circle_is_undecided_not_wrong():
     plant = linpred.DelaySystem(np.zeros((2, 2)), np.eye(2), [0.6, 0.6])  # x' = u(t - 0.6), K = 0: z = 1, twice
-    with pytest.warns(linpred.UnstableGainWarning):
+    with pytest.warns(linpred.errors.UnstableGainWarning):
         ctrl = linpred.PredictorFeedback(plant, np.zeros((2, 2)), 0.005)
     loop = linpred.lifted_loop(plant, ctrl)
     assert outside_count(loop, 1.0) is None
@@ -222,21 +222,21 @@ def test_analyses_run_on_one_blas_thread_unless_told(monkeypatch):
     linpred.worst_case_decay(sys, ctrl, 0.2)
     assert set(seen) == {1}
     try:
-        linpred.set_blas_threads(2)
+        linpred.blas.set_blas_threads(2)
         seen.clear()
         linpred.worst_case_decay(sys, ctrl, 0.2)
         assert set(seen) == {2}
     finally:
-        linpred.set_blas_threads(None)
+        linpred.blas.set_blas_threads(None)
     monkeypatch.setenv("LINPRED_BLAS_THREADS", "3")
-    assert linpred.blas_threads() == 3
+    assert linpred.blas.blas_threads() == 3
     monkeypatch.setenv("LINPRED_BLAS_THREADS", "many")
     with pytest.raises(ValueError, match=r"LINPRED_BLAS_THREADS must be a positive integer; found 'many'"):
-        linpred.blas_threads()
+        linpred.blas.blas_threads()
     with pytest.raises(ValueError, match=r"`threads` must be >= 1"):
-        linpred.set_blas_threads(0)
+        linpred.blas.set_blas_threads(0)
     with pytest.raises(TypeError, match=r"`threads` must be a positive integer or None; found True"):
-        linpred.set_blas_threads(True)
+        linpred.blas.set_blas_threads(True)
 
 
 def test_worst_case_when_lapack_selection_returns_nothing():
@@ -244,7 +244,7 @@ def test_worst_case_when_lapack_selection_returns_nothing():
     # selected top eigenvalue come back empty (an IndexError escaped).
     from test_analysis_properties import design
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", linpred.UnstableGainWarning)
+        warnings.simplefilter("ignore", linpred.errors.UnstableGainWarning)
         _, plant, _, ctrl = design(0, 1, [0.3, 0.0], 0.01, "discrete", 1.0, 1.0, True)
     worst = linpred.worst_case_decay(plant, ctrl, 0.3)
     loop = linpred.lifted_loop(plant, ctrl)

@@ -33,7 +33,7 @@ LAYERS = [
     ("02-sampled", "Sampled data: controllers, simulation, results, history", ("linpred.loop", "linpred.linear"),
      "The predictor and nominal controllers, the exact zero-order-hold simulation, its result, and "
      "the buffer of held inputs the controllers read."),
-    ("03-sweep", "Sweeps", ("linpred.sweep", "linpred.analysis.sweep", "linpred.batch"),
+    ("03-sweep", "Sweeps", ("linpred.sweeps", "linpred.sweep", "linpred.batch"),
      "Many runs or analyses over a grid of parameters."),
     ("04-analysis", "Analysis", ("linpred.analysis", "linpred.exact"),
      "Characteristic roots and delay margins of the uncompensated loop, measured and certified decay, "
@@ -41,7 +41,7 @@ LAYERS = [
     ("05-nonlinear", "Nonlinear plants", ("linpred.nonlinear",), None),
     ("06-examples", "Worked examples", ("linpred.examples",), None),
     ("07-plot", "Plots", ("linpred.plot",), None),
-    ("08-errors", "Errors and warnings", ("linpred.errors",), None),
+    ("08-errors", "Errors, warnings and BLAS threads", ("linpred.errors", "linpred.blas"), None),
 ]
 OTHER = ("99-other", "Other", (), "Public names whose module belongs to none of the layers above.")
 

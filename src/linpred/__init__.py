@@ -4,19 +4,18 @@ The plant is ``X'(t) = A X(t) + sum_i b_i U_i(t - D_i)``, one delay per input
 channel. linpred builds the explicit predictor laws of Bekiaris-Liberis and
 Krstic (``U_i = k_i^T P_i`` with ``P_i(t) = X(t + D_i)``), runs them exactly
 in sampled data, and compares them against the same gains applied without
-compensation. Conventions: ``u = K x``; channels in the user's order; time
+compensation. Errors and warnings live in :mod:`linpred.errors`, the BLAS
+thread knobs in :mod:`linpred.blas`. Conventions: ``u = K x``; channels in the user's order; time
 series indexed ``(signal, time)``.
 """
 
 from ._version import __version__ as __version__
 from ._result import Result
-from .blas import blas_threads, set_blas_threads
 from .analysis.runs.certificate import DecayCertificate, decay_certificate
 from .analysis.compare import Comparison, compare
 from .analysis.scorecard import Scorecard
 from .analysis.runs.decay import DecayReport, verify_decay
 from .exact.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
-from .analysis.observer_loop import ObserverLoop
 from .loop.form import LinearForm
 from .linear.external import from_control
 from .loop.form_feedback import FormFeedback
@@ -31,9 +30,6 @@ from .analysis.sampled.worst_case import WorstCaseDecay, worst_case_decay
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
 from .export import CExport, ObserverCExport, export_c, load_design, save_design
-from .errors import (ConditioningWarning, DesignAccuracyWarning, DesignInfeasibleError, DivergenceWarning,
-                     IncompleteAnalysisWarning, IntegrationAccuracyWarning, NotStabilizableError,
-                     SimulationDivergedError, UnstableGainWarning, VectorizationWarning)
 from .linear.controllers import NominalFeedback, PredictorFeedback
 from .linear.observer import ObserverPredictorFeedback
 from .linear.pid import simc_pi, simc_pid
@@ -52,7 +48,7 @@ from .design.abscissa import AbscissaDesign, minimize_abscissa
 from .design.robust import RobustDesign, robust_gain
 from .design.tradeoff import RobustTradeoff, robust_tradeoff
 
-from . import examples, nonlinear, plot  # plot imports matplotlib on first use
+from . import blas, errors, examples, nonlinear, plot  # plot imports matplotlib on first use
 
 __all__ = [
     "Result",
@@ -80,10 +76,6 @@ __all__ = [
     "place_gain",
     "lqr_gain",
     "lmi_gain",
-    "NotStabilizableError",
-    "DesignInfeasibleError",
-    "UnstableGainWarning",
-    "DesignAccuracyWarning",
     "characteristic_roots",
     "uncompensated_roots",
     "spectral_abscissa",
@@ -98,20 +90,13 @@ __all__ = [
     "compare",
     "Comparison",
     "Scorecard",
-    "IncompleteAnalysisWarning",
-    "SimulationDivergedError",
-    "DivergenceWarning",
     "sweep",
     "grid",
     "SweepResult",
     "SweepFailure",
     "SweepError",
-    "VectorizationWarning",
-    "IntegrationAccuracyWarning",
-    "ConditioningWarning",
     "lifted_loop",
     "LiftedLoop",
-    "ObserverLoop",
     "LinearForm",
     "FormFeedback",
     "from_control",
@@ -125,8 +110,6 @@ __all__ = [
     "MismatchMargin",
     "stability_map",
     "StabilityMap",
-    "set_blas_threads",
-    "blas_threads",
     "h2_norm",
     "H2Norm",
     "hinf_norm",
@@ -142,6 +125,8 @@ __all__ = [
     "ObserverCExport",
     "save_design",
     "load_design",
+    "errors",
+    "blas",
     "nonlinear",
     "examples",
     "plot",

@@ -166,7 +166,7 @@ def unicycle(args: argparse.Namespace) -> int:
     # The uncompensated loop blows up until RK4 no longer resolves it: find where against twice the substeps,
     # and show it only up to there (its accuracy warning is this finding, told below in words).
     with _told("uncompensated"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", linpred.IntegrationAccuracyWarning)
+        warnings.simplefilter("ignore", linpred.errors.IntegrationAccuracyWarning)
         nominal = [linpred.simulate(case.plant, nl.NominalFeedback(case.kappas), case.x0, args.T, args.dt,
                                     substeps=substeps, on_divergence="ignore") for substeps in (1, 2)]
         last = _resolved(nominal[0], nominal[1], case.x0)

@@ -9,7 +9,7 @@ threads as with one on two cores. So linpred runs these loops with one BLAS
 thread, through :mod:`threadpoolctl`, and leaves the library default to a
 single large dense eigenvalue solve (where threads pay).
 
-Override: ``linpred.set_blas_threads(k)`` (or the environment variable
+Override: ``linpred.blas.set_blas_threads(k)`` (or the environment variable
 ``LINPRED_BLAS_THREADS`` read at each call) uses ``k`` threads for both;
 ``set_blas_threads(None)`` restores the choice above.
 """
@@ -44,11 +44,11 @@ def set_blas_threads(threads: int | None) -> None:
     Examples
     --------
     >>> import linpred
-    >>> linpred.set_blas_threads(2)
-    >>> linpred.blas_threads()
+    >>> linpred.blas.set_blas_threads(2)
+    >>> linpred.blas.blas_threads()
     2
-    >>> linpred.set_blas_threads(None)
-    >>> linpred.blas_threads() is None  # linpred chooses (1 inside loops) unless LINPRED_BLAS_THREADS is set
+    >>> linpred.blas.set_blas_threads(None)
+    >>> linpred.blas.blas_threads() is None  # linpred chooses (1 inside loops) unless LINPRED_BLAS_THREADS is set
     True
     """
     if threads is not None:
@@ -61,7 +61,7 @@ def set_blas_threads(threads: int | None) -> None:
 
 
 def blas_threads() -> int | None:
-    """The BLAS threads the user asked for (:func:`~linpred.set_blas_threads`, then the environment), or None.
+    """The BLAS threads the user asked for (:func:`~linpred.blas.set_blas_threads`, then the environment), or None.
 
     Returns
     -------
@@ -70,10 +70,10 @@ def blas_threads() -> int | None:
     Examples
     --------
     >>> import linpred
-    >>> linpred.set_blas_threads(1)
-    >>> linpred.blas_threads()
+    >>> linpred.blas.set_blas_threads(1)
+    >>> linpred.blas.blas_threads()
     1
-    >>> linpred.set_blas_threads(None)
+    >>> linpred.blas.set_blas_threads(None)
     """
     if _state["choice"] is not None:
         return _state["choice"]

@@ -53,10 +53,10 @@ class NotStabilizableError(ValueError):
     >>> plant = linpred.DelaySystem([[-1.0, 0.0], [0.0, 1.0]], [[1.0], [0.0]], [0.5])
     >>> try:
     ...     linpred.place_gain(plant, [-1.0, -2.0])
-    ... except linpred.NotStabilizableError as error:
+    ... except linpred.errors.NotStabilizableError as error:
     ...     print(error.eigenvalues.real)
     [1.]
-    >>> issubclass(linpred.NotStabilizableError, ValueError)
+    >>> issubclass(linpred.errors.NotStabilizableError, ValueError)
     True
     """
 
@@ -76,10 +76,10 @@ class DesignInfeasibleError(ValueError):
     >>> plant = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.5])
     >>> try:
     ...     linpred.lmi_gain(plant, decay=2.0, max_gain=0.1)
-    ... except linpred.DesignInfeasibleError:
+    ... except linpred.errors.DesignInfeasibleError:
     ...     print("infeasible")
     infeasible
-    >>> issubclass(linpred.DesignInfeasibleError, ValueError)
+    >>> issubclass(linpred.errors.DesignInfeasibleError, ValueError)
     True
     """
 
@@ -142,7 +142,7 @@ class SimulationDivergedError(ArithmeticError):
     >>> sys = linpred.DelaySystem([[400.0]], [[1.0]], [0.1])
     >>> try:
     ...     linpred.simulate(sys, linpred.NominalFeedback([[0.0]]), [1.0], 5.0, 0.01, on_divergence="raise")
-    ... except linpred.SimulationDivergedError as error:
+    ... except linpred.errors.SimulationDivergedError as error:
     ...     print(error.result.status, error.result.t[-1] < 5.0)
     diverged True
     """

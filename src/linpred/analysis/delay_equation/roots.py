@@ -17,7 +17,7 @@ three stages:
    whose left edge lies between the ``count``-th root and the next one to
    its left must equal the number of roots found to the right of that edge.
    When it does not (or cannot be decided) an
-   :class:`~linpred.IncompleteAnalysisWarning` says so.
+   :class:`~linpred.errors.IncompleteAnalysisWarning` says so.
 
 Choice of ``N``. Every root with ``Re s >= r`` lies in the disc
 ``|s| <= R(r) = ||A0||_2 + sum_k ||A_k||_2 e^{-r tau_k}`` (take norms in
