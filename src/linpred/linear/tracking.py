@@ -18,7 +18,6 @@ zeta_k``, so ``r = C_r x`` whatever the model error and the load
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -29,6 +28,7 @@ from ..errors import NotStabilizableError, UnstableGainWarning, outside_stacklev
 from ..loop.form import LinearForm
 from ..loop._sampling import delay_in_samples
 from ..loop.form_feedback import FormFeedback, StateHistory
+from ..loop.step_info import tracked_outputs
 from . import kernels as _kernels
 from ._flow import flow
 from .controllers import PredictorFeedback
@@ -41,48 +41,6 @@ __all__ = ["TrackingFeedback", "with_integrators", "tracked_outputs"]
 ZERO_TOL = 1e-9
 #: What `anti_windup` may be besides a back-calculation gain.
 ANTI_WINDUP = ("conditional",)
-
-
-def tracked_outputs(model: DelaySystem, outputs: Any) -> tuple[NDArray[np.float64], tuple[str, ...], list[int] | None]:
-    """``(C_r, labels, rows)``: the tracked outputs named by label or index (rows of ``C``), or given as ``C_r``.
-
-    Parameters
-    ----------
-    model : DelaySystem
-    outputs : str, int, sequence of str or int, or array_like of shape (p_r, n)
-        Rows of ``model.C`` by label or index, or the matrix ``C_r`` itself.
-
-    Returns
-    -------
-    C_r : numpy.ndarray, shape (p_r, n)
-    labels : tuple of str
-        Names of the tracked outputs.
-    rows : list of int or None
-        The rows of ``C`` (None for a matrix).
-    """
-    if isinstance(outputs, (str, int, np.integer)):
-        outputs = [outputs]
-    if isinstance(outputs, Sequence) and outputs and all(isinstance(o, (str, int, np.integer)) for o in outputs):
-        rows = []
-        for item in outputs:
-            if isinstance(item, str):
-                if item not in model.output_labels:
-                    raise ValueError(f"`outputs` names {item!r}, which is not an output of the model; its outputs "
-                                     f"are {list(model.output_labels)} (rows of C).")
-                rows.append(model.output_labels.index(item))
-            else:
-                if not 0 <= int(item) < model.p:
-                    raise ValueError(f"`outputs` holds the index {int(item)}, but the model has p={model.p} outputs "
-                                     f"(rows of C): indices 0 to {model.p - 1}.")
-                rows.append(int(item))
-        if len(set(rows)) != len(rows):
-            raise ValueError(f"`outputs` names the same output twice ({list(outputs)}): track each output once.")
-        return model.C[rows].copy(), tuple(model.output_labels[r] for r in rows), rows
-    C_r = real_array(outputs, "outputs", (None, model.n),
-                     fix=f"Name rows of C by label or index, or give C_r with one column per state ({model.n}).")
-    if C_r.shape[0] == 0:
-        raise ValueError("`outputs` names no output to track: give at least one row of C, or a C_r with one row.")
-    return C_r, tuple(f"C_r x[{i}]" for i in range(C_r.shape[0])), None
 
 
 def _check_trackable(model: DelaySystem, C_r: NDArray[np.float64], labels: tuple[str, ...]) -> None:

@@ -10,6 +10,7 @@ integrals are the trapezoid rule on the samples.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._result import Result
+from .._validation import real_array
 
 __all__ = ["StepInfo", "step_info"]
 
@@ -98,6 +100,50 @@ class StepInfo(Result):
         return {"output": list(self.outputs), **{name: getattr(self, name).tolist() for name in names}}
 
 
+def tracked_outputs(model: Any, outputs: Any) -> tuple[NDArray[np.float64], tuple[str, ...], list[int] | None]:
+    """``(C_r, labels, rows)``: the tracked outputs named by label or index (rows of ``C``), or given as ``C_r``.
+
+    Parameters
+    ----------
+    model : DelaySystem
+        A linear plant or model (read through ``C``, ``n``, ``p`` and ``output_labels``).
+    outputs : str, int, sequence of str or int, or array_like of shape (p_r, n)
+        Rows of ``model.C`` by label or index, or the matrix ``C_r`` itself.
+
+    Returns
+    -------
+    C_r : numpy.ndarray, shape (p_r, n)
+    labels : tuple of str
+        Names of the tracked outputs.
+    rows : list of int or None
+        The rows of ``C`` (None for a matrix).
+    """
+    if isinstance(outputs, (str, int, np.integer)):
+        outputs = [outputs]
+    if isinstance(outputs, Sequence) and outputs and all(isinstance(o, (str, int, np.integer)) for o in outputs):
+        rows = []
+        for item in outputs:
+            if isinstance(item, str):
+                if item not in model.output_labels:
+                    raise ValueError(f"`outputs` names {item!r}, which is not an output of the model; its outputs "
+                                     f"are {list(model.output_labels)} (rows of C).")
+                rows.append(model.output_labels.index(item))
+            else:
+                if not 0 <= int(item) < model.p:
+                    raise ValueError(f"`outputs` holds the index {int(item)}, but the model has p={model.p} outputs "
+                                     f"(rows of C): indices 0 to {model.p - 1}.")
+                rows.append(int(item))
+        if len(set(rows)) != len(rows):
+            raise ValueError(f"`outputs` names the same output twice ({list(outputs)}): track each output once.")
+        return model.C[rows].copy(), tuple(model.output_labels[r] for r in rows), rows
+    C_r = real_array(outputs, "outputs", (None, model.n),
+                     fix=f"Name rows of C by label or index, or give C_r with one column per state ({model.n}).")
+    if C_r.shape[0] == 0:
+        raise ValueError("`outputs` names no output to track: give at least one row of C, or a C_r with one row.")
+    return C_r, tuple(f"C_r x[{i}]" for i in range(C_r.shape[0])), None
+
+
+
 def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02,
               rise_limits: tuple[float, float] = (0.1, 0.9)) -> StepInfo:
     """Step-response figures of a run's tracked outputs (rise, settling, overshoot, error, IAE, ITAE).
@@ -135,9 +181,6 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
     """
     import control
 
-    from ..linear.system import DelaySystem
-    from ..linear.tracking import tracked_outputs
-
     if run.traces is not None:
         raise ValueError(f"`run` is a batch of {run.traces} traces; step figures are for one run: pass "
                          "run.trace(b).")
@@ -147,7 +190,7 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
             raise ValueError(f"`outputs` is needed: the controller {run.controller!r:.60} names no tracked outputs. "
                              "Name rows of the plant's C (by label or index) or give C_r.")
         names = tuple(getattr(run.controller, "output_names", [f"C_r x[{i}]" for i in range(len(C_r))]))
-    elif isinstance(run.system, DelaySystem):
+    elif hasattr(run.system, "output_labels"):  # a linear plant: outputs by name or row of C
         C_r, names, _ = tracked_outputs(run.system, outputs)
     else:
         C_r = np.asarray(outputs, dtype=float)
