@@ -217,7 +217,7 @@ class PredictorFeedback(LinearFeedback):
     sys : DelaySystem
         The model the predictor is built on. With delay schedules
         (``sys.time_varying``) the result is the predictor of
-        :class:`~linpred.linear.varying.VaryingPredictorFeedback`.
+        ``linpred.linear.varying.VaryingPredictorFeedback``.
     K : array_like, shape (m, n)
         Nominal gain, ``u = K x`` (row ``i`` is ``k_i^T``).
     dt : float

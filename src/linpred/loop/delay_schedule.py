@@ -288,7 +288,7 @@ class PeriodicDelay(DelaySchedule):
 
     Checked once at construction over one period (then for every ``t``):
     ``D`` finite and ``>= 0``, ``delay(period) = delay(0)`` (no jump at the
-    wrap), secants of slope below 1 on a grid of :data:`PERIOD_POINTS`
+    wrap), secants of slope below 1 on a grid of ``PERIOD_POINTS``
     points of the period, and ``1 - D' > 0`` at those points with
     `derivative` (see :class:`DelaySchedule`). Its `bound` is the grid's
     largest value plus the grid spacing, a true bound since ``D' < 1``.

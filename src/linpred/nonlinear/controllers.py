@@ -189,7 +189,7 @@ class PredictorFeedback(_Feedback):
     plant : NonlinearDelaySystem
         The model the predictor integrates. With delay schedules
         (``plant.time_varying``) the result is the predictor of
-        :class:`~linpred.nonlinear.varying.VaryingPredictorFeedback`.
+        ``linpred.nonlinear.varying.VaryingPredictorFeedback``.
     kappas : sequence of callable, length m, or callable
         Nominal laws, user's channel order: one ``kappa_i(t, x) -> float`` per
         channel, or one vector law ``kappa(t, x) -> (m,)`` for all of them

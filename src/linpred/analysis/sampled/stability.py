@@ -57,7 +57,7 @@ def loop_stability(plant: DelaySystem, controller: AnalyzedLaw, *, count: int = 
     Delay schedules (:class:`~linpred.PeriodicDelay`, on the plant or the
     controller's model): the exact spectral radius per sample of the period
     map, ``rho(M_{N-1} ... M_0)^(1/N)``, ``method = "periodic"`` (see
-    :func:`linpred.analysis.sampled.periodic.periodic_stability`).
+    ``linpred.analysis.sampled.periodic.periodic_stability``).
 
     The loop is ``z_{k+1} = M z_k`` on the minimal lifted state of
     :func:`lifted_loop` (order ``N = n + sum_i N_i``, ``N_i`` about
