@@ -18,6 +18,13 @@ from hypothesis import settings
 
 from _reference import DELAY_CASES, random_plant
 
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # One BLAS thread per worker: with a worker per core, BLAS threads of two workers spin against each other on
+    # the small matrices the suite is made of (a dense scan took three times as long).
+    from threadpoolctl import threadpool_limits
+
+    BLAS_LIMIT = threadpool_limits(limits=1)
+
 # Property tests (tests/test_properties.py): bounded for CI; HYPOTHESIS_PROFILE=dev for a longer search.
 settings.register_profile("ci", max_examples=20, deadline=None, derandomize=True)
 settings.register_profile("dev", max_examples=300, deadline=None)

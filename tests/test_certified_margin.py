@@ -149,10 +149,12 @@ def test_random_designs_survive_dense_scans(seed):
     K = (linpred.place_gain(plant, -rng.uniform(1.0, 3.0, n)) if seed % 2 else
          linpred.lqr_gain(plant, np.eye(n), np.eye(m)))
     ctrl = linpred.PredictorFeedback(plant, K, 0.05)
-    for channel in [None] + list(range(m)):
-        weights = np.ones(m) if channel is None else np.eye(m)[channel]
-        result = linpred.mismatch_margin(plant, ctrl, channel=channel)
-        check(plant, ctrl, result, weights, 1e-4)
+    # One direction per design (all delays by one factor, or one channel), searched to 50 %: each scan is
+    # about 1e4 dense spectra, so four designs cover both kinds of direction in CI's time.
+    channel = None if seed % 2 == 0 else int(rng.integers(m))
+    weights = np.ones(m) if channel is None else np.eye(m)[channel]
+    result = linpred.mismatch_margin(plant, ctrl, channel=channel, limit=0.5)
+    check(plant, ctrl, result, weights, 1e-4)
 
 
 @pytest.mark.slow
