@@ -529,5 +529,5 @@ def test_simc_pid_is_the_series_rule_with_a_zoh_sampled_filtered_derivative():
 
 
 def test_export_refuses_them_with_the_reason(tmp_path):
-    with pytest.raises(TypeError, match="a law with a state of its own is not such a kernel"):
+    with pytest.raises(TypeError, match=r"has a state of its own \(q="):
         linpred.export_c(linpred.FilteredSmithPredictor(UNSTABLE, [[1.5]], DT), tmp_path)

@@ -5,7 +5,7 @@ feedback, a Smith predictor, a PI from python-control, ...) returns a
 :class:`Scorecard`. Each figure in it comes from the exact lifted loop of
 the controller on the plant (:func:`~linpred.lifted_loop`) or from a run of
 :func:`~linpred.simulate`, never from an approximation, and
-:data:`SOURCES` says which:
+``SOURCES`` says which:
 
 - spectral radius ``rho`` of the lifted loop and its decay rate ``-ln(rho) / dt`` (:func:`~linpred.loop_stability`);
 - the load-step response from rest (a constant load ``d`` at the plant input
@@ -184,7 +184,7 @@ class Scorecard(Result):
     names : tuple of str
         The controllers' names, in the order given.
     values : numpy.ndarray, shape (controllers, columns)
-        The table: one row per controller, the columns of :data:`COLUMNS`
+        The table: one row per controller, the columns of ``COLUMNS``
         in order (``nan``: not applicable, a setpoint figure for a
         controller without a reference; ``inf``: an unstable loop's norm
         or IAE).
@@ -197,7 +197,7 @@ class Scorecard(Result):
     load_runs : dict of str to SimulationResult
         `runs` by name.
     sources : dict of str to str
-        Where each column comes from (:data:`SOURCES`).
+        Where each column comes from (``SOURCES``).
     load : numpy.ndarray, shape (m,)
         The load step on each input channel.
     T : float
@@ -240,7 +240,7 @@ class Scorecard(Result):
         Parameters
         ----------
         column : str
-            One of :data:`COLUMNS`.
+            One of ``COLUMNS``.
 
         Returns
         -------
@@ -256,7 +256,7 @@ class Scorecard(Result):
         return max(values, key=values.__getitem__) if larger else min(values, key=values.__getitem__)
 
     def to_pandas(self) -> Any:
-        """The table as a :class:`pandas.DataFrame`, one row per controller (pandas must be installed).
+        """The table as a ``pandas.DataFrame``, one row per controller (pandas must be installed).
 
         Returns
         -------

@@ -180,7 +180,7 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     covers the errors over which that movement stays below the smallest
     singular value of ``T`` along the unit circle (bounded between the
     points where it is computed), so no eigenvalue can reach the circle
-    (:mod:`linpred.exact.edges`; the one assumption on floating point is
+    (``linpred.exact.edges``; the one assumption on floating point is
     that LAPACK's singular values are exact to a stated rounding allowance).
     The edges are where the proof ends: at most about `xtol` before a point
     proved unstable, a window the grid missed included, or, where a mode
