@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.integrate import trapezoid
 
 from .._result import Result
 from .._validation import real_array
@@ -219,5 +220,5 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
     return StepInfo(names, initial, target, rise_time=np.array(figures["RiseTime"]),
                     settling_time=np.array(figures["SettlingTime"]), overshoot=np.array(figures["Overshoot"]),
                     peak=initial + sign * np.array(figures["Peak"]), peak_time=np.array(figures["PeakTime"]),
-                    steady_state_error=error[:, -1].copy(), iae=np.trapezoid(np.abs(error), run.t, axis=1),
-                    itae=np.trapezoid(run.t * np.abs(error), run.t, axis=1))
+                    steady_state_error=error[:, -1].copy(), iae=trapezoid(np.abs(error), run.t, axis=1),
+                    itae=trapezoid(run.t * np.abs(error), run.t, axis=1))
