@@ -170,7 +170,9 @@ def margin_rows(quick, repeat):
     ctrl = linpred.PredictorFeedback(sys, K, dt)
     margin = linpred.mismatch_margin(sys, ctrl, xtol=1e-6)
     slow = dense_margin(sys, ctrl, dt, 0.02, 1e-6)
-    assert abs(slow - float(margin)) < 2e-6, (slow, float(margin))
+    # The certified margin ends where its proof ends: never past the dense crossing (bisected to 1e-6), and a
+    # few xtol before it at most.
+    assert -1e-6 <= slow - float(margin) <= 1e-5, (slow, float(margin))
     yield Row(f"mismatch_margin, dt=0.02 (margin {float(margin):.4g})",
               median_time(lambda: linpred.mismatch_margin(sys, ctrl, xtol=1e-6), repeat=1 if quick else 3),
               median_time(lambda: dense_margin(sys, ctrl, dt, 0.02, 1e-6), repeat=1), "s", "<= 3 s",
