@@ -1,1 +1,1 @@
-"""The exact sampled loop: one description of a linear controller and the loop built from it."""
+"""The exact sampled loop: the lifted loop of any linear form, its certified spectrum, sensitivities and edges."""
