@@ -528,6 +528,9 @@ def test_simc_pid_is_the_series_rule_with_a_zoh_sampled_filtered_derivative():
         linpred.simc_pid(K, tau1, 0.0, theta, DT)
 
 
-def test_export_refuses_them_with_the_reason(tmp_path):
-    with pytest.raises(TypeError, match=r"has a state of its own \(q="):
-        linpred.export_c(linpred.FilteredSmithPredictor(UNSTABLE, [[1.5]], DT), tmp_path)
+def test_export_writes_them_through_their_form(tmp_path):
+    """The filtered predictor on the unstable plant exports, its loop stable (tests/test_export_forms.py runs it)."""
+    fsp = linpred.FilteredSmithPredictor(UNSTABLE, [[1.5]], DT)
+    out = linpred.export_c(fsp, tmp_path)
+    assert (out.q, out.p_r, out.measures) == (fsp.linear_form().q, 1, "output")
+    assert out.stability.stable and out.spectral_radius == linpred.loop_stability(UNSTABLE, fsp).spectral_radius

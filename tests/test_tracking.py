@@ -228,11 +228,16 @@ def test_step_info_and_plot_of_a_tracking_run():
         linpred.step_info(linpred.simulate(MODEL, ctrl, [[0.0, 1.0], [0.0, 0.0]], T=1.0, reference=1.0))
 
 
-def test_export_c_refuses_a_tracking_controller_clearly(tmp_path):
+def test_export_c_writes_a_tracking_controller_and_refuses_a_saturated_one(tmp_path):
+    """Its form exports (tests/test_export_forms.py runs the code); the clipped loop is not linear: refused."""
     for K, integral in ((_gain(), True), (linpred.place_gain(MODEL, [-1.0, -2.0]), False)):
         ctrl = linpred.TrackingFeedback(MODEL, K, DT, outputs=0, integral=integral)
-        with pytest.raises(TypeError, match=r"reads a reference r_k \(p_r=1\).*not yet"):
-            linpred.export_c(ctrl, tmp_path)
+        out = linpred.export_c(ctrl, tmp_path / str(integral), plant=PLANT)
+        assert (out.q, out.p_r) == (1 if integral else 0, 1)
+        assert out.spectral_radius == linpred.loop_stability(PLANT, ctrl).spectral_radius
+    ctrl = linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=0, saturation=1.0, anti_windup="conditional")
+    with pytest.raises(ValueError, match=r"clips its input to actuator limits .* the saturated loop is not linear"):
+        linpred.export_c(ctrl, tmp_path / "saturated")
 
 
 @pytest.mark.slow

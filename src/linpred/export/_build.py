@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._observer import ObserverCExport
+from ._results import FormCExport
 from .c import CExport
 
 #: The strict flags the generated code must pass.
@@ -174,3 +175,77 @@ class CompiledObserver(Compiled):
         xis = np.empty((ys.shape[0], self.n), dtype=self.real)
         self._run(state, ys.ctypes.data, us.ctypes.data, xis.ctypes.data, ys.shape[0])
         return us, xis
+
+
+FORM_DRIVER = Template("""\
+#include <stddef.h>
+#include "${name}.h"
+
+size_t ${name}_state_size(void);
+void ${name}_run(${name}_state *s, const ${name}_real *w, const ${name}_real *r, ${name}_real *u, ${name}_real *xi,
+                 long steps);
+
+size_t ${name}_state_size(void)
+{
+    return sizeof(${name}_state);
+}
+
+/* NAME_step over w (steps, W) and r (steps, R); u_k and the state after each step, xi_(k+1), recorded */
+void ${name}_run(${name}_state *s, const ${name}_real *w, const ${name}_real *r, ${name}_real *u, ${name}_real *xi,
+                 long steps)
+{
+    long k;
+    for (k = 0; k < steps; ++k) {
+        ${name}_step(s, w + k * ${GUARD}_W, ${GUARD}_R ? r + k * ${GUARD}_R : NULL, u + k * ${GUARD}_M);
+        ${name}_xi(s, xi + k * ${GUARD}_Q);
+    }
+}
+""")
+
+
+class CompiledForm(Compiled):
+    """The code of a controller exported through its linear form: steps take ``w_k`` and ``r_k``, ``xi`` is read."""
+
+    driver = FORM_DRIVER
+
+    def __init__(self, export: CExport, build: pathlib.Path, *, compiler: str | None = None,
+                 optimize: str = "-O2") -> None:
+        super().__init__(export, build, compiler=compiler, optimize=optimize)
+        assert isinstance(export, FormCExport), "a controller exported through its form"
+        self.q, self.p_r = export.q, export.p_r
+        self._set, self._get = self._lib[f"{export.name}_load_xi"], self._lib[f"{export.name}_xi"]
+        self._set.argtypes = self._get.argtypes = [ctypes.c_void_p] * 2
+        self._step.argtypes = [ctypes.c_void_p] * 4
+        self._run.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_long]
+
+    def new_state(self, u_past: ArrayLike | None = None, xi: ArrayLike | None = None) -> Any:
+        """``NAME_init`` or ``NAME_load_history(u_past)``, then ``NAME_load_xi(xi)`` if given."""
+        state = super().new_state(u_past)
+        if xi is not None:
+            self._set(state, np.ascontiguousarray(xi, dtype=self.real).ctypes.data)
+        return state
+
+    def xi(self, state: Any) -> NDArray[Any]:
+        """``NAME_xi``: the controller's state ``xi_k`` held in `state`."""
+        xi = np.empty(max(self.q, 1), dtype=self.real)
+        self._get(state, xi.ctypes.data)
+        return xi[:self.q]
+
+    def run(self, state: Any, xs: ArrayLike, rs: ArrayLike | None = None) -> NDArray[Any]:
+        """``NAME_step`` over the rows of `xs` (steps, W) and `rs` (steps, R; default zero); the inputs (steps, m)."""
+        return self.run_form(state, xs, rs)[0]
+
+    def run_form(self, state: Any, ws: ArrayLike, rs: ArrayLike | None = None) -> tuple[NDArray[Any], NDArray[Any]]:
+        """``NAME_step`` over the rows of `ws` (steps, W) and `rs` (steps, R) in one C loop.
+
+        Returns the inputs (steps, m) and the state after each step (steps, q).
+        """
+        ws = np.ascontiguousarray(ws, dtype=self.real)
+        steps = ws.shape[0]
+        rs = np.zeros((steps, self.p_r)) if rs is None else rs
+        rs = np.ascontiguousarray(rs, dtype=self.real).reshape(steps, self.p_r)
+        us = np.empty((steps, self.m), dtype=self.real)
+        xis = np.empty((steps, max(self.q, 1)), dtype=self.real)  # NAME_xi writes nothing when q = 0
+        self._run(state, ws.ctypes.data, rs.ctypes.data if self.p_r else None, us.ctypes.data, xis.ctypes.data,
+                  steps)
+        return us, xis[:, :self.q]

@@ -7,9 +7,8 @@ import re
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from ..loop.form import linear_form_of
+from ..loop.form import LinearForm, linear_form_of
 from ..linear.system import DelaySystem
 from .._validation import shown
 
@@ -36,31 +35,31 @@ def check_name(name: object) -> None:
                          f"for the C implementation. Use for instance '{name.lstrip('_') or 'ctrl'}'.")
 
 
-def check_controller(controller: Any) -> NDArray[np.float64]:
-    """The kernel of a linear sampled law (its linear form without a state of its own), or a clear error."""
+def check_controller(controller: Any) -> LinearForm:
+    """The linear form of a linear sampled controller that exports, or a clear error."""
     if getattr(controller, "dt", 0.0) is None:
         raise ValueError(f"`controller` {controller!r} has no sample period, and the exported code runs at one: "
                          "build it as NominalFeedback(K, dt=...).")
     try:
         form = linear_form_of(controller)
     except TypeError:
-        form = None
-    if form is not None and form.p_r:
-        raise TypeError(f"`controller` ({type(controller).__name__}) reads a reference r_k (p_r={form.p_r}) "
-                        f"{'and has a state of its own (q=' + str(form.q) + ')' if form.q else ''}: export_c writes "
-                        "the laws u_k = kernel @ [x_k; u_(k-1); ...] and the observer-predictor, not yet a "
-                        "controller with a reference input (a tracking controller's NAME_step(s, x, r, u) with its "
-                        "integrators in the state). Run it in Python, or export the regulator part "
-                        "(linpred.PredictorFeedback(model, K_x, dt)) and add the reference in your own code.")
-    if form is None or form.q or form.measures != "state":
         raise TypeError(
-            f"`controller` must be a linear sampled law u_k = kernel @ [x_k; u_(k-1); ...; u_(k-L)] "
-            f"(linpred.PredictorFeedback or linpred.NominalFeedback; linpred.ObserverPredictorFeedback for output "
-            f"feedback); found {type(controller).__module__}."
+            f"`controller` must be a linear sampled law: one with a linear form (linpred.PredictorFeedback, "
+            f"NominalFeedback, ObserverPredictorFeedback, TrackingFeedback, SmithPredictor, FilteredSmithPredictor, "
+            f"a controller of from_control or a FormFeedback); found {type(controller).__module__}."
             f"{type(controller).__name__}. Only linear sampled laws export to C: a nonlinear law's input is not a "
-            "fixed linear map of the sampled data (and a law with a state of its own is not such a kernel), so "
-            "there is no kernel to write.")
-    return form.kernel
+            "fixed linear map of the sampled data, so there are no matrices to write.") from None
+    limits = getattr(controller, "saturation", None)
+    if limits is not None:
+        windup = getattr(controller, "anti_windup", None)
+        raise ValueError(
+            f"`controller` ({type(controller).__name__}) clips its input to actuator limits (saturation="
+            f"{tuple(np.asarray(v).tolist() for v in limits)}"
+            f"{'' if windup is None else f', anti_windup={windup!r}'}): the saturated loop is not linear, and "
+            "export_c writes a controller's linear form, which is the unsaturated law (its history would hold the "
+            "inputs it computes, not the clipped ones the actuators apply). Build it without saturation= to export "
+            "the linear law, or run the saturated loop in Python.")
+    return form
 
 
 def check_directory(directory: Any, name: str) -> pathlib.Path:
@@ -82,14 +81,17 @@ def check_directory(directory: Any, name: str) -> pathlib.Path:
     return path
 
 
-def check_plant(plant: object, controller: Any) -> DelaySystem | None:
-    """`plant` (None allowed) if it is a DelaySystem of the controller's dimensions, or a clear error."""
+def check_plant(plant: object, m: int, n: int | None = None, p: int | None = None) -> DelaySystem | None:
+    """`plant` (None allowed) if it is a DelaySystem with `m` inputs (and `n` states, `p` outputs if given)."""
     if plant is None:
         return None
     if not isinstance(plant, DelaySystem):
         raise TypeError(f"`plant` must be a linpred.DelaySystem (the loop whose stability is reported); found "
                         f"{type(plant).__name__}.")
-    if (plant.n, plant.m) != (controller.n, controller.m):
-        raise ValueError(f"`plant` has n={plant.n}, m={plant.m}; the controller was built for n={controller.n}, "
-                         f"m={controller.m}. Give the plant this controller drives.")
+    found = {"n": (plant.n, n), "m": (plant.m, m), "p": (plant.p, p)}
+    if any(want is not None and have != want for have, want in found.values()):
+        shown_dims = [key for key, (_, want) in found.items() if want is not None]
+        raise ValueError(f"`plant` has {', '.join(f'{key}={found[key][0]}' for key in shown_dims)}; the controller "
+                         f"was built for {', '.join(f'{key}={found[key][1]}' for key in shown_dims)}. Give the plant "
+                         "this controller drives.")
     return plant

@@ -79,6 +79,20 @@ def _matrix(a: ArrayLike, indent: int) -> str:
     return text.replace("\n", "\n" + " " * indent)
 
 
+def _model_paragraph(system: DelaySystem, title: str, outputs: bool = False) -> str:
+    """The comment's paragraph on the plant or model: its matrices, delays and signals (`outputs`: its sensors)."""
+    text = f"{title} X'(t) = A X(t) + sum_i b_i U_i(t - D_i)" + (
+        ", measured y_j(t) = c_j^T X(t - Dy_j)" if outputs else "") + ":\n"
+    text += f"  A = {_matrix(system.A, 6)}\n  B = {_matrix(system.B, 6)}\n"
+    if outputs:
+        text += f"  C = {_matrix(system.C, 6)}\n"
+    text += f"  delays D = {_matrix(system.delays, 13)} s\n"
+    if outputs:
+        text += f"  sensor delays Dy = {_matrix(system.output_delays, 20)} s\n"
+    text += f"  states x = ({', '.join(system.state_labels)}), inputs u = ({', '.join(system.input_labels)})"
+    return text + (f", outputs y = ({', '.join(system.output_labels)})" if outputs else "")
+
+
 def _up(values: ArrayLike) -> NDArray[np.float64]:
     """`values` rounded up to four significant digits: a bound shown shorter, still a bound."""
     values = np.asarray(values, dtype=float)

@@ -88,17 +88,14 @@ def _bounds(controller: ObserverPredictorFeedback, layout_plan: _plan.Plan, gain
     construction = np.concatenate([_construction(controller.predictor), _observer_construction(controller)])
     bound, norms = _plan.rounding_bound(stacked, layout_plan, construction, dtype)
     beta, norm_u = bound[:m], norms[:m]
-    real, unit = _plan.PRECISIONS[dtype]
-    extra = 2 if dtype == "float" else 0
+    real = _plan.PRECISIONS[dtype][0]
     L, B0 = np.abs(controller.observer_gain).sum(axis=1), np.abs(controller.observer_input).sum(axis=1)
-    reach = norm_u.max() + beta.max()  # |u_k| as computed, per unit ||z_k||_inf
     terms = layout_plan.terms[m:] + gain.terms(n) + feed.terms(n)
-    size = norms[m:] + L + B0 * reach
-    eta = construction[m:] + np.array([_plan.gamma(t + extra, unit) for t in terms]) * size + B0 * beta.max()
+    eta, norm_xi = _plan.next_state_bound(terms, norms[m:] + L, B0, beta, norm_u, construction[m:], dtype)
     with np.errstate(over="ignore"):  # an entry beyond the range rounds to infinity: that is the finding
         overflow = np.isinf(bound[m:]) | np.any(np.isinf(controller.observer_gain.astype(real)), axis=1) | np.any(
             np.isinf(controller.observer_input.astype(real)), axis=1)
-    return beta, norm_u, np.where(overflow, np.inf, eta), norms[m:] + L + B0 * norm_u.max()
+    return beta, norm_u, np.where(overflow, np.inf, eta), norm_xi
 
 
 HEADER = """\
@@ -272,7 +269,7 @@ def _comment(name: str, controller: ObserverPredictorFeedback, plant: DelaySyste
 def export_observer(controller: ObserverPredictorFeedback, directory: Any, name: str, dtype: str,
                     plant: DelaySystem | None, stability: bool) -> ObserverCExport:
     """:func:`~linpred.export_c` for an observer-based controller (`name`, `dtype`, `stability` checked)."""
-    plant = _checks.check_plant(controller.model if plant is None else plant, controller)
+    plant = _checks.check_plant(controller.model if plant is None else plant, controller.m, controller.n)
     assert plant is not None  # the model stands in
     if plant.p != controller.p:
         raise ValueError(f"`plant` has p={plant.p} measured outputs; the controller reads p={controller.p}. Give the "
@@ -300,11 +297,9 @@ def export_observer(controller: ObserverPredictorFeedback, directory: Any, name:
         law = controller.linear_form().rounded(real_type)  # the maps as the C code stores them
         loop, loop_double = _stability(plant, controller, law, dtype)
     rings = len(layout_plan.rings)
-    size = real_size * (n + layout_plan.held) + 4 * rings
-    align = max(real_size, 4) if rings else real_size
     weights = int(layout_plan.weights.size + gain.weights.size + feed.weights.size)
     out = ObserverCExport(name, dtype, path / f"{name}.h", path / f"{name}.c", n, m, length,
-                          layout_plan.depths.copy(), weights, 2 * weights, -(-size // align) * align,
+                          layout_plan.depths.copy(), weights, 2 * weights, layout_plan.state_bytes(real_size, n),
                           weights * real_size, beta, norm_u, loop, loop_double, controller.p,
                           float(controller.observer_delay), eta, norm_xi)
     guard = name.upper()

@@ -30,9 +30,11 @@ PRECISIONS: dict[str, tuple[DTypeLike, float]] = {
 class Segment:
     """Weights ``count`` entries long for output `row`, read from `source` starting at `first`.
 
-    `source` is None for the state (then `first` indexes ``x``) or a channel
-    (then `first` is the lag of the first weight, ``u_{k-first}``); `offset`
-    is the position of the first weight in the stored weight array.
+    `source` is None for the state (then `first` indexes the state's `part`:
+    ``x``, or one of the arrays a controller with a state of its own reads)
+    or a channel (then `first` is the lag of the first weight,
+    ``u_{k-first}``); `offset` is the position of the first weight in the
+    stored weight array.
     """
 
     row: int
@@ -40,6 +42,7 @@ class Segment:
     first: int
     count: int
     offset: int
+    part: int = 0
 
 
 @dataclass(frozen=True)
@@ -78,12 +81,15 @@ class Plan:
         """Floating-point operations per step: one multiply and one add per stored weight."""
         return 2 * int(self.weights.size)
 
-    def state_bytes(self, real_size: int) -> int:
-        """``sizeof`` of the generated state struct on an ABI with a 4-byte ``unsigned int`` (padding included)."""
-        if not self.held:
+    def state_bytes(self, real_size: int, leading: int = 0) -> int:
+        """``sizeof`` of the generated state struct on an ABI with a 4-byte ``unsigned int`` (padding included).
+
+        `leading` reals come before the rings (a controller's own state ``xi``).
+        """
+        if not self.held + leading:
             return 1  # a struct holding one unsigned char: C has no empty struct
-        size = real_size * self.held + 4 * len(self.rings)
-        align = max(real_size, 4)
+        size = real_size * (leading + self.held) + 4 * len(self.rings)
+        align = max(real_size, 4) if self.rings else real_size
         return -(-size // align) * align
 
 
@@ -95,8 +101,16 @@ def _band(values: NDArray[np.float64]) -> tuple[int, int] | None:
     return int(nonzero[0]), int(nonzero[-1] - nonzero[0] + 1)
 
 
-def plan(kernel: NDArray[np.float64], n: int, m: int, length: int) -> Plan:
-    """The :class:`Plan` of the kernel ``W`` of shape (rows, n + L m): a law's (rows = m), or maps stacked."""
+def plan(kernel: NDArray[np.float64], n: int, m: int, length: int, parts: tuple[int, ...] | None = None) -> Plan:
+    """The :class:`Plan` of the kernel ``W`` of shape (rows, n + L m): a law's (rows = m), or maps stacked.
+
+    `parts` splits the ``n`` state columns into arrays read apart (their
+    widths, summing to ``n``; default one array): a zero block of one part
+    is then skipped like a zero lag.
+    """
+    widths = (n,) if parts is None else parts
+    assert sum(widths) == n, "the parts cover the state columns"
+    starts = np.concatenate([[0], np.cumsum(widths)]).astype(int)
     layout = Layout(n, m, length)
     history = layout.history_block(kernel)  # [row, channel, lag - 1]
     read = np.any(history != 0, axis=0)
@@ -105,13 +119,15 @@ def plan(kernel: NDArray[np.float64], n: int, m: int, length: int) -> Plan:
     segments: list[Segment] = []
     weights: list[float] = []
     for i in range(kernel.shape[0]):
-        sources = [(None, kernel[i, :n])] + [(j, history[i, j, :depths[j]]) for j in range(m)]
-        for source, values in sources:
+        sources: list[tuple[int | None, int, NDArray[np.float64]]] = [
+            (None, part, kernel[i, starts[part]:starts[part + 1]]) for part in range(len(widths))]
+        sources += [(j, 0, history[i, j, :depths[j]]) for j in range(m)]
+        for source, part, values in sources:
             band = _band(values)
             if band is None:
                 continue
             first, count = band
-            segments.append(Segment(i, source, first if source is None else first + 1, count, len(weights)))
+            segments.append(Segment(i, source, first if source is None else first + 1, count, len(weights), part))
             weights.extend(values[first:first + count])
     return Plan(n, m, length, tuple(segments), np.array(weights, dtype=float), depths, offsets, kernel.shape[0])
 
@@ -152,3 +168,31 @@ def rounding_bound(kernel: NDArray[np.float64], layout_plan: Plan, construction:
     with np.errstate(over="ignore"):  # an entry beyond the range rounds to infinity: that is the finding
         overflow = np.any(np.isinf(kernel.astype(real)), axis=1)
     return np.where(overflow, np.inf, bound), norms
+
+
+def next_state_bound(terms: NDArray[np.int_], size: NDArray[np.float64], feed: NDArray[np.float64],
+                     beta: NDArray[np.float64], norm_u: NDArray[np.float64], construction: ArrayLike,
+                     dtype: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per entry of a controller's next state, ``eta_i``: its rounding per unit of the data, and the map's size.
+
+    The next state is a sum of `terms` products over the data (of size
+    `size`, ``||.||_1`` of its row) plus ``F u_k``, the input just computed
+    (``||F_i||_1`` = `feed`), which is itself within ``beta ||z||_inf`` of
+    the exact one and at most ``(max ||W_u,j||_1 + max beta) ||z||_inf``::
+
+        eta_i = c_i + gamma_{t_i + r}(u) (size_i + feed_i reach) + feed_i max_j beta_j
+
+    (`construction` ``c_i`` and ``r`` as in :func:`rounding_bound`).
+
+    Returns
+    -------
+    bound : numpy.ndarray
+    norms : numpy.ndarray
+        ``size_i + feed_i max_j ||W_u,j||_1``.
+    """
+    _, unit = PRECISIONS[dtype]
+    extra = 2 if dtype == "float" else 0
+    reach = norm_u.max() + beta.max()  # |u_k| as computed, per unit ||z_k||_inf
+    eta = np.asarray(construction, dtype=float) + np.array(
+        [gamma(t + extra, unit) for t in terms]) * (size + feed * reach) + feed * beta.max()
+    return eta, size + feed * norm_u.max()

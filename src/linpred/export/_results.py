@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 from .._result import Result
 from ..analysis.sampled.stability import LoopStability
 
-__all__ = ["CExport", "ObserverCExport"]
+__all__ = ["CExport", "FormCExport", "ObserverCExport"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -179,4 +179,82 @@ class ObserverCExport(CExport):
         lines.insert(3, f"Next estimate: |xi_i - xi_i^exact| <= eta_i ||[xi_k; u_(k-1); ...; y_k]||_inf, eta = "
                         f"{np.array2string(self.estimate_bound, precision=3)} (map size "
                         f"{np.array2string(self.estimate_norm, precision=3)}).")
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class FormCExport(CExport):
+    """What :func:`~linpred.export_c` wrote for a controller with a state of its own or a reference input.
+
+    A :class:`~linpred.CExport` of the controller's linear form
+    (``NAME_step(s, w, r, u)``, ``NAME_load_xi``, ``NAME_xi``), with the
+    bound of the next state beside that of ``u_k``.
+
+    Attributes
+    ----------
+    name, dtype, header, source, m, history_length, depths
+        As :class:`~linpred.CExport` (``depths``: per channel the deepest
+        lag either map reads).
+    n : int
+        The length of ``w_k`` (``NAME_W``): the plant's states when the
+        controller measures the state, its measured outputs otherwise.
+    nonzeros, flops, kernel_bytes : int
+        Stored weights of both maps; their flops per step; their size.
+    state_bytes : int
+        ``sizeof(NAME_state)``: ``xi``, the rings and their heads.
+    rounding_bound, kernel_norm : numpy.ndarray, shape (m,)
+        ``beta_i`` and the size of the map of ``u_i``: the code's ``|u_i -
+        u_i^exact| <= beta_i ||[xi_k; w_k; r_k; u_{k-1}; ...; u_{k-L}]||_inf``,
+        the exact value computed from the form's double matrices.
+    stability, stability_double : LoopStability or None
+        The exact loop of the plant with the maps as stored, and with the
+        double ones; None without a plant or with ``stability=False``.
+    q : int
+        Dimension of the controller's own state ``xi`` (``NAME_Q``).
+    p_r : int
+        References ``r_k`` (``NAME_R``; 0: ``r`` is not read).
+    measures : {"state", "output"}
+        What ``w_k`` is.
+    lags : tuple of int
+        The lags ``l >= 1`` whose past inputs the maps read (``H_l`` or ``G_l`` nonzero).
+    state_bound : numpy.ndarray, shape (q,)
+        ``eta_i``: the code's next state is within ``eta_i ||[xi_k; w_k;
+        r_k; u_{k-1}; ...]||_inf`` of the exact one from the same data.
+    state_norm : numpy.ndarray, shape (q,)
+        The size of that map per row.
+
+    Examples
+    --------
+    >>> import tempfile, linpred
+    >>> plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.3], C=[[1.0]])
+    >>> ctrl = linpred.TrackingFeedback(plant, [[-1.0, 2.0]], 0.1, outputs=0)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     out = linpred.export_c(ctrl, tmp, name="pi", dtype="float")
+    >>> out.q, out.p_r, out.lags, out.depths   # the integrator; u_(k-1..k-3) read
+    (1, 1, (1, 2, 3), array([3]))
+    >>> bool(out.state_bound[0] < 1e-5 * out.state_norm[0]), out.stability.stable
+    (True, True)
+    """
+
+    q: int
+    p_r: int
+    measures: str
+    lags: tuple[int, ...]
+    state_bound: NDArray[np.float64]
+    state_norm: NDArray[np.float64]
+
+    @property
+    def summary(self) -> str:
+        """What was written, its size, its accuracy (input and next state) and the loop's stability."""
+        lines = super().summary.split("\n")
+        what = "the state" if self.measures == "state" else "the measured outputs"
+        lines[0] = (f"A controller with a state of its own (q={self.q}, p_r={self.p_r} reference(s), reading {what}): "
+                    + lines[0].replace(f"n={self.n}, ", f"w of length {self.n}, "))
+        lines[1] = (f"State {self.state_bytes} B (8 (q + L m) = {8 * (self.q + self.history_length * self.m)} B), "
+                    f"maps {self.nonzeros} weights ({self.kernel_bytes} B), {self.flops} flops per step.")
+        lines[2] = lines[2].replace("[x_k;", "[xi_k; w_k; r_k;")
+        if self.q:
+            lines.insert(3, f"Next state: |xi_i - xi_i^exact| <= eta_i ||[xi_k; w_k; r_k; u_(k-1); ...]||_inf, eta = "
+                            f"{np.array2string(self.state_bound, precision=3)} (map size "
+                            f"{np.array2string(self.state_norm, precision=3)}).")
         return "\n".join(lines)

@@ -142,14 +142,23 @@ def header_text(name: str, guard: str, plan: Plan, real: str, dt: float, comment
                              state=state_text(name, guard, plan, real))
 
 
+def _array(state: str | Sequence[str], part: int) -> str:
+    """The C array of the state's `part`: `state` itself, or its entry when the state is read in parts."""
+    return state if isinstance(state, str) else state[part]
+
+
 def weights_text(name: str, plan: Plan, real: str, dtype: str, outputs: Sequence[str] | None = None,
-                 state: str = "x") -> str:
-    """The ``static const`` weights of `plan`; `outputs` names each row in the comments (default ``u[i]``)."""
+                 state: str | Sequence[str] = "x") -> str:
+    """The ``static const`` weights of `plan`; `outputs` names each row in the comments (default ``u[i]``).
+
+    `state` names the C array of the state columns, or one per part of the plan.
+    """
     if not plan.weights.size:
         return ""
     lines = []
     for segment in plan.segments:
-        where = (f"{state}[{segment.first}..{segment.first + segment.count - 1}]" if segment.source is None else
+        where = (f"{_array(state, segment.part)}[{segment.first}..{segment.first + segment.count - 1}]"
+                 if segment.source is None else
                  f"u_(k-{segment.first}..k-{segment.first + segment.count - 1})[{segment.source}]")
         values = ", ".join(literal(v, dtype) for v in plan.weights[segment.offset:segment.offset + segment.count])
         body = textwrap.fill(values, 100, initial_indent="    ", subsequent_indent="    ")
@@ -159,15 +168,16 @@ def weights_text(name: str, plan: Plan, real: str, dtype: str, outputs: Sequence
             f"static const {real} {name}_weight[{plan.weights.size}] = {{\n" + "\n".join(lines) + "\n};\n")
 
 
-def sum_text(name: str, plan: Plan, row: int, state: str = "x") -> str:
-    """The expression of output `row` (``u_k[row]`` for a law); `state` is the C array the state columns read."""
+def sum_text(name: str, plan: Plan, row: int, state: str | Sequence[str] = "x") -> str:
+    """The expression of output `row` (``u_k[row]`` for a law); `state` is the C array the state columns read
+    (or one per part of the plan)."""
     terms = []
     for segment in plan.segments:
         if segment.row != row:
             continue
         weights = f"{name}_weight + {segment.offset}"
         if segment.source is None:
-            terms.append(f"{name}_dot({weights}, {state} + {segment.first}, {segment.count}u)")
+            terms.append(f"{name}_dot({weights}, {_array(state, segment.part)} + {segment.first}, {segment.count}u)")
         else:
             r = plan.rings.index(segment.source)
             depth, offset = plan.depths[segment.source], plan.offsets[segment.source]

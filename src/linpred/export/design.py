@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..linear.controllers import METHODS, PredictorFeedback
+from ..linear.controllers import METHODS, NominalFeedback, PredictorFeedback
 from ..linear.observer import ObserverPredictorFeedback
 from ..linear.system import DelaySystem
 from .._validation import shown
@@ -39,7 +39,10 @@ def save_design(file: str | os.PathLike[str],
         The design: its model, gain, sample period and method; for output
         feedback also the observer gain ``L`` (saved as the gain, whether it
         was placed, given or the Kalman gain). The model's outputs (``C``,
-        ``output_delays``) and signal names are kept too.
+        ``output_delays``) and signal names are kept too. Other controllers
+        (a tracking controller, a Smith predictor, one of
+        :func:`~linpred.from_control`) have no design file: export them
+        with :func:`~linpred.export_c` directly.
 
     Returns
     -------
@@ -58,6 +61,12 @@ def save_design(file: str | os.PathLike[str],
     ('pitch.npz', 'discrete', True)
     """
     if not isinstance(controller, (PredictorFeedback, ObserverPredictorFeedback)):
+        if callable(getattr(controller, "linear_form", None)) and not isinstance(controller, NominalFeedback):
+            raise TypeError(f"`controller` must be a linpred.PredictorFeedback or linpred.ObserverPredictorFeedback "
+                            f"(a design file holds a predictor design: A, B, delays, K, dt, method and an observer "
+                            f"gain); found {type(controller).__name__}, a controller with a state of its own or a "
+                            "reference input, which a design file does not describe. Export it directly with "
+                            "linpred.export_c(controller, directory), and keep the script that builds it.")
         raise TypeError(f"`controller` must be a linpred.PredictorFeedback or linpred.ObserverPredictorFeedback (a "
                         f"design: model, gain, dt, method); found {type(controller).__name__}. An uncompensated law "
                         "is its gain: save it with numpy.save; export it with linpred.export_c.")
