@@ -107,6 +107,16 @@ def _observer_c_export():
     return linpred.export_c(ctrl, directory, dtype="float")
 
 
+def _form_c_export():
+    import pathlib
+    import tempfile
+
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.2], C=[[1.0]])
+    ctrl = linpred.TrackingFeedback(plant, [[-1.0, 2.0]], 0.1, outputs=0)
+    directory = pathlib.Path(tempfile.gettempdir()) / "linpred-test-results-form"  # one path: equal by value
+    return linpred.export_c(ctrl, directory, dtype="float")
+
+
 def _integrator():
     return linpred.DelaySystem([[0.0]], [[1.0]], [0.1])
 
@@ -163,6 +173,7 @@ EXAMPLES = {
     "Jacobians": _jacobians,
     "CExport": _c_export,
     "ObserverCExport": _observer_c_export,
+    "FormCExport": _form_c_export,
     "RobustDesign": _robust_design,
     "RobustTradeoff": _robust_tradeoff,
     "AbscissaDesign": _abscissa_design,

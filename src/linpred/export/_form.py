@@ -128,14 +128,19 @@ def _lags(form: LinearForm) -> list[int]:
 
 
 def _ranges(values: list[int]) -> str:
-    """``[1, 2, 3, 7]`` as ``"1..3, 7"``; ``"none"`` for none."""
+    """``[1, 2, 3, 7]`` as ``"1..3, 7"``."""
     runs: list[list[int]] = []
     for value in values:
         if runs and value == runs[-1][-1] + 1:
             runs[-1].append(value)
         else:
             runs.append([value])
-    return ", ".join(f"{run[0]}..{run[-1]}" if len(run) > 1 else f"{run[0]}" for run in runs) or "none"
+    return ", ".join(f"{run[0]}..{run[-1]}" if len(run) > 1 else f"{run[0]}" for run in runs)
+
+
+def _shown(values: NDArray[np.float64]) -> str:
+    """`values` to four digits, comma-separated."""
+    return ", ".join(f"{v:.4g}" for v in values)
 
 
 def _describe(controller: Any) -> str:
@@ -147,7 +152,8 @@ def _describe(controller: Any) -> str:
         return f"{kind} ({how}) tracking ({', '.join(names)})"
     primary = getattr(controller, "primary", None)
     if primary is not None:
-        return f"{kind} with a primary controller of order {primary.nstates}"
+        return f"{kind} with " + (f"a primary controller of order {primary.nstates}" if primary.nstates else
+                                  "a static primary gain")
     return kind
 
 
@@ -222,19 +228,20 @@ def _comment(name: str, controller: Any, form: LinearForm, plant: DelaySystem | 
     paragraphs += [
         f"Sample period dt = {float(form.dt)!r} s; q = {out.q} controller states xi = ({', '.join(form.labels)}), "
         f"W = {out.n} measured, p_r = {out.p_r} reference(s), m = {out.m} inputs, L = {out.history_length} lags; the "
-        f"maps read the past inputs of lags {_ranges(list(out.lags))}.",
+        + (f"maps read the past inputs of lags {_ranges(list(out.lags))}." if out.lags else
+           "maps read no past input."),
         f"Memory: state {out.state_bytes} B: xi ({out.q}), {int(out.depths.sum())} past inputs (per channel "
         f"{out.depths.tolist()}) and {rings} ring head(s); xi with a full L x m history "
         f"takes 8 (q + L m) = {full} B. Maps: {out.nonzeros} weights, zero blocks and lags skipped "
         f"({out.kernel_bytes} B); {out.flops} flops per step.",
         "Rounding, one step from the code's own state, relative to the form's double matrices:\n"
         "  |u_i - u_i^exact| <= beta_i ||[xi_k; w_k; r_k; u_(k-1); ...; u_(k-L)]||_inf,\n"
-        f"    beta = [{', '.join(f'{v:.4g}' for v in _up(out.rounding_bound))}] (rounded up; "
-        f"map size {np.array2string(out.kernel_norm, precision=4, separator=', ')})"
+        f"    beta = [{_shown(_up(out.rounding_bound))}] (rounded up; "
+        f"map size [{_shown(out.kernel_norm)}])"
         + ("" if not out.q else
            "\n  |xi_(k+1),i - exact| <= eta_i ||[xi_k; w_k; r_k; u_(k-1); ...; u_(k-L)]||_inf,\n"
-           f"    eta = [{', '.join(f'{v:.4g}' for v in _up(out.state_bound))}] (rounded up; "
-           f"map size {np.array2string(out.state_norm, precision=4, separator=', ')})")]
+           f"    eta = [{_shown(_up(out.state_bound))}] (rounded up; "
+           f"map size [{_shown(out.state_norm)}])")]
     paragraphs.append(_stability_paragraph("Exact sampled loop with these maps", "the double maps", out.stability,
                                            out.stability_double))
     return _comment_block(paragraphs)

@@ -115,7 +115,7 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     pushes ``u_k``, as ``controller.step`` does. ``NAME_load_xi`` sets
     ``xi_0`` and ``NAME_xi`` reads ``xi_k``. The header states the
     controller, ``q``, ``p_r``, the lags read, the memory, the flops and the
-    bounds; the result is a :class:`~linpred.export.FormCExport`, whose
+    bounds; the result is a ``linpred.export.FormCExport``, whose
     ``state_bound`` bounds the rounding of the next state. A controller that
     clips its input (``saturation=``) is not linear and is refused.
 
@@ -155,7 +155,7 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
         The files, sizes, ``rounding_bound`` (in `dtype`), and
         ``stability`` (the plant with the kernel as stored) beside
         ``stability_double``; an :class:`~linpred.ObserverCExport` for an
-        observer-based controller, a :class:`~linpred.export.FormCExport`
+        observer-based controller, a ``linpred.export.FormCExport``
         for a controller with a state of its own or a reference.
 
     Raises
