@@ -161,11 +161,10 @@ def _state_text(name: str, guard: str, layout_plan: _plan.Plan, q: int, real: st
     """The ``NAME_state`` typedef: ``xi`` (when ``q > 0``), then the rings (as the state-feedback struct's)."""
     if not q:
         return _templates.state_text(name, guard, layout_plan, real)
-    rings = _templates.state_text(name, guard, layout_plan, real).split("\n")[1:-2] if layout_plan.held else []
     shown = ", ".join(labels)
     return ("typedef struct {\n"
             f"    {real} xi[{guard}_Q];  /* xi_k: ({shown if len(shown) <= 60 else shown[:57] + '...'}) */\n"
-            + "".join(line + "\n" for line in rings) + f"}} {name}_state;\n")
+            + _templates.ring_members(name, guard, layout_plan, real) + f"}} {name}_state;\n")
 
 
 def _copy(count: int, target: str, source: str, unused: str) -> str:
@@ -258,10 +257,10 @@ def export_form(controller: Any, form: LinearForm, directory: Any, name: str, dt
     stacked = _stacked(form)
     layout_plan = _plan.plan(stacked, width, m, length, parts=(q, form.p_w, form.p_r, m))
     bound, norms = _plan.rounding_bound(stacked, layout_plan, np.zeros(m + q), dtype)
-    feed = np.abs(form.G[0]).sum(axis=1)
-    data = np.abs(stacked[m:]).sum(axis=1) - np.abs(stacked[m:, width - m:width]).sum(axis=1) if q else np.zeros(0)
-    eta, state_norm = _plan.next_state_bound(layout_plan.terms[m:], np.maximum(data, 0.0), feed, bound[:m],
-                                             norms[:m], np.zeros(q), dtype)
+    feed = np.abs(form.G[0]).sum(axis=1)  # the weight of u_k in the next state; the rest reads the data
+    data = np.abs(np.delete(stacked[m:], np.s_[width - m:width], axis=1)).sum(axis=1)
+    eta, state_norm = _plan.next_state_bound(layout_plan.terms[m:], data, feed, bound[:m], norms[:m], np.zeros(q),
+                                             dtype)
     eta = np.where(np.isinf(bound[m:]), np.inf, eta)
     every, sizes = np.concatenate([bound[:m], eta]), np.concatenate([norms[:m], state_norm])
     if dtype == "float" and np.any(every >= np.where(sizes > 0, sizes, np.inf)):

@@ -303,11 +303,9 @@ def export_observer(controller: ObserverPredictorFeedback, directory: Any, name:
                           weights * real_size, beta, norm_u, loop, loop_double, controller.p,
                           float(controller.observer_delay), eta, norm_xi)
     guard = name.upper()
-    # the ring members of the state-feedback struct (between its first and its last line), after the estimate
-    state = _templates.state_text(name, guard, layout_plan, real).split("\n")[1:-2] if layout_plan.held else []
     header = HEADER.format(comment=_comment(name, controller, plant, dtype, out, rings), G=guard, name=name, n=n, m=m,
                            p=controller.p, length=length, held=layout_plan.held, dt=repr(float(controller.dt)),
                            lag=repr(float(controller.observer_delay)), real=real,
-                           rings="".join(line + "\n" for line in state))
+                           rings=_templates.ring_members(name, guard, layout_plan, real))
     _write({out.header: header, out.source: _source(name, guard, layout_plan, gain, feed, real, dtype)}, path)
     return out

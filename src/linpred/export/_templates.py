@@ -135,6 +135,14 @@ def state_text(name: str, guard: str, plan: Plan, real: str) -> str:
     return STATE.substitute(name=name, GUARD=guard, real=real, rings=rings, count=len(plan.rings))
 
 
+def ring_members(name: str, guard: str, plan: Plan, real: str) -> str:
+    """The ring members of the ``NAME_state`` typedef, one line each (none when nothing is held), for a struct
+    that holds more (a controller's estimate or state) before them."""
+    if not plan.held:
+        return ""
+    return "".join(line + "\n" for line in state_text(name, guard, plan, real).split("\n")[1:-2])
+
+
 def header_text(name: str, guard: str, plan: Plan, real: str, dt: float, comment: str) -> str:
     """``NAME.h``."""
     return HEADER.substitute(comment=comment, GUARD=guard, name=name, n=plan.n, m=plan.m, length=plan.length,
