@@ -152,3 +152,127 @@ def test_hinf_norm_of_an_output_feedback_loop_lies_above_the_grid():
     norm = linpred.hinf_norm(plant, ctrl)
     grid, _ = _grid_max(_rows(linpred.closed_loop(plant, ctrl), slice(0, 2)))
     assert grid <= norm.value * (1 + 1e-9) and norm.value <= grid * 1.01
+
+
+# From the reference, and to the tracking error r - C_r x.
+
+#: A 10% model error on an unstable plant whose position is tracked (as in test_tracking.py).
+TRACK_MODEL = linpred.DelaySystem([[0.0, 1.0], [0.5, -1.0]], [[0.0], [1.0]], [0.3], C=[[1.0, 0.0]])
+TRACK_PLANT = linpred.DelaySystem([[0.0, 1.1], [0.55, -1.1]], [[0.0], [0.9]], [0.3], C=[[1.0, 0.0]])
+
+
+def _tracking(integral=True):
+    if integral:
+        K = linpred.place_gain(linpred.with_integrators(TRACK_MODEL, 0), [-0.8, -2.0, -3.0])
+    else:
+        K = linpred.place_gain(TRACK_MODEL, [-1.0, -2.0])
+    return linpred.TrackingFeedback(TRACK_MODEL, K, 0.05, outputs=0, integral=integral)
+
+
+def _pulse(rows, steps):
+    """A unit pulse at k = 0 on every row, (rows, steps + 1)."""
+    pulse = np.zeros((rows, steps + 1))
+    pulse[:, 0] = 1.0
+    return pulse
+
+
+def _error_response(plant, loop, C_r, theta, source):
+    """``G(e^{i theta})`` from `source` ("load": d, else r) to ``e = r - C_r x``, from the lifted matrices."""
+    B = loop.E if source == "load" else loop.R
+    X = np.linalg.solve(np.exp(1j * theta) * np.eye(loop.order) - loop.M, B)[:plant.n]
+    direct = np.zeros((C_r.shape[0], B.shape[1])) if source == "load" else np.eye(C_r.shape[0])
+    return direct - C_r @ X
+
+
+@pytest.mark.parametrize("outputs", ["tracking_error", "xu"])
+def test_h2_norm_from_the_reference_is_the_sum_of_squares_of_the_simulated_pulse_response(outputs):
+    """A unit reference pulse at k = 0 from rest: sum_k ||output_k||^2 of the run (direct terms e_0 = 1, D_r)."""
+    ctrl, steps = _tracking(), 1600
+    run = linpred.simulate(TRACK_PLANT, ctrl, [0.0, 0.0], T=steps * 0.05, reference=_pulse(1, steps))
+    signal = run.tracking_error if outputs == "tracking_error" else np.vstack([run.x, run.u])
+    assert np.abs(signal[:, -50:]).max() < 1e-10 * np.abs(signal).max()  # the response has died out
+    norm = linpred.h2_norm(TRACK_PLANT, ctrl, inputs="reference", outputs=outputs)
+    assert norm.value == pytest.approx(np.sqrt(np.sum(signal ** 2)), rel=1e-9)
+    assert norm.inputs == "reference" and np.isnan(norm.per_sqrt_dt) and "from the reference" in norm.summary
+    if outputs == "tracking_error":
+        assert norm.outputs == ("e_y[0]",) and abs(run.tracking_error[0, 0] - 1.0) == 0
+
+
+def test_h2_norm_from_the_load_to_the_tracking_error_is_the_simulated_sum_and_minus_the_tracked_state():
+    ctrl, steps = _tracking(), 1600
+    run = linpred.simulate(TRACK_PLANT, ctrl, [0.0, 0.0], T=steps * 0.05, reference=0.0,
+                           disturbance=_pulse(1, steps))
+    norm = linpred.h2_norm(TRACK_PLANT, ctrl, outputs="tracking_error")
+    assert norm.value == pytest.approx(np.sqrt(np.sum(run.tracking_error ** 2)), rel=1e-9)
+    assert norm.value == pytest.approx(linpred.h2_norm(TRACK_PLANT, ctrl, outputs=["x[0]"]).value, rel=1e-12)
+    assert norm.per_sqrt_dt == pytest.approx(norm.value / np.sqrt(0.05), rel=1e-14)
+
+
+@pytest.mark.parametrize("source", ["reference", "load"])
+def test_hinf_norm_to_the_tracking_error_lies_between_a_dense_grid_maximum_and_one_percent_above(source):
+    ctrl = _tracking()
+    loop = linpred.lifted_loop(TRACK_PLANT, ctrl)
+    theta = np.linspace(0.0, np.pi, 20001)
+    grid = max(np.linalg.svd(_error_response(TRACK_PLANT, loop, ctrl.tracked_outputs, t, source),
+                             compute_uv=False)[0] for t in theta)
+    norm = linpred.hinf_norm(TRACK_PLANT, ctrl, inputs=source, outputs="tracking_error")
+    # value is attained and upper certified: value <= norm <= upper = (1 + 2 rtol) value, and grid <= norm
+    assert grid <= norm.upper <= 1.01 * grid and grid <= norm.value * (1 + 2e-6) and norm.value <= norm.upper
+    assert norm.inputs == source and f"from {'the reference' if source == 'reference' else 'the load'}" in norm.summary
+
+
+def test_an_integral_controller_has_no_error_at_dc_from_the_reference_nor_from_a_constant_load():
+    """G(1) from r and from d to e is zero under the model error; the feedforward law leaves a load error."""
+    import linpred.analysis.sampled.norms as norms
+
+    for integral in (True, False):
+        ctrl = _tracking(integral)
+        loop = linpred.lifted_loop(TRACK_PLANT, ctrl)
+        C_r = ctrl.tracked_outputs
+        from_r = _error_response(TRACK_PLANT, loop, C_r, 0.0, "reference")
+        from_d = _error_response(TRACK_PLANT, loop, C_r, 0.0, "load")
+        realized = [norms._gain(*norms._selected(TRACK_PLANT, ctrl, "tracking_error", source, None)[:3], 0.0)
+                    for source in ("reference", "load")]  # the realization the norms take, z^-1 G(z) from r
+        assert realized == pytest.approx([np.abs(from_r).max(), np.abs(from_d).max()], rel=1e-9, abs=1e-12)
+        if integral:
+            assert np.abs(from_r).max() < 1e-12 and np.abs(from_d).max() < 1e-12
+        else:  # the model error and the load leave offsets
+            assert np.abs(from_r).max() > 1e-3 and np.abs(from_d).max() > 0.1
+
+
+def test_a_python_control_pi_tracks_the_outputs_named_by_tracked():
+    import control
+
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.2], C=[[1.0]], output_delays=[0.1])
+    pi = linpred.from_control(control.sample_system(control.tf([1.0, 0.5], [2.0, 0.0]), 0.1, "zoh"))
+    steps = 800
+    run = linpred.simulate(plant, pi, [0.0], T=steps * 0.1, reference=_pulse(1, steps))
+    error = run.r - plant.C @ run.x
+    for tracked in ("y[0]", [0], [[1.0]]):
+        norm = linpred.h2_norm(plant, pi, inputs="reference", outputs="tracking_error", tracked=tracked)
+        assert norm.value == pytest.approx(np.sqrt(np.sum(error ** 2)), rel=1e-9)
+    assert linpred.hinf_norm(plant, pi, outputs="tracking_error", tracked=0).value > 0
+
+
+def test_the_reference_and_the_tracking_error_are_refused_where_there_are_none():
+    plant, ctrl = _loop()
+    with pytest.raises(ValueError, match=r"`inputs`='reference' .*PredictorFeedback reads no reference \(p_r = 0\)"):
+        linpred.h2_norm(plant, ctrl, inputs="reference")
+    with pytest.raises(ValueError, match=r"'tracking_error' needs .*reads no reference"):
+        linpred.hinf_norm(plant, ctrl, outputs="tracking_error")
+    with pytest.raises(ValueError, match=r"`tracked` names .*reads no reference"):
+        linpred.h2_norm(plant, ctrl, tracked=0)
+    with pytest.raises(ValueError, match=r"`inputs` must be one of \('load', 'reference'\).*found 'noise'"):
+        linpred.h2_norm(plant, ctrl, inputs="noise")
+    import control
+
+    siso = linpred.DelaySystem([[-1.0]], [[1.0]], [0.2], C=[[1.0]])
+    pi = linpred.from_control(control.sample_system(control.tf([1.0, 0.5], [2.0, 0.0]), 0.1, "zoh"))
+    with pytest.raises(ValueError, match=r"outputs FormFeedback tracks are not known.*tracked=\.\.\."):
+        linpred.h2_norm(siso, pi, outputs="tracking_error")
+    assert linpred.h2_norm(siso, pi, inputs="reference").outputs == ("x[0]",)  # no error asked: nothing to know
+    with pytest.raises(ValueError, match=r"`tracked` gives 2 tracked output\(s\).*reads 1 reference signal"):
+        linpred.h2_norm(siso, pi, outputs="tracking_error", tracked=[[1.0], [2.0]])
+    with pytest.raises(ValueError, match=r"found 'e_y\[0\]'"):  # the errors' names need the tracked outputs
+        linpred.h2_norm(siso, pi, outputs=["e_y[0]"])
+    assert linpred.h2_norm(siso, pi, outputs=["e_y[0]", "u[0]"], tracked=0).outputs == ("e_y[0]", "u[0]")

@@ -1,8 +1,16 @@
-"""Norms of the exact sampled loop from the load disturbance to the states or inputs: H2 and H-infinity.
+"""Norms of the exact sampled loop from the load or the reference to the states, inputs or tracking errors.
 
-The loop of :func:`~linpred.closed_loop` is ``z_{k+1} = M z_k + E d_k``,
-``y_k = C z_k``, exact for any mismatch, with ``d_k`` a load disturbance at
-the plant input (after the delay line) held over each sample.
+The loop of :func:`~linpred.lifted_loop` is ``z_{k+1} = M z_k + E d_k + R
+r_k``, exact for any mismatch, with ``d_k`` a load disturbance at the plant
+input (after the delay line) held over each sample and ``r_k`` the
+reference of a controller that reads one. The outputs are ``x_k``, ``u_k =
+C_u z_k + D_r r_k`` and the tracking errors ``e_k = r_k - C_r x_k``. From
+``d`` to any of them, and from ``r`` to ``x``, the loop is ``(M, B, C)``
+without a direct term (``B`` the chosen input's matrix); from ``r`` to ``u``
+and ``e`` it has one, ``D = D_r`` and ``I``, and the norms below are taken of
+``z^-1 G(z)``, the realization ``w_{k+1} = [[M, B], [0, 0]] w_k + [0; I]
+r_k``, ``[C, D] w_k``: the same impulse response one sample later, the same
+gain at every frequency, and no direct term.
 
 - H2: ``||G||_2^2 = sum_k ||C M^(k-1) E||_F^2 = trace(C P C^T)``,
   ``P = M P M^T + E E^T`` (a discrete Lyapunov equation). ``E`` is about
@@ -23,6 +31,7 @@ the plant input (after the delay line) held over each sample.
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,11 +40,16 @@ from scipy.linalg import eigvals, solve_discrete_lyapunov
 from ..._result import Result
 from ..._validation import positive_scalar, shown
 from ...linear.system import DelaySystem
-from ...exact.loop import AnalyzedLaw, closed_loop
+from ...exact.loop import AnalyzedLaw, lifted_loop
+from ...loop.step_info import tracked_outputs
 from .stability import loop_stability
 
 __all__ = ["H2Norm", "HinfNorm", "h2_norm", "hinf_norm"]
 
+#: The inputs a norm is measured from: the load disturbance ``d`` (``E``) or the reference ``r`` (``R``).
+INPUTS = ("load", "reference")
+#: How the summaries name them.
+SOURCES = {"load": "the load disturbance", "reference": "the reference"}
 #: Largest lifted order for which the H2 norm goes through python-control (its pole check is a dense spectrum).
 CONTROL_ORDER = 400
 #: Largest lifted order of the H-infinity computation (a generalized eigenproblem of twice that order per step).
@@ -49,15 +63,19 @@ MIN_RTOL = 1e-10
 
 @dataclass(frozen=True, eq=False, repr=False)
 class H2Norm(Result):
-    """The H2 norm of the sampled loop from the load disturbance to the chosen outputs.
+    """The H2 norm of the sampled loop from the load disturbance or the reference to the chosen outputs.
 
     Attributes
     ----------
     value : float
-        ``sqrt(sum_k ||C M^(k-1) E||_F^2)`` (``inf`` for an unstable loop);
+        ``sqrt(sum_k ||h_k||_F^2)`` over the impulse response (``h_k = C
+        M^(k-1) E`` from the load; ``inf`` for an unstable loop);
         ``float(result)`` gives it.
     per_sqrt_dt : float
-        ``value / sqrt(dt)``: about the continuous loop's H2 norm, comparable across sample periods.
+        ``value / sqrt(dt)``: about the continuous loop's H2 norm, comparable
+        across sample periods. From the load only (``E`` is about ``B dt``);
+        NaN from the reference, a sampled signal whose pulse is not scaled by
+        ``dt``.
     outputs : tuple of str
         The outputs measured.
     dt : float
@@ -69,6 +87,8 @@ class H2Norm(Result):
         ``"lyapunov"`` (the discrete Lyapunov equation on the lifted loop: beyond
         lifted order 400, or where python-control answers ``inf`` for a loop
         proved stable).
+    inputs : {"load", "reference"}
+        What the norm is measured from.
 
     Examples
     --------
@@ -85,6 +105,7 @@ class H2Norm(Result):
     dt: float
     order: int
     method: str
+    inputs: str = "load"
 
     _repr_fields = ("value", "per_sqrt_dt", "dt")
 
@@ -94,16 +115,18 @@ class H2Norm(Result):
     @property
     def summary(self) -> str:
         """The norm in words."""
+        source = SOURCES[self.inputs]
         if not np.isfinite(self.value):
-            return (f"H2 norm from the load disturbance to {', '.join(self.outputs)}: infinite, the sampled loop "
+            return (f"H2 norm from {source} to {', '.join(self.outputs)}: infinite, the sampled loop "
                     f"(dt={self.dt:g}) is UNSTABLE.")
-        return (f"H2 norm from the load disturbance to {', '.join(self.outputs)}: {self.value:.6g} "
-                f"({self.per_sqrt_dt:.6g} per sqrt(dt), dt={self.dt:g}; lifted order {self.order}, {self.method}).")
+        scaled = f"{self.per_sqrt_dt:.6g} per sqrt(dt), " if self.inputs == "load" else ""
+        return (f"H2 norm from {source} to {', '.join(self.outputs)}: {self.value:.6g} "
+                f"({scaled}dt={self.dt:g}; lifted order {self.order}, {self.method}).")
 
 
 @dataclass(frozen=True, eq=False, repr=False)
 class HinfNorm(Result):
-    """The H-infinity norm of the sampled loop from the load disturbance to the chosen outputs, with its bounds.
+    """The H-infinity norm of the sampled loop from the load or the reference to the chosen outputs, with its bounds.
 
     Attributes
     ----------
@@ -120,6 +143,8 @@ class HinfNorm(Result):
     order : int
     iterations : int
         Level-set steps.
+    inputs : {"load", "reference"}
+        What the norm is measured from.
 
     Examples
     --------
@@ -137,6 +162,7 @@ class HinfNorm(Result):
     dt: float
     order: int
     iterations: int
+    inputs: str = "load"
 
     _repr_fields = ("value", "upper", "frequency", "dt")
 
@@ -146,21 +172,30 @@ class HinfNorm(Result):
     @property
     def summary(self) -> str:
         """The norm, its bounds and where the peak is, in words."""
+        source = SOURCES[self.inputs]
         if not np.isfinite(self.value):
-            return (f"H-infinity norm from the load disturbance to {', '.join(self.outputs)}: infinite, the sampled "
+            return (f"H-infinity norm from {source} to {', '.join(self.outputs)}: infinite, the sampled "
                     f"loop (dt={self.dt:g}) is UNSTABLE.")
-        return (f"H-infinity norm from the load disturbance to {', '.join(self.outputs)}: {self.value:.6g}, attained "
+        return (f"H-infinity norm from {source} to {', '.join(self.outputs)}: {self.value:.6g}, attained "
                 f"at {self.frequency:.6g} rad/s; certified below {self.upper:.6g} (level sets of the symplectic "
                 f"pencil, {self.iterations} steps; dt={self.dt:g}, lifted order {self.order}).")
 
 
-def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int) -> tuple[list[int], tuple[str, ...]]:
-    """Indices and names of the chosen outputs: "x", "u", "xu", or a sequence of names or indices (repeats allowed)."""
-    if isinstance(outputs, str) and outputs in ("x", "u", "xu"):
-        chosen = list({"x": range(n), "u": range(n, len(names)), "xu": range(len(names))}[outputs])
+def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int, m: int,
+             errors: str) -> tuple[list[int], tuple[str, ...]]:
+    """Indices and names of the chosen outputs: "x", "u", "xu", "tracking_error", or names or indices (repeats allowed).
+
+    `names` are the states', the inputs' and then the tracking errors'; `errors` says why a loop has none
+    (empty when it has them).
+    """
+    groups = {"x": range(n), "u": range(n, n + m), "xu": range(n + m), "tracking_error": range(n + m, len(names))}
+    if isinstance(outputs, str) and outputs in groups:
+        if outputs == "tracking_error" and errors:
+            raise ValueError(f"`outputs`='tracking_error' needs the tracking errors r - C_r x, but {errors}")
+        chosen = list(groups[outputs])
         return chosen, tuple(names[i] for i in chosen)
-    expected = (f"`outputs` must be 'x' (the states), 'u' (the inputs), 'xu' (both), or names or indices of the "
-                f"loop's outputs {list(names)}")
+    expected = (f"`outputs` must be 'x' (the states), 'u' (the inputs), 'xu' (both), 'tracking_error' (r - C_r x), "
+                f"or names or indices of the loop's outputs {list(names)}")
     if isinstance(outputs, (str, numbers.Integral)):
         items: list[object] = [outputs]
     elif isinstance(outputs, Sequence) or (isinstance(outputs, np.ndarray) and outputs.ndim == 1):
@@ -180,26 +215,84 @@ def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int) -
     return index, tuple(names[i] for i in index)
 
 
-def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequence[str | int]
-              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, tuple[str, ...], bool]:
-    """The loop's ``M``, ``E``, the rows of ``C`` of the chosen outputs, ``dt``, their names, and whether it is stable.
+def _errors(plant: DelaySystem, controller: AnalyzedLaw, p_r: int,
+            tracked: Any) -> tuple[NDArray[np.float64] | None, tuple[str, ...], str]:
+    """``(C_r, names of the errors, "")``, or ``(None, (), why there are none)``.
+
+    The tracked outputs are `tracked` (rows of the plant's ``C`` or ``C_r``), else the controller's own
+    ``tracked_outputs`` (:class:`~linpred.TrackingFeedback`).
+    """
+    name = type(controller).__name__
+    if p_r == 0:
+        why = (f"{name} reads no reference (p_r = 0): its loop has no reference input and no tracking error. Use a "
+               "controller that tracks a setpoint (linpred.TrackingFeedback, a Smith predictor, "
+               "linpred.from_control's u = C(z) (r - y)).")
+        if tracked is not None:
+            raise ValueError(f"`tracked` names the outputs a reference is tracked on, but {why}")
+        return None, (), why
+    if tracked is None:
+        C_r = getattr(controller, "tracked_outputs", None)
+        if C_r is None:
+            return None, (), (f"the outputs {name} tracks are not known (it has no `tracked_outputs`): name them with "
+                              f"tracked=..., rows of the plant's C by label or index (its outputs are "
+                              f"{list(plant.output_labels)}) or a matrix C_r, one row per reference signal ({p_r}).")
+        C_r = np.asarray(C_r, dtype=float)
+        labels = tuple(getattr(controller, "output_names", [f"C_r x[{i}]" for i in range(C_r.shape[0])]))
+    else:
+        C_r, labels, _ = tracked_outputs(plant, tracked)
+    if C_r.shape != (p_r, plant.n):
+        source = "`tracked`" if tracked is not None else f"{name}.tracked_outputs"
+        raise ValueError(f"{source} gives {C_r.shape[0]} tracked output(s) on {C_r.shape[1]} states, but the "
+                         f"controller reads {p_r} reference signal(s) and the plant has n = {plant.n} states: name one "
+                         "tracked output per reference signal, in the reference's order.")
+    return C_r, tuple(f"e_{label}" for label in labels), ""
+
+
+def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequence[str | int], inputs: str,
+              tracked: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float,
+                                     tuple[str, ...], bool, int]:
+    """``(M, B, C)`` of the loop from the chosen input to the chosen outputs, ``dt``, their names, stability, order.
 
     Rows of the matrices, not ``StateSpace[rows, :]``: python-control refuses repeated output labels, and its
-    0.10.1 does not index a system with a list.
+    0.10.1 does not index a system with a list. A direct term (from the reference to ``u`` or ``e``) is moved
+    one sample later (the module documentation), so the triple never has one.
     """
-    system = closed_loop(plant, controller)
-    rows, names = _outputs(outputs, list(system.output_labels), plant.n)
+    if not isinstance(inputs, str) or inputs not in INPUTS:
+        raise ValueError(f"`inputs` must be one of {INPUTS} (the load disturbance d at the plant input, or the "
+                         f"reference r the controller reads); found {shown(inputs)}.")
+    loop = lifted_loop(plant, controller)
+    n, m, p_r = loop.n, loop.m, loop.form.p_r
+    C_r, errors, why = _errors(plant, controller, p_r, tracked)
+    if inputs == "reference" and p_r == 0:
+        raise ValueError(f"`inputs`='reference' is the input of {why}")
+    names = list(plant.state_labels) + list(plant.input_labels) + list(errors)
+    rows, labels = _outputs(outputs, names, n, m, why)
+    C, D = loop.C, np.zeros((n + m, m if inputs == "load" else p_r))
+    if inputs == "reference":
+        D[n:] = loop.form.D_r
+    if C_r is not None:  # e_k = r_k - C_r x_k
+        C = np.vstack([C, -C_r @ C[:n]])
+        D = np.vstack([D, np.eye(p_r) if inputs == "reference" else np.zeros((p_r, m))])
+    M, B, C, D = loop.M, (loop.E if inputs == "load" else loop.R), C[rows], D[rows]
+    if np.any(D != 0):
+        width = B.shape[1]
+        M = np.block([[M, B], [np.zeros((width, M.shape[0] + width))]])
+        B = np.vstack([np.zeros((loop.order, width)), np.eye(width)])
+        C = np.hstack([C, D])
     stable = loop_stability(plant, controller).stable
-    return (np.asarray(system.A), np.asarray(system.B), np.asarray(system.C)[rows], float(system.dt), names,
-            stable)
+    return M, B, C, loop.dt, labels, stable, loop.order
 
 
-def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Sequence[str | int] = "x") -> H2Norm:
-    """H2 norm of the exact sampled loop from the load disturbance ``d`` to the chosen outputs.
+def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Sequence[str | int] = "x",
+            inputs: str = "load", tracked: Any = None) -> H2Norm:
+    """H2 norm of the exact sampled loop from the load ``d`` or the reference ``r`` to the chosen outputs.
 
-    ``sqrt(sum_k ||h_k||_F^2)`` over the loop's impulse response ``h_k =
-    C M^(k-1) E`` (:func:`~linpred.closed_loop`): the root-mean-square
-    response to unit white noise on every input channel, per sample. Computed
+    ``sqrt(sum_k ||h_k||_F^2)`` over the loop's impulse response (from the
+    load ``h_k = C M^(k-1) E``, :func:`~linpred.closed_loop`): the root-mean-square
+    response to unit white noise on every input channel, per sample. From
+    the reference to ``u`` or to the tracking error ``e = r - C_r x`` the
+    response has a direct term, ``h_0 = D_r`` or ``I`` (the pulse itself is
+    an error), and counts it. Computed
     by :func:`control.system_norm` (``control.norm``) on the closed loop up to lifted order 400, by the
     discrete Lyapunov equation on the lifted loop beyond (the same equation,
     without python-control's dense pole check). Stability is decided first
@@ -214,11 +307,34 @@ def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seque
         Linear sampled controller (its own ``dt``).
     outputs : str or sequence, optional
         ``"x"`` (the states, default), ``"u"`` (the inputs), ``"xu"`` (both),
-        or output names (``"x[0]"``, ``"u[1]"``, the plant's labels) or indices.
+        ``"tracking_error"`` (``e_k = r_k - C_r x_k``, for a controller that
+        reads a reference), or output names (``"x[0]"``, ``"u[1]"``, the
+        plant's labels; ``"e_<output>"`` for a tracking error) or indices
+        (the states, the inputs, then the errors).
+    inputs : {"load", "reference"}, optional
+        From the load disturbance ``d`` at the plant input (default), or from
+        the reference ``r`` the controller reads (``p_r > 0``:
+        :class:`~linpred.TrackingFeedback`, the Smith predictors,
+        :func:`~linpred.from_control`'s ``u = C(z) (r - y)``).
+    tracked : str, int, sequence of them, or array_like of shape (p_r, n), optional
+        The outputs the reference is tracked on, for the tracking errors:
+        rows of the plant's ``C`` by label or index, or ``C_r``, one per
+        reference signal in its order. Default: the controller's
+        ``tracked_outputs`` (:class:`~linpred.TrackingFeedback`); a Smith
+        predictor or a python-control controller needs it (``u = C(z) (r -
+        y)`` tracks the fed-back outputs: ``tracked=[0, 1, ...]``).
 
     Returns
     -------
     H2Norm
+
+    Raises
+    ------
+    ValueError
+        `inputs` not one of the two; ``"reference"`` or ``"tracking_error"``
+        for a controller that reads no reference; ``"tracking_error"`` when
+        the tracked outputs are not known (give `tracked`), or `tracked` not
+        one row per reference signal.
 
     Examples
     --------
@@ -231,13 +347,23 @@ def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seque
     >>> F, G = np.exp(0.1), np.expm1(0.1)
     >>> bool(np.isclose(norm.value, G / np.sqrt(1 - (F - 2 * G) ** 2)))
     True
+
+    From the reference of an integral controller to its tracking error: the
+    pulse ``e_0 = r_0 = 1`` and the loop's answer to it.
+
+    >>> plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.2])
+    >>> K = linpred.place_gain(linpred.with_integrators(plant, 0), [-2.0, -3.0])
+    >>> ctrl = linpred.TrackingFeedback(plant, K, 0.05, outputs=0)
+    >>> norm = linpred.h2_norm(plant, ctrl, inputs="reference", outputs="tracking_error")
+    >>> norm.outputs, bool(1.0 < norm.value < 1.1)
+    (('e_y[0]',), True)
     """
-    M, E, C, dt, names, stable = _selected(plant, controller, outputs)
-    order = M.shape[0]
+    M, E, C, dt, names, stable, order = _selected(plant, controller, outputs, inputs, tracked)
+    scale = 1 / np.sqrt(dt) if inputs == "load" else np.nan
     if not stable:
-        return H2Norm(np.inf, np.inf, names, dt, order, "unstable")
+        return H2Norm(np.inf, np.inf, names, dt, order, "unstable", inputs)
     value, method = np.inf, "lyapunov"
-    if order <= CONTROL_ORDER:
+    if M.shape[0] <= CONTROL_ORDER:
         import control
 
         system = control.ss(M, E, C, np.zeros((C.shape[0], E.shape[1])), dt)
@@ -248,7 +374,7 @@ def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seque
         # unreachable registers) an eigenvalue of -1e-18. The same Lyapunov equation, without those checks.
         P = solve_discrete_lyapunov(M, E @ E.T)
         value, method = float(np.sqrt(max(np.trace(C @ P @ C.T), 0.0))), "lyapunov"
-    return H2Norm(value, value / np.sqrt(dt), names, dt, order, method)
+    return H2Norm(value, value * scale, names, dt, order, method, inputs)
 
 
 def _gain(M: NDArray[np.float64], E: NDArray[np.float64], C: NDArray[np.float64], theta: float) -> float:
@@ -271,12 +397,14 @@ def _level_set(M: NDArray[np.float64], E: NDArray[np.float64], C: NDArray[np.flo
 
 
 def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Sequence[str | int] = "x",
-              rtol: float = 1e-6) -> HinfNorm:
-    """H-infinity norm of the exact sampled loop from the load disturbance ``d`` to the chosen outputs, certified.
+              inputs: str = "load", tracked: Any = None, rtol: float = 1e-6) -> HinfNorm:
+    """H-infinity norm of the exact sampled loop from the load ``d`` or the reference ``r`` to the outputs, certified.
 
     ``max_theta sigma_max(G(e^{i theta}))`` with ``G(z) = C (z I - M)^{-1} E``
-    the loop of :func:`~linpred.closed_loop`: the worst gain from a held
-    disturbance to the outputs over all frequencies. Computed by the level-set
+    the loop of :func:`~linpred.closed_loop` (from the load; from the
+    reference ``R`` in place of ``E``, plus the direct term to ``u`` and to
+    the tracking error): the worst gain from a held disturbance or reference
+    to the outputs over all frequencies. Computed by the level-set
     method of Bruinsma and Steinbuch on the symplectic pencil of the lifted
     loop (see the module documentation), which brackets the norm: ``value``
     is attained at ``frequency``, and no frequency exceeds ``upper =
@@ -291,7 +419,11 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
     controller : PredictorFeedback, NominalFeedback or ObserverPredictorFeedback
         Linear sampled controller.
     outputs : str or sequence, optional
+        As for :func:`h2_norm` (``"tracking_error"`` included).
+    inputs : {"load", "reference"}, optional
         As for :func:`h2_norm`.
+    tracked : optional
+        The tracked outputs, as for :func:`h2_norm`.
     rtol : float, optional
         Relative width of the bracket (default 1e-6), from 1e-10 (below, the
         bracket would be narrower than the rounding of the values it
@@ -305,7 +437,8 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
     ------
     ValueError
         If `rtol` is outside ``[1e-10, 0.5]``, or if the lifted loop is larger than order 1500 (each step is a
-        generalized eigenproblem of twice that order): use a larger ``dt``.
+        generalized eigenproblem of twice that order): use a larger ``dt``; `inputs`, `outputs` or `tracked`
+        as for :func:`h2_norm`.
 
     Examples
     --------
@@ -317,18 +450,27 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
     >>> F, G = np.exp(0.1), np.expm1(0.1)
     >>> bool(norm.value <= G / (1 - (F - 2 * G)) <= norm.upper), norm.frequency
     (True, 0.0)
+
+    An integral controller has no error at 0 rad/s: the reference's worst
+    frequency is elsewhere.
+
+    >>> plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.2])
+    >>> K = linpred.place_gain(linpred.with_integrators(plant, 0), [-2.0, -3.0])
+    >>> ctrl = linpred.TrackingFeedback(plant, K, 0.05, outputs=0)
+    >>> norm = linpred.hinf_norm(plant, ctrl, inputs="reference", outputs="tracking_error")
+    >>> bool(norm.frequency > 0), bool(norm.value > 1)
+    (True, True)
     """
     rtol = positive_scalar(rtol, "rtol")
     if not MIN_RTOL <= rtol <= 0.5:
         raise ValueError(f"`rtol` must be between {MIN_RTOL:g} and 0.5; found {rtol:g}. Below {MIN_RTOL:g} the "
                          "bracket is narrower than the rounding of sigma_max and of the pencil's eigenvalues in double "
                          "precision, so it would certify nothing; above 0.5 it brackets nothing useful.")
-    M, E, C, dt, names, stable = _selected(plant, controller, outputs)
-    order = M.shape[0]
+    M, E, C, dt, names, stable, order = _selected(plant, controller, outputs, inputs, tracked)
     if not stable:
-        return HinfNorm(np.inf, np.inf, np.nan, names, dt, order, 0)
-    if order > MAX_ORDER:
-        raise ValueError(f"hinf_norm: the lifted loop has order {order}, above {MAX_ORDER}: each step of the "
+        return HinfNorm(np.inf, np.inf, np.nan, names, dt, order, 0, inputs)
+    if M.shape[0] > MAX_ORDER:
+        raise ValueError(f"hinf_norm: the lifted loop has order {M.shape[0]}, above {MAX_ORDER}: each step of the "
                          f"certified computation is a generalized eigenproblem of order {2 * order}. Use a larger "
                          "`dt` for the controller (the order is about n + sum_i D_i / dt).")
     poles = np.linalg.eigvals(M)
@@ -340,7 +482,7 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
     for iteration in range(1, 51):
         level = _level_set(M, E, C, (1 + 2 * rtol) * value)
         if level.size == 0:
-            return HinfNorm(value, (1 + 2 * rtol) * value, theta / dt, names, dt, order, iteration)
+            return HinfNorm(value, (1 + 2 * rtol) * value, theta / dt, names, dt, order, iteration, inputs)
         edges = np.concatenate([[0.0], level, [np.pi]])
         middles = (edges[:-1] + edges[1:]) / 2
         gains = [_gain(M, E, C, m) for m in middles]
@@ -348,5 +490,5 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
             k = int(np.argmax(gains))
             value, theta = gains[k], float(middles[k])
         else:  # the level set is rounding only: the bound holds to the circle tolerance
-            return HinfNorm(value, (1 + 2 * rtol) * value, theta / dt, names, dt, order, iteration)
-    return HinfNorm(value, (1 + 2 * rtol) * value, theta / dt, names, dt, order, 50)
+            return HinfNorm(value, (1 + 2 * rtol) * value, theta / dt, names, dt, order, iteration, inputs)
+    return HinfNorm(value, (1 + 2 * rtol) * value, theta / dt, names, dt, order, 50, inputs)
