@@ -277,3 +277,35 @@ def test_feedforward_with_an_observer_and_outputs_given_as_a_matrix():
     assert np.array_equal(linpred.with_integrators(MODEL, [[1.0, 0.0]]).A, linpred.with_integrators(MODEL, 0).A)
     with pytest.raises(ValueError, match=r"call control first"):
         _ = ctrl.new_history().upcoming
+
+
+@pytest.mark.parametrize("measures", ["state", "output"])
+def test_the_predictions_are_the_realized_state_and_integrators_one_delay_later(measures):
+    """Matched, no load, a constant reference: P_x,i(t_k) = x_{k + d_i} and P_zeta,i(t_k) = zeta_{k + d_i + l}.
+
+    ``zeta_k = dt sum_{j<k} (r_j - y_j)`` is the controller's integrator of what it measures (``y = C_r x``
+    measuring the state); measuring outputs ``l`` samples late, the integral up to ``x_{k + d_i}`` is the one it
+    holds ``l`` samples after that.
+    """
+    outputs, dt = ["y[0]", "y[1]"], 0.02
+    model = MIMO if measures == "state" else MIMO.with_output_delays([0.06, 0.06])
+    K = linpred.place_gain(linpred.with_integrators(MIMO, outputs), [-0.8, -1.0, -1.3, -1.6, -2.0])
+    observer = {} if measures == "state" else {"observer_poles": [-3.0, -3.5, -4.0]}
+    ctrl = linpred.TrackingFeedback(model, K, dt, outputs=outputs, measures=measures, **observer)
+    run = linpred.simulate(model, ctrl, [0.0, 0.0, 0.0], T=4.0, reference=[1.0, -0.5])
+    P, N = run.predictions, run.t.size
+    assert P.shape == (2, 5, N) and ctrl.prediction_labels[3:] == ("int(e_y[0])", "int(e_y[1])")
+    measured, lag = (MIMO.C @ run.x, 0) if measures == "state" else (run.y, 3)
+    zeta = np.concatenate([np.zeros((2, 1)), dt * np.cumsum(run.r - measured, axis=1)], axis=1)  # zeta_0..zeta_N+1
+    for i, d in enumerate(np.rint(MIMO.delays / dt).astype(int)):
+        assert np.abs(P[i, :3, :N - d] - run.x[:, d:]).max() <= 1e-12 * np.abs(run.x).max()
+        assert np.abs(P[i, 3:, :N - d - lag] - zeta[:, d + lag:N]).max() <= 1e-12 * np.abs(zeta).max()
+    assert np.abs(P[1, :3, :N - 20] - run.x[:, 10:N - 10]).max() > 0.01  # the channels predict different horizons
+
+
+def test_the_feedforward_law_does_not_record_predictions():
+    ctrl = linpred.TrackingFeedback(MODEL, linpred.place_gain(MODEL, [-1.0, -2.0]), DT, outputs=0, integral=False)
+    assert not ctrl.predicts and ctrl.prediction_kernel is None
+    assert linpred.simulate(MODEL, ctrl, [0.0, 0.0], T=1.0, reference=1.0).predictions is None
+    with pytest.raises(ValueError, match="integral=False does not predict"):
+        ctrl.predict(0.0, [0.0, 0.0], ctrl.new_history(), [1.0])

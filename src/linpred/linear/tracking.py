@@ -248,6 +248,13 @@ class TrackingFeedback(FormFeedback):
         [x; zeta]_k + G_a u(delayed) + [0; dt I] r_k`` (with integral action).
     control_kernel : numpy.ndarray
         ``u_k = control_kernel @ [xi_k; w_k; r_k; u_{k-1}; ...]`` before saturation (the form's).
+    prediction_kernel : numpy.ndarray, shape (m, n + p_r, q + p_w + p_r + L m), or None
+        ``[P_x; P_zeta]_i(t_k) = prediction_kernel[i] @ [xi_k; w_k; r_k;
+        u_{k-1}; ...]``, the predictions ``u_k`` applies ``K`` to (None
+        without integral action); :func:`~linpred.simulate` records them as
+        ``run.predictions``, shape (m, n + p_r, N + 1).
+    prediction_labels : tuple of str or None
+        What each row of a prediction is: the model's states, then ``int(e_<output>)``.
 
     Examples
     --------
@@ -275,6 +282,8 @@ class TrackingFeedback(FormFeedback):
     N_u: NDArray[np.float64]
     augmented: tuple[NDArray[np.float64], NDArray[np.float64]] | None
     control_kernel: NDArray[np.float64]
+    prediction_kernel: NDArray[np.float64] | None
+    prediction_labels: tuple[str, ...] | None
     _integrators: slice
     _back: NDArray[np.float64] | None
 
@@ -316,8 +325,9 @@ class TrackingFeedback(FormFeedback):
             else:
                 anti_windup = positive_scalar(anti_windup, "anti_windup")
         N_x, N_u = _feedforward(model, C_r)
+        prediction: NDArray[np.float64] | None = None
         if integral:
-            form, augmented = _integral_form(model, K, dt, C_r, rows, names, measures, observer)
+            form, augmented, prediction = _integral_form(model, K, dt, C_r, rows, names, measures, observer)
             integrators = slice(form.q - p_r, form.q)
             back = np.linalg.pinv(K[:, n:]) * dt * anti_windup if isinstance(anti_windup, float) else None
         else:
@@ -327,7 +337,62 @@ class TrackingFeedback(FormFeedback):
         self._set(model=model, gain=read_only(K), tracked_outputs=read_only(C_r), output_names=names,
                   integral=bool(integral), saturation=limits, anti_windup=anti_windup, N_x=read_only(N_x),
                   N_u=read_only(N_u), augmented=augmented, control_kernel=self._maps[:m], _integrators=integrators,
-                  _back=back)
+                  _back=back, prediction_kernel=None if prediction is None else read_only(prediction),
+                  prediction_labels=model.state_labels + tuple(f"int(e_{name})" for name in names) if integral
+                  else None)
+
+    @property
+    def predicts(self) -> bool:
+        """Whether it predicts: with integral action (``run.predictions`` holds ``[P_x; P_zeta]`` per channel)."""
+        return self.prediction_kernel is not None
+
+    def predict(self, t: float, w: ArrayLike, history: StateHistory, r: ArrayLike | None = None
+                ) -> NDArray[np.float64]:
+        """The predictions ``[P_x; P_zeta]`` of every channel at ``t_k``, what ``u_k`` applies ``K`` to.
+
+        Row ``i`` is the prediction of the augmented state ``[x; zeta]`` at
+        ``t_k + D_i`` on the sampled augmented plant (``r`` held at ``r_k``).
+        Matched, with no load and a constant reference, it is the realized
+        ``x_{k + d_i}`` and the integrator ``zeta_{k + d_i}``; measuring
+        outputs ``l`` samples late, ``zeta`` integrates ``r - y`` and its
+        prediction is the integral up to ``x(t_k + D_i)``, the value the
+        integrator reaches ``l`` samples later, ``zeta_{k + d_i + l}``.
+        Call it with the data of the sample before its input is pushed (as
+        :func:`~linpred.simulate` does, recording it as ``run.predictions``).
+
+        Parameters
+        ----------
+        t : float
+            Sample time ``t_k``.
+        w : array_like, shape (p_w,) or (p_w, B)
+            The state ``x_k``, or the measured outputs ``y_k``.
+        history : StateHistory
+            The controller's history at ``t_k`` (its state ``xi_k`` and the held inputs).
+        r : array_like, shape (p_r,) or (p_r, B), optional
+            The reference ``r_k`` (default zero).
+
+        Returns
+        -------
+        numpy.ndarray, shape (m, n + p_r) or (m, n + p_r, B)
+            Per channel, the plant's states then the integrators (``prediction_labels``).
+
+        Raises
+        ------
+        ValueError
+            For the feedforward law (``integral=False``), which does not predict here.
+
+        Examples
+        --------
+        >>> import linpred
+        >>> plant = linpred.DelaySystem([[0.0]], [[1.0]], [0.1])
+        >>> ctrl = linpred.TrackingFeedback(plant, [[-2.0, 3.0]], 0.05, outputs=0)
+        >>> ctrl.predict(0.0, [1.0], ctrl.new_history(), [0.0])  # x stays 1; zeta falls by 2 dt x
+        array([[ 1. , -0.1]])
+        """
+        if self.prediction_kernel is None:
+            raise ValueError("TrackingFeedback with integral=False does not predict here (it is a PredictorFeedback "
+                             "in the coordinates of the steady state); only integral action records predictions.")
+        return np.asarray(self.prediction_kernel @ self._data(w, history, r))
 
     def control(self, t: float, w: ArrayLike, history: StateHistory, r: ArrayLike | None = None) -> NDArray[np.float64]:
         """The applied input ``u_k = sat(v_k)``; the next state waits in `history` for the push of ``u_k``.
@@ -391,9 +456,9 @@ def _whole_steps(delays: NDArray[np.float64], dt: float, what: str) -> NDArray[n
 
 
 def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: NDArray[np.float64],
-                   rows: list[int] | None, names: tuple[str, ...], measures: str,
-                   observer: dict[str, Any]) -> tuple[LinearForm, tuple[NDArray[np.float64], NDArray[np.float64]]]:
-    """The form of the integral predictor, and the sampled augmented pair ``(F_a, G_a)``."""
+                   rows: list[int] | None, names: tuple[str, ...], measures: str, observer: dict[str, Any]
+                   ) -> tuple[LinearForm, tuple[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]:
+    """The form of the integral predictor, the sampled augmented pair ``(F_a, G_a)`` and the prediction kernel."""
     n, m, p_r = model.n, model.m, C_r.shape[0]
     lag = 0.0
     if measures == "output":
@@ -430,7 +495,7 @@ def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: N
         form = LinearForm.build(dt, D_w=law[:, x], C_xi=law[:, zeta], D_r=law[:, ref],
                                 H=_lagged(law, size, m, length), A_xi=np.eye(p_r), B_w=-dt * C_r,
                                 B_r=dt * np.eye(p_r), labels=tuple(f"int(e_{name})" for name in names))
-        return form, augmented
+        return form, augmented, _prediction_kernel(kernels[:, :n + p_r], form, [zeta], [x], ref, size)
     with warnings.catch_warnings():  # only its observer is used: its predictor's gain K_x need not be Hurwitz
         warnings.filterwarnings("ignore", message="A \\+ B K is not Hurwitz", category=UnstableGainWarning)
         estimator = ObserverPredictorFeedback(model, K[:, :n], dt, **observer)
@@ -447,7 +512,27 @@ def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: N
         G=np.concatenate([_lagged(estimator.observer_kernel, n, m, length, estimator.observer_input),
                           np.zeros((length + 1, p_r, m))], axis=1),
         labels=tuple(f"{label}_hat" for label in model.state_labels) + tuple(f"int(e_{name})" for name in names))
-    return form, augmented
+    return form, augmented, _prediction_kernel(kernels[:, :n + p_r], form, [x, zeta], [], ref, size)
+
+
+def _prediction_kernel(kernels: NDArray[np.float64], form: LinearForm, state: list[slice], measured: list[slice],
+                       ref: slice, width: int) -> NDArray[np.float64]:
+    """The predictions ``[P_x; P_zeta]`` as a map of the form's data ``[xi_k; w_k; r_k; u_{k-1}; ...]``.
+
+    `kernels` (m, n + p_r, width + L m) act on ``[x; zeta; r; u_{k-1}; ...]``; `state` and `measured` are
+    their columns that ``xi_k`` and ``w_k`` hold, in order.
+    """
+    m, rows = kernels.shape[:2]
+    history = kernels[:, :, width:]
+    total = form.q + form.p_w + form.p_r + form.history_length * m
+    out = np.zeros((m, rows, total))
+    out[:, :, :form.q] = np.concatenate([kernels[:, :, part] for part in state], axis=2)
+    if measured:
+        out[:, :, form.q:form.q + form.p_w] = np.concatenate([kernels[:, :, part] for part in measured], axis=2)
+    start = form.q + form.p_w
+    out[:, :, start:start + form.p_r] = kernels[:, :, ref]
+    out[:, :, start + form.p_r:start + form.p_r + history.shape[2]] = history
+    return out
 
 
 def warn_if_unstable(model: DelaySystem, K: NDArray[np.float64], C_r: NDArray[np.float64]) -> None:

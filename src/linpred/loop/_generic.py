@@ -57,7 +57,7 @@ def run(sampled, controller, x0, past, d, steps, dt, reference=None):
     A controller that declares ``batched = True`` runs the batch at once on
     a plant whose step takes arrays (``sampled.batched``); otherwise the
     traces run one by one. With a `reference` ((p_r, N + 1) or (p_r, B, N +
-    1)) the controller receives ``r_k`` as a fourth argument of ``control``.
+    1)) the controller receives ``r_k`` as a fourth argument of ``control`` (and of ``predict``).
     """
     return _dispatch(sampled, controller, x0, past, d, steps, dt, None, reference)[:5]
 
@@ -108,7 +108,7 @@ def _run(sampled, controller, x0, past, d, steps, dt, sensing, reference=None):
     predicts = bool(getattr(controller, "predicts", False))
     x = np.empty((steps + 1, n) + traces)
     u = np.empty((steps + 1, m) + traces)
-    p = np.empty((steps + 1, m, n) + traces) if predicts else None
+    p = np.empty((steps + 1, m, predicted_size(controller, n)) + traces) if predicts else None
     y = e = None
     if sensing is not None:
         y = np.empty((steps + 1, controller.p) + traces)
@@ -158,7 +158,11 @@ def _steps(sampled, controller, records, history, d, steps, dt, traces, sensor, 
                 return k - 1, f"the inputs at t = {t:g} are not finite (the state reached {_size(x[k]):.3g})"
         u[k] = u_k
         if p is not None:
-            p[k] = _read_array(controller.predict(t, seen.copy(), history), (m, n) + traces, "predict", t)
+            if reference is None:
+                predicted = controller.predict(t, seen.copy(), history)
+            else:
+                predicted = controller.predict(t, seen.copy(), history, reference[..., k].copy())
+            p[k] = _read_array(predicted, p.shape[1:], "predict", t)
         if k == steps:
             break
         held = np.concatenate([u_k, history.vector()])
@@ -175,6 +179,12 @@ def _steps(sampled, controller, records, history, d, steps, dt, traces, sensor, 
         x[k + 1] = new
         history.push(u_k)
     return steps, ""
+
+
+def predicted_size(controller, n):
+    """How many values ``predict`` gives per channel: ``len(controller.prediction_labels)``, else the states ``n``."""
+    labels = getattr(controller, "prediction_labels", None)
+    return n if labels is None else len(labels)
 
 
 def _size(x):

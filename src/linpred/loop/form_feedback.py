@@ -225,6 +225,12 @@ class FormFeedback(SampledController):
         -------
         numpy.ndarray, shape (m,) or (m, B)
         """
+        out = self._maps @ self._data(w, history, r)
+        history.prepare(out[self.m:])
+        return out[:self.m]
+
+    def _data(self, w: ArrayLike, history: StateHistory, r: ArrayLike | None) -> NDArray[np.float64]:
+        """``[xi_k; w_k; r_k; u_{k-1}; ...; u_{k-L}]``, checked: what the form's maps multiply."""
         form = self.form
         if not isinstance(history, StateHistory):
             raise ValueError(f"`history` must be the StateHistory of this controller; found {history!r}. Create it "
@@ -236,10 +242,7 @@ class FormFeedback(SampledController):
             raise ValueError(f"`w` must be the {what}, shape {(form.p_w,) + batch}; found shape {w.shape}.")
         reference = np.zeros((form.p_r,) + batch) if r is None else np.broadcast_to(
             np.asarray(r, dtype=float), (form.p_r,) + batch)
-        data = np.concatenate([history.state, w, reference, history.vector()[:form.history_length * form.m]])
-        out = self._maps @ data
-        history.prepare(out[form.m:])
-        return out[:form.m]
+        return np.concatenate([history.state, w, reference, history.vector()[:form.history_length * form.m]])
 
     def __repr__(self) -> str:
         return (f"FormFeedback(q={self.form.q}, m={self.m}, measures={self.measures!r}, dt={self.dt:g}, "

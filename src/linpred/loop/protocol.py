@@ -11,8 +11,9 @@ reference), ``load_history``, ``evaluate`` (a nonlinear law on plain lists).
 A controller that tracks a reference declares ``p_r``, the number of
 reference signals it reads: :func:`~linpred.simulate` then calls
 ``control(t, x, history, r)`` with ``r_k`` (shape (p_r,)) when it is given a
-``reference``; a controller without ``p_r`` (or with ``p_r = 0``) is always
-called with three arguments, as before. A linear controller may also give
+``reference`` (and ``predict(t, x, history, r)`` when it predicts); a
+controller without ``p_r`` (or with ``p_r = 0``) is always called with three
+arguments, as before. A linear controller may also give
 its :class:`~linpred.loop.form.LinearForm` (``linear_form()``): every
 exact analysis reads it, and ``simulate`` runs an object that has only that
 method as a :class:`~linpred.FormFeedback`.
@@ -73,13 +74,16 @@ class Controller(Protocol):
     versions) implement the same contract, and add optional members the loop
     uses when present: ``n`` (the number of states it reads, checked against
     the plant), ``predicts`` with ``predict(t, x, history) -> (m, n)``
-    (recorded as ``run.predictions``), ``linear_form()`` (the
+    (recorded as ``run.predictions``; ``(m, len(prediction_labels))`` when
+    it names what it predicts, as :class:`~linpred.TrackingFeedback` the
+    state and its integrators), ``linear_form()`` (the
     :class:`~linpred.loop.form.LinearForm` every exact analysis reads),
     ``step(t, x, history)`` and ``new_history()`` for a loop of your own.
 
     A controller that tracks a reference declares ``p_r`` (the number of
     reference signals): with ``simulate(..., reference=r)`` its
-    ``control(t, x, history, r)`` receives ``r_k`` of shape (p_r,).
+    ``control(t, x, history, r)`` receives ``r_k`` of shape (p_r,), and so
+    does its ``predict(t, x, history, r)``.
 
     A controller that reads the measured outputs instead of the state says
     so with ``measures = "output"`` and ``p`` (the number of outputs): its

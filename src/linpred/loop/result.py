@@ -97,7 +97,10 @@ class SimulationResult(Result):
         The controller that closed the loop.
     predictions : numpy.ndarray of shape (m, n, N + 1) or (m, n, B, N + 1), callable or None, optional
         ``predictions[i, :, k] = P_i(t_k)`` when the controller predicts, else
-        None. A callable is evaluated on first access: the linear simulator
+        None. A controller that names what it predicts has
+        ``len(controller.prediction_labels)`` rows in place of ``n``
+        (:class:`~linpred.TrackingFeedback`: the states, then the
+        integrators). A callable is evaluated on first access: the linear simulator
         recomputes the predictions from the recorded data with the same
         linear map the controller applied, so a run costs nothing extra
         unless they are read.
@@ -194,7 +197,12 @@ class SimulationResult(Result):
 
     @property
     def predictions(self) -> NDArray[np.float64] | None:
-        """``predictions[i, :, k] = P_i(t_k)``, shape (m, n, N + 1), or None for a controller that does not predict."""
+        """``predictions[i, :, k] = P_i(t_k)``, shape (m, n, N + 1), or None for a controller that does not predict.
+
+        For a :class:`~linpred.TrackingFeedback` with integral action, shape
+        (m, n + p_r, N + 1): the prediction of the augmented state ``[x;
+        zeta]`` (``controller.prediction_labels``), the integrators last.
+        """
         predictions = self._predictions
         if callable(predictions):
             predictions = read_only(predictions())

@@ -228,7 +228,8 @@ def plot_predictions(result: SimulationResult, ax: Axes | None = None, *, channe
     if result.predictions is None:
         raise ValueError("`result` holds no predictions: it was simulated with a controller that does not predict "
                          "(NominalFeedback). Simulate with a PredictorFeedback to plot its predictions.")
-    m, n = result.predictions.shape[:2]
+    m = result.predictions.shape[0]
+    n = min(result.predictions.shape[1], result.x.shape[0])  # a tracking controller also predicts its integrators
     if isinstance(channel, bool) or not isinstance(channel, (int, np.integer)):
         raise TypeError(f"`channel` must be one channel index, an int from 0 to {m - 1}; found {shown(channel)}.")
     channel = indices(channel, m, "channel")[0]
