@@ -177,8 +177,11 @@ def test_refusals_name_why():
         linpred.TrackingFeedback(blocked, [[-1.0, -1.0, 1.0]], 0.1, outputs=0)
     with pytest.raises(ValueError, match=r"not an output of the model"):
         linpred.with_integrators(MODEL, "speed")
-    with pytest.raises(ValueError, match=r"whole multiples of `dt`"):
-        linpred.TrackingFeedback(MODEL, _gain(), 0.07, outputs=0)
+    with pytest.raises(ValueError, match=r"the same fraction of `dt`.*channel 1's 5.714"):  # 2.857 and 5.714 samples
+        linpred.TrackingFeedback(MIMO, np.zeros((2, 5)), 0.07, outputs=[0, 1])
+    with pytest.raises(ValueError, match=r"with an observer needs input plus sensor delays that are whole multiples"):
+        linpred.TrackingFeedback(MODEL.with_output_delays([0.1]), _gain(), 0.07, outputs=0, measures="output",
+                                 observer_poles=[-3.0, -4.0])
     with pytest.raises(ValueError, match=r"no `saturation` is given"):
         linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=0, anti_windup=1.0)
     with pytest.raises(ValueError, match=r"back-calculation gain"):
@@ -309,3 +312,64 @@ def test_the_feedforward_law_does_not_record_predictions():
     assert linpred.simulate(MODEL, ctrl, [0.0, 0.0], T=1.0, reference=1.0).predictions is None
     with pytest.raises(ValueError, match="integral=False does not predict"):
         ctrl.predict(0.0, [0.0, 0.0], ctrl.new_history(), [1.0])
+
+
+#: The two-input plant with delays 11.5 and 21.5 samples of dt = 0.02: one fraction, f = 1/2.
+HALF = MIMO.with_delays([0.23, 0.43])
+
+
+@pytest.mark.parametrize("model, dt, f", [(HALF, 0.02, 0.5), (MODEL, 0.021, 0.3 / 0.021 - 14)])
+def test_fractional_delays_matched_spectrum_is_the_augmented_plant_on_the_shifted_grid(model, dt, f):
+    """Delays (w_i + f) dt: the inputs switch at t_j + f dt, and on that grid [X(t_j + f dt); zeta_{j+1}] moves by
+    F_a = [[F, 0], [-dt C_r F_(1-f), I]], G_a = [G; -dt C_r G_(1-f)] (the flow over the rest of the step)."""
+    outputs = [0, 1][:model.p]
+    n, p_r = model.n, len(outputs)
+    augmented = linpred.with_integrators(model, outputs)
+    K = linpred.place_gain(augmented, [-0.8, -1.0, -1.3, -1.6, -2.0][:n + p_r])
+    ctrl = linpred.TrackingFeedback(model, K, dt, outputs=outputs)
+    F, G = _sampled_pair(model.A, model.B, dt)
+    F_rest, G_rest = _sampled_pair(model.A, model.B, (1 - f) * dt)
+    C_r = model.C[outputs]
+    F_a = np.block([[F, np.zeros((n, p_r))], [-dt * C_r @ F_rest, np.eye(p_r)]])
+    G_a = np.vstack([G, -dt * C_r @ G_rest])
+    expected = np.linalg.eigvals(F_a + G_a @ K)
+    found = np.linalg.eigvals(linpred.lifted_loop(model, ctrl).M)
+    found = found[np.argsort(-np.abs(found))]
+    assert np.abs(found[n + p_r:]).max() < 0.5
+    assert np.abs(np.sort_complex(found[:n + p_r]) - np.sort_complex(expected)).max() < 1e-12
+    assert np.allclose(ctrl.augmented[0], F_a, rtol=1e-12, atol=1e-14)
+    continuous = linpred.PredictorFeedback(augmented, K, dt, method="continuous")  # any delays
+    reference = np.abs(np.linalg.eigvals(linpred.lifted_loop(augmented, continuous).M)).max()
+    assert np.log(np.abs(expected).max()) == pytest.approx(np.log(reference), rel=0.05)
+
+
+@pytest.mark.slow
+def test_fractional_delays_leave_no_offset_under_a_load_and_a_model_error():
+    outputs = [0, 1]
+    K = linpred.place_gain(linpred.with_integrators(HALF, outputs), [-0.8, -1.0, -1.3, -1.6, -2.0])
+    ctrl = linpred.TrackingFeedback(HALF, K, 0.02, outputs=outputs)
+    plant = linpred.DelaySystem(HALF.A * 1.1, HALF.B * 0.9, HALF.delays * 1.05, C=HALF.C)  # delays off the grid too
+    assert linpred.loop_stability(plant, ctrl).stable
+    d = np.array([0.3, -0.2])
+    run = linpred.simulate(plant, ctrl, [0.0, 0.0, 0.0], T=60.0, reference=[1.0, -0.5], disturbance=lambda t: d)
+    assert np.abs(run.tracking_error[:, -200:]).max() < 1e-9
+    assert np.abs(run.tracking_error[:, :50]).max() > 0.1  # it did have an error to remove
+
+
+def test_fractional_delays_predict_the_state_where_the_input_switches_and_the_integrator_after_it():
+    """Matched: P_x,i(t_k) = X(t_{k + w_i} + f dt) (one flow of f dt from the run's samples) and
+    P_zeta,i(t_k) = zeta_{k + w_i + 1}."""
+    dt, f, whole = 0.02, 0.5, np.array([11, 21])
+    K = linpred.place_gain(linpred.with_integrators(HALF, [0, 1]), [-0.8, -1.0, -1.3, -1.6, -2.0])
+    ctrl = linpred.TrackingFeedback(HALF, K, dt, outputs=[0, 1])
+    run = linpred.simulate(HALF, ctrl, [0.3, 0.0, -0.2], T=3.0, reference=[1.0, -0.5])
+    P, N = run.predictions, run.t.size
+    F_f, G_f = _sampled_pair(HALF.A, HALF.B, f * dt)
+    u = np.concatenate([np.zeros((2, 30)), run.u], axis=1)  # u[:, 30 + k] = u_k, zero before t = 0
+    zeta = np.concatenate([np.zeros((2, 1)), dt * np.cumsum(run.tracking_error, axis=1)], axis=1)
+    for i, w in enumerate(whole):
+        k = np.arange(N - w)
+        acting = np.stack([u[c, 30 + k + w - whole[c] - 1] for c in range(2)])  # on [t_{k+w}, t_{k+w} + f dt)
+        between = F_f @ run.x[:, k + w] + G_f @ acting
+        assert np.abs(P[i, :3, :N - w] - between).max() <= 1e-12 * np.abs(between).max()
+        assert np.abs(P[i, 3:, :N - w - 1] - zeta[:, w + 1:N]).max() <= 1e-12 * np.abs(zeta).max()

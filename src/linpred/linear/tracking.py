@@ -9,7 +9,8 @@ plant a design function takes); the sampled controller
 
 and predicts the augmented state ``[x; zeta]`` over each input delay on the
 sampled augmented plant: the model's exact flow, that discrete integrator,
-and ``r`` held at ``r_k`` over the horizon. Then ``u_k = K_x P_x + K_I
+and ``r`` held at ``r_k`` over the horizon (delays that are all the same
+fraction of ``dt`` past whole samples: on the grid where the inputs switch). Then ``u_k = K_x P_x + K_I
 P_zeta`` per channel. A constant equilibrium of the loop has ``zeta_{k+1} =
 zeta_k``, so ``r = C_r x`` whatever the model error and the load
 (:ref:`theory-tracking`).
@@ -26,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validation import check_gain, positive_scalar, read_only, real_array
 from ..errors import NotStabilizableError, UnstableGainWarning, outside_stacklevel
 from ..loop.form import LinearForm
-from ..loop._sampling import delay_in_samples
+from ..loop._sampling import SNAP, delay_in_samples
 from ..loop.form_feedback import FormFeedback, StateHistory
 from ..loop.step_info import tracked_outputs
 from . import kernels as _kernels
@@ -166,7 +167,16 @@ class TrackingFeedback(FormFeedback):
     with any model error and any constant load that the loop tolerates, the
     steady state has ``C_r x = r`` (:ref:`theory-tracking`). Design ``K``
     on :func:`with_integrators`. Delays (plus the sensor delay, measuring
-    outputs) must be whole multiples of `dt`.
+    outputs) must be whole multiples of `dt`, or, measuring the state, all
+    the same fraction ``f`` of `dt` past whole samples, ``D_i = (w_i + f)
+    dt`` (one input channel always is): the inputs then switch on the grid
+    ``t_j + f dt``, and on it ``[X(t_j + f dt); zeta_{j+1}]`` is a sampled
+    augmented plant, ``F_a = [[F, 0], [-dt C_r F_(1-f), I]]``, ``G_a = [G;
+    -dt C_r G_(1-f)]`` (``F_(1-f), G_(1-f)`` the flow over the rest of the
+    step, to the sample the integrator reads); the prediction is exact on it
+    and ``P_i(t_k) = [X(t_k + D_i); zeta_{k + w_i + 1}]``. Channels whose
+    delays have different fractions switch at different instants within a
+    sample, which no sampled augmented plant describes: refused.
 
     Without integral action (``integral=False``) ``K`` is ``(m, n)`` and the
     law is the predictor in the coordinates of the steady state,
@@ -245,7 +255,8 @@ class TrackingFeedback(FormFeedback):
         The steady state per unit reference, ``(n, p_r)`` and ``(m, p_r)``.
     augmented : tuple of numpy.ndarray
         ``(F_a, G_a)``, the sampled augmented plant ``[x; zeta]_{k+1} = F_a
-        [x; zeta]_k + G_a u(delayed) + [0; dt I] r_k`` (with integral action).
+        [x; zeta]_k + G_a u(delayed) + [0; dt I] r_k`` (with integral action;
+        with fractional delays the pair on the shifted grid, above).
     control_kernel : numpy.ndarray
         ``u_k = control_kernel @ [xi_k; w_k; r_k; u_{k-1}; ...]`` before saturation (the form's).
     prediction_kernel : numpy.ndarray, shape (m, n + p_r, q + p_w + p_r + L m), or None
@@ -443,16 +454,46 @@ class TrackingFeedback(FormFeedback):
                 f"measures={self.measures!r})")
 
 
-def _whole_steps(delays: NDArray[np.float64], dt: float, what: str) -> NDArray[np.int_]:
-    """The delays in whole samples, or the error of a fractional one (the discrete integrator needs whole steps)."""
+def _steps(delays: NDArray[np.float64], dt: float, what: str, measures: str) -> tuple[NDArray[np.int_], float]:
+    """``(whole, f)``: the delays are ``(whole_i + f) dt`` with one fraction ``f`` in ``[0, 1)``, or the error."""
     tau, whole, frac = delay_in_samples(delays, dt, what)
-    if np.any(frac > 0):
-        i = int(np.flatnonzero(frac > 0)[0])
-        raise ValueError(f"Integral action predicts the sampled augmented plant sample by sample, which needs delays "
-                         f"that are whole multiples of `dt`; the {what} of channel {i} is {delays[i]:.10g} = "
-                         f"{tau[i]:.10g} samples of dt={dt:.10g}. Use a dt that divides every delay, or "
-                         "integral=False (feedforward, any delay).")
-    return whole
+    f = float(frac[0]) if frac.size else 0.0
+    if np.all(np.abs(frac - f) <= SNAP * np.maximum(tau, 1.0)):
+        if f == 0 or measures == "state":
+            return whole, f
+        raise ValueError(f"Integral action with an observer needs input plus sensor delays that are whole multiples "
+                         f"of `dt`; channel 0's is {delays[0]:.10g} = {tau[0]:.10g} samples of dt={dt:.10g}. Use a "
+                         "dt that divides every delay, measure the state, or integral=False (feedforward, any delay).")
+    i = int(np.flatnonzero(np.abs(frac - f) > SNAP * np.maximum(tau, 1.0))[0])
+    raise ValueError(f"Integral action predicts the sampled augmented plant sample by sample, which needs every {what} "
+                     f"to be the same fraction of `dt` past a whole number of samples (the inputs then switch on one "
+                     f"grid, shifted from the samples); channel 0's is {tau[0]:.10g} samples of dt={dt:.10g}, channel "
+                     f"{i}'s {tau[i]:.10g}. Use a dt that divides every delay (or their differences), or "
+                     "integral=False (feedforward, any delay).")
+
+
+def _shifted(kernels: NDArray[np.float64], F_f: NDArray[np.float64], G_f: NDArray[np.float64],
+             C_r: NDArray[np.float64], dt: float, whole: NDArray[np.int_], n: int) -> NDArray[np.float64]:
+    """The kernels on the shifted grid, read from ``[x_k; zeta_k; r_k; u_{k-1}; ...; u_{k-L-1}]``.
+
+    `kernels` (m, size, size + L m) predict from the shifted state ``[X(t_k + f dt); zeta_{k+1}; r_k]`` and
+    ``u_{k-1}, ..., u_{k-L}``; that state is ``X(t_k + f dt) = F_f x_k + sum_c G_f[:, c] u_{k - w_c - 1, c}``
+    (the input acting on ``[t_k, t_k + f dt)``), ``zeta_{k+1} = zeta_k + dt (r_k - C_r x_k)``, ``r_k``.
+    """
+    m, size, width = kernels.shape
+    p_r = C_r.shape[0]
+    length = (width - size) // m
+    wider = size + (length + 1) * m
+    T = np.zeros((width, wider))
+    T[:n, :n] = F_f
+    for c in range(m):
+        T[:n, size + int(whole[c]) * m + c] += G_f[:, c]
+    T[n:n + p_r, :n] = -dt * C_r
+    T[n:n + p_r, n:n + p_r] = np.eye(p_r)
+    T[n:n + p_r, n + p_r:size] = dt * np.eye(p_r)
+    T[n + p_r:size, n + p_r:size] = np.eye(p_r)
+    T[size:, size:width] = np.eye(width - size)
+    return np.asarray(kernels @ T)
 
 
 def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: NDArray[np.float64],
@@ -470,7 +511,8 @@ def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: N
                              f"must be measured at the oldest instant the observer estimates (sensor delay {lag:g}); "
                              f"{early} are measured sooner. Track outputs with the largest sensor delay, or measure "
                              "the state.")
-    steps = _whole_steps(model.delays + lag, dt, "input delay" if measures == "state" else "input plus sensor delay")
+    steps, f = _steps(model.delays + lag, dt, "input delay" if measures == "state" else "input plus sensor delay",
+                      measures)
     warn_if_unstable(model, K, C_r)
     F, G = flow(model.A, model.B, dt)
     size = n + 2 * p_r  # [x; zeta; r]: the reference is a constant state of the prediction
@@ -481,15 +523,21 @@ def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: N
     F_s[n:n + p_r, n + p_r:] = dt * np.eye(p_r)
     F_s[n + p_r:, n + p_r:] = np.eye(p_r)
     G_s = np.vstack([G, np.zeros((2 * p_r, m))])
+    if f > 0:  # on the grid t_j + f dt where the inputs switch: [X(t_j + f dt); zeta_{j+1}], X(t_{j+1}) inside the step
+        F_rest, G_rest = flow(model.A, model.B, (1 - f) * dt)
+        F_s[n:n + p_r, :n] = -dt * C_r @ F_rest
+        G_s[n:n + p_r] = -dt * C_r @ G_rest
     K_s = np.hstack([K, np.zeros((m, p_r))])
     with np.errstate(over="ignore", invalid="ignore"):
         kernels, _ = _kernels.discrete_kernel(F_s, G_s, K_s, steps, model.order)
+        if f > 0:
+            kernels = _shifted(kernels, *flow(model.A, model.B, f * dt), C_r, dt, steps, n)
         law = np.einsum("in,inw->iw", K_s, kernels)  # (m, size + L m)
     if not np.all(np.isfinite(law)):
         raise ValueError(f"TrackingFeedback: the prediction over the delays {model.delays + lag} overflows floating "
                          "point (the model's unstable modes grow too much over the horizon). Use shorter delays.")
     x, zeta, ref = slice(0, n), slice(n, n + p_r), slice(n + p_r, size)
-    length = int(steps.max(initial=0))
+    length = (kernels.shape[2] - size) // m
     augmented = (read_only(F_s[:n + p_r, :n + p_r].copy()), read_only(G_s[:n + p_r].copy()))
     if measures == "state":
         form = LinearForm.build(dt, D_w=law[:, x], C_xi=law[:, zeta], D_r=law[:, ref],
