@@ -373,3 +373,18 @@ def test_fractional_delays_predict_the_state_where_the_input_switches_and_the_in
         between = F_f @ run.x[:, k + w] + G_f @ acting
         assert np.abs(P[i, :3, :N - w] - between).max() <= 1e-12 * np.abs(between).max()
         assert np.abs(P[i, 3:, :N - w - 1] - zeta[:, w + 1:N]).max() <= 1e-12 * np.abs(zeta).max()
+
+
+def test_plot_predictions_of_a_tracking_run_draws_the_plants_states():
+    import matplotlib.pyplot as plt
+    from linpred.plot import plot_predictions
+
+    ctrl = linpred.TrackingFeedback(MODEL, _gain(), DT, outputs=0)
+    run = linpred.simulate(MODEL, ctrl, [0.0, 0.0], T=3.0, reference=1.0)
+    ax = plot_predictions(run)
+    lines = ax.get_lines()
+    assert len(lines) == 4  # x[0], x[1] and their predictions: the integrator has no realized curve here
+    assert np.allclose(lines[1].get_ydata(), run.predictions[0, 0, :run.t.size - 6])
+    plt.close(ax.figure)
+    with pytest.raises(ValueError, match="states"):
+        plot_predictions(run, states=[2])
