@@ -256,7 +256,7 @@ def test_a_python_control_pi_tracks_the_outputs_named_by_tracked():
 
 def test_the_reference_and_the_tracking_error_are_refused_where_there_are_none():
     plant, ctrl = _loop()
-    with pytest.raises(ValueError, match=r"`inputs`='reference' .*PredictorFeedback reads no reference \(p_r = 0\)"):
+    with pytest.raises(ValueError, match=r"`inputs`='reference' needs .*but PredictorFeedback reads no reference"):
         linpred.h2_norm(plant, ctrl, inputs="reference")
     with pytest.raises(ValueError, match=r"'tracking_error' needs .*reads no reference"):
         linpred.hinf_norm(plant, ctrl, outputs="tracking_error")
@@ -276,3 +276,19 @@ def test_the_reference_and_the_tracking_error_are_refused_where_there_are_none()
     with pytest.raises(ValueError, match=r"found 'e_y\[0\]'"):  # the errors' names need the tracked outputs
         linpred.h2_norm(siso, pi, outputs=["e_y[0]"])
     assert linpred.h2_norm(siso, pi, outputs=["e_y[0]", "u[0]"], tracked=0).outputs == ("e_y[0]", "u[0]")
+
+
+def test_a_smith_predictor_from_the_reference_to_the_error_is_its_simulated_pulse_response():
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [1.0], C=[[1.0]])
+    smith = linpred.SmithPredictor(plant, linpred.simc_pi(1.0, 1.0, 0.5, 0.1), 0.1)
+    mismatched = plant.with_delays([1.1])
+    steps = 1500
+    run = linpred.simulate(mismatched, smith, [0.0], T=steps * 0.1, reference=_pulse(1, steps))
+    error = run.r - plant.C @ run.x
+    assert np.abs(error[:, -50:]).max() < 1e-10
+    norm = linpred.h2_norm(mismatched, smith, inputs="reference", outputs="tracking_error", tracked="y[0]")
+    assert norm.value == pytest.approx(np.sqrt(np.sum(error ** 2)), rel=1e-9)
+    loop = linpred.lifted_loop(mismatched, smith)
+    grid = max(abs(_error_response(plant, loop, plant.C, t, "reference")[0, 0]) for t in np.linspace(0, np.pi, 5001))
+    peak = linpred.hinf_norm(mismatched, smith, inputs="reference", outputs="tracking_error", tracked=0)
+    assert grid <= peak.upper <= 1.01 * grid and peak.outputs == ("e_y[0]",)

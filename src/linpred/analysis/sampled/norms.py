@@ -264,7 +264,7 @@ def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequen
     n, m, p_r = loop.n, loop.m, loop.form.p_r
     C_r, errors, why = _errors(plant, controller, p_r, tracked)
     if inputs == "reference" and p_r == 0:
-        raise ValueError(f"`inputs`='reference' is the input of {why}")
+        raise ValueError(f"`inputs`='reference' needs a loop with a reference input, but {why}")
     names = list(plant.state_labels) + list(plant.input_labels) + list(errors)
     rows, labels = _outputs(outputs, names, n, m, why)
     C, D = loop.C, np.zeros((n + m, m if inputs == "load" else p_r))
