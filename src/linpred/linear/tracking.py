@@ -10,8 +10,8 @@ plant a design function takes); the sampled controller
 and predicts the augmented state ``[x; zeta]`` over each input delay on the
 sampled augmented plant: the model's exact flow, that discrete integrator,
 and ``r`` held at ``r_k`` over the horizon (delays that are all the same
-fraction of ``dt`` past whole samples: on the grid where the inputs switch). Then ``u_k = K_x P_x + K_I
-P_zeta`` per channel. A constant equilibrium of the loop has ``zeta_{k+1} =
+fraction of ``dt`` past whole samples: on the grid where the inputs
+switch). Then ``u_k = K_x P_x + K_I P_zeta`` per channel. A constant equilibrium of the loop has ``zeta_{k+1} =
 zeta_k``, so ``r = C_r x`` whatever the model error and the load
 (:ref:`theory-tracking`).
 """
@@ -364,7 +364,8 @@ class TrackingFeedback(FormFeedback):
         Row ``i`` is the prediction of the augmented state ``[x; zeta]`` at
         ``t_k + D_i`` on the sampled augmented plant (``r`` held at ``r_k``).
         Matched, with no load and a constant reference, it is the realized
-        ``x_{k + d_i}`` and the integrator ``zeta_{k + d_i}``; measuring
+        ``x_{k + d_i}`` and the integrator ``zeta_{k + d_i}`` (fractional
+        delays ``(w_i + f) dt``: ``X(t_k + D_i)`` and ``zeta_{k + w_i + 1}``); measuring
         outputs ``l`` samples late, ``zeta`` integrates ``r - y`` and its
         prediction is the integral up to ``x(t_k + D_i)``, the value the
         integrator reaches ``l`` samples later, ``zeta_{k + d_i + l}``.
