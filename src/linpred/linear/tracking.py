@@ -9,8 +9,9 @@ plant a design function takes); the sampled controller
 
 and predicts the augmented state ``[x; zeta]`` over each input delay on the
 sampled augmented plant: the model's exact flow, that discrete integrator,
-and ``r`` held at ``r_k`` over the horizon. Then ``u_k = K_x P_x + K_I
-P_zeta`` per channel. A constant equilibrium of the loop has ``zeta_{k+1} =
+and ``r`` held at ``r_k`` over the horizon (delays that are all the same
+fraction of ``dt`` past whole samples: on the grid where the inputs
+switch). Then ``u_k = K_x P_x + K_I P_zeta`` per channel. A constant equilibrium of the loop has ``zeta_{k+1} =
 zeta_k``, so ``r = C_r x`` whatever the model error and the load
 (:ref:`theory-tracking`).
 """
@@ -26,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validation import check_gain, positive_scalar, read_only, real_array
 from ..errors import NotStabilizableError, UnstableGainWarning, outside_stacklevel
 from ..loop.form import LinearForm
-from ..loop._sampling import delay_in_samples
+from ..loop._sampling import SNAP, delay_in_samples
 from ..loop.form_feedback import FormFeedback, StateHistory
 from ..loop.step_info import tracked_outputs
 from . import kernels as _kernels
@@ -166,7 +167,16 @@ class TrackingFeedback(FormFeedback):
     with any model error and any constant load that the loop tolerates, the
     steady state has ``C_r x = r`` (:ref:`theory-tracking`). Design ``K``
     on :func:`with_integrators`. Delays (plus the sensor delay, measuring
-    outputs) must be whole multiples of `dt`.
+    outputs) must be whole multiples of `dt`, or, measuring the state, all
+    the same fraction ``f`` of `dt` past whole samples, ``D_i = (w_i + f)
+    dt`` (one input channel always is): the inputs then switch on the grid
+    ``t_j + f dt``, and on it ``[X(t_j + f dt); zeta_{j+1}]`` is a sampled
+    augmented plant, ``F_a = [[F, 0], [-dt C_r F_(1-f), I]]``, ``G_a = [G;
+    -dt C_r G_(1-f)]`` (``F_(1-f), G_(1-f)`` the flow over the rest of the
+    step, to the sample the integrator reads); the prediction is exact on it
+    and ``P_i(t_k) = [X(t_k + D_i); zeta_{k + w_i + 1}]``. Channels whose
+    delays have different fractions switch at different instants within a
+    sample, which no sampled augmented plant describes: refused.
 
     Without integral action (``integral=False``) ``K`` is ``(m, n)`` and the
     law is the predictor in the coordinates of the steady state,
@@ -245,9 +255,17 @@ class TrackingFeedback(FormFeedback):
         The steady state per unit reference, ``(n, p_r)`` and ``(m, p_r)``.
     augmented : tuple of numpy.ndarray
         ``(F_a, G_a)``, the sampled augmented plant ``[x; zeta]_{k+1} = F_a
-        [x; zeta]_k + G_a u(delayed) + [0; dt I] r_k`` (with integral action).
+        [x; zeta]_k + G_a u(delayed) + [0; dt I] r_k`` (with integral action;
+        with fractional delays the pair on the shifted grid, above).
     control_kernel : numpy.ndarray
         ``u_k = control_kernel @ [xi_k; w_k; r_k; u_{k-1}; ...]`` before saturation (the form's).
+    prediction_kernel : numpy.ndarray, shape (m, n + p_r, q + p_w + p_r + L m), or None
+        ``[P_x; P_zeta]_i(t_k) = prediction_kernel[i] @ [xi_k; w_k; r_k;
+        u_{k-1}; ...]``, the predictions ``u_k`` applies ``K`` to (None
+        without integral action); :func:`~linpred.simulate` records them as
+        ``run.predictions``, shape (m, n + p_r, N + 1).
+    prediction_labels : tuple of str or None
+        What each row of a prediction is: the model's states, then ``int(e_<output>)``.
 
     Examples
     --------
@@ -275,6 +293,8 @@ class TrackingFeedback(FormFeedback):
     N_u: NDArray[np.float64]
     augmented: tuple[NDArray[np.float64], NDArray[np.float64]] | None
     control_kernel: NDArray[np.float64]
+    prediction_kernel: NDArray[np.float64] | None
+    prediction_labels: tuple[str, ...] | None
     _integrators: slice
     _back: NDArray[np.float64] | None
 
@@ -316,8 +336,9 @@ class TrackingFeedback(FormFeedback):
             else:
                 anti_windup = positive_scalar(anti_windup, "anti_windup")
         N_x, N_u = _feedforward(model, C_r)
+        prediction: NDArray[np.float64] | None = None
         if integral:
-            form, augmented = _integral_form(model, K, dt, C_r, rows, names, measures, observer)
+            form, augmented, prediction = _integral_form(model, K, dt, C_r, rows, names, measures, observer)
             integrators = slice(form.q - p_r, form.q)
             back = np.linalg.pinv(K[:, n:]) * dt * anti_windup if isinstance(anti_windup, float) else None
         else:
@@ -327,7 +348,63 @@ class TrackingFeedback(FormFeedback):
         self._set(model=model, gain=read_only(K), tracked_outputs=read_only(C_r), output_names=names,
                   integral=bool(integral), saturation=limits, anti_windup=anti_windup, N_x=read_only(N_x),
                   N_u=read_only(N_u), augmented=augmented, control_kernel=self._maps[:m], _integrators=integrators,
-                  _back=back)
+                  _back=back, prediction_kernel=None if prediction is None else read_only(prediction),
+                  prediction_labels=model.state_labels + tuple(f"int(e_{name})" for name in names) if integral
+                  else None)
+
+    @property
+    def predicts(self) -> bool:
+        """Whether it predicts: with integral action (``run.predictions`` holds ``[P_x; P_zeta]`` per channel)."""
+        return self.prediction_kernel is not None
+
+    def predict(self, t: float, w: ArrayLike, history: StateHistory, r: ArrayLike | None = None
+                ) -> NDArray[np.float64]:
+        """The predictions ``[P_x; P_zeta]`` of every channel at ``t_k``, what ``u_k`` applies ``K`` to.
+
+        Row ``i`` is the prediction of the augmented state ``[x; zeta]`` at
+        ``t_k + D_i`` on the sampled augmented plant (``r`` held at ``r_k``).
+        Matched, with no load and a constant reference, it is the realized
+        ``x_{k + d_i}`` and the integrator ``zeta_{k + d_i}`` (fractional
+        delays ``(w_i + f) dt``: ``X(t_k + D_i)`` and ``zeta_{k + w_i + 1}``); measuring
+        outputs ``l`` samples late, ``zeta`` integrates ``r - y`` and its
+        prediction is the integral up to ``x(t_k + D_i)``, the value the
+        integrator reaches ``l`` samples later, ``zeta_{k + d_i + l}``.
+        Call it with the data of the sample before its input is pushed (as
+        :func:`~linpred.simulate` does, recording it as ``run.predictions``).
+
+        Parameters
+        ----------
+        t : float
+            Sample time ``t_k``.
+        w : array_like, shape (p_w,) or (p_w, B)
+            The state ``x_k``, or the measured outputs ``y_k``.
+        history : StateHistory
+            The controller's history at ``t_k`` (its state ``xi_k`` and the held inputs).
+        r : array_like, shape (p_r,) or (p_r, B), optional
+            The reference ``r_k`` (default zero).
+
+        Returns
+        -------
+        numpy.ndarray, shape (m, n + p_r) or (m, n + p_r, B)
+            Per channel, the plant's states then the integrators (``prediction_labels``).
+
+        Raises
+        ------
+        ValueError
+            For the feedforward law (``integral=False``), which does not predict here.
+
+        Examples
+        --------
+        >>> import linpred
+        >>> plant = linpred.DelaySystem([[0.0]], [[1.0]], [0.1])
+        >>> ctrl = linpred.TrackingFeedback(plant, [[-2.0, 3.0]], 0.05, outputs=0)
+        >>> ctrl.predict(0.0, [1.0], ctrl.new_history(), [0.0])  # x stays 1; zeta falls by 2 dt x
+        array([[ 1. , -0.1]])
+        """
+        if self.prediction_kernel is None:
+            raise ValueError("TrackingFeedback with integral=False does not predict here (it is a PredictorFeedback "
+                             "in the coordinates of the steady state); only integral action records predictions.")
+        return np.asarray(self.prediction_kernel @ self._data(w, history, r))
 
     def control(self, t: float, w: ArrayLike, history: StateHistory, r: ArrayLike | None = None) -> NDArray[np.float64]:
         """The applied input ``u_k = sat(v_k)``; the next state waits in `history` for the push of ``u_k``.
@@ -378,22 +455,52 @@ class TrackingFeedback(FormFeedback):
                 f"measures={self.measures!r})")
 
 
-def _whole_steps(delays: NDArray[np.float64], dt: float, what: str) -> NDArray[np.int_]:
-    """The delays in whole samples, or the error of a fractional one (the discrete integrator needs whole steps)."""
+def _steps(delays: NDArray[np.float64], dt: float, what: str, measures: str) -> tuple[NDArray[np.int_], float]:
+    """``(whole, f)``: the delays are ``(whole_i + f) dt`` with one fraction ``f`` in ``[0, 1)``, or the error."""
     tau, whole, frac = delay_in_samples(delays, dt, what)
-    if np.any(frac > 0):
-        i = int(np.flatnonzero(frac > 0)[0])
-        raise ValueError(f"Integral action predicts the sampled augmented plant sample by sample, which needs delays "
-                         f"that are whole multiples of `dt`; the {what} of channel {i} is {delays[i]:.10g} = "
-                         f"{tau[i]:.10g} samples of dt={dt:.10g}. Use a dt that divides every delay, or "
-                         "integral=False (feedforward, any delay).")
-    return whole
+    f = float(frac[0]) if frac.size else 0.0
+    if np.all(np.abs(frac - f) <= SNAP * np.maximum(tau, 1.0)):
+        if f == 0 or measures == "state":
+            return whole, f
+        raise ValueError(f"Integral action with an observer needs input plus sensor delays that are whole multiples "
+                         f"of `dt`; channel 0's is {delays[0]:.10g} = {tau[0]:.10g} samples of dt={dt:.10g}. Use a "
+                         "dt that divides every delay, measure the state, or integral=False (feedforward, any delay).")
+    i = int(np.flatnonzero(np.abs(frac - f) > SNAP * np.maximum(tau, 1.0))[0])
+    raise ValueError(f"Integral action predicts the sampled augmented plant sample by sample, which needs every {what} "
+                     f"to be the same fraction of `dt` past a whole number of samples (the inputs then switch on one "
+                     f"grid, shifted from the samples); channel 0's is {tau[0]:.10g} samples of dt={dt:.10g}, channel "
+                     f"{i}'s {tau[i]:.10g}. Use a dt that divides every delay (or their differences), or "
+                     "integral=False (feedforward, any delay).")
+
+
+def _shifted(kernels: NDArray[np.float64], F_f: NDArray[np.float64], G_f: NDArray[np.float64],
+             C_r: NDArray[np.float64], dt: float, whole: NDArray[np.int_], n: int) -> NDArray[np.float64]:
+    """The kernels on the shifted grid, read from ``[x_k; zeta_k; r_k; u_{k-1}; ...; u_{k-L-1}]``.
+
+    `kernels` (m, size, size + L m) predict from the shifted state ``[X(t_k + f dt); zeta_{k+1}; r_k]`` and
+    ``u_{k-1}, ..., u_{k-L}``; that state is ``X(t_k + f dt) = F_f x_k + sum_c G_f[:, c] u_{k - w_c - 1, c}``
+    (the input acting on ``[t_k, t_k + f dt)``), ``zeta_{k+1} = zeta_k + dt (r_k - C_r x_k)``, ``r_k``.
+    """
+    m, size, width = kernels.shape
+    p_r = C_r.shape[0]
+    length = (width - size) // m
+    wider = size + (length + 1) * m
+    T = np.zeros((width, wider))
+    T[:n, :n] = F_f
+    for c in range(m):
+        T[:n, size + int(whole[c]) * m + c] += G_f[:, c]
+    T[n:n + p_r, :n] = -dt * C_r
+    T[n:n + p_r, n:n + p_r] = np.eye(p_r)
+    T[n:n + p_r, n + p_r:size] = dt * np.eye(p_r)
+    T[n + p_r:size, n + p_r:size] = np.eye(p_r)
+    T[size:, size:width] = np.eye(width - size)
+    return np.asarray(kernels @ T)
 
 
 def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: NDArray[np.float64],
-                   rows: list[int] | None, names: tuple[str, ...], measures: str,
-                   observer: dict[str, Any]) -> tuple[LinearForm, tuple[NDArray[np.float64], NDArray[np.float64]]]:
-    """The form of the integral predictor, and the sampled augmented pair ``(F_a, G_a)``."""
+                   rows: list[int] | None, names: tuple[str, ...], measures: str, observer: dict[str, Any]
+                   ) -> tuple[LinearForm, tuple[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]:
+    """The form of the integral predictor, the sampled augmented pair ``(F_a, G_a)`` and the prediction kernel."""
     n, m, p_r = model.n, model.m, C_r.shape[0]
     lag = 0.0
     if measures == "output":
@@ -405,7 +512,8 @@ def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: N
                              f"must be measured at the oldest instant the observer estimates (sensor delay {lag:g}); "
                              f"{early} are measured sooner. Track outputs with the largest sensor delay, or measure "
                              "the state.")
-    steps = _whole_steps(model.delays + lag, dt, "input delay" if measures == "state" else "input plus sensor delay")
+    steps, f = _steps(model.delays + lag, dt, "input delay" if measures == "state" else "input plus sensor delay",
+                      measures)
     warn_if_unstable(model, K, C_r)
     F, G = flow(model.A, model.B, dt)
     size = n + 2 * p_r  # [x; zeta; r]: the reference is a constant state of the prediction
@@ -416,21 +524,27 @@ def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: N
     F_s[n:n + p_r, n + p_r:] = dt * np.eye(p_r)
     F_s[n + p_r:, n + p_r:] = np.eye(p_r)
     G_s = np.vstack([G, np.zeros((2 * p_r, m))])
+    if f > 0:  # on the grid t_j + f dt where the inputs switch: [X(t_j + f dt); zeta_{j+1}], X(t_{j+1}) inside the step
+        F_rest, G_rest = flow(model.A, model.B, (1 - f) * dt)
+        F_s[n:n + p_r, :n] = -dt * C_r @ F_rest
+        G_s[n:n + p_r] = -dt * C_r @ G_rest
     K_s = np.hstack([K, np.zeros((m, p_r))])
     with np.errstate(over="ignore", invalid="ignore"):
         kernels, _ = _kernels.discrete_kernel(F_s, G_s, K_s, steps, model.order)
+        if f > 0:
+            kernels = _shifted(kernels, *flow(model.A, model.B, f * dt), C_r, dt, steps, n)
         law = np.einsum("in,inw->iw", K_s, kernels)  # (m, size + L m)
     if not np.all(np.isfinite(law)):
         raise ValueError(f"TrackingFeedback: the prediction over the delays {model.delays + lag} overflows floating "
                          "point (the model's unstable modes grow too much over the horizon). Use shorter delays.")
     x, zeta, ref = slice(0, n), slice(n, n + p_r), slice(n + p_r, size)
-    length = int(steps.max(initial=0))
+    length = (kernels.shape[2] - size) // m
     augmented = (read_only(F_s[:n + p_r, :n + p_r].copy()), read_only(G_s[:n + p_r].copy()))
     if measures == "state":
         form = LinearForm.build(dt, D_w=law[:, x], C_xi=law[:, zeta], D_r=law[:, ref],
                                 H=_lagged(law, size, m, length), A_xi=np.eye(p_r), B_w=-dt * C_r,
                                 B_r=dt * np.eye(p_r), labels=tuple(f"int(e_{name})" for name in names))
-        return form, augmented
+        return form, augmented, _prediction_kernel(kernels[:, :n + p_r], form, [zeta], [x], ref, size)
     with warnings.catch_warnings():  # only its observer is used: its predictor's gain K_x need not be Hurwitz
         warnings.filterwarnings("ignore", message="A \\+ B K is not Hurwitz", category=UnstableGainWarning)
         estimator = ObserverPredictorFeedback(model, K[:, :n], dt, **observer)
@@ -447,7 +561,27 @@ def _integral_form(model: DelaySystem, K: NDArray[np.float64], dt: float, C_r: N
         G=np.concatenate([_lagged(estimator.observer_kernel, n, m, length, estimator.observer_input),
                           np.zeros((length + 1, p_r, m))], axis=1),
         labels=tuple(f"{label}_hat" for label in model.state_labels) + tuple(f"int(e_{name})" for name in names))
-    return form, augmented
+    return form, augmented, _prediction_kernel(kernels[:, :n + p_r], form, [x, zeta], [], ref, size)
+
+
+def _prediction_kernel(kernels: NDArray[np.float64], form: LinearForm, state: list[slice], measured: list[slice],
+                       ref: slice, width: int) -> NDArray[np.float64]:
+    """The predictions ``[P_x; P_zeta]`` as a map of the form's data ``[xi_k; w_k; r_k; u_{k-1}; ...]``.
+
+    `kernels` (m, n + p_r, width + L m) act on ``[x; zeta; r; u_{k-1}; ...]``; `state` and `measured` are
+    their columns that ``xi_k`` and ``w_k`` hold, in order.
+    """
+    m, rows = kernels.shape[:2]
+    history = kernels[:, :, width:]
+    total = form.q + form.p_w + form.p_r + form.history_length * m
+    out = np.zeros((m, rows, total))
+    out[:, :, :form.q] = np.concatenate([kernels[:, :, part] for part in state], axis=2)
+    if measured:
+        out[:, :, form.q:form.q + form.p_w] = np.concatenate([kernels[:, :, part] for part in measured], axis=2)
+    start = form.q + form.p_w
+    out[:, :, start:start + form.p_r] = kernels[:, :, ref]
+    out[:, :, start + form.p_r:start + form.p_r + history.shape[2]] = history
+    return out
 
 
 def warn_if_unstable(model: DelaySystem, K: NDArray[np.float64], C_r: NDArray[np.float64]) -> None:
