@@ -135,6 +135,25 @@ def stability_rows(quick, repeat):
               slowest[1], "s", "<= 2", "np.linalg.eigvals of the same lifted matrix")
 
 
+def small_loop_rows(repeat):
+    """The fixed cost of the small loops: loop_stability and the norms against twice the dense spectrum plus 1 ms."""
+    sys, K, _ = case()
+    plant = sys.with_delays(np.array(DELAYS) * 1.05)
+    for dt in (0.1, 0.05, 0.02):
+        ctrl = linpred.PredictorFeedback(sys, K, dt)
+        loop = lifted_loop(plant, ctrl)
+        dense = median_time(lambda loop=loop: np.linalg.eigvals(loop.M), repeat=4 * repeat)
+        budget = 2 * dense + 1e-3
+        yield Row(f"loop_stability, dt={dt:g}, +5 % delays (order {loop.order}; dense eig {dense * 1e3:.2g} ms)",
+                  median_time(lambda ctrl=ctrl: linpred.loop_stability(plant, ctrl), repeat=4 * repeat), budget, "s",
+                  "<= 1", "2 x np.linalg.eigvals of its lifted matrix + 1 ms")
+        if dt == 0.1:
+            for name, func in (("h2_norm", linpred.h2_norm), ("hinf_norm", linpred.hinf_norm)):
+                seconds = median_time(lambda func=func, ctrl=ctrl: func(plant, ctrl), repeat=2 * repeat)
+                yield Row(f"{name}, dt={dt:g}, +5 % delays (order {loop.order}; {seconds / dense:.0f} dense eig)",
+                          seconds, budget, "s", "<= 1", "2 x np.linalg.eigvals of its lifted matrix + 1 ms")
+
+
 def worst_case_rows(quick, repeat):
     model, K = readme_model()
     for dt, T in ((0.005, 5.0),) if quick else ((0.005, 5.0), (1e-3, 0.1)):
@@ -191,6 +210,7 @@ def margin_rows(quick, repeat):
 def rows(quick):
     repeat = 3 if quick else 9
     with threadpool_limits(1, user_api="blas"):  # baselines on one thread, as linpred's analyses
+        yield from small_loop_rows(repeat)
         yield from stability_rows(quick, repeat)
         yield from worst_case_rows(quick, repeat)
         yield from margin_rows(quick, repeat)

@@ -51,17 +51,18 @@ def test_h2_norm_is_the_markov_parameter_sum(outputs, rows):
     reference = _markov_h2(_rows(linpred.closed_loop(plant, ctrl), rows))
     assert abs(norm.value - reference) <= 1e-10 * reference
     assert norm.per_sqrt_dt == pytest.approx(norm.value / np.sqrt(0.1), rel=1e-14)
-    assert norm.method == "python-control"
+    assert norm.method == "lyapunov"
 
 
-def test_h2_norm_beyond_python_control_is_the_same_lyapunov_solution(monkeypatch):
-    import linpred.analysis.sampled.norms as norms
+@pytest.mark.parametrize("outputs, rows", [("x", slice(0, 3)), ("u", slice(3, 5)), (["x[1]", "u[0]"], [1, 3])])
+def test_h2_norm_is_python_controls_on_the_closed_loop(outputs, rows):
+    """The same Lyapunov equation and solver as ``control.norm(..., method="scipy")``: the same value, to rounding."""
+    import control
 
     plant, ctrl = _loop()
-    expected = linpred.h2_norm(plant, ctrl).value
-    monkeypatch.setattr(norms, "CONTROL_ORDER", 0)
-    norm = linpred.h2_norm(plant, ctrl)
-    assert norm.method == "lyapunov" and abs(norm.value - expected) <= 1e-10 * expected
+    expected = control.norm(_rows(linpred.closed_loop(plant, ctrl), rows), p=2, method="scipy", print_warning=False)
+    assert np.isfinite(expected)
+    assert linpred.h2_norm(plant, ctrl, outputs=outputs).value == pytest.approx(expected, rel=1e-14, abs=0)
 
 
 def test_h2_norm_per_sqrt_dt_compares_across_sample_periods():

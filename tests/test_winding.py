@@ -264,6 +264,19 @@ def test_left_eigenvector_recursion_in_blocks_equals_the_plain_one(z, lags, rng)
     np.testing.assert_allclose(_spectrum._backward(h, z), plain, rtol=1e-12)
 
 
+def test_left_eigenvector_recursion_of_several_modes_at_once_equals_each_alone(rng):
+    """One block length for all rows (the smallest they need): each row is the plain recursion with its own z."""
+    z = np.array([0.3 + 0.2j, 0.05, 0.9j, 1.2])
+    h = rng.standard_normal((z.size, 150)) + 1j * rng.standard_normal((z.size, 150))  # 0.05^-150: still finite
+    batched = _spectrum._backward(h, z)
+    for row, zi in zip(range(z.size), z):
+        plain, b = np.zeros(h.shape[1], complex), 0.0
+        for i in range(h.shape[1] - 1, -1, -1):
+            b = (h[row, i] + b) / zi
+            plain[i] = b
+        np.testing.assert_allclose(batched[row], plain, rtol=1e-12)
+
+
 def _deep_characteristic():
     """A predictor loop with 300 lags: z^-l overflows for |z| below about 0.1."""
     sys = linpred.DelaySystem([[0.0, 1.0], [1.0, 0.0]], np.eye(2), [0.5, 1.5])

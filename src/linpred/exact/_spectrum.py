@@ -152,7 +152,7 @@ def _result(modes: NDArray[np.complex128], loop: AnalyzedLoop, method: str, cert
 
 
 def _conditions(loop: AnalyzedLoop, char: Characteristic, modes: NDArray[np.complex128]) -> NDArray[np.float64]:
-    """Eigenvalue condition numbers of `modes`, from the null vectors of ``T`` (``O(N (n + m))`` each).
+    """Eigenvalue condition numbers of `modes`, from the null vectors of ``T`` (``O(N (n + m))`` each, all at once).
 
     With ``T(z) [x; u] = 0`` the right eigenvector of ``M`` is ``x`` then
     ``u_{k-l}[j] = z^-l u[j]``; with ``[a; g]^H T(z) = 0`` the left one is
@@ -160,47 +160,58 @@ def _conditions(loop: AnalyzedLoop, char: Characteristic, modes: NDArray[np.comp
     (``P`` the plant's rows, ``c`` the controller's), from the deepest lag up.
     The same holds for every register of a loop (``loop.rows``: its dynamic
     rows then the rows of the current values its registers store; the
-    measurements in flight of an observer-based loop included).
+    measurements in flight of an observer-based loop included). A mode so
+    close to 0 that ``T`` is not finite there (``z^-l`` overflows) is left
+    at ``inf``, as is the nilpotent part (``|z| < 1e-8``: defective).
     """
     n, N = loop.dynamic, loop.order
-    rows = loop.rows  # [P; c], (n + registers, N)
     result = np.full(modes.size, np.inf)
+    live = np.flatnonzero(np.abs(modes) >= 1e-8)  # the nilpotent part: defective, its powers leave the float range
     with np.errstate(all="ignore"):
-        values, _ = char.values(modes)
-        for i, z in enumerate(modes):
-            if abs(z) < 1e-8:  # the nilpotent part: defective, and its powers leave the floating-point range
-                continue
-            U, _, Vh = np.linalg.svd(values[i])
-            x, y = Vh[-1].conj(), U[:, -1]
-            right, left = np.zeros(N, complex), np.zeros(N, complex)
-            right[:n], left[:n] = x[:n], y[:n].conj()
-            h = y.conj() @ rows
-            for j, (start, lags) in enumerate(zip(loop.offsets, loop.lags)):
-                right[start:start + lags] = _geometric(1 / z, lags) * (x[n + j] / z)
-                left[start:start + lags] = _backward(h[start:start + lags], z)
-            value = np.linalg.norm(left) * np.linalg.norm(right) / abs(left @ right)
-            if np.isfinite(value):
-                result[i] = value
+        values, _ = char.values(modes[live])
+        finite = np.isfinite(values).all(axis=(1, 2))
+        live, values = live[finite], values[finite]
+        if live.size == 0:
+            return result
+        z = modes[live]
+        U, _, Vh = np.linalg.svd(values)
+        x, y = Vh[:, -1].conj(), U[:, :, -1]
+        right, left = np.zeros((z.size, N), complex), np.zeros((z.size, N), complex)
+        right[:, :n], left[:, :n] = x[:, :n], y[:, :n].conj()
+        h = y.conj() @ loop.rows
+        for j, (start, lags) in enumerate(zip(loop.offsets, loop.lags)):
+            right[:, start:start + lags] = _geometric(1 / z, lags) * (x[:, n + j] / z)[:, None]
+            left[:, start:start + lags] = _backward(h[:, start:start + lags], z)
+        value = (np.linalg.norm(left, axis=1) * np.linalg.norm(right, axis=1)
+                 / np.abs(np.sum(left * right, axis=1)))
+    result[live] = np.where(np.isfinite(value), value, np.inf)
     return result
 
 
-def _geometric(ratio: complex, count: int) -> NDArray[np.complex128]:
-    """``ratio^l`` for ``l = 0 .. count - 1`` by a running product (no overflow before the values do)."""
-    powers = np.full(count, ratio, dtype=complex)
+def _geometric(ratio: complex | NDArray[np.complex128], count: int) -> NDArray[np.complex128]:
+    """``ratio^l`` for ``l = 0 .. count - 1`` by a running product (no overflow before the values do); one row per
+    entry of an array `ratio`."""
+    ratio = np.asarray(ratio, complex)
+    powers = np.empty(ratio.shape + (count,), complex)
+    powers[...] = ratio[..., None]
     if count:
-        powers[0] = 1
-    return np.cumprod(powers)
+        powers[..., 0] = 1
+    return np.cumprod(powers, axis=-1)
 
 
-def _backward(h: NDArray[np.complex128], z: complex) -> NDArray[np.complex128]:
-    """``b_l = (h_l + b_{l+1}) / z`` from the last ``l`` down (``b`` past the end is 0), in blocks that keep
-    ``|z|^-B`` finite: on block ``[s, e)``, ``b_l = z^(l-s-1) (sum_{l <= l' < e} h_l' z^-(l'-s) + z^-(e-s-1) b_e)``."""
-    count, block = h.size, max(1, int(200 / max(-np.log(abs(z)), 1e-3)))
-    b, carry = np.zeros(count, complex), 0.0
+def _backward(h: NDArray[np.complex128], z: complex | NDArray[np.complex128]) -> NDArray[np.complex128]:
+    """Per row ``i`` of `h` (shape (k, count), or (count,) with one `z`), ``b_l = (h_l + b_{l+1}) / z_i`` from the
+    last ``l`` down (``b`` past the end is 0), in blocks that keep every ``|z_i|^-B`` finite: on block ``[s, e)``,
+    ``b_l = z^(l-s-1) (sum_{l <= l' < e} h_l' z^-(l'-s) + z^-(e-s-1) b_e)``."""
+    shape, z = np.shape(h), np.asarray(z, complex).reshape(-1)
+    h = np.reshape(h, (z.size, -1))
+    count = h.shape[1]
+    block = max(1, int(200 / max(float(np.max(-np.log(np.abs(z)), initial=0.0)), 1e-3)))
+    b, carry = np.zeros(h.shape, complex), np.zeros(z.size, complex)
     for end in range(count, 0, -block):
         start = max(0, end - block)
         down = _geometric(1 / z, end - start)  # z^-(l' - s)
-        tail = np.cumsum((h[start:end] * down)[::-1])[::-1]
-        b[start:end] = _geometric(z, end - start) / z * (tail + carry * down[-1])
-        carry = b[start]
-    return b
+        tail = np.cumsum((h[:, start:end] * down)[:, ::-1], axis=1)[:, ::-1]
+        b[:, start:end] = _geometric(z, end - start) / z[:, None] * (tail + (carry * down[:, -1])[:, None])
+        carry = b[:, start]
+    return b.reshape(shape)

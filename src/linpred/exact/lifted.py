@@ -78,8 +78,9 @@ def check_order(order: int, dt: float, n: int, held: int, delays: ArrayLike) -> 
 def _lagged_reach(weights: NDArray[np.float64]) -> NDArray[np.int_]:
     """Deepest lag ``l >= 1`` each channel of `weights` (L + 1, rows, m) reads (0: none), shape (m,)."""
     used = np.any(weights[1:] != 0, axis=1)  # (L, m)
-    return np.array([np.flatnonzero(used[:, j]).max() + 1 if used[:, j].any() else 0
-                     for j in range(weights.shape[2])], dtype=int)
+    if used.shape[0] == 0:
+        return np.zeros(weights.shape[2], dtype=int)
+    return np.where(used.any(axis=0), used.shape[0] - np.argmax(used[::-1], axis=0), 0).astype(int)
 
 
 class LiftedLoop:

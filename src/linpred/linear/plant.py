@@ -107,7 +107,7 @@ class SampledPlant:
         # A piece [a, b] of [0, stop] weighs its input by the integral of e^{A tau} B over tau in
         # [stop - b, stop - a]: Gamma(stop - a) - Gamma(stop - b), Gamma(tau) = integral_0^tau e^{A s} ds B.
         # One exponential per switch instant (not two per piece); a difference loses at most eps |G| absolutely.
-        F_s, G_s = flow(A, B, stop)
+        F_s, G_s = (self.F, self.G) if stop == dt else flow(A, B, stop)  # the whole step: computed already
         gamma = {0.0: np.zeros((n, m)), stop: G_s}
         for offset, length, held in pieces:
             end = min(offset + length, stop)

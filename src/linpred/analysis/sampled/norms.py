@@ -31,13 +31,12 @@ from scipy.linalg import eigvals, solve_discrete_lyapunov
 from ..._result import Result
 from ..._validation import positive_scalar, shown
 from ...linear.system import DelaySystem
-from ...exact.loop import AnalyzedLaw, closed_loop
-from .stability import loop_stability
+from ...blas import limited
+from ...exact.loop import AnalyzedLaw, _signals, checked_form, make_loop
+from .stability import LoopStability, pair_stability
 
 __all__ = ["H2Norm", "HinfNorm", "h2_norm", "hinf_norm"]
 
-#: Largest lifted order for which the H2 norm goes through python-control (its pole check is a dense spectrum).
-CONTROL_ORDER = 400
 #: Largest lifted order of the H-infinity computation (a generalized eigenproblem of twice that order per step).
 MAX_ORDER = 1500
 #: Distance to the unit circle below which an eigenvalue of the pencil is on it.
@@ -64,11 +63,10 @@ class H2Norm(Result):
     order : int
         Lifted order.
     method : str
-        ``"python-control"`` (:func:`control.system_norm`, alias ``control.norm``, on
-        :func:`~linpred.closed_loop`) or
-        ``"lyapunov"`` (the discrete Lyapunov equation on the lifted loop: beyond
-        lifted order 400, or where python-control answers ``inf`` for a loop
-        proved stable).
+        ``"lyapunov"`` (the discrete Lyapunov equation on the lifted loop,
+        solved by :func:`scipy.linalg.solve_discrete_lyapunov`: the equation
+        and the solver of ``control.norm(closed_loop(...), method="scipy")``,
+        without its dense pole check) or ``"unstable"``.
 
     Examples
     --------
@@ -76,7 +74,7 @@ class H2Norm(Result):
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     >>> norm = linpred.h2_norm(sys, linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1))
     >>> round(norm.value, 6), norm.method
-    (0.377103, 'python-control')
+    (0.377103, 'lyapunov')
     """
 
     value: float
@@ -181,17 +179,16 @@ def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int) -
 
 
 def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequence[str | int]
-              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, tuple[str, ...], bool]:
-    """The loop's ``M``, ``E``, the rows of ``C`` of the chosen outputs, ``dt``, their names, and whether it is stable.
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, tuple[str, ...], LoopStability]:
+    """The loop's ``M``, ``E``, the rows of ``C`` of the chosen outputs, ``dt``, their names, and its stability.
 
-    Rows of the matrices, not ``StateSpace[rows, :]``: python-control refuses repeated output labels, and its
-    0.10.1 does not index a system with a list.
+    The matrices of :func:`~linpred.closed_loop`, from one lifted loop (also the one whose stability is decided);
+    its outputs by their labels there (repeats allowed: rows of ``C``, not a python-control subsystem).
     """
-    system = closed_loop(plant, controller)
-    rows, names = _outputs(outputs, list(system.output_labels), plant.n)
-    stable = loop_stability(plant, controller).stable
-    return (np.asarray(system.A), np.asarray(system.B), np.asarray(system.C)[rows], float(system.dt), names,
-            stable)
+    loop = make_loop(plant, checked_form(plant, controller))
+    states, inputs = _signals(plant, loop.n, loop.m)
+    rows, names = _outputs(outputs, states + inputs, plant.n)
+    return loop.M, loop.E, loop.C[rows], float(loop.dt), names, pair_stability(plant, controller, loop=loop)
 
 
 def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Sequence[str | int] = "x") -> H2Norm:
@@ -200,9 +197,10 @@ def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seque
     ``sqrt(sum_k ||h_k||_F^2)`` over the loop's impulse response ``h_k =
     C M^(k-1) E`` (:func:`~linpred.closed_loop`): the root-mean-square
     response to unit white noise on every input channel, per sample. Computed
-    by :func:`control.system_norm` (``control.norm``) on the closed loop up to lifted order 400, by the
-    discrete Lyapunov equation on the lifted loop beyond (the same equation,
-    without python-control's dense pole check). Stability is decided first
+    from the discrete Lyapunov equation ``P = M P M^T + E E^T`` on the lifted
+    loop (the equation and the scipy solver of ``control.norm`` on
+    :func:`~linpred.closed_loop`, without its dense pole check, which answers
+    ``inf`` for a pole within 1e-5 of the unit circle). Stability is decided first
     by :func:`~linpred.loop_stability`; an unstable loop has an infinite norm.
     See :ref:`theory-norms`.
 
@@ -232,23 +230,17 @@ def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seque
     >>> bool(np.isclose(norm.value, G / np.sqrt(1 - (F - 2 * G) ** 2)))
     True
     """
-    M, E, C, dt, names, stable = _selected(plant, controller, outputs)
+    M, E, C, dt, names, stability = _selected(plant, controller, outputs)
     order = M.shape[0]
-    if not stable:
+    if not stability.stable:
         return H2Norm(np.inf, np.inf, names, dt, order, "unstable")
-    value, method = np.inf, "lyapunov"
-    if order <= CONTROL_ORDER:
-        import control
-
-        system = control.ss(M, E, C, np.zeros((C.shape[0], E.shape[1])), dt)
-        value, method = float(control.norm(system, p=2, method="scipy", print_warning=False)), "python-control"
-    if not np.isfinite(value):
-        # Beyond CONTROL_ORDER, or python-control gave up on a loop proved stable: it answers inf when a pole's
-        # modulus is within 1e-5 of 1 or when rounding leaves the Gramian of a non-minimal loop (the lifted loop's
-        # unreachable registers) an eigenvalue of -1e-18. The same Lyapunov equation, without those checks.
+    # python-control's checks are left out: the loop is proved stable, and it answers inf when a pole's modulus is
+    # within 1e-5 of 1 or when rounding leaves the Gramian of a non-minimal loop (the lifted loop's unreachable
+    # registers) an eigenvalue of -1e-18.
+    with limited("dense" if order >= 1000 else "loop"):
         P = solve_discrete_lyapunov(M, E @ E.T)
-        value, method = float(np.sqrt(max(np.trace(C @ P @ C.T), 0.0))), "lyapunov"
-    return H2Norm(value, value / np.sqrt(dt), names, dt, order, method)
+    value = float(np.sqrt(max(np.trace(C @ P @ C.T), 0.0)))
+    return H2Norm(value, value / np.sqrt(dt), names, dt, order, "lyapunov")
 
 
 def _gain(M: NDArray[np.float64], E: NDArray[np.float64], C: NDArray[np.float64], theta: float) -> float:
@@ -323,17 +315,24 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
         raise ValueError(f"`rtol` must be between {MIN_RTOL:g} and 0.5; found {rtol:g}. Below {MIN_RTOL:g} the "
                          "bracket is narrower than the rounding of sigma_max and of the pencil's eigenvalues in double "
                          "precision, so it would certify nothing; above 0.5 it brackets nothing useful.")
-    M, E, C, dt, names, stable = _selected(plant, controller, outputs)
+    M, E, C, dt, names, stability = _selected(plant, controller, outputs)
     order = M.shape[0]
-    if not stable:
+    if not stability.stable:
         return HinfNorm(np.inf, np.inf, np.nan, names, dt, order, 0)
     if order > MAX_ORDER:
         raise ValueError(f"hinf_norm: the lifted loop has order {order}, above {MAX_ORDER}: each step of the "
                          f"certified computation is a generalized eigenproblem of order {2 * order}. Use a larger "
                          "`dt` for the controller (the order is about n + sum_i D_i / dt).")
-    poles = np.linalg.eigvals(M)
-    resonant = poles[np.argmax(np.abs(poles) / np.maximum(1 - np.abs(poles), 1e-12))]
-    candidates = [0.0, np.pi, abs(float(np.angle(resonant)))]
+    with limited("dense" if order >= 1000 else "loop"):
+        return _bracket(M, E, C, stability, rtol, names)
+
+
+def _bracket(M: NDArray[np.float64], E: NDArray[np.float64], C: NDArray[np.float64], stability: LoopStability,
+             rtol: float, names: tuple[str, ...]) -> HinfNorm:
+    """The level-set iteration of :func:`hinf_norm` on a stable loop."""
+    dt, order = stability.dt, stability.order
+    # The most resonant pole, the largest |z| / (1 - |z|) of a stable loop: its dominant mode.
+    candidates = [0.0, np.pi, abs(float(np.angle(stability.modes[0])))]
     values = [_gain(M, E, C, theta) for theta in candidates]
     best = int(np.argmax(values))
     value, theta = values[best], candidates[best]

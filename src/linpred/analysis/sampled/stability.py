@@ -118,14 +118,26 @@ def loop_stability(plant: DelaySystem, controller: AnalyzedLaw, *, count: int = 
     True
     """
     count = positive_integer(count, "count")
-    if getattr(plant, "time_varying", False) or hasattr(controller, "kernel_at"):  # delay schedules
+    if not _scheduled(plant, controller):
+        _check(plant, controller)
+    return pair_stability(plant, controller, count)
+
+
+def _scheduled(plant: DelaySystem, controller: AnalyzedLaw) -> bool:
+    """Whether the plant or the controller has a delay schedule (the periodic analysis)."""
+    return bool(getattr(plant, "time_varying", False) or hasattr(controller, "kernel_at"))
+
+
+def pair_stability(plant: DelaySystem, controller: AnalyzedLaw, count: int = 10,
+                   loop: AnalyzedLoop | None = None) -> LoopStability:
+    """:func:`loop_stability` of a checked pair, on its lifted `loop` when the caller has built it already."""
+    if _scheduled(plant, controller):  # delay schedules
         from .periodic import periodic_stability
 
         return periodic_stability(plant, controller, count)
-    _check(plant, controller)
     with limited():
         engine = Engine(controller)
-        return engine.stability(engine.loop(plant), plant, count)
+        return engine.stability(engine.loop(plant) if loop is None else loop, plant, count)
 
 
 class Engine:
