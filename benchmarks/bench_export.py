@@ -20,6 +20,7 @@ import numpy as np
 from bench_linear import case
 from bench_observer import case as observer_case
 from run import Row, median_time
+from threadpoolctl import threadpool_limits
 
 import linpred
 from linpred.export import _build
@@ -71,7 +72,27 @@ def _observer_rows(dt, quick, build):
               "< 1", "8 (n + L m)")
 
 
+def _float_analysis_rows(quick, build):
+    """export_c with the loop's stability: float (the rounded kernel's loop too) against double, long histories."""
+    model = linpred.DelaySystem([[0, 1], [2, 0.5]], np.eye(2), [0.4, 0.9])  # the README's
+    gain = linpred.place_gain(model, [-2.5, -3.0])
+    plant = model.with_delays(model.delays * 1.25)
+    for dt in (0.002,) if quick else (0.002, 1e-3):
+        ctrl = linpred.PredictorFeedback(model, gain, dt)
+        with warnings.catch_warnings(), threadpool_limits(1, user_api="blas"):
+            warnings.simplefilter("ignore")
+            times = {dtype: median_time(lambda dtype=dtype, ctrl=ctrl, dt=dt: linpred.export_c(
+                ctrl, build / f"analysed_{dtype}_{dt:g}", name="ctl", dtype=dtype, plant=plant), repeat=1 if quick
+                else 3) for dtype in ("double", "float")}
+            out = linpred.export_c(ctrl, build / f"analysed_{dt:g}", name="ctl", dtype="float", plant=plant)
+        yield Row(f"export_c with stability, float vs double, README model +25 % delays, dt={dt:g} (order "
+                  f"{out.stability.order}; {out.stability.method})", times["float"], times["double"], "s", "<= 2",
+                  "export_c(dtype='double') with stability")
+
+
 def rows(quick):
+    with tempfile.TemporaryDirectory() as tmp:
+        yield from _float_analysis_rows(quick, Path(tmp))
     if _build.find_compiler() is None:
         print("bench_export: no C compiler (cc or gcc): rows left out", file=sys.stderr)
         return

@@ -176,6 +176,23 @@ def test_float_stability_is_of_the_rounded_kernel(tmp_path):
     assert rounded.stability is rounded.stability_double  # double stores the kernel as is
 
 
+def test_float_stability_of_a_long_history_is_proved_from_the_double_modes(tmp_path):
+    """The rounded kernel is a law linpred cannot resample: Newton starts from the double loop's modes, and the
+    count proves the radius (certified, not all eigenvalues), which is the dense one of the rounded loop."""
+    from linpred.linear.controllers import LinearFeedback
+
+    model = linpred.DelaySystem([[0, 1], [2, 0.5]], np.eye(2), [0.4, 0.9])
+    controller = linpred.PredictorFeedback(model, linpred.place_gain(model, [-2.5, -3.0]), dt=0.004)
+    plant = model.with_delays(model.delays * 1.25)
+    out = linpred.export_c(controller, tmp_path, dtype="float", plant=plant)
+    assert out.stability.method == out.stability_double.method == "certified" and out.stability.order > 300
+    stored = LinearFeedback(controller.kernel.astype(np.float32).astype(float), controller.n, controller.m,
+                            controller.history_length, controller.dt)
+    dense = np.abs(np.linalg.eigvals(linpred.lifted_loop(plant, stored).M)).max()
+    assert abs(out.spectral_radius - dense) <= 1e-10 * dense
+    assert 0 < abs(out.spectral_radius - out.spectral_radius_double) <= 1e-5
+
+
 def test_nominal_feedback_needs_plant_for_stability(tmp_path):
     K = [[-1.0, -2.0]]
     out = linpred.export_c(linpred.NominalFeedback(K, dt=0.1), tmp_path / "out1")

@@ -128,6 +128,26 @@ def test_large_orders_take_the_certified_path_and_agree_with_dense():
         assert abs(radius - dense) <= 1e-10 * dense
 
 
+@pytest.mark.slow
+def test_given_seeds_prove_a_law_linpred_cannot_resample_and_bad_ones_fall_back_to_dense():
+    """A kernel law has no coarse loop to seed Newton (dense by default); the modes of a nearby loop do instead."""
+    from linpred.linear.controllers import LinearFeedback
+
+    model = linpred.DelaySystem([[0, 1], [2, 0.5]], np.eye(2), [0.4, 0.9])
+    ctrl = linpred.PredictorFeedback(model, linpred.place_gain(model, [-2.5, -3.0]), dt=0.004)
+    plant = model.with_delays(model.delays * 1.25)
+    law = LinearFeedback(ctrl.kernel, ctrl.n, ctrl.m, ctrl.history_length, ctrl.dt)
+    reference = linpred.loop_stability(plant, ctrl)
+    assert reference.method == "certified" and linpred.loop_stability(plant, law).method == "dense"
+    seeded = stability.pair_stability(plant, law, seeds=reference.modes)
+    assert seeded.method == "certified" and seeded.order > 300
+    assert abs(seeded.spectral_radius - reference.spectral_radius) <= 1e-13 * reference.spectral_radius
+    dense = np.abs(np.linalg.eigvals(linpred.lifted_loop(plant, law).M)).max()
+    assert abs(seeded.spectral_radius - dense) <= 1e-10 * dense
+    missed = stability.pair_stability(plant, law, seeds=[0.05])  # Newton finds a small mode: the count refuses it
+    assert missed.method == "dense" and abs(missed.spectral_radius - dense) <= 1e-12 * dense
+
+
 def test_certified_radius_keeps_its_promise_for_a_small_count():
     model = linpred.DelaySystem([[0, 1], [2, 0.5]], np.eye(2), [0.4, 0.9])
     K = linpred.place_gain(model, [-2.5, -3.0])

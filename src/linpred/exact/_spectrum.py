@@ -191,12 +191,12 @@ def _conditions(loop: AnalyzedLoop, char: Characteristic, modes: NDArray[np.comp
 def _geometric(ratio: complex | NDArray[np.complex128], count: int) -> NDArray[np.complex128]:
     """``ratio^l`` for ``l = 0 .. count - 1`` by a running product (no overflow before the values do); one row per
     entry of an array `ratio`."""
-    ratio = np.asarray(ratio, complex)
-    powers = np.empty(ratio.shape + (count,), complex)
-    powers[...] = ratio[..., None]
+    ratios = np.asarray(ratio, complex)
+    powers: NDArray[np.complex128] = np.empty(ratios.shape + (count,), complex)
+    powers[...] = ratios[..., None]
     if count:
         powers[..., 0] = 1
-    return np.cumprod(powers, axis=-1)
+    return np.asarray(np.cumprod(powers, axis=-1), complex)
 
 
 def _backward(h: NDArray[np.complex128], z: complex | NDArray[np.complex128]) -> NDArray[np.complex128]:

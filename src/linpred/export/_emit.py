@@ -13,7 +13,7 @@ from typing import Any, NoReturn
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..analysis.sampled.stability import LoopStability, loop_stability
+from ..analysis.sampled.stability import LoopStability, loop_stability, pair_stability
 from ..errors import ConditioningWarning
 from ..linear.system import DelaySystem
 
@@ -26,7 +26,7 @@ def _stability(plant: DelaySystem, controller: Any, stored: Any, dtype: str) -> 
     double = loop_stability(plant, controller)
     if dtype == "double":
         return double, double
-    rounded = loop_stability(plant, stored)
+    rounded = pair_stability(plant, stored, seeds=double.modes)  # Newton from the double loop's modes, proved
     if double.stable and not rounded.stable:
         warnings.warn(f"export_c: the loop with the kernel rounded to {dtype} is unstable (spectral radius "
                       f"{rounded.spectral_radius:.10g}) while the double kernel's is stable "

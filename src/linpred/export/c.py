@@ -120,10 +120,11 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
         without `plant` the stability is not computed).
     stability : bool, optional
         Whether to compute the loop's stability (default True). It costs a
-        :func:`~linpred.loop_stability` per kernel, and for the float kernel
-        all eigenvalues of the lifted loop, ``O(N^3)`` in its order ``N``
-        (about ``n + sum_i D_i / dt``): seconds at ``N = 1000``, minutes at a
-        few thousand. False leaves ``stability`` None.
+        :func:`~linpred.loop_stability` per kernel (the float kernel's
+        Newton starts from the double loop's modes, and its count proves
+        them), at worst all eigenvalues of the lifted loop, ``O(N^3)`` in its
+        order ``N`` (about ``n + sum_i D_i / dt``): seconds at ``N = 1000``,
+        minutes at a few thousand. False leaves ``stability`` None.
 
     Returns
     -------

@@ -179,7 +179,8 @@ def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int) -
 
 
 def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequence[str | int]
-              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, tuple[str, ...], LoopStability]:
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, tuple[str, ...],
+                 LoopStability]:
     """The loop's ``M``, ``E``, the rows of ``C`` of the chosen outputs, ``dt``, their names, and its stability.
 
     The matrices of :func:`~linpred.closed_loop`, from one lifted loop (also the one whose stability is decided);

@@ -18,7 +18,7 @@ import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ...blas import limited
 from ..._validation import positive_integer
@@ -129,15 +129,20 @@ def _scheduled(plant: DelaySystem, controller: AnalyzedLaw) -> bool:
 
 
 def pair_stability(plant: DelaySystem, controller: AnalyzedLaw, count: int = 10,
-                   loop: AnalyzedLoop | None = None) -> LoopStability:
-    """:func:`loop_stability` of a checked pair, on its lifted `loop` when the caller has built it already."""
+                   loop: AnalyzedLoop | None = None, seeds: ArrayLike | None = None) -> LoopStability:
+    """:func:`loop_stability` of a checked pair, on its lifted `loop` when the caller has built it already.
+
+    `seeds`: where the dominant eigenvalues are expected (the modes of a nearby loop, such as the same loop
+    with its kernel rounded), the starts of Newton's method in place of a coarser loop's spectrum; the
+    result is proved as with those, or dense.
+    """
     if _scheduled(plant, controller):  # delay schedules
         from .periodic import periodic_stability
 
         return periodic_stability(plant, controller, count)
     with limited():
         engine = Engine(controller)
-        return engine.stability(engine.loop(plant) if loop is None else loop, plant, count)
+        return engine.stability(engine.loop(plant) if loop is None else loop, plant, count, seeds)
 
 
 class Engine:
@@ -209,12 +214,16 @@ class Engine:
         z = z[np.abs(z) > 1e-8]
         return np.concatenate([np.exp(np.log(z.astype(complex)) / q), extra])  # the same s = ln(z) / dt
 
-    def stability(self, loop: AnalyzedLoop, plant: DelaySystem, count: int) -> LoopStability:
-        """:class:`LoopStability` of `loop`: certified when that is cheaper and decides, else dense."""
+    def stability(self, loop: AnalyzedLoop, plant: DelaySystem, count: int,
+                  seeds: ArrayLike | None = None) -> LoopStability:
+        """:class:`LoopStability` of `loop`: certified when that is cheaper and decides, else dense.
+
+        `seeds`: starts for Newton's method (default :meth:`seeds`, the spectrum of a coarser loop).
+        """
         result = None
         if loop.order >= _DENSE_ORDER:
             try:
-                result = self._certified(loop, plant, count)
+                result = self._certified(loop, plant, count, seeds)
             except Exception:  # noqa: BLE001 - any failure of the fast path, whatever its type: the dense spectrum
                 result = None
         return result if result is not None else spectrum(loop, count)
@@ -243,14 +252,17 @@ class Engine:
         """:func:`refine_mode`: the eigenvalue of `loop` near `z`, by Newton's method; None if it does not converge."""
         return refine_mode(loop, z)
 
-    def _certified(self, loop: AnalyzedLoop, plant: DelaySystem, count: int) -> LoopStability | None:
-        """The certified :class:`LoopStability` (see :func:`loop_stability`), or None to compute all eigenvalues."""
+    def _certified(self, loop: AnalyzedLoop, plant: DelaySystem, count: int,
+                   given: ArrayLike | None = None) -> LoopStability | None:
+        """The certified :class:`LoopStability` (see :func:`loop_stability`), or None to compute all eigenvalues;
+        Newton starts from the `given` seeds, else from :meth:`seeds`."""
         budget = _SHARE * dense_work(loop.order)
         char = Characteristic(loop.characteristic_coefficients(), loop.dynamic)
         coarse = loop.n + loop.m * _COARSE_LAGS  # about the coarse loop's order
-        if dense_work(coarse) + _GRIDS * char.grid_work(char.first_grid()) > budget:
+        seeding = dense_work(coarse) if given is None else 0.0
+        if seeding + _GRIDS * char.grid_work(char.first_grid()) > budget:
             return None  # seeding and the counts would cost more than allowed: do not start
-        seeds = self.seeds(loop, plant, char)
+        seeds = self.seeds(loop, plant, char) if given is None else np.asarray(given, complex).ravel()
         seeds = seeds[np.argsort(-np.abs(seeds))][:2 * count + 2 * loop.n]
         if seeds.size == 0 or char.work > budget:
             return None
