@@ -40,9 +40,10 @@ from scipy.linalg import eigvals, solve_discrete_lyapunov
 from ..._result import Result
 from ..._validation import positive_scalar, shown
 from ...linear.system import DelaySystem
-from ...exact.loop import AnalyzedLaw, lifted_loop
+from ...blas import limited
+from ...exact.loop import AnalyzedLaw, checked_form, make_loop
 from ...loop.step_info import tracked_outputs
-from .stability import loop_stability
+from .stability import LoopStability, pair_stability
 
 __all__ = ["H2Norm", "HinfNorm", "h2_norm", "hinf_norm"]
 
@@ -50,8 +51,6 @@ __all__ = ["H2Norm", "HinfNorm", "h2_norm", "hinf_norm"]
 INPUTS = ("load", "reference")
 #: How the summaries name them.
 SOURCES = {"load": "the load disturbance", "reference": "the reference"}
-#: Largest lifted order for which the H2 norm goes through python-control (its pole check is a dense spectrum).
-CONTROL_ORDER = 400
 #: Largest lifted order of the H-infinity computation (a generalized eigenproblem of twice that order per step).
 MAX_ORDER = 1500
 #: Distance to the unit circle below which an eigenvalue of the pencil is on it.
@@ -82,11 +81,10 @@ class H2Norm(Result):
     order : int
         Lifted order.
     method : str
-        ``"python-control"`` (:func:`control.system_norm`, alias ``control.norm``, on
-        :func:`~linpred.closed_loop`) or
-        ``"lyapunov"`` (the discrete Lyapunov equation on the lifted loop: beyond
-        lifted order 400, or where python-control answers ``inf`` for a loop
-        proved stable).
+        ``"lyapunov"`` (the discrete Lyapunov equation on the lifted loop,
+        solved by :func:`scipy.linalg.solve_discrete_lyapunov`: the equation
+        and the solver of ``control.norm(closed_loop(...), method="scipy")``,
+        without its dense pole check) or ``"unstable"``.
     inputs : {"load", "reference"}
         What the norm is measured from.
 
@@ -96,7 +94,7 @@ class H2Norm(Result):
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     >>> norm = linpred.h2_norm(sys, linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1))
     >>> round(norm.value, 6), norm.method
-    (0.377103, 'python-control')
+    (0.377103, 'lyapunov')
     """
 
     value: float
@@ -250,7 +248,7 @@ def _errors(plant: DelaySystem, controller: AnalyzedLaw, p_r: int,
 
 def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequence[str | int], inputs: str,
               tracked: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float,
-                                     tuple[str, ...], bool, int]:
+                                     tuple[str, ...], LoopStability, int]:
     """``(M, B, C)`` of the loop from the chosen input to the chosen outputs, ``dt``, their names, stability, order.
 
     Rows of the matrices, not ``StateSpace[rows, :]``: python-control refuses repeated output labels, and its
@@ -260,7 +258,7 @@ def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequen
     if not isinstance(inputs, str) or inputs not in INPUTS:
         raise ValueError(f"`inputs` must be one of {INPUTS} (the load disturbance d at the plant input, or the "
                          f"reference r the controller reads); found {shown(inputs)}.")
-    loop = lifted_loop(plant, controller)
+    loop = make_loop(plant, checked_form(plant, controller))
     n, m, p_r = loop.n, loop.m, loop.form.p_r
     C_r, errors, why = _errors(plant, controller, p_r, tracked)
     if inputs == "reference" and p_r == 0:
@@ -279,8 +277,7 @@ def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequen
         M = np.block([[M, B], [np.zeros((width, M.shape[0] + width))]])
         B = np.vstack([np.zeros((loop.order, width)), np.eye(width)])
         C = np.hstack([C, D])
-    stable = loop_stability(plant, controller).stable
-    return M, B, C, loop.dt, labels, stable, loop.order
+    return M, B, C, float(loop.dt), labels, pair_stability(plant, controller, loop=loop), loop.order
 
 
 def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Sequence[str | int] = "x",
@@ -293,9 +290,10 @@ def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seque
     the reference to ``u`` or to the tracking error ``e = r - C_r x`` the
     response has a direct term, ``h_0 = D_r`` or ``I`` (the pulse itself is
     an error), and counts it. Computed
-    by :func:`control.system_norm` (``control.norm``) on the closed loop up to lifted order 400, by the
-    discrete Lyapunov equation on the lifted loop beyond (the same equation,
-    without python-control's dense pole check). Stability is decided first
+    from the discrete Lyapunov equation ``P = M P M^T + E E^T`` on the lifted
+    loop (the equation and the scipy solver of ``control.norm`` on
+    :func:`~linpred.closed_loop`, without its dense pole check, which answers
+    ``inf`` for a pole within 1e-5 of the unit circle). Stability is decided first
     by :func:`~linpred.loop_stability`; an unstable loop has an infinite norm.
     See :ref:`theory-norms`.
 
@@ -358,23 +356,17 @@ def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seque
     >>> norm.outputs, bool(1.0 < norm.value < 1.1)
     (('e_y[0]',), True)
     """
-    M, E, C, dt, names, stable, order = _selected(plant, controller, outputs, inputs, tracked)
+    M, E, C, dt, names, stability, order = _selected(plant, controller, outputs, inputs, tracked)
     scale = 1 / np.sqrt(dt) if inputs == "load" else np.nan
-    if not stable:
+    if not stability.stable:
         return H2Norm(np.inf, np.inf, names, dt, order, "unstable", inputs)
-    value, method = np.inf, "lyapunov"
-    if M.shape[0] <= CONTROL_ORDER:
-        import control
-
-        system = control.ss(M, E, C, np.zeros((C.shape[0], E.shape[1])), dt)
-        value, method = float(control.norm(system, p=2, method="scipy", print_warning=False)), "python-control"
-    if not np.isfinite(value):
-        # Beyond CONTROL_ORDER, or python-control gave up on a loop proved stable: it answers inf when a pole's
-        # modulus is within 1e-5 of 1 or when rounding leaves the Gramian of a non-minimal loop (the lifted loop's
-        # unreachable registers) an eigenvalue of -1e-18. The same Lyapunov equation, without those checks.
+    # python-control's checks are left out: the loop is proved stable, and it answers inf when a pole's modulus is
+    # within 1e-5 of 1 or when rounding leaves the Gramian of a non-minimal loop (the lifted loop's unreachable
+    # registers) an eigenvalue of -1e-18.
+    with limited("dense" if M.shape[0] >= 1000 else "loop"):
         P = solve_discrete_lyapunov(M, E @ E.T)
-        value, method = float(np.sqrt(max(np.trace(C @ P @ C.T), 0.0))), "lyapunov"
-    return H2Norm(value, value * scale, names, dt, order, method, inputs)
+    value = float(np.sqrt(max(np.trace(C @ P @ C.T), 0.0)))
+    return H2Norm(value, value * scale, names, dt, order, "lyapunov", inputs)
 
 
 def _gain(M: NDArray[np.float64], E: NDArray[np.float64], C: NDArray[np.float64], theta: float) -> float:
@@ -466,16 +458,24 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
         raise ValueError(f"`rtol` must be between {MIN_RTOL:g} and 0.5; found {rtol:g}. Below {MIN_RTOL:g} the "
                          "bracket is narrower than the rounding of sigma_max and of the pencil's eigenvalues in double "
                          "precision, so it would certify nothing; above 0.5 it brackets nothing useful.")
-    M, E, C, dt, names, stable, order = _selected(plant, controller, outputs, inputs, tracked)
-    if not stable:
+    M, E, C, dt, names, stability, order = _selected(plant, controller, outputs, inputs, tracked)
+    if not stability.stable:
         return HinfNorm(np.inf, np.inf, np.nan, names, dt, order, 0, inputs)
     if M.shape[0] > MAX_ORDER:
         raise ValueError(f"hinf_norm: the lifted loop has order {M.shape[0]}, above {MAX_ORDER}: each step of the "
                          f"certified computation is a generalized eigenproblem of order {2 * order}. Use a larger "
                          "`dt` for the controller (the order is about n + sum_i D_i / dt).")
-    poles = np.linalg.eigvals(M)
-    resonant = poles[np.argmax(np.abs(poles) / np.maximum(1 - np.abs(poles), 1e-12))]
-    candidates = [0.0, np.pi, abs(float(np.angle(resonant)))]
+    with limited("dense" if M.shape[0] >= 1000 else "loop"):
+        return _bracket(M, E, C, stability, rtol, names, inputs)
+
+
+def _bracket(M: NDArray[np.float64], E: NDArray[np.float64], C: NDArray[np.float64], stability: LoopStability,
+             rtol: float, names: tuple[str, ...], inputs: str) -> HinfNorm:
+    """The level-set iteration of :func:`hinf_norm` on a stable loop."""
+    dt, order = stability.dt, stability.order
+    # The most resonant pole, the largest |z| / (1 - |z|) of a stable loop: its dominant mode (a direct term's
+    # extra register adds only poles at 0).
+    candidates = [0.0, np.pi, abs(float(np.angle(stability.modes[0])))]
     values = [_gain(M, E, C, theta) for theta in candidates]
     best = int(np.argmax(values))
     value, theta = values[best], candidates[best]
