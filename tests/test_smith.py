@@ -126,6 +126,26 @@ def test_setpoint_response_is_the_delay_free_loops_shifted_by_whole_samples():
     assert abs(free[-1] - 1) < 1e-3  # the loop settled: the comparison covers the whole response
 
 
+@pytest.mark.parametrize("kind", [linpred.SmithPredictor, linpred.FilteredSmithPredictor])
+def test_smith_predictors_declare_what_they_track(kind):
+    """r is compared with the fed-back signals: the tracking error, step_info and the norms read them unasked."""
+    plant = linpred.DelaySystem(FIRST_ORDER["A"], FIRST_ORDER["B"], [0.8], C=[[0.5]], outputs=["level"])
+    primary = linpred.simc_pi(1.0, 1.0, 0.8, DT)
+    smith = kind(plant, primary, DT)
+    assert np.array_equal(smith.tracked_outputs, [[0.5]]) and smith.output_names == ("level",)
+    run = linpred.simulate(plant, smith, [0.0], T=15.0, reference=1.0)
+    assert np.array_equal(run.tracking_error, run.r - 0.5 * run.x)
+    assert np.abs(run.tracking_error[0, -1]) < 1e-3  # the PI's integral: no offset
+    info = linpred.step_info(run)
+    assert info.outputs == ("level",)
+    assert info.steady_state_error[0] == pytest.approx(linpred.step_info(run, outputs="level").steady_state_error[0])
+    unasked = linpred.h2_norm(plant, smith, inputs="reference", outputs="tracking_error")
+    named = linpred.h2_norm(plant, smith, inputs="reference", outputs="tracking_error", tracked=[[0.5]])
+    assert unasked.outputs == ("e_level",) and unasked.value == named.value
+    on_state = kind(plant, [[-1.0]], DT, measures="state")
+    assert np.array_equal(on_state.tracked_outputs, np.eye(1)) and on_state.output_names == plant.state_labels
+
+
 def test_setpoint_response_with_a_sensor_delay_is_shifted_by_both_delays():
     primary = linpred.simc_pi(2.0, 1.0, 0.8, DT)
     plant = linpred.DelaySystem(FIRST_ORDER["A"], FIRST_ORDER["B"], [0.5], C=[[1.0]], output_delays=[0.3])

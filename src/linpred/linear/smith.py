@@ -31,7 +31,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from .._validation import positive_scalar, real_array
+from .._validation import positive_scalar, read_only, real_array
 from ..loop.form import LinearForm
 from ..loop._sampling import delay_in_samples
 from ..loop.form_feedback import FormFeedback, StateHistory
@@ -148,7 +148,17 @@ def _signals(model: DelaySystem, measures: str) -> tuple[int, str]:
 
 class _Predictor(FormFeedback):
     """What both Smith predictors share: a :class:`~linpred.FormFeedback` whose state (models, filters, the
-    primary's state) starts at zero."""
+    primary's state) starts at zero, tracking its reference on the signals it feeds back."""
+
+    tracked_outputs: NDArray[np.float64]
+    output_names: tuple[str, ...]
+
+    def _track(self, model: DelaySystem, measures: str) -> None:
+        """The tracked outputs: ``r`` is compared with ``y = C x`` (measured outputs) or with the state."""
+        if measures == "state":
+            self._set(tracked_outputs=read_only(np.eye(model.n)), output_names=tuple(model.state_labels))
+        else:
+            self._set(tracked_outputs=read_only(model.C), output_names=tuple(model.output_labels))
 
     def load_history(self, past: NDArray[np.float64], *, traces: int | None = None,
                      estimate: Any = None) -> StateHistory:
@@ -224,6 +234,11 @@ class SmithPredictor(_Predictor):
     p_r : int
         Reference signals: one per fed-back signal, given to
         :func:`~linpred.simulate` as ``reference=`` (default zero).
+    tracked_outputs : numpy.ndarray, shape (p_r, n)
+        ``C_r``: the model's ``C`` (measured outputs) or the identity (the
+        state); ``run.tracking_error`` is ``r - C_r x`` and
+        :func:`~linpred.step_info` and the norms read it.
+    output_names : tuple of str
 
     Raises
     ------
@@ -261,6 +276,7 @@ class SmithPredictor(_Predictor):
 
         super().__init__(form)
         self._set(model=model, primary=control.ss(Ac, Bc, Cc, Dc, dt))
+        self._track(model, measures)
 
     def __repr__(self) -> str:
         return f"SmithPredictor({self.model!r}, dt={self.dt:g}, measures={self.measures!r})"
@@ -350,7 +366,7 @@ class FilteredSmithPredictor(_Predictor):
         ``F_r`` of each fed-back signal.
     prediction : control.StateSpace
         ``S(z)``, from ``u_k`` to its part of ``yhat_k``, as realized (stable).
-    dt, m, measures, history_length
+    dt, m, measures, history_length, tracked_outputs, output_names
         As in :class:`~linpred.SmithPredictor`; ``p`` or ``n`` the fed-back signals.
 
     Raises
@@ -410,6 +426,7 @@ class FilteredSmithPredictor(_Predictor):
         self._set(model=model, primary=control.ss(Ac, Bc, Cc, Dc, dt),
                   filters=tuple(control.tf(control.ss(*f, dt)) for f in filters),
                   prediction=control.ss(*S, dt))
+        self._track(model, measures)
 
     def __repr__(self) -> str:
         return f"FilteredSmithPredictor({self.model!r}, dt={self.dt:g}, measures={self.measures!r})"

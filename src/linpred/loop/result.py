@@ -9,6 +9,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._result import Result
 from .._validation import read_only, shown
 from .protocol import Controller
+from .step_info import declared_tracking
 
 if TYPE_CHECKING:  # python-control is imported by to_timeresponse, not with linpred
     from .step_info import StepInfo
@@ -227,10 +228,10 @@ class SimulationResult(Result):
         >>> run.tracking_error[:, 0]
         array([1.])
         """
-        C_r = getattr(self.controller, "tracked_outputs", None)
-        if C_r is None or self.r is None:
+        declared = declared_tracking(self.controller)
+        if declared is None or self.r is None:
             return None
-        return read_only(self.r - np.einsum("pn,n...->p...", np.asarray(C_r, dtype=float), self.x))
+        return read_only(self.r - np.einsum("pn,n...->p...", declared[0], self.x))
 
     @property
     def delays(self) -> NDArray[np.float64]:

@@ -101,6 +101,19 @@ class StepInfo(Result):
         return {"output": list(self.outputs), **{name: getattr(self, name).tolist() for name in names}}
 
 
+def declared_tracking(controller: Any) -> tuple[NDArray[np.float64], tuple[str, ...]] | None:
+    """``(C_r, names)`` of the outputs `controller` says it tracks (its ``tracked_outputs``), or None.
+
+    Controllers that track a setpoint on outputs they know (:class:`~linpred.TrackingFeedback`, the Smith
+    predictors) declare them as ``tracked_outputs`` (``C_r``, shape (p_r, n)) and ``output_names``.
+    """
+    C_r = getattr(controller, "tracked_outputs", None)
+    if C_r is None:
+        return None
+    C_r = np.asarray(C_r, dtype=float)
+    return C_r, tuple(getattr(controller, "output_names", [f"C_r x[{i}]" for i in range(C_r.shape[0])]))
+
+
 def tracked_outputs(model: Any, outputs: Any) -> tuple[NDArray[np.float64], tuple[str, ...], list[int] | None]:
     """``(C_r, labels, rows)``: the tracked outputs named by label or index (rows of ``C``), or given as ``C_r``.
 
@@ -186,11 +199,11 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
         raise ValueError(f"`run` is a batch of {run.traces} traces; step figures are for one run: pass "
                          "run.trace(b).")
     if outputs is None:
-        C_r = getattr(run.controller, "tracked_outputs", None)
-        if C_r is None:
+        declared = declared_tracking(run.controller)
+        if declared is None:
             raise ValueError(f"`outputs` is needed: the controller {run.controller!r:.60} names no tracked outputs. "
                              "Name rows of the plant's C (by label or index) or give C_r.")
-        names = tuple(getattr(run.controller, "output_names", [f"C_r x[{i}]" for i in range(len(C_r))]))
+        C_r, names = declared
     elif hasattr(run.system, "output_labels"):  # a linear plant: outputs by name or row of C
         C_r, names, _ = tracked_outputs(run.system, outputs)
     else:

@@ -42,7 +42,7 @@ from ..._validation import positive_scalar, shown
 from ...linear.system import DelaySystem
 from ...blas import limited
 from ...exact.loop import AnalyzedLaw, checked_form, make_loop
-from ...loop.step_info import tracked_outputs
+from ...loop.step_info import declared_tracking, tracked_outputs
 from .stability import LoopStability, pair_stability
 
 __all__ = ["H2Norm", "HinfNorm", "h2_norm", "hinf_norm"]
@@ -218,7 +218,7 @@ def _errors(plant: DelaySystem, controller: AnalyzedLaw, p_r: int,
     """``(C_r, names of the errors, "")``, or ``(None, (), why there are none)``.
 
     The tracked outputs are `tracked` (rows of the plant's ``C`` or ``C_r``), else the controller's own
-    ``tracked_outputs`` (:class:`~linpred.TrackingFeedback`).
+    ``tracked_outputs`` (:class:`~linpred.TrackingFeedback`, the Smith predictors).
     """
     name = type(controller).__name__
     if p_r == 0:
@@ -229,13 +229,12 @@ def _errors(plant: DelaySystem, controller: AnalyzedLaw, p_r: int,
             raise ValueError(f"`tracked` names the outputs a reference is tracked on, but {why}")
         return None, (), why
     if tracked is None:
-        C_r = getattr(controller, "tracked_outputs", None)
-        if C_r is None:
+        declared = declared_tracking(controller)
+        if declared is None:
             return None, (), (f"the outputs {name} tracks are not known (it has no `tracked_outputs`): name them with "
                               f"tracked=..., rows of the plant's C by label or index (its outputs are "
                               f"{list(plant.output_labels)}) or a matrix C_r, one row per reference signal ({p_r}).")
-        C_r = np.asarray(C_r, dtype=float)
-        labels = tuple(getattr(controller, "output_names", [f"C_r x[{i}]" for i in range(C_r.shape[0])]))
+        C_r, labels = declared
     else:
         C_r, labels, _ = tracked_outputs(plant, tracked)
     if C_r.shape != (p_r, plant.n):
@@ -318,9 +317,10 @@ def h2_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seque
         The outputs the reference is tracked on, for the tracking errors:
         rows of the plant's ``C`` by label or index, or ``C_r``, one per
         reference signal in its order. Default: the controller's
-        ``tracked_outputs`` (:class:`~linpred.TrackingFeedback`); a Smith
-        predictor or a python-control controller needs it (``u = C(z) (r -
-        y)`` tracks the fed-back outputs: ``tracked=[0, 1, ...]``).
+        ``tracked_outputs`` (:class:`~linpred.TrackingFeedback` and the
+        Smith predictors declare theirs); a python-control controller needs
+        it (``u = C(z) (r - y)`` tracks the fed-back outputs:
+        ``tracked=[0, 1, ...]``).
 
     Returns
     -------
