@@ -134,25 +134,21 @@ def test_no_import_cycle_between_parts():
     assert cycle is None, "import cycle between parts: " + " -> ".join(cycle)
 
 
-# The files of these two plant families still import each other (the plant, its controllers and its runner
-# type one another); every other file is already on a floor of its own.
-UNTANGLED_YET = ("linpred.linear.", "linpred.nonlinear.")
-
-
-def _inside(module, edges_of):
-    return [t for t in edges_of if not any(module.startswith(p) and t.startswith(p) for p in UNTANGLED_YET)]
-
-
 def test_no_import_cycle_between_files():
-    edges = {module: set(_inside(module, targets)) for module, targets in file_graph().items()}
-    cycle = _cycle(edges)
-    assert cycle is None, "import cycle between files: " + " -> ".join(cycle)
-
-
-@pytest.mark.xfail(strict=True, reason="the linear and nonlinear families' files still import each other")
-def test_no_import_cycle_between_files_of_the_plant_families():
     cycle = _cycle(file_graph())
     assert cycle is None, "import cycle between files: " + " -> ".join(cycle)
+
+
+def test_the_plant_families_read_their_plant_through_a_floor_below():
+    # The plant builds its sampled forms, and the controllers give the plant their fused loops: the files that
+    # the plant builds import neither the plant's file nor a controller's.
+    edges = file_graph()
+    for family, plant in (("linear", "system"), ("nonlinear", "system")):
+        for module in (f"linpred.{family}.plant", f"linpred.{family}._plant", f"linpred.{family}.varying",
+                       f"linpred.{family}.sensor", f"linpred.{family}._loop", f"linpred.{family}._batch"):
+            if module in edges:
+                assert f"linpred.{family}.{plant}" not in edges[module], module
+                assert f"linpred.{family}.controllers" not in edges[module], module
 
 
 def test_the_file_graph_is_read_from_the_source():

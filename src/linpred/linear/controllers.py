@@ -7,8 +7,9 @@ exponential or quadrature runs in the time loop. Both implement the
 :class:`~linpred.Controller` protocol, like the nonlinear controllers.
 """
 
+import functools
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
@@ -18,7 +19,7 @@ from .._validation import check_gain, positive_scalar, read_only, real_array, sh
 from ..errors import ConditioningWarning, outside_stacklevel
 from ..loop.form import LinearForm, kernel_form
 from .system import DelaySystem
-from . import kernels as _kernels
+from . import _loop, kernels as _kernels
 from ..loop._sampling import delay_in_samples
 from ._flow import flow
 from ..loop.history import InputHistory, Layout
@@ -74,6 +75,12 @@ class LinearFeedback(SampledController):
     def predicts(self) -> bool:
         """Whether the controller computes predictions."""
         return self.prediction_kernel is not None
+
+    def _fused_loop(self, sampled: Any, sensing: Any = None) -> Callable[..., Any] | None:
+        """The fused time loop on the linear plant `sampled` (what its ``runner`` gives), or None for other sizes."""
+        if (self.n, self.m) != (sampled.n, sampled.m):
+            return None
+        return functools.partial(_loop.run, sampled, self)
 
     @property
     def state_gain(self) -> NDArray[np.float64]:

@@ -31,6 +31,7 @@ itself stays immutable.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -48,7 +49,7 @@ from ..loop._sampling import delay_in_samples
 from ..loop.form_feedback import StateHistory
 from ..loop.history import InputHistory, initial_history
 from ..loop.protocol import SampledController
-from . import kernels as _kernels
+from . import _observed, kernels as _kernels
 from ._modes import place, unreachable
 from .controllers import PredictorFeedback
 from .plant import SampledPlant
@@ -288,6 +289,12 @@ class ObserverPredictorFeedback(SampledController):
                           f"has spectral radius {radius:.6g} >= 1, so the estimate drifts away from the state. Place "
                           "the observer's poles in the left half-plane with observer_poles=..., or use "
                           "noise=(W, V).", UnstableGainWarning, stacklevel=level)
+
+    def _fused_loop(self, sampled: SampledPlant, sensing: Any = None) -> Callable[..., Any] | None:
+        """The fused output-feedback loop on `sampled` (what its ``runner`` gives), or None without `sensing`."""
+        if sensing is None or (self.n, self.m) != (sampled.n, sampled.m):
+            return None
+        return lambda x0, past, d, steps: _observed.run(sampled, self, x0, past, d, steps, sensing)
 
     def _configuration(self) -> tuple[Any, ...]:
         return (self.model, self.gain.tobytes(), self.dt, self.method, self.observer_gain.tobytes())

@@ -1,6 +1,5 @@
 """The delayed linear plant over one sample period, exactly: ``x_{k+1} = F x_k + sum_l G_l u_{k-l} + G d_k``."""
 
-import functools
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -10,12 +9,11 @@ from numpy.typing import NDArray
 from ..loop._sampling import SNAP
 from ..loop.history import Layout
 from ..loop.schedule import Schedule
-from . import _loop, _observed
 from ._flow import flow
 from .sensor import Sensor, SensorMatrices
 
-if TYPE_CHECKING:
-    from .system import DelaySystem  # system.py imports this module
+if TYPE_CHECKING:  # system.py builds this module's class: the plant is read through its protocol
+    from ._model import LinearModel
 
 __all__ = ["SampledPlant"]
 
@@ -64,7 +62,7 @@ class SampledPlant:
     #: The step takes a batch: ``x`` (n, B) and held inputs (..., B).
     batched = True
 
-    def __init__(self, sys: "DelaySystem", dt: float) -> None:
+    def __init__(self, sys: "LinearModel", dt: float) -> None:
         self.schedule = Schedule(sys.delays, dt)
         with np.errstate(all="ignore"):
             self.F, self.G = flow(sys.A, sys.B, dt)
@@ -200,11 +198,14 @@ class SampledPlant:
         SensorMatrices
         """
         if self._sensor is None:
-            self._sensor = SensorMatrices(self)
+            self._sensor = SensorMatrices(self.system, self.dt, self.max_lag, self.part)
         return self._sensor
 
     def runner(self, controller: Any, sensing: Any = None) -> Callable[..., Any] | None:
         """The fused time loop for one of linpred's linear controllers, or None (the generic loop runs it).
+
+        The controller gives it (its private ``_fused_loop``: the controllers'
+        files build on this one, so the plant does not import them).
 
         A :class:`~linpred.PredictorFeedback` or :class:`~linpred.NominalFeedback`
         (``u_k = kernel @ [x_k; u_{k-1}; ...]``) runs as one product for the
@@ -227,16 +228,9 @@ class SampledPlant:
             or with `sensing` ``run(x0, past, d, steps)`` that also returns
             ``y`` and the estimates (:func:`linpred.linear._observed.run`).
         """
-        from .controllers import LinearFeedback  # both build on this module
-        from .observer import ObserverPredictorFeedback
-
-        if isinstance(controller, ObserverPredictorFeedback):
-            if sensing is None or (controller.n, controller.m) != (self.n, self.m):
-                return None
-            return lambda x0, past, d, steps: _observed.run(self, controller, x0, past, d, steps, sensing)
-        if isinstance(controller, LinearFeedback) and (controller.n, controller.m) == (self.n, self.m):
-            return functools.partial(_loop.run, self, controller)
-        return None
+        # The controller knows its fused loop (its file builds on this one): the plant asks it.
+        fused = getattr(controller, "_fused_loop", None)
+        return None if fused is None else fused(self, sensing)
 
     def __repr__(self) -> str:
         return f"SampledPlant(n={self.n}, m={self.m}, max_lag={self.max_lag})"

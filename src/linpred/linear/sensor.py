@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from ..loop._sampling import delay_in_samples
 
 if TYPE_CHECKING:
-    from .plant import SampledPlant  # plant.py imports this module
+    from ._model import LinearModel
 
 __all__ = ["Sensor", "SensorMatrices"]
 
@@ -32,10 +32,20 @@ __all__ = ["Sensor", "SensorMatrices"]
 class SensorMatrices:
     """What every run of one sampled plant's sensor shares: ``s(k) = Sx x_k + Su [u_k; u_{k-1}; ...] + Sd d_k``.
 
+    Built by :meth:`SampledPlant.sensor_matrices
+    <linpred.linear.plant.SampledPlant.sensor_matrices>` from its plant, period and steps.
+
     Parameters
     ----------
-    sampled : SampledPlant
-        The plant over one sample period.
+    sys : DelaySystem
+        The plant (its ``C`` and sensor delays).
+    dt : float
+        Sample period.
+    max_lag : int
+        Oldest held input a step reads.
+    part : callable
+        ``stop -> (F_s, lags, G_s)``: the step from ``t_k`` to ``t_k + stop``
+        (:meth:`SampledPlant.part <linpred.linear.plant.SampledPlant.part>`).
 
     Attributes
     ----------
@@ -47,17 +57,17 @@ class SensorMatrices:
         Shapes (p, n), (p, (max_lag + 1) m) and (p, m).
     """
 
-    def __init__(self, sampled: "SampledPlant") -> None:
-        sys, dt = sampled.system, sampled.dt
+    def __init__(self, sys: "LinearModel", dt: float, max_lag: int,
+                 part: Callable[[float], tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]]) -> None:
         _, whole, frac = delay_in_samples(sys.output_delays, dt, "sensor delay")
         p, n, m = sys.p, sys.n, sys.m
         self.whole, self.fraction, self.C, self.dt = whole, 1.0 - frac, sys.C, dt
         self.Sx = np.zeros((p, n))
-        self.Su = np.zeros((p, (sampled.max_lag + 1) * m))
+        self.Su = np.zeros((p, (max_lag + 1) * m))
         self.Sd = np.zeros((p, m))
         for fraction in np.unique(self.fraction):
             rows = np.flatnonzero(self.fraction == fraction)
-            F_s, lags, G_s = sampled.part(fraction * dt)
+            F_s, lags, G_s = part(fraction * dt)
             self.Sx[rows] = sys.C[rows] @ F_s
             self.Su[rows] = sys.C[rows] @ lags.transpose(1, 0, 2).reshape(n, -1)
             self.Sd[rows] = sys.C[rows] @ G_s

@@ -9,11 +9,10 @@ from numpy.typing import ArrayLike, NDArray
 from .._validation import check_delays, check_gain, check_plant_matrices, read_only, real_array, shown, signal_names
 from ..loop.plant import DelayedInputs
 from .plant import SampledPlant
+from .varying import VaryingSampledPlant
 
 if TYPE_CHECKING:
     import control
-
-    from .varying import VaryingSampledPlant
 
 __all__ = ["DelaySystem", "loop_terms", "plant_matrices"]
 
@@ -287,8 +286,6 @@ class DelaySystem(DelayedInputs):
                              f"substeps={shown(substeps)} for a linear plant, which is integrated exactly. "
                              "Leave it at 1.")
         if self.time_varying:
-            from .varying import VaryingSampledPlant  # it reads this module's class
-
             return VaryingSampledPlant(self, dt)
         return SampledPlant(self, dt)
 

@@ -26,8 +26,8 @@ from ..loop.delay_schedule import Arrivals, DelaySchedule, horizon_events, perio
 from ..loop.history import InputHistory
 from ..loop.protocol import SampledController
 
-if TYPE_CHECKING:
-    from .system import DelaySystem  # system.py imports this module lazily
+if TYPE_CHECKING:  # system.py builds this module's plant: the plant is read through its protocol
+    from ._model import LinearModel as DelaySystem
 
 __all__ = ["VaryingSampledPlant", "VaryingPredictorFeedback", "channel_arrivals", "prediction_kernel"]
 

@@ -30,10 +30,9 @@ from numpy.typing import NDArray
 from ..errors import VectorizationWarning, outside_stacklevel
 from . import _rk4
 
-if TYPE_CHECKING:  # these modules import this one
-    from ._plant import SampledNonlinearPlant
-    from .controllers import _Feedback
-    from .system import Law, NonlinearDelaySystem, VectorField
+if TYPE_CHECKING:
+    from ._feedback import _Feedback
+    from ._model import Law, NonlinearModel, Stepping, VectorField
 
 #: What a run returns: ``x``, ``u``, predictions or None, the last sample, the reasons per trace, the estimate, the
 #: plant steps per trace (see :func:`run_batch`).
@@ -88,7 +87,7 @@ def with_laws(f: VectorField, t: float, x: NDArray[np.float64], u: NDArray[np.fl
     return x
 
 
-def run_batch(sampled: SampledNonlinearPlant, controller: _Feedback, x0: NDArray[np.float64], past: NDArray[np.float64],
+def run_batch(sampled: Stepping, controller: _Feedback, x0: NDArray[np.float64], past: NDArray[np.float64],
               disturbance: NDArray[np.float64] | None, steps: int, single: Callable[..., Any]) -> BatchRun:
     """Run B traces; returns ``x`` (n, B, N+1), ``u`` (m, B, N+1), predictions (m, n, B, N+1) or None,
     ``N``, the reasons per trace (trace -> text), the error estimate and the plant steps per trace.
@@ -176,7 +175,7 @@ def _first_inputs(take: Sequence[int], held: NDArray[np.float64],
     return held[np.array(take)] + (0.0 if disturbance is None else _load(disturbance, 0))
 
 
-def _vectorization_problem(plant: NonlinearDelaySystem, controller: _Feedback, x0: NDArray[np.float64],
+def _vectorization_problem(plant: NonlinearModel, controller: _Feedback, x0: NDArray[np.float64],
                            u0: NDArray[np.float64]) -> str | None:
     """None when ``f`` (and the predictor's model) and the laws take a batch; else what went wrong, in words.
 
@@ -228,7 +227,7 @@ def _stop(alive: NDArray[np.bool_], ok: NDArray[np.bool_] | np.bool_, last: NDAr
     alive &= ok
 
 
-def _one_by_one(sampled: SampledNonlinearPlant, controller: _Feedback, x0: NDArray[np.float64],
+def _one_by_one(sampled: Stepping, controller: _Feedback, x0: NDArray[np.float64],
                 past: NDArray[np.float64], disturbance: NDArray[np.float64] | None, steps: int,
                 single: Callable[..., Any]) -> BatchRun:
     """The batch as B single runs, padded with NaN after a trace diverged: the same return values as run_batch."""

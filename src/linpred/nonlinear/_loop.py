@@ -24,9 +24,9 @@ from ..loop.history import InputHistory
 from . import _rk4
 from ._batch import run_batch
 
-if TYPE_CHECKING:  # these modules import this one
-    from ._plant import SampledNonlinearPlant
-    from .controllers import _Feedback
+if TYPE_CHECKING:
+    from ._feedback import _Feedback
+    from ._model import Stepping
 
 #: One trace: ``x``, ``u``, predictions or None, the last sample, the reason it stopped ("": it did not), the
 #: error estimate.
@@ -39,7 +39,7 @@ def _finite(values: Iterable[float]) -> bool:
     return all(map(math.isfinite, values))
 
 
-def run(sampled: SampledNonlinearPlant, controller: _Feedback, x0: NDArray[np.float64], past: NDArray[np.float64],
+def run(sampled: Stepping, controller: _Feedback, x0: NDArray[np.float64], past: NDArray[np.float64],
         disturbance: NDArray[np.float64] | None, steps: int) -> tuple[Any, Any, Any, int, dict[int, str]]:
     """Run the loop of a linpred nonlinear controller; returns ``x``, ``u``, predictions or None, the last sample, why.
 
@@ -59,7 +59,7 @@ def run(sampled: SampledNonlinearPlant, controller: _Feedback, x0: NDArray[np.fl
     return x, u, ps, last, why
 
 
-def single(sampled: SampledNonlinearPlant, controller: _Feedback, x0: NDArray[np.float64], past: NDArray[np.float64],
+def single(sampled: Stepping, controller: _Feedback, x0: NDArray[np.float64], past: NDArray[np.float64],
            disturbance: NDArray[np.float64] | None, steps: int) -> SingleRun:
     """One trace: ``x``, ``u``, predictions, the last sample, the reason, the error estimate."""
     plant, dt, substeps = sampled.plant, sampled.dt, sampled.substeps

@@ -20,8 +20,8 @@ from numpy.typing import ArrayLike, NDArray
 from ..loop.schedule import Schedule
 from . import _loop, _rk4
 
-if TYPE_CHECKING:  # system.py imports this module
-    from .system import NonlinearDelaySystem
+if TYPE_CHECKING:  # system.py builds this module's class: the plant is read through its protocol
+    from ._model import NonlinearModel
 
 #: The pieces of one step: ``(t, h, held inputs)`` with the inputs constant on ``[t, t + h]``.
 Step = list[tuple[float, float, list[float]]]
@@ -64,7 +64,7 @@ class SampledNonlinearPlant:
     #: The generic loop runs batches trace by trace (linpred's nonlinear controllers batch on their own path).
     batched = False
 
-    def __init__(self, plant: NonlinearDelaySystem, dt: float, substeps: int) -> None:
+    def __init__(self, plant: NonlinearModel, dt: float, substeps: int) -> None:
         self.plant, self.dt, self.substeps = plant, float(dt), substeps
         self.schedule = Schedule(plant.delays, dt)
         self.pieces = self.schedule.step_pieces()

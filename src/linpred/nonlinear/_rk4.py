@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:  # the types of the user functions; system.py imports this module
-    from .system import Law, VectorField
+if TYPE_CHECKING:  # the types of the user functions
+    from ._model import Law, VectorField
 
 __all__ = ["Diverged", "held", "with_laws", "advance", "ErrorEstimate", "STRIDE", "TOLERANCE", "FLOOR"]
 

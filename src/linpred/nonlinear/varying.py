@@ -19,10 +19,10 @@ from .._validation import positive_integer, positive_scalar
 from ..loop.delay_schedule import Arrivals, DelaySchedule, horizon_events, period_samples, step_plan
 from . import _rk4
 from ._plant import SampledNonlinearPlant
-from .controllers import Laws, _Feedback, check_laws, read_inputs
+from ._feedback import Laws, _Feedback, check_laws, read_inputs
 
-if TYPE_CHECKING:
-    from .system import NonlinearDelaySystem
+if TYPE_CHECKING:  # system.py builds this module's plant: the plant is read through its protocol
+    from ._model import NonlinearModel
 
 __all__ = ["VaryingSampledNonlinearPlant", "VaryingPredictorFeedback"]
 
@@ -61,7 +61,7 @@ class VaryingSampledNonlinearPlant(SampledNonlinearPlant):
     2
     """
 
-    def __init__(self, plant: NonlinearDelaySystem, dt: float, substeps: int) -> None:
+    def __init__(self, plant: NonlinearModel, dt: float, substeps: int) -> None:
         self.plant, self.dt, self.substeps = plant, float(dt), substeps
         self.schedules, self.arrivals, self.phases = _arrivals(plant, self.dt)
         self._plans: dict[int, list[tuple[float, float, tuple[int, ...]]]] = {}
@@ -157,7 +157,7 @@ class VaryingPredictorFeedback(_Feedback):
     predicts = True
     batched = False
     # Set once by _set in __init__ (immutable afterwards).
-    model: NonlinearDelaySystem
+    model: NonlinearModel
     dt: float
     n: int
     substeps: int
@@ -165,7 +165,7 @@ class VaryingPredictorFeedback(_Feedback):
     _arrivals: list[Arrivals]
     _plans: dict[int, list[tuple[float, int, int, int]]]
 
-    def __init__(self, plant: NonlinearDelaySystem, kappas: Laws, dt: float, *, substeps: int = 1) -> None:
+    def __init__(self, plant: NonlinearModel, kappas: Laws, dt: float, *, substeps: int = 1) -> None:
         given, laws, vector = check_laws(kappas, plant.m)
         dt = positive_scalar(dt, "dt")
         schedules, arrivals, phases = _arrivals(plant, dt)
