@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -69,23 +70,29 @@ def simc_pi(K: float, tau: float, theta: float, dt: float, *, tau_c: float | Non
     >>> C.dt, np.round(C.num[0][0], 12), C.den[0][0]
     (0.1, array([ 1.   , -0.975]), array([ 1., -1.]))
     """
+
+    return _pi(*_simc(K, tau, theta, dt, tau_c, "tau"), dt)
+
+
+def _pi(gain: float, tau_i: float, dt: float) -> control.TransferFunction:
+    """``Kc (1 + dt / (tau_I (z - 1)))``: the PI with its integral sampled by the zero-order hold."""
     import control
 
-    gain, tau_i = _simc(K, tau, theta, dt, tau_c, "tau")
     return control.tf([gain, gain * (dt / tau_i - 1)], [1.0, -1.0], dt)
+
+
+def _real(value: object) -> bool:
+    """Whether `value` is a real number (Python's or NumPy's; not a boolean)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
 
 
 def _simc(K: float, tau: float, theta: float, dt: float, tau_c: float | None, name: str) -> tuple[float, float]:
     """SIMC's ``(Kc, tau_I)`` for ``K e^(-theta s) / (tau s + 1)`` (``tau = inf``: integrating), arguments checked."""
-    if isinstance(K, (bool, np.bool_)) or not isinstance(K, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(K) or K == 0:
+    if not _real(K) or not math.isfinite(K) or K == 0:
         raise ValueError(f"`K` must be the plant's gain, a finite nonzero number; found {K!r}.")
-    if isinstance(tau, (int, float, np.integer, np.floating)) and not isinstance(tau, (bool, np.bool_)) \
-            and tau == math.inf:
-        integrating = True
-    else:
+    integrating = _real(tau) and tau == math.inf
+    if not integrating:
         tau = positive_scalar(tau, name)
-        integrating = False
     theta = positive_scalar(theta, "theta", allow_zero=True)
     dt = positive_scalar(dt, "dt")
     if tau_c is None:
@@ -163,6 +170,5 @@ def simc_pid(K: float, tau1: float, tau2: float, theta: float, dt: float, *, tau
     tau_d = positive_scalar(tau2, "tau2")
     tau_f = positive_scalar(filter_ratio, "filter_ratio") * tau_d
     r, a = tau_d / tau_f, float(np.exp(-dt / tau_f))
-    pi = control.tf([gain, gain * (dt / tau_i - 1)], [1.0, -1.0], dt)
     lead = control.tf([r, -r * a + (1 - r) * (1 - a)], [1.0, -a], dt)
-    return pi * lead
+    return _pi(gain, tau_i, dt) * lead
