@@ -64,7 +64,7 @@ def analyses(model, plant, K, ctrl, outputs="x", rtol=1e-4):
     return {
         "lifted_loop": lambda: linpred.lifted_loop(plant, ctrl),
         "closed_loop": lambda: linpred.closed_loop(plant, ctrl),
-        "controller_statespace": lambda: linpred.controller_statespace(ctrl),
+        "controller_statespace": lambda: linpred.exact.controller_statespace(ctrl),
         "loop_stability": lambda: linpred.loop_stability(plant, ctrl, count=3),
         "worst_case_decay": lambda: linpred.worst_case_decay(plant, ctrl, 0.5),
         "mismatch_margin": lambda: linpred.mismatch_margin(model, ctrl, step=0.25, limit=0.5, xtol=1e-6),

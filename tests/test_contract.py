@@ -54,8 +54,8 @@ class KernelByHand:
 
 
 def test_a_user_controller_is_a_controller():
-    assert isinstance(StateFeedback(), linpred.Controller)
-    assert not isinstance(object(), linpred.Controller)
+    assert isinstance(StateFeedback(), linpred.loop.Controller)
+    assert not isinstance(object(), linpred.loop.Controller)
 
 
 @pytest.mark.parametrize("plant", [PLANT, NONLINEAR], ids=["linear", "nonlinear"])
@@ -166,7 +166,7 @@ def test_a_controller_missing_a_member_is_named(drop):
     members = {k: v for k, v in FULL.items() if k != drop}
     with pytest.raises(TypeError, match=rf"`controller` must be a controller: an object with `dt`, `m`, "
                                         rf"`history_length` and a method `control\(t, x, history\) -> u` \(see "
-                                        rf"linpred.Controller\); found Missing, which has no `{drop}` \("):
+                                        rf"linpred.loop.Controller\); found Missing, which has no `{drop}` \("):
         linpred.simulate(PLANT, Missing(**members), [1.0, 0.0], 1.0)
 
 

@@ -148,7 +148,7 @@ def test_stable_uncompensated_loop_decays_at_its_own_rate():
 def test_bad_arguments_are_named(design):
     sys, K = design
     run = linpred.simulate(sys, linpred.NominalFeedback(K), [1.0, 0.0, 0.0], 1.0, 0.01)
-    with pytest.raises(TypeError, match=r"verify_decay: `run` must be a linpred.SimulationResult"):
+    with pytest.raises(TypeError, match=r"verify_decay: `run` must be a linpred.results.SimulationResult"):
         linpred.verify_decay(run.x)
     with pytest.raises(ValueError, match=r"`norm` must be one of \('paper', 'quadratic'\); found 'l2'"):
         linpred.verify_decay(run, norm="l2")

@@ -94,7 +94,7 @@ def test_controllers_reject(sys):
     with pytest.raises(ValueError, match=r"`x` must have shape \(2,\); found \(3,\)"):
         ctrl.control(0.0, [1.0, 2.0, 3.0], ctrl.new_history())
     with pytest.raises(ValueError, match=r"`history` must be an InputHistory with m=1 and length >= 2"):
-        ctrl.control(0.0, [1.0, 2.0], linpred.InputHistory(1, 1, state_size=2))
+        ctrl.control(0.0, [1.0, 2.0], linpred.loop.InputHistory(1, 1, state_size=2))
 
 
 def test_simulate_rejects(sys):
@@ -112,7 +112,7 @@ def test_simulate_rejects(sys):
         linpred.simulate(sys, linpred.NominalFeedback(np.zeros((2, 2))), [1.0, 0.0], 1.0, 0.1)
     with pytest.raises(TypeError, match=r"`controller` must be a controller: an object with `dt`, `m`, "
                                         r"`history_length` and a method `control\(t, x, history\) -> u` "
-                                        r"\(see linpred.Controller\); found function, which has no `dt`, `m`, "
+                                        r"\(see linpred.loop.Controller\); found function, which has no `dt`, `m`, "
                                         r"`history_length`, `control`\."):
         linpred.simulate(sys, lambda x: -x, [1.0, 0.0], 1.0, 0.1)
     with pytest.raises(ValueError, match=r"`u_history` must hold one entry per input channel, 1 in all; "
@@ -374,11 +374,11 @@ def test_cli_table_stops_at_the_last_sample(capsys):
 ])
 def test_input_history_rejects_hostile_sizes(args, kwargs, error, match):
     with pytest.raises(error, match=match):
-        linpred.InputHistory(*args, **kwargs)
+        linpred.loop.InputHistory(*args, **kwargs)
 
 
 def test_input_history_accepts_numpy_integers_and_zero_length():
-    history = linpred.InputHistory(np.int64(2), np.array(0))
+    history = linpred.loop.InputHistory(np.int64(2), np.array(0))
     assert (history.m, history.length) == (2, 0)
 
 
@@ -392,11 +392,11 @@ def test_input_history_accepts_numpy_integers_and_zero_length():
 ])
 def test_history_from_samples_rejects(past, error, match):
     with pytest.raises(error, match=match):
-        linpred.InputHistory.from_samples(past)
+        linpred.loop.InputHistory.from_samples(past)
 
 
 def test_history_push_and_lag_reject_wrong_arguments():
-    history = linpred.InputHistory(2, 3)
+    history = linpred.loop.InputHistory(2, 3)
     for u, found in [(1.0, r"\(\)"), ([1.0, 2.0, 3.0], r"\(3,\)"), (np.ones((2, 1)), r"\(2, 1\)")]:
         with pytest.raises(ValueError, match=rf"`u` must have shape \(2,\) \(one entry per channel\); found {found}"):
             history.push(u)
@@ -406,7 +406,7 @@ def test_history_push_and_lag_reject_wrong_arguments():
         history.lag(True)
     history.push([1.0, 2.0])
     np.testing.assert_array_equal(history.lag(np.int64(1)), [1.0, 2.0])
-    batch = linpred.InputHistory(2, 3, traces=4)
+    batch = linpred.loop.InputHistory(2, 3, traces=4)
     with pytest.raises(ValueError, match=r"`u` must have shape \(2, 4\) \(one entry per channel, per trace\)"):
         batch.push(np.ones(2))
 

@@ -9,8 +9,6 @@ function body or a type-only import counts.
 import ast
 import pathlib
 
-import pytest
-
 import linpred
 
 ROOT = pathlib.Path(linpred.__file__).parent
@@ -171,7 +169,7 @@ FLOORS = [
     {"analysis", "sweeps"},
     {"design"},
     {"export", "plot", "examples"},
-    {"__main__"},
+    {"results", "__main__"},  # results gathers what the analyses, the design and the export return
 ]
 
 

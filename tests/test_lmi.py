@@ -220,7 +220,8 @@ def test_a_certificate_is_refused_for_a_run_it_does_not_describe(rng):
         with pytest.raises(ValueError, match=rf"this run is {what}.* decay_certificate\(run.system, "
                                              r"run.controller.gain\); to measure this run's decay, call verify_decay"):
             linpred.decay_certificate(run)
-    with pytest.raises(TypeError, match=r"`run_or_plant` must be a linpred.SimulationResult or a linpred.DelaySystem"):
+    with pytest.raises(TypeError, match=r"`run_or_plant` must be a linpred.results.SimulationResult or a "
+                                        r"linpred.DelaySystem"):
         linpred.decay_certificate((sys.A, sys.B), K)
 
 

@@ -99,7 +99,7 @@ def test_history_memory_is_the_data_and_loading_is_vectorized():
     length, m = 10**6, 3
     past = np.random.default_rng(7).standard_normal((m, length))
     tracemalloc.start()
-    history = linpred.InputHistory.from_samples(past, state_size=4)
+    history = linpred.loop.InputHistory.from_samples(past, state_size=4)
     retained, _ = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     data = 8 * (4 + 2 * length * m)

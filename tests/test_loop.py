@@ -130,7 +130,7 @@ def test_rate_matches_long_simulation(scale):
 def test_controller_statespace_reproduces_the_controller(rng):
     sys, K = random_plant(rng, 3, [0.2, 0.3])
     ctrl = linpred.PredictorFeedback(sys, K, 0.1, method="continuous")
-    inner = linpred.controller_statespace(ctrl)
+    inner = linpred.exact.controller_statespace(ctrl)
     xs = rng.standard_normal((sys.n, 12))
     history = ctrl.new_history()
     expected = np.column_stack([ctrl.step(0.1 * k, x, history) for k, x in enumerate(xs.T)])
@@ -146,7 +146,7 @@ def test_controller_poles_approach_the_internal_roots_of_the_continuous_law():
     nearest = []
     for dt in (0.01, 0.005):
         ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt, method="continuous")
-        s = np.log(control.poles(linpred.controller_statespace(ctrl)).astype(complex)) / dt
+        s = np.log(control.poles(linpred.exact.controller_statespace(ctrl)).astype(complex)) / dt
         nearest.append(s[np.argmin(np.abs(s - target))])
     assert np.abs(nearest[1] - target) < 0.02  # unstable inside the controller: Re s > 0 ...
     assert nearest[1].real > 0
@@ -171,7 +171,7 @@ def test_bad_input():
     with pytest.raises(TypeError, match=r"`count` must be a positive integer"):
         linpred.loop_stability(sys, ctrl, count=2.5)
     with pytest.raises(ValueError, match=r"no sample period"):
-        linpred.controller_statespace(linpred.NominalFeedback([[-2.0]]))
+        linpred.exact.controller_statespace(linpred.NominalFeedback([[-2.0]]))
 
 
 def gamma2(run, delays):
@@ -290,7 +290,7 @@ def test_refine_mode_converges_to_the_dense_eigenvalues(rng):
 def test_internal_controller_poles_cancel_in_the_exact_loop():
     sys = linpred.DelaySystem([[1.0]], [[1.0]], [1.0])
     ctrl = linpred.PredictorFeedback(sys, [[-2.0]], 0.02)
-    assert np.abs(control.poles(linpred.controller_statespace(ctrl))).max() > 1  # unstable inside ...
+    assert np.abs(control.poles(linpred.exact.controller_statespace(ctrl))).max() > 1  # unstable inside ...
     F, G = np.exp(0.02), np.expm1(0.02)
     assert linpred.loop_stability(sys, ctrl).spectral_radius == pytest.approx(F - 2 * G, rel=1e-10)  # ... not in loop
 

@@ -152,7 +152,7 @@ def test_real_time_calls_reproduce_simulate():
     ctrl = nl.PredictorFeedback(plant, kappas, 0.01)
     run = linpred.simulate(plant, ctrl, [0.4, 0.2], 0.5, 0.01, u_history=[0.1, 0.2])
     history = ctrl.new_history(u_history=[0.1, 0.2])
-    assert isinstance(history, linpred.InputHistory)
+    assert isinstance(history, linpred.loop.InputHistory)
     for k, t in enumerate(run.t):
         np.testing.assert_allclose(ctrl.predict(t, run.x[:, k], history), run.predictions[:, :, k], rtol=1e-13)
         np.testing.assert_allclose(ctrl.step(t, run.x[:, k], history), run.u[:, k], rtol=1e-13)

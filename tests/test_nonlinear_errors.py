@@ -130,7 +130,7 @@ def test_real_time_calls_check_their_arguments():
     ctrl = nl.PredictorFeedback(PLANT, LAWS, 0.05)
     with pytest.raises(ValueError, match=r"`history` must be an InputHistory of one trace with m=2 and length >= 4; "
                                          r"found InputHistory\(m=2, length=1\)\. Create it with new_history\(\)\."):
-        ctrl.predict(0.0, [1.0, 2.0], linpred.InputHistory(2, 1))
+        ctrl.predict(0.0, [1.0, 2.0], linpred.loop.InputHistory(2, 1))
     with pytest.raises(ValueError, match=r"`x` must have shape \(2,\); found \(3,\)"):
         ctrl.predict(0.0, [1.0, 2.0, 3.0], ctrl.new_history())
 

@@ -97,7 +97,7 @@ def test_the_controller_is_immutable_configuration_and_compares_by_value():
     K = linpred.place_gain(plant, [-1.0, -2.0])
     ctrl = linpred.ObserverPredictorFeedback(plant, K, 0.05, observer_poles=[-4.0, -5.0])
     same = linpred.ObserverPredictorFeedback(plant, K, 0.05, L=ctrl.observer_gain)
-    assert ctrl == same and hash(ctrl) == hash(same) and isinstance(ctrl, linpred.Controller)
+    assert ctrl == same and hash(ctrl) == hash(same) and isinstance(ctrl, linpred.loop.Controller)
     assert ctrl != linpred.ObserverPredictorFeedback(plant, K, 0.05, observer_poles=[-4.0, -6.0])
     with pytest.raises(AttributeError, match="ObserverPredictorFeedback is immutable"):
         ctrl.observer_gain = np.zeros((2, 1))

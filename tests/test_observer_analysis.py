@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import linpred
-from linpred import LiftedLoop
+from linpred.results import LiftedLoop
 from linpred.exact._winding import Characteristic
 from linpred.analysis.sampled.stability import refine_mode
 from linpred.linear._modes import unreachable
@@ -178,7 +178,7 @@ def test_closed_loop_and_the_controller_alone_as_statespaces():
     F, G = np.exp(0.1), np.expm1(0.1)
     poles = np.sort(np.abs(control.poles(loop)))[-2:]
     np.testing.assert_allclose(poles, np.sort([F - 2 * G, np.exp(-0.5)]), atol=1e-9)
-    inner = linpred.controller_statespace(ctrl)
+    inner = linpred.exact.controller_statespace(ctrl)
     assert (inner.ninputs, inner.noutputs, inner.nstates) == (1, 1, 1 + ctrl.history_length)
     assert inner.input_labels == ["y"] and inner.output_labels == ["u"]
 

@@ -5,7 +5,7 @@ import pytest
 from scipy.linalg import expm
 
 import linpred
-from linpred import LiftedLoop
+from linpred.results import LiftedLoop
 
 #: (input delays, sensor delays, dt) of the model; the plant differs from it in every part.
 CASES = {

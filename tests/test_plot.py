@@ -77,7 +77,7 @@ def _stopped(x, status="diverged"):
     x = np.asarray(x, dtype=float)
     t = np.arange(x.shape[-1]) * 0.1
     sys = linpred.DelaySystem([[10.0]], [[1.0]], [0.1])
-    return linpred.SimulationResult(t, x[None], -x[None], [[0.0]], dt=0.1, system=sys,
+    return linpred.results.SimulationResult(t, x[None], -x[None], [[0.0]], dt=0.1, system=sys,
                                     controller=linpred.NominalFeedback([[0.0]]), status=status,
                                     message="" if status == "success" else "|x| overflowed")
 
@@ -544,7 +544,7 @@ def test_controller_poles_are_the_eigenvalues_of_the_realization(tmp_path):
         circle = [line for line in drawn.get_lines() if line.get_label() == "unit circle"][0]
         np.testing.assert_allclose(np.hypot(circle.get_xdata(), circle.get_ydata()), 1.0, rtol=1e-14)
         assert "dt = 0.05 s" in drawn.get_title()
-    static = linpred.controller_statespace(linpred.NominalFeedback([[-2.0]], dt=0.05))  # no history, no poles
+    static = linpred.exact.controller_statespace(linpred.NominalFeedback([[-2.0]], dt=0.05))  # no history, no poles
     assert plot.plot_controller_poles(static).collections[0].get_offsets().shape[0] == 0
     import control
     with pytest.raises(ValueError, match=r"`realization` must be discrete-time \(a sampled controller\); found dt=0"):

@@ -281,7 +281,7 @@ def test_rounding_bound_holds_against_long_double(method, rng):
         exact_rest = _exact_scalar_prediction(a, b, D, dt, 0.0, past)
         # Half the trials cancel: x chosen so that the prediction is tiny next to the data.
         x = float(-exact_rest / np.exp(np.longdouble(a * D))) if trial % 2 else rng.standard_normal()
-        history = linpred.InputHistory.from_samples(past[None, :], state_size=1)
+        history = linpred.loop.InputHistory.from_samples(past[None, :], state_size=1)
         computed = ctrl.predict(0.0, [x], history)[0, 0]
         exact = _exact_scalar_prediction(a, b, D, dt, x, past)
         data = max(abs(x), np.abs(past).max())
@@ -310,7 +310,7 @@ def test_rounding_bound_holds_for_a_non_symmetric_plant(rng):
         exact = expA(D) @ x.astype(np.longdouble)
         for lag, u in enumerate(past):
             exact = exact + expA(lag * dt) @ g * np.longdouble(u)
-        computed = ctrl.predict(0.0, x, linpred.InputHistory.from_samples(past[None, :], state_size=2))[0]
+        computed = ctrl.predict(0.0, x, linpred.loop.InputHistory.from_samples(past[None, :], state_size=2))[0]
         data = max(np.abs(x).max(), np.abs(past).max())
         worst = max(worst, float(np.abs(computed.astype(np.longdouble) - exact).max()) / data)
     assert worst <= ctrl.rounding_bound[0]

@@ -183,7 +183,7 @@ def _arrays(value, seen=None):
     elif isinstance(value, (tuple, list)):
         for item in value:
             yield from _arrays(item, seen)
-    elif isinstance(value, linpred.Result):
+    elif isinstance(value, linpred.results.Result):
         for name in value._field_names():
             yield from _arrays(value._value(name), seen)
 
@@ -196,7 +196,7 @@ def pair(request):
 
 def test_is_a_result(pair):
     result, _ = pair
-    assert isinstance(result, linpred.Result)
+    assert isinstance(result, linpred.results.Result)
 
 
 def test_summary_is_its_string(pair):
@@ -249,5 +249,5 @@ def test_every_result_type_has_an_example_above():
     for module in pkgutil.walk_packages(linpred.__path__, "linpred."):
         importlib.import_module(module.name)
     listed = {name.split(" ")[0] for name in EXAMPLES}
-    missing = {cls.__name__ for cls in _subclasses(linpred.Result)} - listed
+    missing = {cls.__name__ for cls in _subclasses(linpred.results.Result)} - listed
     assert not missing, f"result types without an example in EXAMPLES: {sorted(missing)}"

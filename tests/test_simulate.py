@@ -127,7 +127,7 @@ def test_growing_loop_stops_with_diverged_status():
 
 
 def test_input_history_matches_a_naive_queue(rng):
-    history = linpred.InputHistory(m=2, length=5, state_size=3)
+    history = linpred.loop.InputHistory(m=2, length=5, state_size=3)
     queue = [np.zeros(2)] * 5
     for _ in range(23):
         u = rng.standard_normal(2)

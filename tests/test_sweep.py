@@ -110,7 +110,7 @@ def test_mapping_points_are_keywords_and_other_points_are_passed_whole():
         return a - b
 
     result = linpred.sweep(difference, [{"a": 5, "b": 2}, {"b": 5, "a": 2}], errors="return")
-    assert isinstance(result, linpred.SweepResult) and result.success
+    assert isinstance(result, linpred.results.SweepResult) and result.success
     assert list(result) == [3, -3] and result.points[1] == {"b": 5, "a": 2}
     assert linpred.sweep(len, [(1, 2, 3), "ab"]).results == (3, 2)  # a tuple is not unpacked
 
@@ -137,7 +137,8 @@ def test_out_of_order_completion_keeps_grid_order_and_bounds_the_futures_in_flig
 
 def test_errors_raise_collects_every_failure_with_its_point():
     values = [4, 0, 2, 0, 1]
-    with pytest.raises(linpred.SweepError, match=r"5 points, 2 failed:\n  grid\[1\] = 0: ZeroDivisionError") as info:
+    with pytest.raises(linpred.errors.SweepError,
+                       match=r"5 points, 2 failed:\n  grid\[1\] = 0: ZeroDivisionError") as info:
         linpred.sweep(functools.partial(operator.truediv, 8), values)
     error = info.value
     assert "grid[3] = 0" in str(error) and "errors='return'" in str(error)
@@ -186,7 +187,7 @@ def test_process_pool_reports_a_failed_point_with_the_worker_traceback(process_p
 
 
 def test_process_pool_unpicklable_function_says_how_to_fix(process_pool):
-    with pytest.raises(linpred.SweepError, match=r"pickling error.*module level"):
+    with pytest.raises(linpred.errors.SweepError, match=r"pickling error.*module level"):
         linpred.sweep(lambda v: v, [1, 2], executor=process_pool)
 
 
@@ -265,7 +266,7 @@ def test_linpred_imports_and_sweeps_without_dask_or_tqdm():
 
 
 def test_the_pickling_hint_is_only_for_pickling_errors():
-    with pytest.raises(linpred.SweepError) as info:
+    with pytest.raises(linpred.errors.SweepError) as info:
         linpred.sweep(functools.partial(operator.truediv, 1), [0])
     assert "pickling" not in str(info.value)
 
@@ -303,7 +304,7 @@ def test_a_worker_that_dies_breaks_the_pool_but_no_finished_result_is_lost(tmp_p
     _assert_every_point_accounted_for(result, [0, 2, 4])
     assert "never ran" in result.summary or not result.not_run
     broken = r"(?s)8 points, \d failed.*BrokenProcessPool.*call sweep again with a new executor"
-    with _spawned() as pool, pytest.raises(linpred.SweepError, match=broken) as info:
+    with _spawned() as pool, pytest.raises(linpred.errors.SweepError, match=broken) as info:
         linpred.sweep(die_at, DEADLY, executor=pool, max_in_flight=2)
     _assert_every_point_accounted_for(info.value.result, [0, 2, 4])
     # A new pool and the same store: the stored points are read back, only the others run.
@@ -498,6 +499,6 @@ def test_calls_cancelled_outside_the_sweep_and_a_closed_executor_are_failures_no
     assert "grid[2] = 2: CancelledError" in result.summary
     closed = ThreadPoolExecutor(1)
     closed.shutdown()
-    with pytest.raises(linpred.SweepError, match=r"2 points, 2 failed:\n  grid\[0\] = 1: RuntimeError: cannot "
+    with pytest.raises(linpred.errors.SweepError, match=r"2 points, 2 failed:\n  grid\[0\] = 1: RuntimeError: cannot "
                                                  r"schedule new futures after shutdown"):
         linpred.sweep(abs, [1, 2], executor=closed)

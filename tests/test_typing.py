@@ -61,7 +61,7 @@ CENSUS = _census()
 
 def test_the_walk_counts_functions_methods_and_properties():
     for expected in ("linpred.simulate", "linpred.DelaySystem", "linpred.DelaySystem.from_statespace",
-                     "linpred.SimulationResult.plot", "linpred.nonlinear.NonlinearDelaySystem",
+                     "linpred.results.SimulationResult.plot", "linpred.nonlinear.NonlinearDelaySystem",
                      "linpred.plot.plot_states", "linpred.examples.unicycle"):
         assert expected in CENSUS, f"{expected} is not counted"
     assert len(CENSUS) > 100

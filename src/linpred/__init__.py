@@ -4,59 +4,55 @@ The plant is ``X'(t) = A X(t) + sum_i b_i U_i(t - D_i)``, one delay per input
 channel. linpred builds the explicit predictor laws of Bekiaris-Liberis and
 Krstic (``U_i = k_i^T P_i`` with ``P_i(t) = X(t + D_i)``), runs them exactly
 in sampled data, and compares them against the same gains applied without
-compensation. Errors and warnings live in :mod:`linpred.errors`, the BLAS
-thread knobs in :mod:`linpred.blas`. Conventions: ``u = K x``; channels in the user's order; time
-series indexed ``(signal, time)``.
+compensation.
+
+The top level holds what a user calls: the plants and controllers they
+build, the functions that design, simulate, analyze and export. What those
+functions return lives in :mod:`linpred.results`; errors and warnings in
+:mod:`linpred.errors`; the BLAS thread knobs in :mod:`linpred.blas`; the
+controller contract and the held-input buffer, for a controller of one's
+own, in :mod:`linpred.loop`. Conventions: ``u = K x``; channels in the
+user's order; time series indexed ``(signal, time)``.
 """
 
 from ._version import __version__ as __version__
-from ._result import Result
-from .analysis.runs.certificate import DecayCertificate, decay_certificate
-from .analysis.compare import Comparison, compare
-from .analysis.scorecard import Scorecard
-from .analysis.runs.decay import DecayReport, verify_decay
-from .exact.loop import LiftedLoop, closed_loop, controller_statespace, lifted_loop
+from .analysis.runs.certificate import decay_certificate
+from .analysis.compare import compare
+from .analysis.runs.decay import verify_decay
+from .exact.loop import closed_loop, lifted_loop
 from .loop.form import LinearForm
 from .linear.external import from_control
-from .loop.form_feedback import FormFeedback
-from .analysis.delay_equation.margin import DelayMargin, abscissa_sweep, delay_margin
-from .analysis.sampled.norms import H2Norm, HinfNorm, h2_norm, hinf_norm
-from .analysis.sampled.robustness import MismatchMargin, mismatch_margin
-from .analysis.sampled.stability_map import StabilityMap, stability_map
-from .analysis.delay_equation.roots import (CharacteristicRoots, characteristic_roots, spectral_abscissa,
-                                            uncompensated_roots)
-from .analysis.sampled.stability import LoopStability, loop_stability
-from .analysis.sampled.worst_case import WorstCaseDecay, worst_case_decay
+from .analysis.delay_equation.margin import abscissa_sweep, delay_margin
+from .analysis.sampled.norms import h2_norm, hinf_norm
+from .analysis.sampled.robustness import mismatch_margin
+from .analysis.sampled.stability_map import stability_map
+from .analysis.delay_equation.roots import characteristic_roots, spectral_abscissa, uncompensated_roots
+from .analysis.sampled.stability import loop_stability
+from .analysis.sampled.worst_case import worst_case_decay
 from .design.gains import is_stabilizable, lqr_gain, place_gain, uncontrollable_modes
 from .design.lmi import lmi_gain
-from .export import CExport, ObserverCExport, export_c, load_design, save_design
+from .export import export_c, load_design, save_design
 from .linear.controllers import NominalFeedback, PredictorFeedback
 from .linear.observer import ObserverPredictorFeedback
 from .linear.pid import simc_pi, simc_pid
 from .linear.smith import FilteredSmithPredictor, SmithPredictor
 from .linear.tracking import TrackingFeedback, with_integrators
-from .loop.history import InputHistory
-from .loop.protocol import Controller
-from .loop.result import SimulationResult
 from .loop.simulate import simulate
-from .loop.step_info import StepInfo, step_info
+from .loop.step_info import step_info
 from .nonlinear.linearize import linearize
 from .linear.system import DelaySystem
 from .loop.delay_schedule import DelaySchedule, PeriodicDelay
-from .sweeps.sweep import SweepError, SweepFailure, SweepResult, grid, sweep
-from .design.abscissa import AbscissaDesign, minimize_abscissa
-from .design.robust import RobustDesign, robust_gain
-from .design.tradeoff import RobustTradeoff, robust_tradeoff
+from .sweeps.sweep import grid, sweep
+from .design.abscissa import minimize_abscissa
+from .design.robust import robust_gain
+from .design.tradeoff import robust_tradeoff
 
-from . import blas, errors, examples, nonlinear, plot  # plot imports matplotlib on first use
+from . import blas, errors, exact, examples, loop, nonlinear, plot, results  # plot imports matplotlib on first use
 
 __all__ = [
-    "Result",
     "DelaySystem",
     "DelaySchedule",
     "PeriodicDelay",
-    "InputHistory",
-    "Controller",
     "PredictorFeedback",
     "NominalFeedback",
     "ObserverPredictorFeedback",
@@ -66,68 +62,63 @@ __all__ = [
     "simc_pid",
     "TrackingFeedback",
     "with_integrators",
-    "SimulationResult",
+    "LinearForm",
+    "from_control",
     "simulate",
     "step_info",
-    "StepInfo",
     "linearize",
     "is_stabilizable",
     "uncontrollable_modes",
     "place_gain",
     "lqr_gain",
     "lmi_gain",
+    "robust_gain",
+    "robust_tradeoff",
+    "minimize_abscissa",
     "characteristic_roots",
     "uncompensated_roots",
     "spectral_abscissa",
-    "CharacteristicRoots",
     "delay_margin",
-    "DelayMargin",
     "abscissa_sweep",
     "verify_decay",
-    "DecayReport",
     "decay_certificate",
-    "DecayCertificate",
     "compare",
-    "Comparison",
-    "Scorecard",
     "sweep",
     "grid",
-    "SweepResult",
-    "SweepFailure",
-    "SweepError",
     "lifted_loop",
-    "LiftedLoop",
-    "LinearForm",
-    "FormFeedback",
-    "from_control",
     "closed_loop",
-    "controller_statespace",
     "loop_stability",
-    "LoopStability",
     "worst_case_decay",
-    "WorstCaseDecay",
     "mismatch_margin",
-    "MismatchMargin",
     "stability_map",
-    "StabilityMap",
     "h2_norm",
-    "H2Norm",
     "hinf_norm",
-    "HinfNorm",
-    "robust_gain",
-    "RobustDesign",
-    "robust_tradeoff",
-    "RobustTradeoff",
-    "minimize_abscissa",
-    "AbscissaDesign",
     "export_c",
-    "CExport",
-    "ObserverCExport",
     "save_design",
     "load_design",
+    "results",
     "errors",
     "blas",
+    "loop",
+    "exact",
     "nonlinear",
     "examples",
     "plot",
 ]
+
+#: The names that left the top level in 0.4, and their homes. ``linpred.X`` for one of them raises an
+#: AttributeError that names the new spelling (never a silent absence).
+MOVED = {
+    **dict.fromkeys(results.__all__, "linpred.results"),
+    **dict.fromkeys(loop.__all__, "linpred.loop"),
+    **dict.fromkeys(exact.__all__, "linpred.exact"),
+    "SweepError": "linpred.errors",
+}
+
+
+def __getattr__(name: str) -> object:
+    home = MOVED.get(name)
+    if home is None:
+        raise AttributeError(f"module 'linpred' has no attribute {name!r}")
+    raise AttributeError(f"linpred.{name} moved to {home}.{name} in linpred 0.4: write {home}.{name}, or "
+                         f"`from {home} import {name}`.", name=name, obj=None)

@@ -1,7 +1,7 @@
 """Figures through pyplot, the checks every plot shares, and the drawing of a time response.
 
 This module sits low in the package (it imports only NumPy, and matplotlib
-on first use), so that :meth:`linpred.SimulationResult.plot` and
+on first use), so that :meth:`linpred.results.SimulationResult.plot` and
 :mod:`linpred.plot` draw a run with the same code. New figures are created
 through :mod:`matplotlib.pyplot`: they display inline in Jupyter when a
 cell ends with a plot, appear on ``plt.show()`` in a script, and stay open

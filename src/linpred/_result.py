@@ -90,7 +90,7 @@ class Result:
     >>> import linpred
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     >>> result = linpred.loop_stability(sys, linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1))
-    >>> isinstance(result, linpred.Result), str(result) == result.summary, result == result
+    >>> isinstance(result, linpred.results.Result), str(result) == result.summary, result == result
     (True, True, True)
     """
 

@@ -8,6 +8,7 @@ reasons apart.
 
 from __future__ import annotations
 
+import pickle
 import sys
 from types import FrameType
 from typing import TYPE_CHECKING, Any
@@ -27,6 +28,7 @@ __all__ = [
     "VectorizationWarning",
     "IntegrationAccuracyWarning",
     "ConditioningWarning",
+    "SweepError",
 ]
 
 
@@ -259,3 +261,53 @@ def outside_stacklevel() -> int:
     while frame is not None and frame.f_globals.get("__name__", "").startswith("linpred"):
         frame, level = frame.f_back, level + 1
     return level
+
+
+class SweepError(RuntimeError):
+    """Some points of a :func:`~linpred.sweep` failed or never ran; every other point still ran.
+
+    Parameters
+    ----------
+    result : SweepResult
+        The sweep (:class:`~linpred.results.SweepResult`) with its failures (kept as ``result``).
+
+    Attributes
+    ----------
+    result : SweepResult
+        The whole sweep: ``result.results`` holds the results of the points
+        that succeeded and the exceptions in place of the others;
+        ``result.not_run`` the points that never ran.
+    failures : tuple of SweepFailure
+        The failed points with their exceptions and tracebacks (also
+        ``result.failures``).
+
+    Examples
+    --------
+    >>> import linpred
+    >>> try:
+    ...     linpred.sweep(int, ["1", "two", "3"])
+    ... except linpred.errors.SweepError as error:
+    ...     print(error.result.results[::2], [failure.index for failure in error.failures])
+    (1, 3) [1]
+    """
+
+    def __init__(self, result: Any) -> None:
+        hint = ""
+        if result.failures and all(_is_pickling_error(f.exception) for f in result.failures):
+            hint = ("\nEvery failure is a pickling error: on a process pool or a cluster, `fn`, its arguments "
+                    "and its results must pickle; define `fn` at module level in an importable module "
+                    "(not a lambda or a local function).")
+        if result.not_run or any(f.lost for f in result.failures):
+            hint += ("\nTo compute the missing points, call sweep again with a new executor and store=path (the "
+                     "finished points are then read back, not run again); to find a point that kills its worker, "
+                     "sweep the missing points with max_in_flight=1.")
+        super().__init__(f"{result.summary}{hint}\nThe other results are in the `result` attribute of this "
+                         "error; pass errors='return' to get them without raising.")
+        self.result = result
+        self.failures = result.failures
+
+
+def _is_pickling_error(exc: BaseException) -> bool:
+    # What pickle raises for lambdas, local functions and locks, by Python version.
+    return isinstance(exc, pickle.PicklingError) or (isinstance(exc, (AttributeError, TypeError))
+                                                     and "pickle" in str(exc))

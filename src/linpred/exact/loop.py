@@ -148,7 +148,7 @@ def closed_loop(plant: DelaySystem, controller: AnalyzedLaw) -> control.StateSpa
     A controller with a state of its own adds it after ``x`` (an observer's
     estimate ``x_hat[i]``, else ``xi[i]``), and an output-feedback one, after
     the held inputs, the measurements in flight of each output
-    (``y[j](k-l)``: see :class:`~linpred.LiftedLoop`).
+    (``y[j](k-l)``: see :class:`~linpred.exact.LiftedLoop`).
 
     Parameters
     ----------
@@ -229,7 +229,7 @@ def controller_statespace(controller: AnalyzedLaw) -> control.StateSpace:
     >>> import numpy as np, control, linpred
     >>> sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
     >>> ctrl = linpred.PredictorFeedback(sys, [[-2.0]], dt=0.1)
-    >>> inner = linpred.controller_statespace(ctrl)
+    >>> inner = linpred.exact.controller_statespace(ctrl)
     >>> inner.nstates, inner.ninputs, inner.noutputs
     (3, 1, 1)
     """

@@ -121,13 +121,13 @@ class CExport(Result):
 class ObserverCExport(CExport):
     """What :func:`~linpred.export_c` wrote for an :class:`~linpred.ObserverPredictorFeedback`.
 
-    A :class:`~linpred.CExport` whose counts include the observer, with the
+    A :class:`~linpred.results.CExport` whose counts include the observer, with the
     bound of the next estimate beside that of ``u_k``.
 
     Attributes
     ----------
     name, dtype, header, source, n, m, history_length, depths
-        As :class:`~linpred.CExport` (``depths``: per channel the deepest
+        As :class:`~linpred.results.CExport` (``depths``: per channel the deepest
         lag either map reads).
     nonzeros, flops, kernel_bytes : int
         Stored weights of both maps, ``L`` and ``B_0``; their flops per
@@ -135,7 +135,7 @@ class ObserverCExport(CExport):
     state_bytes : int
         ``sizeof(NAME_state)``: the estimate, the rings and their heads.
     rounding_bound, kernel_norm : numpy.ndarray, shape (m,)
-        ``beta_i`` and ``||W_u,i||_1``, of ``u_k`` (as :class:`~linpred.CExport`, with ``xi_k`` for ``x_k``).
+        ``beta_i`` and ``||W_u,i||_1``, of ``u_k`` (as :class:`~linpred.results.CExport`, with ``xi_k`` for ``x_k``).
     stability, stability_double : LoopStability or None
         The exact loop of the plant (sensors included) with the maps as
         stored, and with the double maps; None with ``stability=False``.

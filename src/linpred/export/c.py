@@ -96,7 +96,7 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     estimate ``xi_{k+1}`` and the push. ``NAME_load_estimate`` sets
     ``xi_0`` and ``NAME_estimate`` reads ``xi_k``. The header adds the
     outputs, the sensor delays and the observer design; the result is an
-    :class:`~linpred.ObserverCExport`, whose ``estimate_bound`` bounds the
+    :class:`~linpred.results.ObserverCExport`, whose ``estimate_bound`` bounds the
     rounding of the next estimate.
 
     Parameters
@@ -130,7 +130,7 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     CExport or ObserverCExport
         The files, sizes, ``rounding_bound`` (in `dtype`), and
         ``stability`` (the plant with the kernel as stored) beside
-        ``stability_double``; an :class:`~linpred.ObserverCExport` for an
+        ``stability_double``; an :class:`~linpred.results.ObserverCExport` for an
         observer-based controller.
 
     Raises

@@ -2,9 +2,9 @@
 
 Both are linear in the sampled data: ``u_k = kernel @ [x_k; u_{k-1}; ...;
 u_{k-L}]`` with a kernel computed once at construction. A step is one
-matrix-vector product on an :class:`~linpred.InputHistory`; no matrix
+matrix-vector product on an :class:`~linpred.loop.InputHistory`; no matrix
 exponential or quadrature runs in the time loop. Both implement the
-:class:`~linpred.Controller` protocol, like the nonlinear controllers.
+:class:`~linpred.loop.Controller` protocol, like the nonlinear controllers.
 """
 
 import functools
@@ -114,7 +114,7 @@ class LinearFeedback(SampledController):
         ----------
         t : float
             Sample time ``t_k`` (the law is time-invariant; part of the
-            :class:`~linpred.Controller` contract).
+            :class:`~linpred.loop.Controller` contract).
         x : array_like, shape (n,) or (n, B)
             Measured state ``x_k`` (a batch: one column per trace, with a
             history of as many traces).
@@ -192,7 +192,7 @@ class LinearFeedback(SampledController):
         the recursion ``u_k = Kx x_k + sum_l Kz_l u_{k-l}``. In the exact
         loop they cancel; they matter when the stored history drifts from the
         input the plant really received (saturation, a frozen sensor): see
-        :func:`~linpred.controller_statespace`.
+        :func:`~linpred.exact.controller_statespace`.
 
         Returns
         -------

@@ -75,7 +75,7 @@ class ObserverPredictorFeedback(SampledController):
     ``t_k - max_j Dy_j`` by a discrete observer of the sampled plant; the
     predictor then covers the sensor delay and each input delay, and
     ``u_k = K P`` (see the module notes, and :ref:`theory-output-feedback`). It implements
-    the :class:`~linpred.Controller` contract with ``measures = "output"``:
+    the :class:`~linpred.loop.Controller` contract with ``measures = "output"``:
     :func:`~linpred.simulate` hands it the measurements ``y_k`` (shape
     (p,)), and keeps its estimate in the history object it creates
     (:meth:`new_history`).

@@ -16,7 +16,7 @@ fed back, ``yhat_k``, is the prediction of the delay-free output:
   delayed one; for whole-sample delays ``S = G0 (1 - z^-d F_r)``), realized
   with no unstable mode.
 
-Both are a :class:`~linpred.FormFeedback`: the structure is written once, as a
+Both are a :class:`~linpred.loop.FormFeedback`: the structure is written once, as a
 :class:`~linpred.LinearForm`, and that form is what runs in
 :func:`~linpred.simulate` (the reference ``r_k`` from its ``reference=``,
 one value per fed-back signal) and what every exact analysis reads.
@@ -147,7 +147,7 @@ def _signals(model: DelaySystem, measures: str) -> tuple[int, str]:
 
 
 class _Predictor(FormFeedback):
-    """What both Smith predictors share: a :class:`~linpred.FormFeedback` whose state (models, filters, the
+    """What both Smith predictors share: a :class:`~linpred.loop.FormFeedback` whose state (models, filters, the
     primary's state) starts at zero."""
 
     def load_history(self, past: NDArray[np.float64], *, traces: int | None = None,

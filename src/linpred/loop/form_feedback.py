@@ -7,7 +7,7 @@ before the input's own weight:
 
 and pushing ``u_k`` into the history adds ``G_0 u_k`` and moves the state
 on (:class:`StateHistory`), so the controller itself stays immutable, as
-every controller of the :class:`~linpred.Controller` contract.
+every controller of the :class:`~linpred.loop.Controller` contract.
 """
 
 from __future__ import annotations
@@ -135,7 +135,7 @@ class FormFeedback(SampledController):
 
     >>> import linpred
     >>> form = linpred.LinearForm.build(0.1, A_xi=[[1.0]], B_w=[[-0.1]], C_xi=[[1.0]], D_w=[[0.0]])
-    >>> ctrl = linpred.FormFeedback(form)
+    >>> ctrl = linpred.loop.FormFeedback(form)
     >>> history = ctrl.new_history()
     >>> ctrl.step(0.0, [2.0], history), ctrl.step(0.1, [2.0], history)
     (array([0.]), array([-0.2]))

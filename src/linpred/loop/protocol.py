@@ -15,7 +15,7 @@ reference signals it reads: :func:`~linpred.simulate` then calls
 called with three arguments, as before. A linear controller may also give
 its :class:`~linpred.loop.form.LinearForm` (``linear_form()``): every
 exact analysis reads it, and ``simulate`` runs an object that has only that
-method as a :class:`~linpred.FormFeedback`.
+method as a :class:`~linpred.loop.FormFeedback`.
 
 An output-feedback controller declares ``measures = "output"`` and ``p``,
 the number of outputs it reads: the loop then hands it the plant's measured
@@ -88,7 +88,7 @@ class Controller(Protocol):
     ``measurement_noise``). Its memory beyond the past inputs (an
     observer's estimate) belongs in the history object it creates with
     ``load_history(past, traces=None, estimate=None)`` (an
-    :class:`~linpred.InputHistory`, or a subclass that also advances that
+    :class:`~linpred.loop.InputHistory`, or a subclass that also advances that
     memory when an input is pushed); ``estimate(t, y, history)`` is
     recorded as ``run.estimates``. See
     :class:`~linpred.ObserverPredictorFeedback`.
@@ -111,7 +111,7 @@ class Controller(Protocol):
     ...     dt, m, history_length = 0.1, 1, 0
     ...     def control(self, t, x, history):
     ...         return -2.0 * np.asarray(x)
-    >>> isinstance(Damping(), linpred.Controller)
+    >>> isinstance(Damping(), linpred.loop.Controller)
     True
     >>> plant = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
     >>> run = linpred.simulate(plant, Damping(), [1.0], T=1.0)
@@ -164,7 +164,8 @@ def check_controller(controller: Any, name: str = "controller") -> None:
         found = ", ".join(f"`{member}`" for member in missing)
         detail = f" ({REQUIRED[missing[0]]})" if len(missing) == 1 else ""
         raise TypeError(f"`{name}` must be a controller: an object with `dt`, `m`, `history_length` and a method "
-                        f"`control(t, x, history) -> u` (see linpred.Controller); found {type(controller).__name__}, "
+                        "`control(t, x, history) -> u` (see linpred.loop.Controller); found "
+                        f"{type(controller).__name__}, "
                         f"which has no {found}{detail}.")
     if not callable(controller.control):
         raise TypeError(f"`{name}.control` must be a method control(t, x, history) -> u; found "
@@ -282,7 +283,7 @@ class SampledController:
         raise AttributeError(f"{type(self).__name__} is immutable: `{name}` cannot be deleted.")
 
     def new_history(self, u_history: Any = None) -> InputHistory:
-        """An :class:`~linpred.InputHistory` sized for this controller, loaded with `u_history`.
+        """An :class:`~linpred.loop.InputHistory` sized for this controller, loaded with `u_history`.
 
         Parameters
         ----------

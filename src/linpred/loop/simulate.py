@@ -4,7 +4,7 @@ The loop layer knows neither plant family. The plant says how it advances
 over one sample period (``plant.sampled(dt)``: the exact step of a
 :class:`~linpred.DelaySystem`, RK4 on the pieces of a
 :class:`~linpred.nonlinear.NonlinearDelaySystem`), and the controller is
-anything with the :class:`~linpred.Controller` contract; the loop calls the
+anything with the :class:`~linpred.loop.Controller` contract; the loop calls the
 controller's ``control`` and the plant's ``advance`` (:mod:`._generic`),
 unless the plant family has a fast path for that controller
 (``sampled.runner(controller)``). Everything else is shared and lives here:
@@ -62,7 +62,7 @@ def simulate(plant: Any, controller: Any, x0: ArrayLike, T: float, dt: float | N
         (:class:`~linpred.PredictorFeedback`, :class:`~linpred.NominalFeedback`,
         :func:`~linpred.from_control`'s) or nonlinear (:mod:`linpred.nonlinear`),
         with the plant's dimensions. An object with only ``linear_form()``
-        (no ``control``) runs as its :class:`~linpred.FormFeedback`.
+        (no ``control``) runs as its :class:`~linpred.loop.FormFeedback`.
     x0 : array_like, shape (n,) or (n, B)
         Initial state, or ``B`` initial states run as one batch: the result's
         arrays then carry a trace axis, ``x`` (n, B, N + 1), ``u``

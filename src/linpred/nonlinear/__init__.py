@@ -4,9 +4,16 @@ The plant is ``X'(t) = f(t, X(t), U_1(t - D_1), ..., U_m(t - D_m))`` and the
 nominal laws ``kappa_i(t, x)`` stabilize it without delay. The predictor
 feedback ``U_i(t) = kappa_i(t + D_i, P_i(t))`` integrates the predictor ODE
 in ``y`` from the measured state, reading the held inputs from the same
-:class:`~linpred.InputHistory` as the linear controllers, and the closed
+:class:`~linpred.loop.InputHistory` as the linear controllers, and the closed
 loop is simulated by :func:`linpred.simulate` (RK4 steps split where a
 delayed input switches), as for linear plants.
+
+:class:`PredictorFeedback` and :class:`NominalFeedback` here are this
+module's own, for nonlinear plants: namesakes of the linear
+:class:`linpred.PredictorFeedback` and :class:`linpred.NominalFeedback`,
+never imported into the top level. Spell them ``linpred.nonlinear.X`` (or
+``nl.X`` after ``import linpred.nonlinear as nl``). The bridge to the linear
+family, :func:`linpred.linearize`, lives at the top level.
 
 Examples
 --------
@@ -21,7 +28,7 @@ Examples
 """
 
 from .controllers import NominalFeedback, PredictorFeedback
-from .linearize import Jacobians, jacobians, linearize
+from .linearize import Jacobians, jacobians
 from .system import NonlinearDelaySystem
 
-__all__ = ["NonlinearDelaySystem", "PredictorFeedback", "NominalFeedback", "linearize", "jacobians", "Jacobians"]
+__all__ = ["NonlinearDelaySystem", "PredictorFeedback", "NominalFeedback", "jacobians", "Jacobians"]

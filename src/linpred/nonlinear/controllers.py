@@ -1,12 +1,12 @@
 """Sampled controllers for nonlinear plants: predictor feedback and the uncompensated law.
 
 Both compute, at each sample ``t_k``, one input per channel from the
-measured state and the held inputs of an :class:`~linpred.InputHistory` (the
+measured state and the held inputs of an :class:`~linpred.loop.InputHistory` (the
 buffer type the linear controllers use), in the user's channel order. The
 nominal laws are given per channel (a sequence of ``kappa_i(t, x) -> float``)
 or as one vector law ``kappa(t, x) -> (m,)``.
 
-Besides the :class:`~linpred.Controller` contract (``control``, checked on
+Besides the :class:`~linpred.loop.Controller` contract (``control``, checked on
 every call), they offer the time loop's calls on plain lists and arrays
 (``evaluate``, ``evaluate_batch``, unchecked, and ``check``, the full check
 the loop makes once): :meth:`SampledNonlinearPlant.runner

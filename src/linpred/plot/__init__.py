@@ -7,7 +7,7 @@ notebook cell that ends with ``plot.plot_states(run)`` shows the figure
 inline, a script shows it with ``plt.show()``, and it is saved with
 ``ax.figure.savefig(path)``. New figures stay open until
 ``plt.close(ax.figure)`` (or ``plt.close("all")``): close them in a loop that
-draws many. :meth:`linpred.SimulationResult.plot` draws a run (states and
+draws many. :meth:`linpred.results.SimulationResult.plot` draws a run (states and
 inputs) with the same code.
 
 Time responses: :func:`plot_states`, :func:`plot_inputs`,

@@ -100,7 +100,7 @@ def plot_decay(report: DecayReport, certificate: DecayCertificate | None = None,
     """Plot ``Gamma(t)`` on a log scale with the measured bound, and the exact worst case and certified bound if given.
 
     The measured bound is ``mu Gamma(0) e^{-rate t}`` with the constants of
-    the :class:`~linpred.DecayReport`; the certified bound is
+    the :class:`~linpred.results.DecayReport`; the certified bound is
     ``certificate.bound(t, Gamma(0))``. The exact worst case of the sampled
     loop, ``worst.ratio[k] Gamma_2(0)`` at ``worst.t[k]``, is the largest
     ``Gamma_2(t_k)`` any initial data of the run's size can reach: the run

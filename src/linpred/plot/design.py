@@ -1,6 +1,6 @@
 """The robustness-speed tradeoff: the best mismatch margin against the required decay.
 
-It draws a :class:`~linpred.RobustTradeoff` and never designs: compute it
+It draws a :class:`~linpred.results.RobustTradeoff` and never designs: compute it
 with :func:`~linpred.robust_tradeoff`.
 """
 
@@ -43,7 +43,7 @@ def plot_tradeoff(tradeoff: RobustTradeoff, ax: Axes | None = None, *, title: st
     Raises
     ------
     TypeError
-        If `tradeoff` is not a :class:`~linpred.RobustTradeoff`.
+        If `tradeoff` is not a :class:`~linpred.results.RobustTradeoff`.
 
     Examples
     --------

@@ -170,7 +170,7 @@ def plot_mismatch_margin(margin: MismatchMargin, errors: ArrayLike | None = None
         Relative delay errors ``delta`` of the curve.
     radius : array_like, shape (k,), optional
         Spectral radius at each error: numbers, or results that convert with
-        ``float()`` such as :class:`~linpred.LoopStability`. Required with
+        ``float()`` such as :class:`~linpred.results.LoopStability`. Required with
         `errors`.
     ax : matplotlib.axes.Axes, optional
         Where to draw (default: a new pyplot figure).
@@ -234,13 +234,13 @@ def plot_controller_poles(realization: Any, ax: Axes | None = None, *, title: st
     controller's internal dynamics; for a predictor, its input-history
     recursion). They cancel in the exact loop, but grow in an implementation
     whose stored history drifts from the applied input when they lie
-    outside the circle (see :func:`~linpred.controller_statespace`).
+    outside the circle (see :func:`~linpred.exact.controller_statespace`).
 
     Parameters
     ----------
     realization : control.StateSpace or PredictorFeedback
         A discrete-time realization, e.g. ``ctrl.to_statespace()`` or
-        :func:`~linpred.controller_statespace`; or a controller with a
+        :func:`~linpred.exact.controller_statespace`; or a controller with a
         ``to_statespace()`` method, whose realization is drawn.
     ax : matplotlib.axes.Axes, optional
         Where to draw (default: a new pyplot figure).

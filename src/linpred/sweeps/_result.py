@@ -1,6 +1,5 @@
-"""The results of :func:`linpred.sweep`: the whole sweep, one failed point, and the error that carries them."""
+"""The results of :func:`linpred.sweep`: the whole sweep and one failed point (the error is in linpred.errors)."""
 
-import pickle
 import reprlib
 from collections.abc import Sequence
 from typing import Any
@@ -9,7 +8,7 @@ from dataclasses import dataclass
 
 from .._result import Result
 
-__all__ = ["SweepResult", "SweepFailure", "SweepError"]
+__all__ = ["SweepResult", "SweepFailure"]
 
 _LISTED = 10  # failures spelled out in a summary; the rest are counted
 
@@ -168,53 +167,3 @@ def _indices(indices: Sequence[int]) -> str:
     """``grid[3], grid[4], ...`` for the first few indices of a list."""
     shown = ", ".join(f"grid[{i}]" for i in indices[:_LISTED])
     return shown + (f" and {len(indices) - _LISTED} more" if len(indices) > _LISTED else "")
-
-
-class SweepError(RuntimeError):
-    """Some points of a :func:`sweep` failed or never ran; every other point still ran.
-
-    Parameters
-    ----------
-    result : SweepResult
-        The sweep with its failures (kept as ``result``).
-
-    Attributes
-    ----------
-    result : SweepResult
-        The whole sweep: ``result.results`` holds the results of the points
-        that succeeded and the exceptions in place of the others;
-        ``result.not_run`` the points that never ran.
-    failures : tuple of SweepFailure
-        The failed points with their exceptions and tracebacks (also
-        ``result.failures``).
-
-    Examples
-    --------
-    >>> import linpred
-    >>> try:
-    ...     linpred.sweep(int, ["1", "two", "3"])
-    ... except linpred.SweepError as error:
-    ...     print(error.result.results[::2], [failure.index for failure in error.failures])
-    (1, 3) [1]
-    """
-
-    def __init__(self, result: SweepResult) -> None:
-        hint = ""
-        if result.failures and all(_is_pickling_error(f.exception) for f in result.failures):
-            hint = ("\nEvery failure is a pickling error: on a process pool or a cluster, `fn`, its arguments "
-                    "and its results must pickle; define `fn` at module level in an importable module "
-                    "(not a lambda or a local function).")
-        if result.not_run or any(f.lost for f in result.failures):
-            hint += ("\nTo compute the missing points, call sweep again with a new executor and store=path (the "
-                     "finished points are then read back, not run again); to find a point that kills its worker, "
-                     "sweep the missing points with max_in_flight=1.")
-        super().__init__(f"{result.summary}{hint}\nThe other results are in the `result` attribute of this "
-                         "error; pass errors='return' to get them without raising.")
-        self.result = result
-        self.failures = result.failures
-
-
-def _is_pickling_error(exc: BaseException) -> bool:
-    # What pickle raises for lambdas, local functions and locks, by Python version.
-    return isinstance(exc, pickle.PicklingError) or (isinstance(exc, (AttributeError, TypeError))
-                                                     and "pickle" in str(exc))

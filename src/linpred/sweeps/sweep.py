@@ -44,11 +44,12 @@ from itertools import islice, product
 from os import PathLike
 from typing import Any
 
-from ._result import SweepError, SweepFailure, SweepResult
+from ..errors import SweepError
+from ._result import SweepFailure, SweepResult
 from ._store import Store, name_of
 from .._validation import positive_integer, show_progress, shown
 
-__all__ = ["sweep", "grid", "SweepResult", "SweepFailure", "SweepError"]
+__all__ = ["sweep", "grid"]
 
 _ERRORS = ("raise", "return")
 #: What a broken executor usually means, said once in the summary.
@@ -316,7 +317,7 @@ def sweep(fn: Callable[..., Any], grid: Iterable[Any], *, executor: Executor | N
 
     >>> try:
     ...     linpred.sweep(lambda v: 1 / v, [1, 0, 4])
-    ... except linpred.SweepError as error:
+    ... except linpred.errors.SweepError as error:
     ...     print(error.result.results[0], error.failures[0])
     1.0 grid[1] = 0: ZeroDivisionError: division by zero
 

@@ -237,7 +237,7 @@ def _plant_and_gain(run_or_plant: SimulationResult | DelaySystem,
                              "measure this run's decay, call verify_decay(run).")
         return plant, gain
     if not isinstance(run_or_plant, DelaySystem):
-        raise TypeError(f"decay_certificate: `run_or_plant` must be a linpred.SimulationResult or a "
+        raise TypeError(f"decay_certificate: `run_or_plant` must be a linpred.results.SimulationResult or a "
                         f"linpred.DelaySystem; found {type(run_or_plant).__name__}. Call decay_certificate(run) or "
                         "decay_certificate(plant, K).")
     if gain_or_controller is None:

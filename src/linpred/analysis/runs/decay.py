@@ -168,7 +168,7 @@ class DecayReport(Result):
 def linear_run(run: object, func: str) -> tuple[DelaySystem, NDArray[np.float64]]:
     """``(system, gain)`` of a linear run, or a TypeError that says what `run` is."""
     if not isinstance(run, SimulationResult):
-        raise TypeError(f"{func}: `run` must be a linpred.SimulationResult (from linpred.simulate); "
+        raise TypeError(f"{func}: `run` must be a linpred.results.SimulationResult (from linpred.simulate); "
                         f"found {type(run).__name__}.")
     gain = getattr(run.controller, "gain", None)  # the Controller protocol has no gain: linear laws add it
     if not isinstance(run.system, DelaySystem) or gain is None:

@@ -41,7 +41,7 @@ class StabilityMap(Result):
     dt : float
     methods : numpy.ndarray of str
         How each point was decided (``"certified"`` or ``"dense"``, as in
-        :class:`~linpred.LoopStability`).
+        :class:`~linpred.results.LoopStability`).
 
     Examples
     --------
