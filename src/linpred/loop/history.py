@@ -142,7 +142,7 @@ class InputHistory:
 
     Examples
     --------
-    >>> from linpred import InputHistory
+    >>> from linpred.loop import InputHistory
     >>> h = InputHistory(m=2, length=3)
     >>> h.push([1.0, 10.0]); h.push([2.0, 20.0])
     >>> h.window()                       # column l - 1 holds u_{k-l}
@@ -279,7 +279,7 @@ class InputHistory:
 
         Examples
         --------
-        >>> from linpred import InputHistory
+        >>> from linpred.loop import InputHistory
         >>> InputHistory.from_samples([[3.0, 2.0, 1.0]]).lag(1)
         array([3.])
         """
