@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import linpred
-from linpred.results import LiftedLoop
+from linpred.exact import LiftedLoop
 from linpred.exact._winding import Characteristic
 from linpred.analysis.sampled.stability import refine_mode
 from linpred.linear._modes import unreachable

@@ -5,7 +5,7 @@ import pytest
 from scipy.linalg import expm
 
 import linpred
-from linpred.results import LiftedLoop
+from linpred.exact import LiftedLoop
 
 #: (input delays, sensor delays, dt) of the model; the plant differs from it in every part.
 CASES = {
