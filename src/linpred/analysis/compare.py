@@ -199,7 +199,7 @@ def compare(plant: DelaySystem, controller: Any, x0: ArrayLike | None = None, T:
     Returns
     -------
     Comparison or Scorecard
-        A :class:`Comparison` for one controller, a
+        A :class:`~linpred.results.Comparison` for one controller, a
         :class:`~linpred.analysis.scorecard.Scorecard` for a dict.
 
     Raises

@@ -139,7 +139,7 @@ def closed_loop(plant: DelaySystem, controller: AnalyzedLaw) -> control.StateSpa
     """The sampled loop as a discrete-time :class:`control.StateSpace`, exact under any mismatch.
 
     ``z_{k+1} = M z_k + E d_k``, outputs ``[x_k; u_k]``. The state is the
-    minimal lifted state of :class:`LiftedLoop`: ``x_k`` first, then per
+    minimal lifted state of :class:`~linpred.exact.LiftedLoop`: ``x_k`` first, then per
     channel (user's order) its held inputs ``u_{k-1}, ..., u_{k-N_i}``. The
     input ``d_k`` is a load disturbance at the plant input after the delay
     line, ``X' = A X + sum_i b_i (U_i(t - D_i) + d_i(t))``, held over each
@@ -195,7 +195,7 @@ def controller_statespace(controller: AnalyzedLaw) -> control.StateSpace:
     Its state is the input history ``[u_{k-1}; ...; u_{k-L}]`` (lag-major, as
     in the kernel). Its poles are the controller's internal dynamics, the
     recursion ``u_k = Kx x_k + sum_l Kz_l u_{k-l}`` seen from ``x_k``. In the
-    loop of :func:`closed_loop` they cancel, because the stored history is
+    loop of :func:`~linpred.closed_loop` they cancel, because the stored history is
     exactly the input the plant receives: matched with the discrete law the
     loop's spectrum is ``eig(F + G K)`` plus zeros whatever these poles are.
     They show up in an implementation whose stored history drifts from the

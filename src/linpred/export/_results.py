@@ -14,7 +14,7 @@ __all__ = ["CExport", "ObserverCExport"]
 
 @dataclass(frozen=True, eq=False, repr=False)
 class CExport(Result):
-    """What :func:`export_c` wrote, and what the code costs and guarantees.
+    """What :func:`~linpred.export_c` wrote, and what the code costs and guarantees.
 
     Attributes
     ----------

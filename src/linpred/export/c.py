@@ -77,7 +77,7 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
 
     * ``void NAME_init(NAME_state *s)``: zero history;
     * ``void NAME_load_history(NAME_state *s, const REAL *u_past)``: the
-      ``(m, L)`` lag-order array of :meth:`InputHistory.window`, row-major;
+      ``(m, L)`` lag-order array of :meth:`~linpred.loop.InputHistory.window`, row-major;
     * ``void NAME_step(NAME_state *s, const REAL *x, REAL *u)``: computes
       ``u_k`` from ``x_k`` and pushes it, as ``controller.step`` does;
     * macros ``NAME_N``, ``NAME_M``, ``NAME_HISTORY`` (``L``), ``NAME_HELD``,

@@ -69,7 +69,7 @@ class SweepFailure(Result):
 
 @dataclass(frozen=True, eq=False, repr=False)
 class SweepResult(Result, Sequence[Any]):
-    """The outcome of a :func:`sweep`: one result per grid point, in grid order.
+    """The outcome of a :func:`~linpred.sweep`: one result per grid point, in grid order.
 
     A sequence of the results (``len``, indexing, iteration), with the
     points, the failures and the points that never ran beside them. The

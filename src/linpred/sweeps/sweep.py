@@ -15,8 +15,8 @@ Nothing is lost:
 
 - A point whose call raises (``SystemExit`` included) does not stop the
   sweep: every point runs, then the failures are raised together as one
-  :class:`SweepError` (the default, ``errors="raise"``) or handed back in the
-  :class:`SweepResult` (``errors="return"``), each with its index, point and
+  :class:`~linpred.errors.SweepError` (the default, ``errors="raise"``) or handed back in the
+  :class:`~linpred.results.SweepResult` (``errors="return"``), each with its index, point and
   traceback. The same holds serially and on every executor.
 - An executor that breaks (a worker process dies: a crash, an
   out-of-memory kill, ``os._exit`` in ``fn``) ends the sweep early, never
@@ -255,9 +255,9 @@ def sweep(fn: Callable[..., Any], grid: Iterable[Any], *, executor: Executor | N
         when standard error is a terminal, so CI logs and files stay clean.
     errors : {"raise", "return"}, optional
         What to do when some points failed or never ran, once the sweep is
-        over: ``"raise"`` (default) raises one :class:`SweepError` listing
+        over: ``"raise"`` (default) raises one :class:`~linpred.errors.SweepError` listing
         them, with the partial results; ``"return"`` returns them in the
-        :class:`SweepResult`, each exception in place of its result.
+        :class:`~linpred.results.SweepResult`, each exception in place of its result.
     max_in_flight : int, optional
         Most calls submitted to `executor` and not yet collected (default
         1024): keeps memory flat on long grids while keeping a large pool
