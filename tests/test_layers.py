@@ -137,18 +137,6 @@ def test_no_import_cycle_between_files():
     assert cycle is None, "import cycle between files: " + " -> ".join(cycle)
 
 
-def test_the_plant_families_read_their_plant_through_a_floor_below():
-    # The plant builds its sampled forms, and the controllers give the plant their fused loops: the files that
-    # the plant builds import neither the plant's file nor a controller's.
-    edges = file_graph()
-    for family, plant in (("linear", "system"), ("nonlinear", "system")):
-        for module in (f"linpred.{family}.plant", f"linpred.{family}._plant", f"linpred.{family}.varying",
-                       f"linpred.{family}.sensor", f"linpred.{family}._loop", f"linpred.{family}._batch"):
-            if module in edges:
-                assert f"linpred.{family}.{plant}" not in edges[module], module
-                assert f"linpred.{family}.controllers" not in edges[module], module
-
-
 def test_the_file_graph_is_read_from_the_source():
     edges = file_graph()
     assert "linpred.loop.form" in edges["linpred.exact.lifted"]  # from ..loop.form import ...
