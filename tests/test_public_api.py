@@ -1,7 +1,8 @@
 """The top level holds what a user calls; results, errors, the controller contract have one home each.
 
 A name that left the top level in 0.4 does not vanish silently: ``linpred.X``
-raises an AttributeError that names its new home.
+raises an AttributeError that names its new home, ``from linpred import X``
+an ImportError that does.
 """
 
 import importlib
@@ -41,8 +42,11 @@ def test_a_moved_name_says_where_it_went(name):
         getattr(linpred, name)
     assert info.value.name == name
     assert not hasattr(linpred, name)  # an AttributeError, so hasattr and getattr(..., default) still work
-    with pytest.raises(ImportError):
+    with pytest.raises(ImportError, match=rf"linpred\.{name} moved to {home}\.{name}"):
         exec(f"from linpred import {name}", {})
+    with pytest.raises(ImportError, match=rf"linpred\.{name} moved to {home}\.{name}"):
+        exec(f"from linpred import simulate, {name}", {})
+    assert getattr(linpred, name, "default") == "default"
 
 
 def test_an_unknown_name_is_a_plain_attribute_error():

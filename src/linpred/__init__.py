@@ -15,6 +15,9 @@ own, in :mod:`linpred.loop`. Conventions: ``u = K x``; channels in the
 user's order; time series indexed ``(signal, time)``.
 """
 
+import dis as _dis
+import sys as _sys
+
 from ._version import __version__ as __version__
 from .analysis.runs.certificate import decay_certificate
 from .analysis.compare import compare
@@ -106,8 +109,10 @@ __all__ = [
     "plot",
 ]
 
+_IMPORT_FROM = _dis.opmap["IMPORT_FROM"]
+
 #: The names that left the top level in 0.4, and their homes. ``linpred.X`` for one of them raises an
-#: AttributeError that names the new spelling (never a silent absence).
+#: AttributeError that names the new spelling, and ``from linpred import X`` an ImportError that does.
 MOVED = {
     **dict.fromkeys(results.__all__, "linpred.results"),
     **dict.fromkeys(loop.__all__, "linpred.loop"),
@@ -120,5 +125,10 @@ def __getattr__(name: str) -> object:
     home = MOVED.get(name)
     if home is None:
         raise AttributeError(f"module 'linpred' has no attribute {name!r}")
-    raise AttributeError(f"linpred.{name} moved to {home}.{name} in linpred 0.4: write {home}.{name}, or "
-                         f"`from {home} import {name}`.", name=name, obj=None)
+    message = (f"linpred.{name} moved to {home}.{name} in linpred 0.4: write {home}.{name}, or "
+               f"`from {home} import {name}`.")
+    # `from linpred import X` would replace an AttributeError by a bare "cannot import name": say it there too.
+    caller = _sys._getframe(1)
+    if 0 <= caller.f_lasti < len(caller.f_code.co_code) and caller.f_code.co_code[caller.f_lasti] == _IMPORT_FROM:
+        raise ImportError(message, name="linpred")
+    raise AttributeError(message, name=name, obj=None)
