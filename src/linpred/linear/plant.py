@@ -228,7 +228,6 @@ class SampledPlant:
             or with `sensing` ``run(x0, past, d, steps)`` that also returns
             ``y`` and the estimates (:func:`linpred.linear._observed.run`).
         """
-        # The controller knows its fused loop (its file builds on this one): the plant asks it.
         fused = getattr(controller, "_fused_loop", None)
         return None if fused is None else fused(self, sensing)
 

@@ -82,7 +82,6 @@ def float_list(value: ArrayLike, name: str, length: int) -> list[float]:
     return array.tolist()
 
 
-
 class NonlinearModel(Protocol):
     """What the sampled plants and the loops read of a :class:`~linpred.nonlinear.NonlinearDelaySystem`."""
 
