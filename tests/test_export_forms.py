@@ -58,9 +58,9 @@ def _case(label):
     if label == "no-reference":  # an integrator on x with a past input read: p_r = 0
         form = LinearForm.build(DT, A_xi=[[0.9]], B_w=[[-0.1, 0.2]], C_xi=[[1.0]], D_w=[[-0.5, 0.1]],
                                 H=[[[0.0]], [[0.0]], [[0.3]]], G=[[[0.05]]])
-        return linpred.FormFeedback(form), None
+        return linpred.loop.FormFeedback(form), None
     if label == "static-output":  # q = 0, p_r = 0, no past input: the state struct is empty
-        return linpred.FormFeedback(LinearForm.build(DT, measures="output", D_w=[[-1.5, 0.25]])), None
+        return linpred.loop.FormFeedback(LinearForm.build(DT, measures="output", D_w=[[-1.5, 0.25]])), None
     raise AssertionError(label)
 
 
@@ -267,7 +267,7 @@ def test_refuses_float_beyond_its_range(tmp_path):
     with pytest.raises(ValueError, match=r"dtype='float' refused: the rounding bound of output 1 .* beyond the "
                                          r"largest float .* \(Outputs 0..0 are u_k, 1.. the next state "
                                          r"xi_\(k\+1\)\.\)"):
-        linpred.export_c(linpred.FormFeedback(form), tmp_path, dtype="float")
+        linpred.export_c(linpred.loop.FormFeedback(form), tmp_path, dtype="float")
 
 
 @pytest.mark.parametrize("label", ["tracking", "smith", "pi"])

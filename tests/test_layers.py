@@ -9,8 +9,6 @@ function body or a type-only import counts.
 import ast
 import pathlib
 
-import pytest
-
 import linpred
 
 ROOT = pathlib.Path(linpred.__file__).parent
@@ -134,23 +132,7 @@ def test_no_import_cycle_between_parts():
     assert cycle is None, "import cycle between parts: " + " -> ".join(cycle)
 
 
-# The files of these two plant families still import each other (the plant, its controllers and its runner
-# type one another); every other file is already on a floor of its own.
-UNTANGLED_YET = ("linpred.linear.", "linpred.nonlinear.")
-
-
-def _inside(module, edges_of):
-    return [t for t in edges_of if not any(module.startswith(p) and t.startswith(p) for p in UNTANGLED_YET)]
-
-
 def test_no_import_cycle_between_files():
-    edges = {module: set(_inside(module, targets)) for module, targets in file_graph().items()}
-    cycle = _cycle(edges)
-    assert cycle is None, "import cycle between files: " + " -> ".join(cycle)
-
-
-@pytest.mark.xfail(strict=True, reason="the linear and nonlinear families' files still import each other")
-def test_no_import_cycle_between_files_of_the_plant_families():
     cycle = _cycle(file_graph())
     assert cycle is None, "import cycle between files: " + " -> ".join(cycle)
 
@@ -175,7 +157,7 @@ FLOORS = [
     {"analysis", "sweeps"},
     {"design"},
     {"export", "plot", "examples"},
-    {"__main__"},
+    {"results", "__main__"},  # results gathers what the analyses, the design and the export return
 ]
 
 

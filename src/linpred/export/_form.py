@@ -2,7 +2,7 @@
 
 A controller with a state of its own or a reference input (a
 :class:`~linpred.TrackingFeedback`, a Smith predictor, a controller of
-:func:`~linpred.from_control`, any :class:`~linpred.FormFeedback`) is its
+:func:`~linpred.from_control`, any :class:`~linpred.loop.FormFeedback`) is its
 :class:`~linpred.loop.form.LinearForm`; per sample the code computes, as
 ``controller.step`` does::
 

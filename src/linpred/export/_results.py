@@ -14,7 +14,7 @@ __all__ = ["CExport", "FormCExport", "ObserverCExport"]
 
 @dataclass(frozen=True, eq=False, repr=False)
 class CExport(Result):
-    """What :func:`export_c` wrote, and what the code costs and guarantees.
+    """What :func:`~linpred.export_c` wrote, and what the code costs and guarantees.
 
     Attributes
     ----------
@@ -121,13 +121,13 @@ class CExport(Result):
 class ObserverCExport(CExport):
     """What :func:`~linpred.export_c` wrote for an :class:`~linpred.ObserverPredictorFeedback`.
 
-    A :class:`~linpred.CExport` whose counts include the observer, with the
+    A :class:`~linpred.results.CExport` whose counts include the observer, with the
     bound of the next estimate beside that of ``u_k``.
 
     Attributes
     ----------
     name, dtype, header, source, n, m, history_length, depths
-        As :class:`~linpred.CExport` (``depths``: per channel the deepest
+        As :class:`~linpred.results.CExport` (``depths``: per channel the deepest
         lag either map reads).
     nonzeros, flops, kernel_bytes : int
         Stored weights of both maps, ``L`` and ``B_0``; their flops per
@@ -135,7 +135,7 @@ class ObserverCExport(CExport):
     state_bytes : int
         ``sizeof(NAME_state)``: the estimate, the rings and their heads.
     rounding_bound, kernel_norm : numpy.ndarray, shape (m,)
-        ``beta_i`` and ``||W_u,i||_1``, of ``u_k`` (as :class:`~linpred.CExport`, with ``xi_k`` for ``x_k``).
+        ``beta_i`` and ``||W_u,i||_1``, of ``u_k`` (as :class:`~linpred.results.CExport`, with ``xi_k`` for ``x_k``).
     stability, stability_double : LoopStability or None
         The exact loop of the plant (sensors included) with the maps as
         stored, and with the double maps; None with ``stability=False``.
@@ -186,14 +186,14 @@ class ObserverCExport(CExport):
 class FormCExport(CExport):
     """What :func:`~linpred.export_c` wrote for a controller with a state of its own or a reference input.
 
-    A :class:`~linpred.CExport` of the controller's linear form
+    A :class:`~linpred.results.CExport` of the controller's linear form
     (``NAME_step(s, w, r, u)``, ``NAME_load_xi``, ``NAME_xi``), with the
     bound of the next state beside that of ``u_k``.
 
     Attributes
     ----------
     name, dtype, header, source, m, history_length, depths
-        As :class:`~linpred.CExport` (``depths``: per channel the deepest
+        As :class:`~linpred.results.CExport` (``depths``: per channel the deepest
         lag either map reads).
     n : int
         The length of ``w_k`` (``NAME_W``): the plant's states when the

@@ -78,7 +78,7 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
 
     * ``void NAME_init(NAME_state *s)``: zero history;
     * ``void NAME_load_history(NAME_state *s, const REAL *u_past)``: the
-      ``(m, L)`` lag-order array of :meth:`InputHistory.window`, row-major;
+      ``(m, L)`` lag-order array of :meth:`~linpred.loop.InputHistory.window`, row-major;
     * ``void NAME_step(NAME_state *s, const REAL *x, REAL *u)``: computes
       ``u_k`` from ``x_k`` and pushes it, as ``controller.step`` does;
     * macros ``NAME_N``, ``NAME_M``, ``NAME_HISTORY`` (``L``), ``NAME_HELD``,
@@ -97,13 +97,13 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     estimate ``xi_{k+1}`` and the push. ``NAME_load_estimate`` sets
     ``xi_0`` and ``NAME_estimate`` reads ``xi_k``. The header adds the
     outputs, the sensor delays and the observer design; the result is an
-    :class:`~linpred.ObserverCExport`, whose ``estimate_bound`` bounds the
+    :class:`~linpred.results.ObserverCExport`, whose ``estimate_bound`` bounds the
     rounding of the next estimate.
 
     Any other linear controller, one with a state of its own or a reference
     input (:class:`~linpred.TrackingFeedback`, :class:`~linpred.SmithPredictor`,
     :class:`~linpred.FilteredSmithPredictor`, a controller of
-    :func:`~linpred.from_control`, a :class:`~linpred.FormFeedback`), exports
+    :func:`~linpred.from_control`, a :class:`~linpred.loop.FormFeedback`), exports
     through its linear form ``u_k = C_xi xi_k + D_w w_k + D_r r_k + sum_l H_l
     u_{k-l}``, ``xi_{k+1} = A_xi xi_k + B_w w_k + B_r r_k + sum_l G_l
     u_{k-l}``: ``NAME_state`` holds ``xi_k`` and exactly the past inputs the
@@ -115,7 +115,7 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     pushes ``u_k``, as ``controller.step`` does. ``NAME_load_xi`` sets
     ``xi_0`` and ``NAME_xi`` reads ``xi_k``. The header states the
     controller, ``q``, ``p_r``, the lags read, the memory, the flops and the
-    bounds; the result is a ``linpred.export.FormCExport``, whose
+    bounds; the result is a :class:`~linpred.results.FormCExport`, whose
     ``state_bound`` bounds the rounding of the next state. A controller that
     clips its input (``saturation=``) is not linear and is refused.
 
@@ -155,8 +155,8 @@ def export_c(controller: Any, directory: str | os.PathLike[str], *, name: str = 
     CExport, ObserverCExport or FormCExport
         The files, sizes, ``rounding_bound`` (in `dtype`), and
         ``stability`` (the plant with the kernel as stored) beside
-        ``stability_double``; an :class:`~linpred.ObserverCExport` for an
-        observer-based controller, a ``linpred.export.FormCExport``
+        ``stability_double``; an :class:`~linpred.results.ObserverCExport` for an
+        observer-based controller, a :class:`~linpred.results.FormCExport`
         for a controller with a state of its own or a reference.
 
     Raises

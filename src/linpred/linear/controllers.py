@@ -2,13 +2,14 @@
 
 Both are linear in the sampled data: ``u_k = kernel @ [x_k; u_{k-1}; ...;
 u_{k-L}]`` with a kernel computed once at construction. A step is one
-matrix-vector product on an :class:`~linpred.InputHistory`; no matrix
+matrix-vector product on an :class:`~linpred.loop.InputHistory`; no matrix
 exponential or quadrature runs in the time loop. Both implement the
-:class:`~linpred.Controller` protocol, like the nonlinear controllers.
+:class:`~linpred.loop.Controller` protocol, like the nonlinear controllers.
 """
 
+import functools
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
@@ -18,7 +19,7 @@ from .._validation import check_gain, positive_scalar, read_only, real_array, sh
 from ..errors import ConditioningWarning, outside_stacklevel
 from ..loop.form import LinearForm, kernel_form
 from .system import DelaySystem
-from . import kernels as _kernels
+from . import _loop, kernels as _kernels
 from ..loop._sampling import delay_in_samples
 from ._flow import flow
 from ..loop.history import InputHistory, Layout
@@ -75,6 +76,12 @@ class LinearFeedback(SampledController):
         """Whether the controller computes predictions."""
         return self.prediction_kernel is not None
 
+    def _fused_loop(self, sampled: Any, sensing: Any = None) -> Callable[..., Any] | None:
+        """The fused time loop on the linear plant `sampled` (what its ``runner`` gives), or None for other sizes."""
+        if (self.n, self.m) != (sampled.n, sampled.m):
+            return None
+        return functools.partial(_loop.run, sampled, self)
+
     @property
     def state_gain(self) -> NDArray[np.float64]:
         """``Kx``, shape (m, n): the weight of the current state."""
@@ -107,7 +114,7 @@ class LinearFeedback(SampledController):
         ----------
         t : float
             Sample time ``t_k`` (the law is time-invariant; part of the
-            :class:`~linpred.Controller` contract).
+            :class:`~linpred.loop.Controller` contract).
         x : array_like, shape (n,) or (n, B)
             Measured state ``x_k`` (a batch: one column per trace, with a
             history of as many traces).
@@ -185,7 +192,7 @@ class LinearFeedback(SampledController):
         the recursion ``u_k = Kx x_k + sum_l Kz_l u_{k-l}``. In the exact
         loop they cancel; they matter when the stored history drifts from the
         input the plant really received (saturation, a frozen sensor): see
-        :func:`~linpred.controller_statespace`.
+        :func:`~linpred.exact.controller_statespace`.
 
         Returns
         -------
