@@ -317,3 +317,16 @@ def test_period_map_of_a_model_and_a_plant_with_different_periods():
     constant = linpred.loop_stability(plant.with_delays([0.4]), ctrl)
     run = linpred.simulate(plant.with_delays([0.4]), ctrl, [1.0], T=30.0, u_history=[0.2])
     assert abs(np.log(_period_rate(run.x[0], 20, 500)) / np.log(constant.spectral_radius) - 1) <= 0.01
+
+
+def test_arrivals_of_channels_with_different_periods_repeat_with_their_own_period():
+    # joint period 1 s (100 samples); each channel's instants repeat with its own period (0.5 s, 0.2 s)
+    from linpred.linear.varying import channel_arrivals
+
+    a = linpred.PeriodicDelay(lambda t: 0.4 + 0.05 * np.sin(4 * np.pi * t), 0.5)
+    b = linpred.PeriodicDelay(lambda t: 0.3 + 0.02 * np.cos(10 * np.pi * t), 0.2)
+    arrivals, phases = channel_arrivals(linpred.DelaySystem(np.eye(2), np.eye(2), [a, b]), 0.01)
+    assert phases == 100
+    for l in (30, 130, 250, 377):
+        assert abs(arrivals[0].instant(l) - a.phi(l * 0.01)) <= 1e-12
+        assert abs(arrivals[1].instant(l) - b.phi(l * 0.01)) <= 1e-12

@@ -20,6 +20,7 @@ from .._result import Result
 from ..blas import limited
 from ._winding import Characteristic
 from .loop import AnalyzedLoop
+from .period import PeriodicLoop
 
 __all__ = ["LoopStability", "spectrum"]
 
@@ -48,17 +49,21 @@ class LoopStability(Result):
         ``"certified"``: the modes were found by Newton on ``det T(z)`` and a
         count by the argument principle proved that no eigenvalue of modulus
         above ``certified_radius`` was missed; ``"dense"``: all eigenvalues
-        of the lifted matrix (LAPACK).
+        of the lifted matrix (LAPACK); ``"periodic"``: all eigenvalues of the
+        period map of a loop with delay schedules, as factors per sample
+        (``mu^(1/N)``, ``N`` samples a period).
     certified_radius : float
         Every eigenvalue of modulus above it is in `modes`. For
         ``"certified"``: the circle of the count, below the modes kept, or,
         when only the spectral radius could be proved within the budget, just
         above the largest mode (``1e-10`` relative: nothing lies outside it,
-        and `modes` holds the dominant mode or pair). For ``"dense"``: the
-        largest modulus of the eigenvalues left out, 0 if none was.
-    condition : numpy.ndarray of float
+        and `modes` holds the dominant mode or pair). For ``"dense"`` and
+        ``"periodic"``: the largest modulus of the eigenvalues left out, 0 if
+        none was.
+    condition : numpy.ndarray of float or None
         Eigenvalue condition number of each mode (``||w|| ||v|| / |w^H v|``
-        with its left and right eigenvectors; ``inf`` for a defective one). A
+        with its left and right eigenvectors; ``inf`` for a defective one;
+        None for ``"periodic"``). A
         rounding-level change of the loop (``eps ||M||``) can move a mode by
         about ``condition * eps ||M||``: modes with a condition above ``1e8``
         are numerically meaningless one by one. They are the clusters that
@@ -115,12 +120,18 @@ def _sorted_modes(eigenvalues: NDArray[Any]) -> NDArray[Any]:
     return eigenvalues[np.lexsort((-eigenvalues.imag, -np.round(np.abs(eigenvalues), 13)))]
 
 
-def spectrum(loop: AnalyzedLoop, count: int = 10) -> LoopStability:
-    """:class:`LoopStability` of a :class:`LiftedLoop` from all eigenvalues of ``M`` (see :func:`loop_stability`).
+def spectrum(loop: AnalyzedLoop | PeriodicLoop, count: int = 10) -> LoopStability:
+    """:class:`LoopStability` of a loop from all eigenvalues of ``M`` (see :func:`loop_stability`).
+
+    A :class:`~linpred.exact.period.PeriodicLoop` of ``N`` phases gives the
+    eigenvalues ``mu`` of its period map as factors per sample,
+    ``mu^(1/N)`` (principal root), ``method = "periodic"``, without
+    condition numbers (they come from the characteristic matrix ``T(z)`` of
+    a constant loop, which the period map has not).
 
     Parameters
     ----------
-    loop : LiftedLoop
+    loop : LiftedLoop or PeriodicLoop
     count : int, optional
         Number of dominant modes kept.
 
@@ -137,18 +148,25 @@ def spectrum(loop: AnalyzedLoop, count: int = 10) -> LoopStability:
     'dense'
     """
     with limited("dense" if loop.order >= 1000 else "loop"):
-        eigenvalues = _sorted_modes(np.linalg.eigvals(loop.M))
+        eigenvalues = np.linalg.eigvals(loop.M).astype(complex)
+    periodic = isinstance(loop, PeriodicLoop)
+    if isinstance(loop, PeriodicLoop):
+        eigenvalues = eigenvalues ** (1.0 / loop.phases)
+    eigenvalues = _sorted_modes(eigenvalues)
     rest = np.abs(eigenvalues[count:])
-    return _result(eigenvalues[:count], loop, "dense", float(rest.max(initial=0.0)))
+    return _result(eigenvalues[:count], loop, "periodic" if periodic else "dense", float(rest.max(initial=0.0)))
 
 
-def _result(modes: NDArray[np.complex128], loop: AnalyzedLoop, method: str, certified_radius: float,
+def _result(modes: NDArray[np.complex128], loop: AnalyzedLoop | PeriodicLoop, method: str, certified_radius: float,
             char: Characteristic | None = None) -> LoopStability:
     radius = float(np.abs(modes[0]))
     rate = float(np.log(radius) / loop.dt) if radius > 0 else -np.inf
-    char = Characteristic(loop.characteristic_coefficients(), loop.dynamic) if char is None else char
+    condition = None
+    if not isinstance(loop, PeriodicLoop):
+        char = Characteristic(loop.characteristic_coefficients(), loop.dynamic) if char is None else char
+        condition = _conditions(loop, char, modes)
     return LoopStability(radius, rate, radius < 1, modes, loop.dt, loop.order, method, float(certified_radius),
-                         _conditions(loop, char, modes))
+                         condition)
 
 
 def _conditions(loop: AnalyzedLoop, char: Characteristic, modes: NDArray[np.complex128]) -> NDArray[np.float64]:

@@ -26,6 +26,7 @@ T(z)``, ``S`` the number of register entries (:ref:`theory-lifted-loop`).
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -33,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..loop.form import LinearForm, linear_form_of
 
-__all__ = ["LiftedLoop", "MAX_ORDER", "check_order"]
+__all__ = ["LiftedLoop", "MAX_ORDER", "PlantStep", "check_order", "lagged_reach"]
 
 #: Largest lifted order: ``M`` is dense (200 MB here) and its spectrum costs ``O(N^3)`` (about a minute).
 MAX_ORDER = 5000
@@ -75,11 +76,37 @@ def check_order(order: int, dt: float, n: int, held: int, delays: ArrayLike) -> 
                          "n + sum_i D_i / dt).")
 
 
-def _lagged_reach(weights: NDArray[np.float64]) -> NDArray[np.int_]:
+def lagged_reach(weights: NDArray[np.float64]) -> NDArray[np.int_]:
     """Deepest lag ``l >= 1`` each channel of `weights` (L + 1, rows, m) reads (0: none), shape (m,)."""
     used = np.any(weights[1:] != 0, axis=1)  # (L, m)
     return np.array([np.flatnonzero(used[:, j]).max() + 1 if used[:, j].any() else 0
                      for j in range(weights.shape[2])], dtype=int)
+
+
+@dataclass(frozen=True)
+class PlantStep:
+    """One sample of a sampled plant: ``x_{k+1} = F x_k + sum_l lag_matrices[l] u_{k-l} + G d_k``.
+
+    What :class:`LiftedLoop` reads of the plant (a
+    :class:`~linpred.linear.plant.SampledPlant` has these members); given
+    explicitly, it is one sample of a plant with delay schedules
+    (:class:`~linpred.exact.period.PeriodicLoop`).
+
+    Attributes
+    ----------
+    F : numpy.ndarray, shape (n, n)
+    G : numpy.ndarray, shape (n, m)
+        Weight of the load held over the step.
+    lag_matrices : numpy.ndarray, shape (L + 1, n, m)
+        Weights of the held inputs, lag 0 the input computed at ``t_k``.
+    delays : numpy.ndarray, shape (m,)
+        The channels' delays (for a schedule: its bound), named in messages.
+    """
+
+    F: NDArray[np.float64]
+    G: NDArray[np.float64]
+    lag_matrices: NDArray[np.float64]
+    delays: NDArray[np.float64]
 
 
 class LiftedLoop:
@@ -138,29 +165,41 @@ class LiftedLoop:
     (array([3]), array([1.  , 0.1 , 0.1 , 0.05]))
     """
 
-    def __init__(self, plant: Any, controller: Any) -> None:
+    def __init__(self, plant: Any, controller: Any, *, step: PlantStep | None = None,
+                 least: ArrayLike | None = None) -> None:
         form = controller if isinstance(controller, LinearForm) else linear_form_of(controller)
         n, m, q, dt = plant.n, plant.m, form.q, form.dt
-        plant.delays  # noqa: B018  (a plant with delay schedules refuses here: this loop is for constant delays)
-        sampled = plant.sampled(dt)
         outputs = form.measures == "output"
         p = plant.p if outputs else 0
-        schedule = sampled.schedule
-        windows = [schedule.cells(j, 0.0, schedule.tau[j]) for j in range(m)]
-        cells = np.array([held.size for held, _, _ in windows], dtype=int)
-        plant_lags = sampled.lag_matrices
+        windows = None
+        sampled: Any = None
+        if step is None:
+            plant.delays  # noqa: B018  (a plant with delay schedules refuses here: it is given `step` by sample)
+            sampled = plant.sampled(dt)
+            schedule = sampled.schedule
+            windows = [schedule.cells(j, 0.0, schedule.tau[j]) for j in range(m)]
+            step = PlantStep(sampled.F, sampled.G, sampled.lag_matrices, plant.delays)
+        elif outputs:
+            raise TypeError("An output-feedback controller on a plant with delay schedules has no exact loop here "
+                            "(its sensor model is for constant input delays): analyse a state-feedback controller "
+                            "(linpred.PredictorFeedback, linpred.NominalFeedback), or simulate the loop.")
+        cells = np.zeros(m, dtype=int) if windows is None else np.array([held.size for held, _, _ in windows],
+                                                                          dtype=int)
+        plant_lags = step.lag_matrices
         reads = [plant_lags, form.H, form.G]
         sensor: _Sensor | None = None
         if outputs:
             sensor = sampled.sensor_matrices()
             sensor_lags = sensor.Su.reshape(p, -1, m).transpose(1, 0, 2)  # (lags + 1, p, m)
             reads.append(sensor_lags)
-        deepest = np.max([_lagged_reach(weights) for weights in reads], axis=0)
+        deepest = np.max([lagged_reach(weights) for weights in reads], axis=0)
+        if least is not None:
+            deepest = np.maximum(deepest, np.asarray(least, dtype=int))
         lags = np.concatenate([np.maximum(cells, deepest), [] if sensor is None else sensor.whole + 1]).astype(int)
         dynamic = n + q
         offsets = dynamic + np.concatenate([[0], np.cumsum(lags)[:-1]]).astype(int)
         size = dynamic + int(lags.sum())
-        check_order(size, dt, dynamic, int(lags.sum()), plant.delays)
+        check_order(size, dt, dynamic, int(lags.sum()), step.delays)
         self.n, self.m, self.p, self.q, self.dt, self.order, self.dynamic = n, m, p, q, dt, size, dynamic
         self.lags, self.offsets, self.form = lags, offsets, form
 
@@ -180,10 +219,10 @@ class LiftedLoop:
         c[:, measured] += form.D_w
         xi = rows(form.A_xi, slice(n, dynamic), form.G)  # xi_{k+1} = A_xi xi_k + B_w w_k + sum_l G_l u_{k-l}
         xi[:, measured] += form.B_w
-        blocks = {"x": rows(sampled.F, slice(0, n), plant_lags), "xi": xi, "u": c}
+        blocks = {"x": rows(step.F, slice(0, n), plant_lags), "xi": xi, "u": c}
         now = {"x": plant_lags[0], "xi": form.G[0]}  # the weights of the input u_k computed this sample
         E = np.zeros((size, m))
-        E[:n] = sampled.G
+        E[:n] = step.G
         if sensor is not None:  # s(k) = Sx x_k + Su [u_k; u_{k-1}; ...] + Sd d_k
             blocks["s"] = rows(sensor.Sx, slice(0, n), sensor_lags)
             now["s"] = sensor_lags[0]
@@ -196,15 +235,15 @@ class LiftedLoop:
         if sensor is not None:
             self._reference["s"] = now["s"] @ form.D_r
             self._noise["s"] = now["s"] @ form.D_w
-        memory = np.array(plant.delays, dtype=float)
+        memory = np.array(step.delays, dtype=float)
         window = np.zeros(size)
         window[:dynamic] = 1.0
         for j in range(m):
-            held, lo, hi = windows[j]
             if lags[j] > cells[j]:  # the loop holds inputs older than the plant's window: all of them count
                 memory[j] = lags[j] * dt
                 window[offsets[j]:offsets[j] + lags[j]] = dt
-            else:
+            elif windows is not None:
+                held, lo, hi = windows[j]
                 window[offsets[j] + held - 1] = (hi - lo) * dt
         for r in range(m, m + p):
             window[offsets[r]:offsets[r] + lags[r]] = dt

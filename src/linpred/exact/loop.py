@@ -68,7 +68,7 @@ def check_pair(plant: DelaySystem, form: LinearForm) -> None:
                          "C). Build the controller on a model with the plant's outputs.")
 
 
-def checked_form(plant: object, controller: AnalyzedLaw) -> LinearForm:
+def checked_form(plant: object, controller: AnalyzedLaw | LinearForm) -> LinearForm:
     """The form of `controller`, checked with `plant` (a linear plant with its inputs and outputs)."""
     if not isinstance(plant, DelaySystem):
         raise TypeError(f"`plant` must be a linpred.DelaySystem; found {type(plant).__name__}. The exact loop "

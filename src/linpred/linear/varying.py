@@ -22,6 +22,7 @@ from scipy.linalg import expm
 
 from .._validation import check_gain, positive_scalar, read_only, warn_if_not_hurwitz
 from ..errors import outside_stacklevel
+from ..loop.form import LinearForm
 from ..loop.delay_schedule import Arrivals, DelaySchedule, horizon_events, period_samples, step_plan
 from ..loop.history import InputHistory
 from ..loop.protocol import SampledController
@@ -42,7 +43,7 @@ def schedules_of(sys: Any) -> tuple[DelaySchedule, ...]:
 def channel_arrivals(sys: Any, dt: float) -> tuple[list[Arrivals], int | None]:
     """The :class:`Arrivals` of each channel of `sys` at `dt`, and the joint period in samples (None: aperiodic)."""
     phases = period_samples(schedules_of(sys), dt)
-    return [Arrivals(s, dt, phases) for s in schedules_of(sys)], phases
+    return [Arrivals(s, dt) for s in schedules_of(sys)], phases
 
 
 #: Degree of the Taylor polynomial of the batched exponential, and the largest norm ``||M tau||_1`` it is used
@@ -180,6 +181,23 @@ class VaryingSampledPlant:
             _check_step(self.system, k, self.dt)
             matrix = self._matrices[key] = self._assemble(step_plan(self.arrivals, k, self.dt))
         return matrix
+
+    def lag_matrices_at(self, k: int) -> NDArray[np.float64]:
+        """Weights of ``u_k, u_{k-1}, ...`` in step `k` by lag: shape (max_lag + 1, n, m).
+
+        ``x_{k+1} = F x_k + sum_l lag_matrices_at(k)[l] u_{k-l} + G d_k``
+        (:meth:`input_matrix` by lag, as ``SampledPlant.lag_matrices``).
+
+        Parameters
+        ----------
+        k : int
+            Sample index.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        return self.input_matrix(k).reshape(self.n, -1, self.m).transpose(1, 0, 2)
 
     def advance(self, t: float, x: NDArray[np.float64], held: NDArray[np.float64],
                 d: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
@@ -372,6 +390,23 @@ class VaryingPredictorFeedback(SampledController):
         numpy.ndarray
         """
         return self._kernel(k)[0]
+
+    def linear_form_at(self, k: int) -> LinearForm:
+        """The law at sample `k` as a :class:`~linpred.loop.form.LinearForm` (no state, measures ``x_k``).
+
+        What the exact periodic loop reads (:class:`~linpred.exact.period.PeriodicLoop`):
+        one form per phase.
+
+        Parameters
+        ----------
+        k : int
+            Sample index.
+
+        Returns
+        -------
+        LinearForm
+        """
+        return LinearForm.from_kernel(self.kernel_at(k), self.m, self.history_length, self.dt)
 
     def prediction_kernel_at(self, k: int) -> NDArray[np.float64]:
         """``P_i(t_k) = prediction_kernel_at(k)[i] @ [x_k; u_{k-1}; ...]``, shape (m, n, n + L m).

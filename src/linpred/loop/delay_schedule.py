@@ -23,7 +23,8 @@ from scipy.optimize import brentq
 from .._validation import check_delays, positive_scalar, read_only
 from ._sampling import SNAP, snap
 
-__all__ = ["DelaySchedule", "PeriodicDelay", "Arrivals", "read_delays", "require_constant", "period_samples",
+__all__ = ["DelaySchedule", "PeriodicDelay", "Arrivals", "read_delays", "require_constant", "require_period",
+           "period_samples", "rescaled_delays",
            "step_switches", "step_plan", "horizon_events"]
 
 #: Points per period of a periodic schedule on which its checks run.
@@ -72,6 +73,8 @@ class DelaySchedule:
     bound, resolution : float
     period : float or None
         None: an aperiodic schedule (:class:`PeriodicDelay` has one).
+    mean, minimum : float or None
+        The mean and the least value of ``D`` over a period (None: aperiodic).
 
     Examples
     --------
@@ -88,6 +91,8 @@ class DelaySchedule:
     """
 
     period: float | None = None
+    mean: float | None = None
+    minimum: float | None = None
 
     def __init__(self, delay: Callable[[Any], ArrayLike], bound: float, *,
                  derivative: Callable[[Any], ArrayLike] | None = None, resolution: float = RESOLUTION) -> None:
@@ -260,6 +265,46 @@ class DelaySchedule:
         return float(brentq(lambda t: float(self.sigma(np.array([t]))[0]) - s, lo, hi, xtol=1e-14,
                             rtol=4 * np.finfo(float).eps))
 
+    def rescaled(self, mean: float = 1.0, amplitude: float = 1.0) -> "DelaySchedule":
+        """The schedule ``mean * Dbar + amplitude * (D(t) - Dbar)``, ``Dbar`` its mean over a period.
+
+        Its mean scaled by `mean`, its variation about the mean by
+        `amplitude` (``amplitude = 0``: the constant ``mean * Dbar``); checked
+        as a new schedule. Periodic schedules only: an aperiodic one has no
+        mean.
+
+        Parameters
+        ----------
+        mean, amplitude : float, optional
+            Factors (default 1: unchanged).
+
+        Returns
+        -------
+        DelaySchedule
+
+        Raises
+        ------
+        ValueError
+            For an aperiodic schedule, or where the new schedule fails a check
+            (``D >= 0``, ``1 - D' > 0``), naming the time.
+
+        Examples
+        --------
+        >>> import numpy as np, linpred
+        >>> D = linpred.PeriodicDelay(lambda t: 0.5 + 0.1 * np.sin(2 * np.pi * t), 1.0)
+        >>> longer = D.rescaled(mean=1.2, amplitude=1.5)     # 0.6 + 0.15 sin(2 pi t)
+        >>> round(longer.mean, 12), round(float(longer(0.25)), 12)
+        (0.6, 0.75)
+        """
+        if self.mean is None or self.period is None:
+            raise ValueError(f"{self.label} is aperiodic (linpred.DelaySchedule): it has no mean over a period to "
+                             "scale. Use linpred.PeriodicDelay(D, period).")
+        center, delay, rate = self.mean, self._delay, self._derivative
+        mean, amplitude = float(mean), float(amplitude)
+        return PeriodicDelay(lambda t: mean * center + amplitude * (np.asarray(delay(t), dtype=float) - center),
+                             self.period, derivative=None if rate is None else
+                             lambda t: amplitude * np.asarray(rate(t), dtype=float))
+
     def samples_per_period(self, dt: float) -> int | None:
         """Whole samples of `dt` in the period, or None (aperiodic, or a period not a multiple of `dt`).
 
@@ -322,7 +367,9 @@ class PeriodicDelay(DelaySchedule):
         if abs(ends[1] - ends[0]) > 1e-9 * max(1.0, abs(ends[0])):
             raise ValueError(f"{self.label}: a periodic delay must have D(period) = D(0); found D(0) = {ends[0]:.10g} "
                              f"and D({period:g}) = {ends[1]:.10g}. Check the period.")
-        self.bound = float(self(np.linspace(0.0, period, PERIOD_POINTS)).max()) + self.resolution
+        grid = self(np.linspace(0.0, period, PERIOD_POINTS))
+        self.bound = float(grid.max()) + self.resolution
+        self.mean, self.minimum = float(grid[:-1].mean()), float(grid.min())  # the mean: periodic trapezoid rule
         self.check(0.0, period)
 
     def __repr__(self) -> str:
@@ -335,7 +382,7 @@ class Constant(DelaySchedule):
     def __init__(self, value: float) -> None:
         self.value = float(value)
         super().__init__(lambda t: self.value, max(self.value, np.finfo(float).tiny))
-        self.period = 0.0
+        self.period, self.mean, self.minimum = 0.0, self.value, self.value
 
     def check(self, start: float, stop: float) -> None:
         """Nothing to check: the value was checked when the plant was built."""
@@ -385,6 +432,76 @@ def require_constant(plant: Any, schedules: tuple[DelaySchedule, ...] | None) ->
                     "analyses, build the plant with constant delays (for instance the schedule's mean).")
 
 
+def require_period(schedules: Sequence[DelaySchedule], dt: float, name: str) -> int:
+    """:func:`period_samples` of `schedules`, or the error that names the channel with no period of whole samples.
+
+    Parameters
+    ----------
+    schedules : sequence of DelaySchedule
+        One per channel (a plant's ``schedules``).
+    dt : float
+        Sample period.
+    name : str
+        What holds them, for the message (e.g. ```plant```).
+
+    Returns
+    -------
+    int
+        Samples in the joint period.
+    """
+    for i, s in enumerate(schedules):
+        if s.period is None:
+            raise ValueError(f"{name} has an aperiodic delay schedule on channel {i} (linpred.DelaySchedule): its loop "
+                             "has no period map, which this analysis needs. Give that channel a "
+                             "linpred.PeriodicDelay(D, period) with a period of whole samples, or simulate the loop "
+                             "(linpred.simulate).")
+        if s.samples_per_period(dt) is None:
+            whole = max(1, round(s.period / dt))
+            raise ValueError(f"{name}: the delay schedule of channel {i} has period {s.period:g} s = "
+                             f"{s.period / dt:.6g} samples of dt={dt:g}, not a whole number, so the loop has no "
+                             f"period map. Sample with a dt that divides the period (e.g. dt={s.period / whole:g}, "
+                             f"{whole} samples a period).")
+    phases = period_samples(schedules, dt)
+    assert phases is not None, "every schedule has a period of whole samples"
+    return phases
+
+
+def rescaled_delays(plant: Any, mean: ArrayLike, amplitude: ArrayLike | None = None) -> Any:
+    """The delays of `plant` with each channel's mean scaled by ``mean[i]`` and its variation by ``amplitude[i]``.
+
+    A constant delay ``D`` becomes ``mean[i] D``; a schedule,
+    :meth:`DelaySchedule.rescaled` (kept as it is where both factors are 1).
+    What ``plant.with_delays`` takes.
+
+    Parameters
+    ----------
+    plant : DelaySystem
+    mean : array_like, shape (m,)
+    amplitude : array_like, shape (m,), optional
+        Default: ones.
+
+    Returns
+    -------
+    numpy.ndarray or list
+        The numbers for a plant with constant delays, else one number or schedule per channel.
+    """
+    mean = np.asarray(mean, dtype=float)
+    amplitude = np.ones(mean.shape) if amplitude is None else np.asarray(amplitude, dtype=float)
+    if plant.schedules is None:
+        return plant.delays * mean
+    delays: list[Any] = []
+    for i, (s, f, g) in enumerate(zip(plant.schedules, mean, amplitude)):
+        if isinstance(s, Constant):
+            delays.append(s.value * f)
+            continue
+        try:
+            delays.append(s if f == 1 and g == 1 else s.rescaled(f, g))
+        except ValueError as exc:
+            raise ValueError(f"The delay schedule of channel {i} with its mean scaled by {f:g} and its variation by "
+                             f"{g:g} is not a delay: {exc}") from None
+    return delays
+
+
 def period_samples(schedules: Sequence[DelaySchedule], dt: float) -> int | None:
     """Samples in the joint period of `schedules` at `dt` (their least common multiple), or None if one is aperiodic."""
     counts = [s.samples_per_period(dt) for s in schedules]
@@ -397,18 +514,20 @@ class Arrivals:
     """Where the held samples of one channel act, sampled every `dt`: ``u_l`` over ``[phi(l dt), phi((l+1) dt))``.
 
     Every instant is computed once (kept by sample index; for a periodic
-    schedule of ``N_p`` samples, one period of them, shifted by whole periods).
+    schedule of ``N`` whole samples, one period of them, shifted by whole
+    periods of the schedule's own: ``phi(s + period) = phi(s) + period``).
     """
 
-    def __init__(self, schedule: DelaySchedule, dt: float, phases: int | None) -> None:
-        self.schedule, self.dt, self.phases = schedule, float(dt), phases
+    def __init__(self, schedule: DelaySchedule, dt: float) -> None:
+        self.schedule, self.dt = schedule, float(dt)
+        self._own = schedule.samples_per_period(dt) if schedule.period else None
         self._instants: dict[int, float] = {}
 
     def instant(self, l: int) -> float:
         """``phi(l dt)``: when sample ``u_l`` starts to act (``>= 0``; callers ask only for those)."""
-        if self.phases is not None and self.schedule.period:
-            whole, phase = divmod(l, self.phases)
-            return self._phase_instant(phase) + whole * self.schedule.period
+        if self._own is not None:
+            whole, phase = divmod(l, self._own)
+            return self._phase_instant(phase) + whole * float(self.schedule.period or 0.0)
         return self._phase_instant(l)
 
     def _phase_instant(self, l: int) -> float:

@@ -31,7 +31,7 @@ def _arrivals(plant: Any, dt: float) -> tuple[tuple[DelaySchedule, ...], list[Ar
     schedules = plant.schedules
     assert schedules is not None, "a plant with delay schedules"
     phases = period_samples(schedules, dt)
-    return tuple(schedules), [Arrivals(s, dt, phases) for s in schedules], phases
+    return tuple(schedules), [Arrivals(s, dt) for s in schedules], phases
 
 
 class VaryingSampledNonlinearPlant(SampledNonlinearPlant):

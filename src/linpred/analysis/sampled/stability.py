@@ -15,7 +15,7 @@ budget of work below that of the dense solve it replaces.
 from __future__ import annotations
 
 import warnings
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,17 +23,19 @@ from numpy.typing import NDArray
 from ...blas import limited
 from ..._validation import positive_integer
 from ...errors import UnstableGainWarning
-from ...loop.form import linear_form_of
+from ...loop.form import LinearForm, linear_form_of
 from ...linear.controllers import NominalFeedback, PredictorFeedback
 from ...linear.observer import ObserverPredictorFeedback
 from ...exact._spectrum import LoopStability, _result, _sorted_modes, spectrum
 from ...exact._winding import Characteristic
-from ...exact.loop import AnalyzedLaw, AnalyzedLoop, _check, make_loop
+from ...exact.loop import AnalyzedLaw, AnalyzedLoop, _check, checked_form, make_loop
+from ...exact.period import PeriodicLoop, is_periodic, periodic_forms
 
 if TYPE_CHECKING:
     from ...linear.system import DelaySystem
 
-__all__ = ["LoopStability", "loop_stability", "outside_count", "refine_mode", "spectrum"]
+__all__ = ["Engine", "LoopStability", "PeriodicEngine", "engine_for", "loop_stability", "outside_count",
+           "periodic_engine", "refine_mode", "spectrum"]
 
 _DENSE_ORDER = 96  # below this the dense spectrum is as cheap as the certificate
 _COARSE_LAGS = 32  # deepest lag of the coarse loop whose spectrum seeds Newton
@@ -118,13 +120,8 @@ def loop_stability(plant: DelaySystem, controller: AnalyzedLaw, *, count: int = 
     True
     """
     count = positive_integer(count, "count")
-    if getattr(plant, "time_varying", False) or hasattr(controller, "kernel_at"):  # delay schedules
-        from .periodic import periodic_stability
-
-        return periodic_stability(plant, controller, count)
-    _check(plant, controller)
     with limited():
-        engine = Engine(controller)
+        engine = engine_for(plant, controller)
         return engine.stability(engine.loop(plant), plant, count)
 
 
@@ -137,8 +134,9 @@ class Engine:
         Checked by the caller.
     """
 
-    def __init__(self, controller: AnalyzedLaw) -> None:
-        self.controller, self.form = controller, linear_form_of(controller)
+    def __init__(self, controller: AnalyzedLaw | LinearForm) -> None:
+        self.controller: Any = controller
+        self.form = linear_form_of(controller)
         self.dt = self.form.dt
         # q -> the coarse controller (its construction is the expensive part of seeding)
         self._coarse: dict[int, AnalyzedLaw | None] = {}
@@ -274,6 +272,70 @@ class Engine:
                 return _result(modes[:cut + 1], loop, "certified", radius, char)
         dominant = modes[moduli >= moduli[0] * (1 - 1e-12)]  # the largest modulus (a conjugate pair): proved
         return _result(dominant, loop, "certified", top, char)
+
+
+class PeriodicEngine(Engine):
+    """The exact analysis of one controller on plants with delay schedules: the period map's dense spectrum.
+
+    The certified path of :class:`~.stability.Engine` (Newton's method and
+    the count on the characteristic matrix ``T(z)``) has no counterpart for
+    a period map: every loop is decided by all eigenvalues of ``Pi``, and
+    :meth:`refine` finds no mode (a crossing is refined by bisection on the
+    stability test).
+
+    Parameters
+    ----------
+    controller : PeriodicLaw or linear state-feedback controller
+        Checked by the caller.
+    """
+
+    def __init__(self, controller: Any) -> None:
+        forms = periodic_forms(controller)
+        super().__init__(forms[0])
+        self.controller, self.forms = controller, forms
+
+    def loop(self, plant: DelaySystem) -> PeriodicLoop:  # type: ignore[override]
+        """The loop of the controller on `plant` over one period."""
+        return PeriodicLoop(plant, self.forms)
+
+    def stability(self, loop: Any, plant: DelaySystem, count: int) -> LoopStability:
+        """:class:`LoopStability` of the period map (method ``"periodic"``)."""
+        return spectrum(loop, count)
+
+    def unstable(self, loop: Any) -> bool:
+        """Whether the period map has an eigenvalue on or outside the unit circle."""
+        return spectrum(loop, 1).spectral_radius >= 1
+
+    def refine(self, loop: Any, z: complex) -> complex | None:
+        """None: there is no Newton's method on a characteristic matrix of the period map."""
+        return None
+
+
+def engine_for(plant: object, controller: Any) -> Engine:
+    """The engine of the loop of `controller` on `plant`, the pair checked: periodic with delay schedules.
+
+    Parameters
+    ----------
+    plant : DelaySystem
+    controller : linear sampled controller
+        Or a :class:`~linpred.exact.period.PeriodicLaw`.
+
+    Returns
+    -------
+    Engine
+        A :class:`PeriodicEngine` when the plant or the controller's model has delay schedules.
+    """
+    if not is_periodic(plant, controller):
+        _check(plant, controller)
+        return Engine(controller)
+    return periodic_engine(plant, controller)
+
+
+def periodic_engine(plant: object, controller: Any) -> PeriodicEngine:
+    """The :class:`PeriodicEngine` of `controller`, checked with `plant` (any loop, with or without schedules)."""
+    engine = PeriodicEngine(controller)
+    checked_form(plant, engine.form)
+    return engine
 
 
 def _coarse_observer(controller: ObserverPredictorFeedback, q: int) -> ObserverPredictorFeedback | None:
