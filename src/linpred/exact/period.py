@@ -140,16 +140,17 @@ class PeriodicLoop:
                           least=self._least)
 
     def step(self, k: int) -> NDArray[np.float64]:
-        """``M_k``, the one-step map at sample `k`, shape (order, order).
+        """``M_k``, the one-step map at sample `k` (the phase ``k mod phases``): ``z_{k+1} = M_k z_k``.
 
         Parameters
         ----------
         k : int
-            Sample index.
+            Sample index; the map depends on it modulo `phases`.
 
         Returns
         -------
-        numpy.ndarray
+        numpy.ndarray, shape (order, order)
+            Built from the plant's step and the controller's form at that phase.
         """
         return self._loop(k % self.phases).M
 

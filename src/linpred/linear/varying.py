@@ -191,11 +191,12 @@ class VaryingSampledPlant:
         Parameters
         ----------
         k : int
-            Sample index.
+            Sample index (for periodic schedules, its phase ``k mod phases`` is what counts).
 
         Returns
         -------
         numpy.ndarray
+            A view of the input matrix (do not write to it).
         """
         return self.input_matrix(k).reshape(self.n, -1, self.m).transpose(1, 0, 2)
 
@@ -400,11 +401,12 @@ class VaryingPredictorFeedback(SampledController):
         Parameters
         ----------
         k : int
-            Sample index.
+            Sample index: the law of ``t_k``.
 
         Returns
         -------
         LinearForm
+            ``D_w`` and ``H`` from :meth:`kernel_at`.
         """
         return LinearForm.from_kernel(self.kernel_at(k), self.m, self.history_length, self.dt)
 
