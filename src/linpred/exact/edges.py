@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 from scipy.optimize import brentq
 
 from ..loop._sampling import SNAP
+from ..loop.delay_schedule import rescaled_delays
 
 __all__ = ["DelayErrors", "Edge", "Tester", "clearance", "first_crossing"]
 
@@ -78,6 +79,12 @@ class Tester(Protocol):
 class DelayErrors:
     """Plants whose delays are ``D (1 + delta w)``: input delays (and sensor delays) of the weighted channels wrong.
 
+    A channel whose delay is a periodic schedule (:class:`~linpred.PeriodicDelay`)
+    is shifted by ``delta w`` times its mean ``Dbar`` over a period:
+    ``D(t) + delta w Dbar`` (its mean scaled by ``1 + delta w``, its
+    variation kept: :meth:`~linpred.DelaySchedule.rescaled`), which is ``D
+    (1 + delta w)`` for a constant delay.
+
     Parameters
     ----------
     plant : DelaySystem
@@ -86,12 +93,25 @@ class DelayErrors:
         Weights of the input delays (1: wrong, 0: right).
     outputs : array_like, shape (p,), optional
         Weights of the sensor delays (default: none wrong).
+
+    Attributes
+    ----------
+    shortest : float
+        The largest ``-delta`` the family goes to: 1 (every wrong delay zero)
+        for constant delays; with schedules, where the first wrong schedule
+        touches zero, ``min_i min_t D_i(t) / Dbar_i`` (less ``1e-9`` of it).
     """
 
     def __init__(self, plant: Any, inputs: Any, outputs: Any = None) -> None:
         self.model = plant
         self.inputs = np.asarray(inputs, dtype=float)
         self.outputs = np.zeros(plant.p) if outputs is None else np.asarray(outputs, dtype=float)
+        self._floor = np.zeros(plant.m)  # the least factor of each mean delay: its delay stays >= 0
+        if plant.schedules is not None:
+            self._floor = np.array([1 - (1 - 1e-9) * s.minimum / s.mean if s.mean and s.minimum < s.mean else 0.0
+                                    for s in plant.schedules])
+        wrong = self.inputs != 0
+        self.shortest = float(np.min(1 - self._floor[wrong], initial=1.0))
 
     @classmethod
     def channel(cls, plant: Any, channel: int | None) -> DelayErrors:
@@ -99,9 +119,10 @@ class DelayErrors:
         return cls(plant, np.ones(plant.m) if channel is None else np.eye(plant.m)[channel])
 
     def plant(self, delta: float) -> Any:
-        """The plant with the relative error `delta` (``>= -1``: a delay never goes below zero)."""
+        """The plant with the relative error `delta` (``>= -shortest``: a delay never goes below zero)."""
         model = self.model
-        return model.with_delays(model.delays * np.maximum(1 + delta * self.inputs, 0.0)).with_output_delays(
+        factors = np.maximum(1 + delta * self.inputs, self._floor)
+        return model.with_delays(rescaled_delays(model, factors)).with_output_delays(
             model.output_delays * np.maximum(1 + delta * self.outputs, 0.0))
 
     def lipschitz(self, dt: float, reach: float) -> tuple[float, float]:

@@ -122,6 +122,13 @@ class LiftedLoop:
         The plant, with the controller's dimensions.
     controller : LinearForm or linear sampled controller
         The controller's form, or an object with ``linear_form()``.
+    step : PlantStep, optional
+        The plant's step to use instead of ``plant.sampled(dt)``'s: one
+        sample of a plant with delay schedules (state feedback only; every
+        held input then weighs ``dt`` in `window`).
+    least : array_like of int, shape (m,), optional
+        Held inputs to keep per channel at least (one register layout for
+        the samples of a period).
 
     Attributes
     ----------

@@ -27,6 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from ..blas import limited
 from ..loop.delay_schedule import require_period
 from ..loop.form import LinearForm, linear_form_of
 from .lifted import LiftedLoop, PlantStep, lagged_reach
@@ -159,7 +160,7 @@ class PeriodicLoop:
         """The period map ``Pi = M_{N-1} ... M_0`` (dense; built on first use, then kept)."""
         if self._M is None:
             product = np.eye(self.order)
-            with np.errstate(all="ignore"):
+            with limited("dense" if self.order >= 1000 else "loop"), np.errstate(all="ignore"):
                 for k in range(self.phases):
                     product = self.step(k) @ product
             if not np.all(np.isfinite(product)):

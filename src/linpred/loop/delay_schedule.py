@@ -24,7 +24,7 @@ from .._validation import check_delays, positive_scalar, read_only
 from ._sampling import SNAP, snap
 
 __all__ = ["DelaySchedule", "PeriodicDelay", "Arrivals", "read_delays", "require_constant", "require_period",
-           "period_samples", "rescaled_delays",
+           "period_samples", "mean_delays", "rescaled_delays",
            "step_switches", "step_plan", "horizon_events"]
 
 #: Points per period of a periodic schedule on which its checks run.
@@ -432,13 +432,13 @@ def require_constant(plant: Any, schedules: tuple[DelaySchedule, ...] | None) ->
                     "analyses, build the plant with constant delays (for instance the schedule's mean).")
 
 
-def require_period(schedules: Sequence[DelaySchedule], dt: float, name: str) -> int:
+def require_period(schedules: Sequence[DelaySchedule] | None, dt: float, name: str) -> int:
     """:func:`period_samples` of `schedules`, or the error that names the channel with no period of whole samples.
 
     Parameters
     ----------
-    schedules : sequence of DelaySchedule
-        One per channel (a plant's ``schedules``).
+    schedules : sequence of DelaySchedule or None
+        One per channel (a plant's ``schedules``; None: constant delays, one sample a period).
     dt : float
         Sample period.
     name : str
@@ -449,7 +449,7 @@ def require_period(schedules: Sequence[DelaySchedule], dt: float, name: str) -> 
     int
         Samples in the joint period.
     """
-    for i, s in enumerate(schedules):
+    for i, s in enumerate(schedules or ()):
         if s.period is None:
             raise ValueError(f"{name} has an aperiodic delay schedule on channel {i} (linpred.DelaySchedule): its loop "
                              "has no period map, which this analysis needs. Give that channel a "
@@ -461,9 +461,25 @@ def require_period(schedules: Sequence[DelaySchedule], dt: float, name: str) -> 
                              f"{s.period / dt:.6g} samples of dt={dt:g}, not a whole number, so the loop has no "
                              f"period map. Sample with a dt that divides the period (e.g. dt={s.period / whole:g}, "
                              f"{whole} samples a period).")
-    phases = period_samples(schedules, dt)
+    phases = period_samples(schedules or (), dt)
     assert phases is not None, "every schedule has a period of whole samples"
     return phases
+
+
+def mean_delays(plant: Any) -> NDArray[np.float64]:
+    """Each channel's delay of `plant`, a schedule by its mean over a period (the caller has checked the periods).
+
+    Parameters
+    ----------
+    plant : DelaySystem
+
+    Returns
+    -------
+    numpy.ndarray, shape (m,)
+    """
+    if plant.schedules is None:
+        return np.asarray(plant.delays, dtype=float)
+    return np.array([float(s.mean) if s.mean is not None else np.nan for s in plant.schedules])
 
 
 def rescaled_delays(plant: Any, mean: ArrayLike, amplitude: ArrayLike | None = None) -> Any:

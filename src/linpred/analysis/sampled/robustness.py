@@ -15,6 +15,7 @@ from __future__ import annotations
 import numbers
 import warnings
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from ..._result import Result
@@ -23,8 +24,9 @@ from ..._validation import positive_scalar, shown
 from ...errors import IncompleteAnalysisWarning
 from ...linear.system import DelaySystem
 from ...exact.edges import STEP, DelayErrors, first_crossing
-from ...exact.loop import AnalyzedLaw, _check, reads_outputs
-from .stability import Engine
+from ...exact.loop import AnalyzedLaw
+from ...loop.delay_schedule import mean_delays, require_period
+from .stability import PeriodicEngine, engine_for
 
 __all__ = ["MismatchMargin", "mismatch_margin"]
 
@@ -34,14 +36,20 @@ _MAX_POINTS = 10 ** 4  # grid points of the margin search (one stability test ea
 #: Which delays a mismatch search makes wrong.
 ERRORS = ("input", "output", "both")
 
+#: Why a margin is not certified.
+_SCHEDULES = ("the loop has delay schedules: the certificate bounds how the characteristic matrix T(z) of a "
+              "constant-delay loop moves with the delays, and a period map has no such matrix")
+_OUTPUTS = "the certificate covers state feedback and input delays only"
+
 
 def _check_channel(channel: int | None, plant: DelaySystem, delays: str = "input") -> int | None:
     """The channel whose delay is wrong (None: all); refused if its delay is zero (a relative error means nothing).
 
     With ``delays="output"`` the channel is an output and the delays are the sensor delays.
     """
-    values = plant.output_delays if delays == "output" else np.concatenate([plant.delays, plant.output_delays]) \
-        if delays == "both" else plant.delays
+    inputs = mean_delays(plant)
+    values = plant.output_delays if delays == "output" else np.concatenate([inputs, plant.output_delays]) \
+        if delays == "both" else inputs
     what, name = ("sensor delay", "output") if delays == "output" else ("delay", "channel")
     if channel is None:
         if not np.any(values > 0):
@@ -93,9 +101,17 @@ class MismatchMargin(Result):
         delays) or ``"both"``.
     certified : bool
         Whether ``[lower, upper]`` is proved stable as a whole (state
-        feedback, input delays); False: tested on the grid and at the
-        crossings only, and a window of instability narrower than `step`
-        can be missed.
+        feedback, input delays, no delay schedules); False: tested on the
+        grid and at the crossings only, and a window of instability
+        narrower than `step` can be missed.
+    reason : str
+        Why the margin is not certified (empty when it is).
+    schedules : bool
+        Whether the plant's delays are schedules: ``delta`` then shifts
+        each wrong schedule by ``delta`` times its mean over a period,
+        ``D(t) + delta Dbar`` (``D (1 + delta)`` for a constant delay), and
+        the search below 0 ends where the first wrong schedule touches zero
+        (``lower`` is then above ``-1`` when nothing is lost).
 
     Examples
     --------
@@ -117,6 +133,8 @@ class MismatchMargin(Result):
     undelayed: tuple[int, ...] = ()
     delays: str = "input"
     certified: bool = False
+    reason: str = ""
+    schedules: bool = False
 
     _repr_fields = ("margin", "lower", "upper", "channel")
 
@@ -126,7 +144,9 @@ class MismatchMargin(Result):
     @property
     def summary(self) -> str:
         """The margin and its edges in words."""
-        which = {"input": ("every channel's delay", f"the delay of channel {self.channel}"),
+        which = {"input": ("every channel's delay", f"the delay of channel {self.channel}") if not self.schedules
+                 else ("every channel's delay (a schedule shifted by delta times its mean)",
+                       f"the delay of channel {self.channel} (a schedule shifted by delta times its mean)"),
                  "output": ("every sensor delay", f"the sensor delay of output {self.channel}"),
                  "both": ("every input and sensor delay", "")}[self.delays][self.channel is not None]
         bound = (f"margin {self.margin:.6g}, the search limit: no edge was found up to `limit` = {self.upper:g}, "
@@ -147,7 +167,7 @@ class MismatchMargin(Result):
                          "between its points.")
         else:
             parts.append(f"Searched on a grid of spacing {self.step:g}: a window of instability narrower than that "
-                         "between two stable points can be missed.")
+                         f"between two stable points can be missed (not certified: {self.reason}).")
         if self.undelayed:
             parts.append(f"Channel(s) {list(self.undelayed)} have no delay and stay undelayed.")
         return " ".join(parts)
@@ -238,11 +258,12 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     >>> late.delays, round(late.lower, 3), round(late.upper, 3)      # the sensor delay may be 0.3 s +- 52 %
     ('output', -0.518, 0.588)
     """
-    dt = _check(plant, controller)
+    engine = engine_for(plant, controller)
+    dt, outputs = engine.dt, engine.form.measures == "output"
     if delays not in ERRORS:
         raise ValueError(f"`delays` must be one of {ERRORS} (which delays of `plant` are wrong); found "
                          f"{shown(delays)}.")
-    if delays != "input" and not reads_outputs(controller):
+    if delays != "input" and not outputs:
         raise ValueError(f"delays={shown(delays)} makes the sensor delays wrong, which a state-feedback controller "
                          f"({type(controller).__name__}) does not see (it reads the state). Use an output-feedback "
                          "controller (linpred.ObserverPredictorFeedback), or delays='input'.")
@@ -251,24 +272,25 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     if points > _MAX_POINTS:
         raise ValueError(f"`step` = {step:g} over [-1, `limit` = {limit:g}] is {points:.3g} grid points, more than "
                          f"{_MAX_POINTS}: the search could take hours. Use a larger `step` or a smaller `limit`.")
+    require_period(plant.schedules, dt, "`plant`")
     channel = _check_channel(channel, plant, delays)
     size = plant.p if delays == "output" else plant.m
     picked = np.ones(size) if channel is None else np.eye(size)[channel]
     wrong = (np.zeros(plant.m) if delays == "output" else picked,
              np.ones(plant.p) if delays == "both" else picked if delays == "output" else np.zeros(plant.p))
-    undelayed = tuple(int(i) for i in np.flatnonzero(plant.delays == 0)) if channel is None and delays != "output" \
-        else ()
+    undelayed = tuple(int(i) for i in np.flatnonzero(mean_delays(plant) == 0)) \
+        if channel is None and delays != "output" else ()
     family = DelayErrors(plant, *wrong)
-    certify = family.lipschitz(dt, max(limit, 1.0)) if delays == "input" and not reads_outputs(controller) else None
+    reason = (_SCHEDULES if isinstance(engine, PeriodicEngine) else _OUTPUTS if outputs or delays != "input" else "")
+    certify = None if reason else family.lipschitz(dt, max(limit, 1.0))
+    result = partial(MismatchMargin, channel=channel, dt=dt, step=step, undelayed=undelayed, delays=delays,
+                     certified=not reason, reason=reason, schedules=bool(plant.time_varying))
     with limited():
-        engine = Engine(controller)
         if engine.unstable(engine.loop(plant)):
             warnings.warn("The nominal loop (no delay error) is already unstable: the mismatch margin is 0. "
                           "Check the gain (F + G K must be Schur) and the plant.", IncompleteAnalysisWarning,
                           stacklevel=2)
-            return MismatchMargin(0.0, 0.0, 0.0, None, None, channel, dt, step, undelayed, delays,
-                                  certify is not None)
+            return result(0.0, 0.0, 0.0, None, None)
         lower, upper = (first_crossing(engine, family, sign, end, step=step, xtol=xtol, certify=certify)
-                        for sign, end in ((-1.0, 1.0), (1.0, limit)))
-    return MismatchMargin(min(lower.distance, upper.distance), -lower.distance, upper.distance, lower.mode,
-                          upper.mode, channel, dt, step, undelayed, delays, certify is not None)
+                        for sign, end in ((-1.0, family.shortest), (1.0, limit)))
+    return result(min(lower.distance, upper.distance), -lower.distance, upper.distance, lower.mode, upper.mode)
