@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
 from .._validation import check_delays, positive_scalar, read_only
 from ._sampling import SNAP, snap
@@ -369,8 +369,17 @@ class PeriodicDelay(DelaySchedule):
                              f"and D({period:g}) = {ends[1]:.10g}. Check the period.")
         grid = self(np.linspace(0.0, period, PERIOD_POINTS))
         self.bound = float(grid.max()) + self.resolution
-        self.mean, self.minimum = float(grid[:-1].mean()), float(grid.min())  # the mean: periodic trapezoid rule
+        self.mean = float(grid[:-1].mean())  # the periodic trapezoid rule
+        self.minimum = self._least(grid)
         self.check(0.0, period)
+
+    def _least(self, grid: NDArray[np.float64]) -> float:
+        """``min D`` over a period: the grid's least value refined by Brent's method between its neighbours."""
+        step = self.resolution
+        at = int(np.argmin(grid)) * step
+        found = minimize_scalar(lambda t: float(self(np.array([t]))[0]), bounds=(at - step, at + step),
+                                method="bounded", options={"xatol": 1e-12 * max(1.0, abs(at))})
+        return float(min(grid.min(), found.fun))
 
     def __repr__(self) -> str:
         return f"PeriodicDelay(period={self.period:g}, bound={self.bound:g})"
