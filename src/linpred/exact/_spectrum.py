@@ -100,7 +100,8 @@ class LoopStability(Result):
         verdict = "stable" if self.stable else "UNSTABLE"
         speed = (f"|x| decays like exp({self.rate:.4g} t)" if self.rate < 0
                  else f"|x| grows like exp({self.rate:.4g} t)")
-        text = (f"Sampled loop {verdict}: spectral radius {self.spectral_radius:.10g} of the lifted matrix "
+        matrix = "per sample of the period map" if self.method == "periodic" else "of the lifted matrix"
+        text = (f"Sampled loop {verdict}: spectral radius {self.spectral_radius:.10g} {matrix} "
                 f"(order {self.order}, dt={self.dt:g}, {self.method}); {speed}. Dominant mode z = {self.modes[0]:.6g} "
                 f"(s = ln(z)/dt = {np.log(complex(self.modes[0])) / self.dt:.4g}).")
         if self.condition is not None:
