@@ -1,1 +1,2 @@
-"""The exact sampled loop: the lifted loop of any linear form, its certified spectrum, sensitivities and edges."""
+"""The exact sampled loop: the lifted loop of any linear form, the period map of a loop with delay schedules,
+its certified spectrum, sensitivities and edges."""

@@ -47,7 +47,8 @@ class DelaySystem(DelayedInputs):
         :class:`~linpred.PeriodicDelay`): then ``time_varying`` is True,
         ``schedules`` holds them, and the analyses that need constant delays
         (and ``delays``, ``order``) refuse the plant; :func:`~linpred.simulate`,
-        :class:`~linpred.PredictorFeedback` and :func:`~linpred.loop_stability`
+        :class:`~linpred.PredictorFeedback`, and :func:`~linpred.loop_stability`,
+        :func:`~linpred.mismatch_margin` and :func:`~linpred.stability_map`
         (periodic schedules) take it (:ref:`theory-time-varying`).
     C : array_like, shape (p, n), optional
         Output matrix, one row per measured output (strictly proper: no

@@ -436,8 +436,9 @@ def require_constant(plant: Any, schedules: tuple[DelaySchedule, ...] | None) ->
     varying = [i for i, s in enumerate(schedules) if not isinstance(s, Constant)]
     raise TypeError(f"{type(plant).__name__} has time-varying input delays (channel{'s' if len(varying) > 1 else ''} "
                     f"{', '.join(map(str, varying))}: see `plant.schedules`), and this computation needs constant "
-                    "delays (`plant.delays`). With delay schedules: linpred.simulate, linpred.PredictorFeedback and "
-                    "linpred.loop_stability (periodic schedules, a period of whole samples) work; for the other "
+                    "delays (`plant.delays`). With delay schedules: linpred.simulate, linpred.PredictorFeedback, and "
+                    "linpred.loop_stability, linpred.mismatch_margin and linpred.stability_map (periodic schedules, "
+                    "a period of whole samples) work; for the other "
                     "analyses, build the plant with constant delays (for instance the schedule's mean).")
 
 

@@ -84,7 +84,8 @@ class MismatchMargin(Result):
     lower, upper : float
         The edges: stable for every error in ``[lower, upper]``, and stability
         is lost within `xtol` beyond an edge where a mode is given (``-1``
-        or ``limit`` if it was not lost there).
+        or ``limit`` if it was not lost there; with delay schedules the
+        search below 0 ends where the first wrong schedule touches zero).
     lower_mode, upper_mode : complex or None
         The eigenvalue of the lifted loop on the unit circle at each edge
         (None where no edge was found); ``ln(z) / dt`` is the continuous
@@ -208,6 +209,16 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     controller, sensor delays) the interval is tested only at the grid's
     points (lower `step` to narrow what can be missed).
 
+    Periodic delay schedules (:class:`~linpred.PeriodicDelay`) on the plant,
+    the controller's model or both: every plant is decided by the spectrum of
+    its period map (:func:`~linpred.loop_stability`'s ``"periodic"``), and
+    ``delta`` shifts each wrong schedule by ``delta`` times its mean over a
+    period, ``D(t) + delta Dbar`` (its variation kept, so ``1 - D' > 0``
+    holds for every ``delta``; ``D (1 + delta)`` for a constant delay).
+    Below 0 the search ends where the first wrong schedule touches zero. The
+    certificate does not apply to a period map (it has no characteristic
+    matrix ``T(z)``): the result is not `certified`, and says so.
+
     Parameters
     ----------
     plant : DelaySystem
@@ -224,7 +235,7 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
         Grid spacing of the outward search (> 0).
     limit : float, optional
         Largest error searched above 0; below 0 the search stops at ``-1``
-        (zero delay).
+        (zero delay; with schedules, where the first one touches zero).
     xtol : float, optional
         Absolute accuracy of the edges.
     delays : {"input", "output", "both"}, optional
@@ -257,6 +268,17 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     >>> late = linpred.mismatch_margin(sensed, observer, delays="output")
     >>> late.delays, round(late.lower, 3), round(late.upper, 3)      # the sensor delay may be 0.3 s +- 52 %
     ('output', -0.518, 0.588)
+
+    The same predictor (built for a constant 0.3 s) on a plant whose delay
+    swings by 0.05 s about that mean: the search below 0 ends where the
+    delay touches zero, ``-min D / mean D = -0.833``, and the edge above is
+    close to the constant plant's (1.554):
+
+    >>> D = linpred.PeriodicDelay(lambda t: 0.3 + 0.05 * np.sin(2 * np.pi * t), 1.0)
+    >>> varying = linpred.DelaySystem([[1.0]], [[1.0]], [D])
+    >>> result = linpred.mismatch_margin(varying, linpred.PredictorFeedback(sys, [[-2.0]], 0.05), limit=3.0)
+    >>> result.schedules, result.certified, round(result.lower, 3), round(result.upper, 3)
+    (True, False, -0.833, 1.555)
     """
     engine = engine_for(plant, controller)
     dt, outputs = engine.dt, engine.form.measures == "output"
