@@ -198,5 +198,6 @@ def test_output_feedback_on_a_scheduled_plant_is_refused():
         lambda t: 0.3 + 0.05 * np.sin(2 * np.pi * t), 1.0)], C=[[1.0]])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        with pytest.raises(TypeError, match=r"output-feedback controller on a plant with delay schedules"):
+        with pytest.raises(TypeError, match=r"output-feedback controller has no exact loop sample by sample \(a "
+                                            r"plant with delay schedules"):
             linpred.loop_stability(plant, observer)

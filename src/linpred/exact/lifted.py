@@ -187,9 +187,10 @@ class LiftedLoop:
             windows = [schedule.cells(j, 0.0, schedule.tau[j]) for j in range(m)]
             step = PlantStep(sampled.F, sampled.G, sampled.lag_matrices, plant.delays)
         elif outputs:
-            raise TypeError("An output-feedback controller on a plant with delay schedules has no exact loop here "
-                            "(its sensor model is for constant input delays): analyse a state-feedback controller "
-                            "(linpred.PredictorFeedback, linpred.NominalFeedback), or simulate the loop.")
+            raise TypeError("An output-feedback controller has no exact loop sample by sample (a plant with delay "
+                            "schedules, a period map): its sensor model is for constant input delays. Analyse a "
+                            "state-feedback controller (linpred.PredictorFeedback, linpred.NominalFeedback), or "
+                            "simulate the loop.")
         cells = np.zeros(m, dtype=int) if windows is None else np.array([held.size for held, _, _ in windows],
                                                                           dtype=int)
         plant_lags = step.lag_matrices
