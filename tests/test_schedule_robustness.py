@@ -174,6 +174,17 @@ def test_aperiodic_schedules_are_refused_by_the_analyses_that_need_a_period():
         D.rescaled(1.1)
 
 
+def test_analyses_of_constant_loops_refuse_a_scheduled_predictor_naming_the_ones_that_take_it():
+    scheduled, _ = _controllers(0.05)
+    constant = linpred.DelaySystem([[1.0]], [[1.0]], [1.0])
+    named = (r"`controller` \(VaryingPredictorFeedback\) is built on a model with delay schedules.*"
+             r"linpred.loop_stability, linpred.mismatch_margin and linpred.stability_map take it")
+    for call in (lambda: linpred.worst_case_decay(constant, scheduled, T=1.0),
+                 lambda: linpred.h2_norm(constant, scheduled), lambda: linpred.lifted_loop(constant, scheduled)):
+        with pytest.raises(TypeError, match=named):
+            call()
+
+
 def test_schedule_axes_are_checked_by_name():
     scheduled, _ = _controllers(0.05)
     constant = linpred.DelaySystem([[1.0]], [[1.0]], [1.0])

@@ -73,6 +73,11 @@ def checked_form(plant: object, controller: AnalyzedLaw | LinearForm) -> LinearF
     if not isinstance(plant, DelaySystem):
         raise TypeError(f"`plant` must be a linpred.DelaySystem; found {type(plant).__name__}. The exact loop "
                         "analysis is for linear plants X' = A X + sum_i b_i U_i(t - D_i).")
+    if callable(getattr(controller, "linear_form_at", None)):  # a law that changes with the sample (period.py)
+        raise TypeError(f"`controller` ({type(controller).__name__}) is built on a model with delay schedules: its "
+                        "law changes from sample to sample, and this analysis needs a constant-delay controller. "
+                        "linpred.loop_stability, linpred.mismatch_margin and linpred.stability_map take it (periodic "
+                        "schedules); for the others, build the controller on a model with constant delays.")
     form = linear_form_of(controller)
     check_pair(plant, form)
     return form
