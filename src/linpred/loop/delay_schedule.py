@@ -399,6 +399,10 @@ class Constant(DelaySchedule):
     def phi(self, s: float) -> float:
         return float(s) + self.value
 
+    def rescaled(self, mean: float = 1.0, amplitude: float = 1.0) -> "DelaySchedule":
+        """The constant ``mean * value`` (a constant has no variation to scale)."""
+        return Constant(self.value * float(mean))
+
     def __repr__(self) -> str:
         return f"{self.value:g}"
 
