@@ -1,4 +1,5 @@
-"""The exact sampled loop: the lifted loop of any linear form, its certified spectrum, sensitivities and edges.
+"""The exact sampled loop: the lifted loop of any linear form, the period map of a loop with delay schedules,
+its certified spectrum, sensitivities and edges.
 
 Public here: :class:`LiftedLoop`, what :func:`linpred.lifted_loop` returns
 (the loop's matrices, its state and its split), and
