@@ -492,6 +492,22 @@ def test_stability_map_draws_the_radius_the_nominal_point_and_the_edges(decouple
     assert len(ax.figure.axes) == 1
 
 
+def test_stability_map_of_a_delay_schedule_labels_every_axis_it_takes(tmp_path):
+    """Each axis stability_map accepts for a scheduled plant gets its label (the amplitude axes were missed)."""
+    delay = linpred.PeriodicDelay(lambda t: 0.3 + 0.05 * np.sin(2 * np.pi * t), 0.5)
+    plant = linpred.DelaySystem([[1.0]], [[1.0]], [delay])
+    ctrl = linpred.PredictorFeedback(plant.with_delays([0.3]), [[-2.0]], dt=0.1)
+    labels = {}
+    for parameter in ("amplitude", "amplitude[0]", "delay", "delay[0]", "A"):
+        grid = linpred.stability_map(plant, ctrl, (parameter, [-0.5, 0.0]), ("A", [0.0, 0.1]))
+        ax = plot.plot_stability_map(grid, colorbar=False)
+        render(ax, tmp_path / "map.png")
+        np.testing.assert_array_equal(np.ravel(ax.collections[0].get_array()), grid.radius.ravel())
+        labels[parameter] = ax.get_xlabel()
+    assert "variation" in labels["amplitude"] and "channel 0" in labels["amplitude[0]"]
+    assert r"\bar D_i" in labels["delay"] and len(set(labels.values())) == 5
+
+
 def test_mismatch_margin_draws_the_interval_the_edges_and_the_curve(decoupled, tmp_path):
     sys, K, margins = decoupled
     margin = margins[0]

@@ -212,3 +212,21 @@ def test_output_feedback_on_a_scheduled_plant_is_refused():
         with pytest.raises(TypeError, match=r"output-feedback controller has no exact loop sample by sample \(a "
                                             r"plant with delay schedules"):
             linpred.loop_stability(plant, observer)
+
+
+@pytest.mark.slow
+def test_notebook_11s_margins_and_map_say_what_its_text_says():
+    """Notebook 11, section 3: the schedule-aware predictor holds a shift of -14 % to +12 % of the mean delay,
+    the mean-delay one a fraction of a percent, and on the map the latter is stable only for smaller swings."""
+    plant = _plant()
+    known = linpred.PredictorFeedback(plant, [[-4.0]], dt=0.05)
+    at_mean = linpred.PredictorFeedback(plant.with_delays([1.0]), [[-4.0]], dt=0.05)
+    margin = linpred.mismatch_margin(plant, known, limit=0.5)
+    assert (round(margin.lower, 2), round(margin.upper, 2)) == (-0.14, 0.12) and not margin.certified
+    assert linpred.mismatch_margin(plant, at_mean, limit=0.5).margin < 0.005
+    swings = np.array([-1.0, -0.5, 0.25])
+    grid = linpred.stability_map(plant, at_mean, ("amplitude", swings), ("delay", [0.0]))
+    assert grid.stable[0].tolist() == [True, True, False]  # shape (second, first)
+    for swing, radius in zip(swings, grid.radius[0]):  # each point is the loop on that plant, by loop_stability
+        rescaled = linpred.DelaySystem([[1.0]], [[1.0]], [plant.schedules[0].rescaled(1.0, 1.0 + swing)])
+        assert radius == pytest.approx(linpred.loop_stability(rescaled, at_mean).spectral_radius, rel=1e-9)

@@ -42,7 +42,12 @@ def _error_label(parameter: str) -> str:
     if parameter == "A":
         return "model error of A, a (plant (1 + a) A) [-]"
     if parameter == "delay":
-        return r"relative error of every delay, $\delta$ (plant $(1 + \delta) D_i$) [-]"
+        return r"relative error of every delay, $\delta$ (plant $D_i + \delta \bar D_i$) [-]"
+    if parameter == "amplitude":
+        return r"scale of every delay's variation, $\alpha$ [-]"
+    if parameter.startswith("amplitude"):
+        channel = int(parameter[10:-1])
+        return f"scale of the variation of $D_{channel + 1}(t)$ (channel {channel}) [-]"
     if parameter == "output_delay":
         return r"relative error of every sensor delay (plant $(1 + \delta) D_{y,j}$) [-]"
     if parameter.startswith("output_delay"):
