@@ -115,6 +115,12 @@ def _robust_design():
     return linpred.robust_gain(_integrator(), 0.1, decay=0.5)
 
 
+def _range_design():
+    from linpred.design.robust import robust_gain
+
+    return robust_gain(_integrator(), 0.1, delay_range=(0.5, 2.0), decay=0.5)
+
+
 def _robust_tradeoff():
     return linpred.robust_tradeoff(_integrator(), 0.1, [0.5])
 
@@ -164,6 +170,7 @@ EXAMPLES = {
     "CExport": _c_export,
     "ObserverCExport": _observer_c_export,
     "RobustDesign": _robust_design,
+    "RangeDesign": _range_design,
     "RobustTradeoff": _robust_tradeoff,
     "AbscissaDesign": _abscissa_design,
     "H2Norm": _h2_norm,

@@ -58,6 +58,7 @@ def ascend(problem: Any, start: Any, *, radius: float = 0.05, max_iterations: in
     if run is None:
         run = Run(start, radius, [start.merit])
     point, radius, linear = run.point, run.radius, None
+    what = getattr(problem, "what", "margin")  # the merit's name in the messages
     budget = None if max_evaluations is None else problem.evaluations + max_evaluations
     run.converged, run.reason = False, ""
     for _ in range(max_iterations):
@@ -66,16 +67,16 @@ def ascend(problem: Any, start: Any, *, radius: float = 0.05, max_iterations: in
             break
         if len(run.merits) > WINDOW and run.merits[-1] - run.merits[-1 - WINDOW] < PROGRESS_TOL:
             run.converged = True
-            run.reason = f"its last {WINDOW} margin evaluations improved the margin by less than {PROGRESS_TOL:g}"
+            run.reason = f"its last {WINDOW} evaluations improved the {what} by less than {PROGRESS_TOL:g}"
             break
         if radius < MIN_RADIUS:
             run.converged = True
-            run.reason = (f"the trust region shrank below {MIN_RADIUS:g}: no step improves the margin "
+            run.reason = (f"the trust region shrank below {MIN_RADIUS:g}: no step improves the {what} "
                           "(a local maximum, possibly at coalescing eigenvalues)")
             break
         if budget is not None and problem.evaluations >= budget:
-            run.reason = (f"the evaluation budget ran out ({problem.evaluations} margin evaluations) while the "
-                          "margin still improved")
+            run.reason = (f"the evaluation budget ran out ({problem.evaluations} evaluations) while the "
+                          f"{what} still improved")
             break
         run.iterations += 1
         if linear is None:
@@ -100,7 +101,7 @@ def ascend(problem: Any, start: Any, *, radius: float = 0.05, max_iterations: in
             radius /= 4
         run.merits.append(point.merit)
     else:
-        run.reason = f"the step limit ({max_iterations}) was reached while the margin still improved"
+        run.reason = f"the step limit ({max_iterations}) was reached while the {what} still improved"
     run.point, run.radius = point, radius
     return run
 

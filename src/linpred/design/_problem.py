@@ -8,7 +8,8 @@ In the variables ``(K, t)`` the problem is to maximize ``t`` such that
 - it is stable at the errors inside ``(-t, t)`` where a step once lost
   stability (an inner bump of the radius: points added as they are met);
 - every eigenvalue of ``A + B K`` has ``Re <= -decay``;
-- the loop is stable on each extra plant.
+- the loop is stable on each extra plant;
+- with a bound, ``||K||_2 <= max_gain_norm``.
 
 Every constraint is linearized at the current gain (:mod:`._sensitivity`),
 the step comes from :func:`._ascent.ascend`, and each candidate is judged
@@ -32,6 +33,7 @@ from ..exact.edges import STEP, DelayErrors, first_crossing
 from ..linear.controllers import PredictorFeedback
 from ..linear.system import DelaySystem
 from ..exact._sensitivity import GainFamily, closed_loop_eigenvalues, mode_gradient
+from ._effort import gain_norm
 
 #: Modes per point whose rate is a constraint (two modes crossing at once make the optimum nonsmooth).
 MODES = 3
@@ -88,6 +90,7 @@ class RobustProblem:
         self.progress: Any = None  # a tqdm bar advanced by each margin evaluation, when shown
         self.scale = 1.0
         self.target = -decay - BACKOFF * max(1.0, decay)
+        self.max_gain_norm: float | None = None  # a bound on ||K||_2, if any
 
     # The true functions ------------------------------------------------------------------------------------
 
@@ -102,6 +105,8 @@ class RobustProblem:
         for plant in self.plants:
             radius = loop_stability(plant, controller, count=1).spectral_radius
             violation = max(violation, np.log(radius) / self.dt if radius > 0 else -np.inf)
+        if self.max_gain_norm is not None:
+            violation = max(violation, gain_norm(K)[0] - self.max_gain_norm)
         sides = [(index, sign) for index in range(len(self.directions)) for sign in (1, -1)]
         if order is not None:  # the side that bound last time first: its edge cuts the others' search
             sides.sort(key=lambda side: order.get(side, np.inf))
@@ -187,4 +192,8 @@ class RobustProblem:
         for value, row in zip(real, gradient):
             rows.append(np.append(-row.ravel(), 0.0))
             values.append(self.target - value)
+        if self.max_gain_norm is not None:
+            norm, norm_gradient = gain_norm(K)
+            rows.append(np.append(-norm_gradient.ravel(), 0.0))
+            values.append(self.max_gain_norm - norm)
         return np.array(values), np.array(rows), self.cap - t

@@ -25,24 +25,29 @@ from numpy.typing import ArrayLike, NDArray
 from .._result import Result
 from ..blas import limited
 from .._validation import check_gain, positive_scalar, show_progress, shown
-from ..analysis.sampled.norms import h2_norm
 from ..analysis.sampled.robustness import mismatch_margin
-from ..analysis.sampled.stability import loop_stability
+from ..analysis.sampled.stability import Engine, loop_stability
 from .gains import _require_stabilizable, lqr_gain, place_gain, uncontrollable_modes
-from ..errors import DesignAccuracyWarning
-from ..exact.edges import DelayErrors
+from ..errors import DesignAccuracyWarning, DesignInfeasibleError
+from ..exact.edges import DelayErrors, first_crossing
 from ..linear.controllers import METHODS, PredictorFeedback
 from ..linear.system import DelaySystem
-from ._ascent import ascend
+from ._ascent import Run, ascend
+from ._effort import price
 from ._problem import RobustProblem
+from ._range import INFEASIBLE, DelayRange, RangeProblem, certify, check_delay_range
 from ..exact._sensitivity import GainFamily
 
-__all__ = ["RobustDesign", "robust_gain"]
+__all__ = ["RangeDesign", "RobustDesign", "robust_gain"]
 
 #: Steps of the final ascent; margin evaluations of each start's first ascent, and of the whole design.
 MAX_ITERATIONS, EXPLORE, BUDGET = 50, 12, 60
 #: Initial trust-region radius, relative to the largest entry of the starting gain.
 RADIUS = 0.05
+#: Certified upper edge of a capped margin: searched up to this relative error (delays 5x the model's).
+UPPER_LIMIT = 4.0
+#: Design for a range: evaluations (each on every sampled plant), certificate rounds, decays tried for a start.
+RANGE_BUDGET, ROUNDS, LADDER = 60, 3, 8
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -101,6 +106,17 @@ class RobustDesign(Result):
         The H2 norm from the load disturbance to the inputs on the nominal
         loop (:func:`~linpred.h2_norm` with ``outputs="u"``: the RMS input
         under unit white noise), of the design and of the best start.
+    peak_input, start_peak_input : float
+        The largest ``|u_i|`` of the nominal loop from a unit initial state
+        ``x(0) = e_j`` (the worst ``j``), of the design and of the best start.
+    max_gain_norm : float or None
+        The bound on ``||K||_2`` the design kept, if one was given.
+    upper_edge : float
+        Where the margin reached its largest value (1, every delay from 0 to
+        twice the model's, `delay_error` None): the certified edge with
+        longer delays, searched up to 4 (five times the model's delays;
+        stable for every common factor in ``[0, 1 + upper_edge]``); NaN
+        otherwise.
 
     Examples
     --------
@@ -137,6 +153,10 @@ class RobustDesign(Result):
     start_gain_norm: float = np.nan
     input_h2: float = np.nan
     start_input_h2: float = np.nan
+    peak_input: float = np.nan
+    start_peak_input: float = np.nan
+    max_gain_norm: float | None = None
+    upper_edge: float = np.nan
 
     _repr_fields = ("margin", "decay", "dt", "converged")
 
@@ -184,9 +204,13 @@ class RobustDesign(Result):
                  f"{self.method} predictor: mismatch margin {self.margin:.6g} of {which}."]
         lines.append("Starts: " + ", ".join(f"{name} {margin:.4g}" for name, margin in
                                             zip(self.start_names, self.start_margins)) + ".")
-        lines.append(f"Price: gain norm ||K||_2 {self.gain_norm:.4g} against {self.start_gain_norm:.4g} for "
-                     f"{self.start_names[best]}; H2 norm from the load disturbance to the inputs "
-                     f"{self.input_h2:.4g} against {self.start_input_h2:.4g}.")
+        if np.isfinite(self.upper_edge):
+            lines.append(f"The margin is at its largest value: with longer delays the loop is proved stable up to "
+                         f"{1 + self.upper_edge:.6g} times the model's (every common factor in [0, "
+                         f"{1 + self.upper_edge:.6g}])" + (", the search limit." if self.upper_edge >= UPPER_LIMIT
+                                                             else "."))
+        lines.append(_price_line(self.gain_norm, self.start_gain_norm, self.input_h2, self.start_input_h2,
+                                 self.peak_input, self.start_peak_input, self.start_names[best], self.max_gain_norm))
         if self.plants:
             stable = self.plant_radii < 1
             lines.append(f"Stable on {int(stable.sum())} of the {len(self.plants)} extra plants (spectral radii "
@@ -195,6 +219,189 @@ class RobustDesign(Result):
         verdict = "converged" if self.converged else "NOT CONVERGED"
         lines.append(f"{verdict} after {self.iterations} steps ({self.evaluations} margin evaluations, "
                      f"{self.seconds:.3g} s): {self.message}.")
+        return "\n".join(lines)
+
+
+def _price_line(norm: float, start_norm: float, h2: float, start_h2: float, peak: float, start_peak: float,
+                start: str, bound: float | None) -> str:
+    """The price of the design against its best start, in words."""
+    return (f"Price: gain norm ||K||_2 {norm:.4g} against {start_norm:.4g} for {start}"
+            + (f" (bound {bound:.4g})" if bound is not None else "")
+            + f"; H2 norm from the load disturbance to the inputs {h2:.4g} against {start_h2:.4g}; peak input of a "
+            f"unit state step {peak:.4g} against {start_peak:.4g}.")
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class RangeDesign(Result):
+    """A gain designed for a stated range of delays: stable on all of it (proved), the fastest found.
+
+    Attributes
+    ----------
+    K : numpy.ndarray, shape (m, n)
+        The gain, ``u = K x``.
+    objective : str
+        ``"decay"`` (no decay stated: the nominal decay was maximized) or
+        ``"rate"`` (the decay was met and the worst rate over the range maximized).
+    low, high : numpy.ndarray, shape (m,)
+        The range of input delays, in seconds.
+    factors : tuple of float or None
+        ``(low, high)`` when the range is a common factor of the model's delays.
+    certified : bool
+        Whether the loop is proved stable on the whole range (always True
+        for a returned design: :func:`robust_gain` refuses otherwise).
+    certificate : str
+        What was proved: for factors, along the family of every delay by one
+        factor (:func:`~linpred.exact.edges.first_crossing`, certified); for
+        a box, on the whole box (:func:`~linpred.exact.edges.certify_box`).
+    held : tuple of float or None
+        For factors: the common factors between which the loop is proved
+        stable, searched from 0 to twice the range's upper factor (the
+        range held, beyond the one asked for).
+    decay : float or None
+        The required decay (None when it was maximized).
+    achieved_decay : float
+        ``-max Re eig(A + B K)``.
+    worst_rate : float
+        The smallest decay rate ``-ln rho / dt`` of the loop over the
+        range, SAMPLED (not certified): over the sampled plants of the
+        design and a finer set of the range with its ends (201 factors, or
+        9 delays per uncertain channel of a box).
+    worst_delays : numpy.ndarray, shape (m,)
+        The input delays of the plant of `worst_rate`.
+    dt : float
+    method : str
+    plant : DelaySystem
+        The model the predictor is built on.
+    plants : tuple of DelaySystem
+        The extra plants the loop must also be stable on.
+    plant_radii : numpy.ndarray
+        Spectral radius of the loop on each of `plants`.
+    samples : int
+        Sampled plants the ascent judged its steps on (certificate failures included).
+    start_names : tuple of str
+    start_gains : tuple of numpy.ndarray
+    start_values : numpy.ndarray
+        The objective at each start (NaN where the start breaks a requirement).
+    iterations, evaluations : int
+        Steps of the final ascent; evaluations (each on every sampled plant) of all of them.
+    rounds : int
+        Certificates checked (one more for each plant the samples missed).
+    seconds : float
+    converged : bool
+    message : str
+    gain_norm, start_gain_norm, input_h2, start_input_h2, peak_input, start_peak_input : float
+        The price against the best start (see :class:`RobustDesign`).
+    max_gain_norm : float or None
+
+    Examples
+    --------
+    >>> import linpred
+    >>> sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.2])
+    >>> design = linpred.robust_gain(sys, 0.1, delay_range=(0.5, 2.0), decay=0.5)
+    >>> design.certified, design.factors, bool(design.worst_rate > 0)
+    (True, (0.5, 2.0), True)
+    """
+
+    K: np.ndarray
+    objective: str
+    low: np.ndarray
+    high: np.ndarray
+    factors: tuple[float, float] | None
+    certified: bool
+    certificate: str
+    held: tuple[float, float] | None
+    decay: float | None
+    achieved_decay: float
+    worst_rate: float
+    worst_delays: np.ndarray
+    dt: float
+    method: str
+    plant: DelaySystem
+    plants: tuple
+    plant_radii: np.ndarray
+    samples: int
+    start_names: tuple
+    start_gains: tuple
+    start_values: np.ndarray
+    iterations: int
+    evaluations: int
+    rounds: int
+    seconds: float
+    converged: bool
+    message: str
+    gain_norm: float
+    start_gain_norm: float
+    input_h2: float
+    start_input_h2: float
+    peak_input: float
+    start_peak_input: float
+    max_gain_norm: float | None = None
+
+    _repr_fields = ("objective", "achieved_decay", "worst_rate", "certified")
+
+    def __float__(self) -> float:
+        return float(self.achieved_decay if self.objective == "decay" else self.worst_rate)
+
+    def _value(self, name: str) -> Any:
+        return None if name == "seconds" else getattr(self, name)  # wall time is not part of what was found
+
+    @property
+    def worst_plant(self) -> DelaySystem:
+        """The plant of `worst_rate`: the model with `worst_delays`."""
+        return self.plant.with_delays(self.worst_delays)
+
+    def controller(self, dt: float | None = None) -> PredictorFeedback:
+        """The :class:`~linpred.PredictorFeedback` with this gain, on the design's model.
+
+        Parameters
+        ----------
+        dt : float, optional
+            Sample period; default the design's (at another period the range is not the one proved here).
+
+        Returns
+        -------
+        PredictorFeedback
+
+        Examples
+        --------
+        >>> import linpred
+        >>> sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.2])
+        >>> linpred.robust_gain(sys, 0.1, delay_range=(0.5, 2.0), decay=0.5).controller().dt
+        0.1
+        """
+        return PredictorFeedback(self.plant, self.K, self.dt if dt is None else dt, method=self.method)
+
+    @property
+    def summary(self) -> str:
+        """The design in words: the range and its proof, the decay, the worst rate, the price, the optimizer."""
+        span = (f"every delay by one factor in [{self.factors[0]:.6g}, {self.factors[1]:.6g}]"
+                if self.factors is not None else
+                "the delays " + ", ".join(f"[{lo:.4g}, {hi:.4g}]" for lo, hi in zip(self.low, self.high)) + " s")
+        head = (f"Gain for {span}, dt={self.dt:g}, {self.method} predictor: "
+                + ("PROVED stable on the whole range" if self.certified else "NOT proved stable on the whole range")
+                + f" ({self.certificate}); ")
+        if self.objective == "decay":
+            head += f"nominal decay {self.achieved_decay:.6g} maximized."
+        else:
+            head += f"decay >= {self.decay:.6g} (achieved {self.achieved_decay:.6g}), worst rate maximized."
+        lines = [head]
+        lines.append(f"Worst decay rate over the range {self.worst_rate:.6g} (SAMPLED, not certified: over "
+                     f"{self.samples} design samples and a finer set with the range's ends), on the plant with "
+                     "delays " + ", ".join(f"{d:.4g}" for d in self.worst_delays) + " s.")
+        if self.held is not None:
+            lines.append(f"Proved stable for every common factor of the delays in [{self.held[0]:.6g}, "
+                         f"{self.held[1]:.6g}] (the range held).")
+        lines.append("Starts: " + ", ".join(f"{name} {value:.4g}" for name, value in
+                                            zip(self.start_names, self.start_values)) + ".")
+        best = int(np.nanargmax(self.start_values)) if np.any(np.isfinite(self.start_values)) else 0
+        lines.append(_price_line(self.gain_norm, self.start_gain_norm, self.input_h2, self.start_input_h2,
+                                 self.peak_input, self.start_peak_input, self.start_names[best], self.max_gain_norm))
+        if self.plants:
+            lines.append(f"Stable on {int((self.plant_radii < 1).sum())} of the {len(self.plants)} extra plants "
+                         "(spectral radii " + ", ".join(f"{r:.6g}" for r in self.plant_radii) + ").")
+        verdict = "converged" if self.converged else "NOT CONVERGED"
+        lines.append(f"{verdict} after {self.iterations} steps ({self.evaluations} evaluations, {self.rounds} "
+                     f"certificate(s), {self.seconds:.3g} s): {self.message}.")
         return "\n".join(lines)
 
 
@@ -293,10 +500,11 @@ def _starts(plant: DelaySystem, decay: float, start: Any) -> list[tuple[str, NDA
     return starts
 
 
-def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int | str | None = None,
-                plants: Sequence[DelaySystem] = (), method: str = "discrete",
-                start: ArrayLike | Sequence[ArrayLike] | None = None, progress: bool | None = None) -> RobustDesign:
-    """The gain ``K`` that maximizes the delay-mismatch margin of the predictor loop at a required decay of ``A + B K``.
+def robust_gain(plant: DelaySystem, dt: float, *, decay: float | None = None, delay_range: ArrayLike | None = None,
+                delay_error: int | str | None = None, plants: Sequence[DelaySystem] = (), method: str = "discrete",
+                start: ArrayLike | Sequence[ArrayLike] | None = None, max_gain_norm: float | None = None,
+                progress: bool | None = None) -> RobustDesign | RangeDesign:
+    """The gain ``K`` that maximizes the delay-mismatch margin at a required decay, or holds a stated delay range.
 
     Maximizes the margin of :func:`~linpred.mismatch_margin` (the largest
     ``eps`` such that the sampled loop stays stable for every relative
@@ -312,7 +520,27 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
     on the plant shifted by `decay` and the user's `start`; a margin within
     0.01 of its largest possible value (1: delays from 0 to twice the
     model's) ends the search. The margin reported is recomputed by
-    :func:`~linpred.mismatch_margin`, which proves it on the whole interval. See :ref:`theory-robust-gain`.
+    :func:`~linpred.mismatch_margin`, which proves it on the whole interval. Where it reaches 1 (every
+    delay error of one factor), the certified edge with longer delays is
+    reported beyond it (`upper_edge`, searched up to five times the model's
+    delays).
+
+    With `delay_range` the loop must be stable for every delay in the
+    range, proved on all of it (not tested on a grid): as factors of the
+    model's delays, along the family of every delay by one factor (the
+    certified first crossing each way from the model lies beyond the
+    range's ends); as an ``(m, 2)`` box of per-channel delays, on the whole
+    box (covered by balls in which no eigenvalue can reach the unit circle,
+    at most 3 uncertain channels). Without `decay` the nominal decay of
+    ``A + B K`` is maximized under that requirement (each sampled plant of
+    the range must decay at least 1 % as fast); with it the decay is met
+    and the smallest decay rate ``-ln rho / dt`` over sampled plants of the
+    range is maximized. The ascent judges its steps on the sampled plants;
+    the proof follows it, and a plant where the proof fails joins the
+    samples before the ascent goes on. The result is a
+    :class:`RangeDesign`; its worst rate is sampled (over the design's
+    samples and a finer set with the range's ends), its stability proved.
+    See :ref:`theory-robust-gain`.
 
     Parameters
     ----------
@@ -320,13 +548,18 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
         The model the predictor is built on, and the nominal plant.
     dt : float
         Sample period (with ``method="discrete"`` it must divide every delay).
-    decay : float
-        Required decay of the delay-free loop (> 0), ``max Re eig(A + B K) <= -decay``.
+    decay : float, optional
+        Required decay of the delay-free loop (> 0), ``max Re eig(A + B K)
+        <= -decay``. Needed without `delay_range`.
+    delay_range : array_like, optional
+        The delays the loop must tolerate: ``(low, high)`` factors of the
+        model's delays (``0 <= low <= 1 <= high``), or an ``(m, 2)`` array of
+        per-channel delays in seconds, each row holding the model's delay.
     delay_error : None, int or "each", optional
         Which delays are uncertain: None (default) every delay by the same
         relative error; an integer, that channel's delay alone; ``"each"``,
         every channel's alone (the smallest of the per-channel margins is
-        maximized).
+        maximized). Not with `delay_range`.
     plants : sequence of DelaySystem, optional
         Further plants (other matrices or delays, the model's dimensions)
         the loop must also be stable on.
@@ -334,6 +567,10 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
         Predictor law (see :class:`~linpred.PredictorFeedback`).
     start : array_like, shape (m, n), or sequence of them, optional
         Extra starting gains; each is moved onto the required decay first.
+    max_gain_norm : float, optional
+        Bound on ``||K||_2`` (> 0), a constraint of the ascent; the
+        summary states the price against the best start (gain norm, H2 norm
+        from the load to the inputs, peak input of a unit state step).
     progress : bool, optional
         Draw a progress bar (tqdm) of the margin evaluations on standard
         error, out of the design's budget of 60. None (default): only when
@@ -341,7 +578,8 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
 
     Returns
     -------
-    RobustDesign
+    RobustDesign or RangeDesign
+        :class:`RangeDesign` with `delay_range`.
 
     Raises
     ------
@@ -353,7 +591,11 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
         starting gain at that decay gives a stable nominal sampled loop (the
         message gives the largest decay at which one does); if `plants` have
         other dimensions, `delay_error` is not a delayed channel, or a start
-        cannot be brought onto the decay.
+        cannot be brought onto the decay, or `delay_range` is not a range
+        around the model's delays.
+    DesignInfeasibleError
+        If no gain found holds the whole `delay_range` (at the decay, if
+        given), or keeps `max_gain_norm` (the message names the best found).
 
     Warns
     -----
@@ -377,14 +619,30 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
     0.19
     >>> bool(abs(float(linpred.mismatch_margin(sys, design.controller())) - design.margin) < 1e-12)  # recomputed
     True
+
+    For delays between half and twice the model's, the fastest nominal decay:
+
+    >>> ranged = linpred.robust_gain(sys, 0.1, delay_range=(0.5, 2.0))
+    >>> ranged.objective, ranged.certified, bool(ranged.achieved_decay > 0)
+    ('decay', True, True)
     """
-    return _robust_gain(plant, dt, decay, delay_error, plants, method, start, strict=True, progress=progress)
+    if delay_range is None:
+        if decay is None:
+            raise TypeError("robust_gain needs `decay` (the required decay: the margin is maximized), "
+                            "`delay_range` (the delays to tolerate: the decay is maximized), or both.")
+        return _robust_gain(plant, dt, decay, delay_error, plants, method, start, strict=True, progress=progress,
+                            max_gain_norm=max_gain_norm)
+    if delay_error is not None:
+        raise ValueError(f"`delay_error` = {shown(delay_error)} chooses the direction of the margin, and "
+                         "`delay_range` states the delays themselves: give one of them (per-channel delays go in "
+                         "an (m, 2) `delay_range`).")
+    return _range_gain(plant, dt, decay, delay_range, plants, method, start, max_gain_norm, progress)
 
 
 def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int | str | None,
                  plants: Sequence[DelaySystem] | DelaySystem, method: str,
                  start: ArrayLike | Sequence[ArrayLike] | None, strict: bool, stacklevel: int = 3,
-                 progress: bool | None = False) -> RobustDesign:
+                 progress: bool | None = False, max_gain_norm: float | None = None) -> RobustDesign:
     """:func:`robust_gain`; with ``strict=False`` a start that cannot meet the decay is dropped, not refused."""
     began = time.perf_counter()
     plant = _check_plant(plant)
@@ -394,6 +652,7 @@ def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int |
         raise ValueError(f"`method` must be one of {METHODS}; found {shown(method)}.")
     channels = _check_delay_error(delay_error, plant.delays)
     plants = _check_plants(plants, plant)
+    bound = None if max_gain_norm is None else positive_scalar(max_gain_norm, "max_gain_norm")
     show = show_progress(progress)
     _check_decay(plant, decay)
     bar = None
@@ -403,11 +662,17 @@ def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int |
         bar = tqdm(total=BUDGET, desc="robust_gain", unit="evaluation", file=sys.stderr)
     try:
         with limited("loop"):
-            result = _priced(_design(plant, dt, decay, delay_error, channels, plants, method, start, strict, bar))
+            result = _priced(_design(plant, dt, decay, delay_error, channels, plants, method, start, strict, bar,
+                                     bound))
     finally:
         if bar is not None:
             bar.close()
     result = replace(result, seconds=time.perf_counter() - began)
+    if bound is not None and result.gain_norm > bound:
+        raise DesignInfeasibleError(f"robust_gain: no gain found at `decay` = {decay:g} keeps ||K||_2 <= "
+                                    f"`max_gain_norm` = {bound:g}; the smallest norm found is "
+                                    f"{result.gain_norm:.4g} (margin {result.margin:.4g}). Allow a larger norm or "
+                                    "ask for a smaller decay.")
     if not result.converged or np.any(result.plant_radii >= 1):
         problem = result.message if not result.converged else "no gain found is stable on every extra plant"
         warnings.warn(f"robust_gain did not converge: {problem}. The gain returned is the best found "
@@ -417,18 +682,11 @@ def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int |
 
 
 def _priced(design: RobustDesign) -> RobustDesign:
-    """`design` with its price: the gain norm and the inputs' H2 norm on the nominal loop, and the best start's."""
+    """`design` with its price (:mod:`._effort`) and the best start's."""
     best = design.start_gains[int(np.argmax(design.start_margins))]
-
-    def input_h2(K: NDArray[np.float64]) -> float:
-        with warnings.catch_warnings():  # the law's construction warnings: silenced as for every gain of the design
-            warnings.simplefilter("ignore")
-            return h2_norm(design.plant, PredictorFeedback(design.plant, K, design.dt, method=design.method),
-                           outputs="u").value
-
-    return replace(design, gain_norm=float(np.linalg.norm(design.K, 2)),
-                   start_gain_norm=float(np.linalg.norm(best, 2)), input_h2=input_h2(design.K),
-                   start_input_h2=input_h2(best))
+    own, start = (price(design.plant, K, design.dt, design.method) for K in (design.K, best))
+    return replace(design, gain_norm=own.gain_norm, start_gain_norm=start.gain_norm, input_h2=own.input_h2,
+                   start_input_h2=start.input_h2, peak_input=own.peak_input, start_peak_input=start.peak_input)
 
 
 def _nominally_stable(family: GainFamily, decay: float, starts: list[tuple[str, NDArray[np.float64]]]) -> bool:
@@ -478,15 +736,32 @@ def _require_sampled_decay(family: GainFamily, decay: float, start: Any) -> None
                      f"{low:.3g} (to 1 %). Ask for at most that, or sample faster (a smaller `dt`).")
 
 
+def _search(problem: Any, points: list[Any], budget: int) -> Run:
+    """A few evaluations from every start (the best final gain need not come from the best start), then the
+    most promising run continued with what is left of `budget`."""
+    runs = []
+    for point in points:
+        problem.scale = max(1.0, float(np.abs(point.K).max()))
+        runs.append(ascend(problem, point, radius=RADIUS, max_evaluations=EXPLORE))
+        if problem.at_cap(runs[-1].point):
+            break
+    best = max(runs, key=lambda run: run.point.merit)
+    if not best.converged:
+        problem.scale = max(1.0, float(np.abs(best.point.K).max()))
+        best = ascend(problem, None, max_iterations=MAX_ITERATIONS,
+                      max_evaluations=max(budget - problem.evaluations, 0), run=best)
+    return best
+
+
 def _design(plant: DelaySystem, dt: float, decay: float, delay_error: int | str | None, channels: list[int | None],
             plants: tuple[DelaySystem, ...], method: str, start: ArrayLike | Sequence[ArrayLike] | None,
-            strict: bool, bar: Any = None) -> RobustDesign:
+            strict: bool, bar: Any = None, max_gain_norm: float | None = None) -> RobustDesign:
     """The ascents from every start and the certified best (see :func:`robust_gain`); `bar` counts evaluations."""
     family = GainFamily(plant, dt, method)
     family.controller(np.zeros((plant.m, plant.n)))  # a dt that does not divide the delays is named here
     _require_sampled_decay(family, decay, start)
     problem = RobustProblem(family, [DelayErrors.channel(plant, channel) for channel in channels], decay, plants)
-    problem.progress = bar
+    problem.progress, problem.max_gain_norm = bar, max_gain_norm
 
     names, points = [], []
     for name, K in _starts(plant, decay, start):
@@ -506,26 +781,165 @@ def _design(plant: DelaySystem, dt: float, decay: float, delay_error: int | str 
                          "(the prediction horizon overflows floating point: see PredictorFeedback). Ask for a "
                          "smaller decay.")
 
-    # Every start gets a few evaluations (the best final gain need not come from the best start), then the
-    # most promising run continues with what is left of the budget.
-    runs = []
-    for point in points:
-        problem.scale = max(1.0, float(np.abs(point.K).max()))
-        runs.append(ascend(problem, point, radius=RADIUS, max_evaluations=EXPLORE))
-        if problem.at_cap(runs[-1].point):
-            break
-    best = max(runs, key=lambda run: run.point.merit)
-    if not best.converged:
-        problem.scale = max(1.0, float(np.abs(best.point.K).max()))
-        best = ascend(problem, None, max_iterations=MAX_ITERATIONS,
-                      max_evaluations=max(BUDGET - problem.evaluations, 0), run=best)
+    best = _search(problem, points, BUDGET)
     K = best.point.K
     controller = family.controller(K)
     margins = tuple(mismatch_margin(controller.model, controller, channel=channel) for channel in channels)
     radii = np.array([loop_stability(extra, controller).spectral_radius for extra in plants])
+    upper_edge = np.nan
+    if delay_error is None and float(margins[0]) >= problem.cap - 1e-12:  # capped: the upper edge beyond it
+        errors = DelayErrors.channel(plant, None)
+        upper_edge = first_crossing(Engine(controller), errors, 1.0, UPPER_LIMIT,
+                                    certify=errors.lipschitz(dt, UPPER_LIMIT)).distance
     result = RobustDesign(K.copy(), min(float(m) for m in margins), margins, decay,
                           float(-np.linalg.eigvals(plant.A + plant.B @ K).real.max()), dt, method, delay_error,
                           plant, plants, radii, tuple(names), tuple(p.K.copy() for p in points),
                           np.array([p.margin for p in points]), best.iterations, problem.evaluations,
-                          0.0, best.converged, best.reason)
+                          0.0, best.converged, best.reason, max_gain_norm=max_gain_norm, upper_edge=upper_edge)
     return result
+
+
+def _range_gain(plant: DelaySystem, dt: float, decay: float | None, delay_range: ArrayLike,
+                plants: Sequence[DelaySystem], method: str, start: ArrayLike | Sequence[ArrayLike] | None,
+                max_gain_norm: float | None, progress: bool | None) -> RangeDesign:
+    """:func:`robust_gain` with `delay_range`: checks, the design, the refusals."""
+    began = time.perf_counter()
+    plant = _check_plant(plant)
+    dt = positive_scalar(dt, "dt")
+    if decay is not None:
+        decay = positive_scalar(decay, "decay")
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {METHODS}; found {shown(method)}.")
+    span = check_delay_range(delay_range, plant)
+    extra = _check_plants(plants, plant)
+    bound = None if max_gain_norm is None else positive_scalar(max_gain_norm, "max_gain_norm")
+    show = show_progress(progress)
+    _require_stabilizable(plant.A, plant.B, "robust_gain")
+    if decay is not None:
+        _check_decay(plant, decay)
+    bar = None
+    if show:
+        from tqdm import tqdm  # only when a bar is drawn
+
+        bar = tqdm(total=RANGE_BUDGET, desc="robust_gain", unit="evaluation", file=sys.stderr)
+    try:
+        with limited("loop"):
+            result = _range_design(plant, dt, decay, span, extra, method, start, bound, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    result = replace(result, seconds=time.perf_counter() - began)
+    if not result.converged:
+        warnings.warn(f"robust_gain did not converge: {result.message}. The gain returned is the best found "
+                      "(proved stable on the whole range).", DesignAccuracyWarning, stacklevel=2)
+    return result
+
+
+def _range_starts(problem: RangeProblem, span: DelayRange, start: Any) -> tuple[list[str], list[Any]]:
+    """The starting points: at the decay if given, else at the largest decay of a ladder (halving from ``1 / D``)
+    at which a built-in start is stable on every sampled plant (the user's starts as given)."""
+    family, decay = problem.family, problem.decay
+    model = family.model
+    names, points = [], []
+
+    def add(candidates: list[tuple[str, NDArray[np.float64]]]) -> None:
+        for name, K in candidates:
+            if problem.repairer is not None:
+                repaired = problem.repairer.repair(K)
+                if repaired is None:
+                    continue
+                K = repaired
+            point = problem.evaluate(K)
+            if point is not None:
+                names.append(name)
+                points.append(point)
+
+    if decay is not None:
+        add(_starts(model, decay, start))
+        return names, points
+    if start is not None:
+        add([item for item in _starts(model, 1.0, start) if item[0].startswith("start")])
+    user = len(points)
+
+    def feasible(level: float) -> list[int]:
+        before = len(points)
+        add(_starts(model, level, None))
+        return [i for i in range(before, len(points)) if points[i].merit > INFEASIBLE / 2]
+
+    level, found, last = 1.0 / max(float(span.high.max()), family.dt), [], len(points)
+    for _ in range(LADDER):  # down until a start holds the sampled range
+        last = len(points)
+        found = feasible(level)
+        if found:
+            break
+        level /= 2
+    for _ in range(LADDER if found else 0):  # then up while one does: the fastest of them
+        mark = len(points)
+        faster = feasible(2 * level)
+        if not faster:
+            del names[mark:], points[mark:]
+            break
+        level, found, last = 2 * level, faster, mark
+    return names[:user] + names[last:], points[:user] + points[last:]
+
+
+def _range_design(plant: DelaySystem, dt: float, decay: float | None, span: DelayRange,
+                  plants: tuple[DelaySystem, ...], method: str, start: ArrayLike | Sequence[ArrayLike] | None,
+                  max_gain_norm: float | None, bar: Any) -> RangeDesign:
+    """The ascents on the sampled plants, the certificate after each, and the result (see :func:`robust_gain`)."""
+    family = GainFamily(plant, dt, method)
+    family.controller(np.zeros((plant.m, plant.n)))  # a dt that does not divide the delays is named here
+    if decay is not None:
+        _require_sampled_decay(family, decay, start)
+    problem = RangeProblem(family, span, "decay" if decay is None else "rate", decay, plants, max_gain_norm)
+    problem.progress = bar
+    names, points = _range_starts(problem, span, start)
+    if not points:
+        raise ValueError("robust_gain: no starting gain gives a predictor that can be built (the prediction "
+                         "horizon overflows floating point: see PredictorFeedback). Ask for a smaller decay.")
+    values = np.array([p.merit if p.merit > INFEASIBLE / 2 else np.nan for p in points])
+    best = _search(problem, points, RANGE_BUDGET)
+    rounds, proof = 0, None
+    while best.point.merit > INFEASIBLE / 2 and (decay is None or best.point.worst > 0):
+        proof = certify(best.point.controller, plant, span)
+        rounds += 1
+        if proof.certified or proof.failed is None or rounds > ROUNDS:
+            break
+        problem.add_sample(proof.failed)  # a plant the samples missed: judge every step on it too
+        point = problem.evaluate(best.point.K)
+        assert point is not None  # the same gain as before
+        best = ascend(problem, point, radius=best.radius, max_iterations=MAX_ITERATIONS,
+                      max_evaluations=EXPLORE + max(RANGE_BUDGET - problem.evaluations, 0))
+    point = best.point
+    controller = point.controller
+    held = certify(controller, plant, span, reach=(0.0, 2 * span.factors[1])).edges if span.factors else None
+    if proof is None or not proof.certified:
+        _refuse_range(plant, span, decay, point, held, max_gain_norm)
+    fine = [plant.with_delays(d) for d in span.fine()] + problem.samples
+    engine = Engine(controller)
+    radii = np.array([engine.stability(engine.loop(p), p, 1).spectral_radius for p in fine])
+    worst = int(np.argmax(radii))
+    extra_radii = np.array([loop_stability(p, controller).spectral_radius for p in plants])
+    best_start = points[int(np.nanargmax(values))] if np.any(np.isfinite(values)) else points[0]
+    own, first = (price(plant, K, dt, method) for K in (point.K, best_start.K))
+    return RangeDesign(point.K.copy(), problem.objective, span.low, span.high, span.factors, True, span.proof,
+                       held, decay, point.decay, float(-np.log(radii[worst]) / dt), fine[worst].delays.copy(), dt,
+                       method, plant, plants, extra_radii, len(problem.samples), tuple(names),
+                       tuple(p.K.copy() for p in points), values, best.iterations, problem.evaluations, rounds, 0.0,
+                       best.converged, best.reason, own.gain_norm, first.gain_norm, own.input_h2, first.input_h2,
+                       own.peak_input, first.peak_input, max_gain_norm)
+
+
+def _refuse_range(plant: DelaySystem, span: DelayRange, decay: float | None, point: Any,
+                  held: tuple[float, float] | None, max_gain_norm: float | None) -> None:
+    """Raise :class:`DesignInfeasibleError`: no gain found holds the range; name the best range found."""
+    asked = (f"every delay by a factor in [{span.factors[0]:g}, {span.factors[1]:g}]" if span.factors else
+             "the box of delays " + ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in zip(span.low, span.high)) + " s")
+    at = f" at `decay` = {decay:g}" if decay is not None else ""
+    bound = f" with ||K||_2 <= {max_gain_norm:g}" if max_gain_norm is not None else ""
+    found = (f"the best gain found is proved stable for common factors in [{held[0]:.4g}, {held[1]:.4g}] only"
+             if held is not None else "the best gain found is not stable on all of it (worst sampled rate "
+             f"{point.worst:.4g})")
+    raise DesignInfeasibleError(f"robust_gain: no gain found{at}{bound} is stable for {asked}: {found}. Ask for a "
+                                "narrower range" + (", a smaller decay" if decay is not None else "")
+                                + (", a larger norm bound" if max_gain_norm is not None else "") + ".")

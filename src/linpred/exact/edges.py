@@ -45,7 +45,8 @@ from scipy.optimize import brentq
 
 from ..loop._sampling import SNAP
 
-__all__ = ["DelayErrors", "Edge", "Tester", "clearance", "first_crossing"]
+__all__ = ["BoxCertificate", "DelayErrors", "Edge", "Tester", "certify_box", "channel_rates", "clearance",
+           "first_crossing"]
 
 #: Grid spacing of the outward search (mismatch_margin's default and the robust design's).
 STEP = 0.02
@@ -112,13 +113,85 @@ class DelayErrors:
         delays within ``1e-9`` of a whole sample moves, for errors up to
         `reach` in modulus.
         """
-        A, B, D = self.model.A, self.model.B, self.model.delays
-        mu = max(float(np.linalg.eigvalsh((A + A.T) / 2).max()), 0.0)
-        beta = np.exp(mu * dt) * np.linalg.norm(B, axis=0) * (1 + 1e-12)
-        c = float(np.sqrt(np.sum((beta * D * self.inputs) ** 2)))
-        longest = D * (1 + reach * self.inputs)
-        slack = float(np.sqrt(np.sum((beta * SNAP * dt * (4 + 2 * np.maximum(1, longest / dt))) ** 2)))
-        return c, slack
+        D = self.model.delays
+        beta, slack = channel_rates(self.model, dt, D * (1 + reach * self.inputs))
+        return float(np.sqrt(np.sum((beta * D * self.inputs) ** 2))), slack
+
+
+def channel_rates(plant: Any, dt: float, longest: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    """``(beta, slack)``: ``||T(D') - T(D)|| <= 2 |sin(theta / 2)| ||beta (D' - D)|| + slack`` on the unit circle.
+
+    `D`, `D'` any input delays (seconds) up to `longest`: each channel's
+    delay moves only its own column of ``T``, at most ``beta_i`` per second
+    (the module documentation), and `slack` bounds the snapping of delays
+    within ``1e-9`` of a whole sample.
+    """
+    A, B = plant.A, plant.B
+    mu = max(float(np.linalg.eigvalsh((A + A.T) / 2).max()), 0.0)
+    beta = np.exp(mu * dt) * np.linalg.norm(B, axis=0) * (1 + 1e-12)
+    slack = float(np.sqrt(np.sum((beta * SNAP * dt * (4 + 2 * np.maximum(1, np.asarray(longest) / dt))) ** 2)))
+    return beta, slack
+
+
+@dataclass(frozen=True)
+class BoxCertificate:
+    """Whether every plant with input delays in a box is proved stable (:func:`certify_box`).
+
+    Attributes
+    ----------
+    certified : bool
+        Every plant of the box proved stable.
+    cells : int
+        Sub-boxes proved (each one loop, one stability test and one sweep of the circle).
+    failed : numpy.ndarray or None
+        Where the proof stopped: delays of a plant found unstable, or of the
+        centre of a cell no ball could cover (a mode within rounding of the
+        circle, or the cell budget spent); None if certified.
+    unstable : bool
+        Whether the plant at `failed` is unstable (False: the budget or a near-touch stopped the proof).
+    """
+
+    certified: bool
+    cells: int
+    failed: NDArray[np.float64] | None
+    unstable: bool = False
+
+
+def certify_box(tester: Tester, plant: Any, low: NDArray[np.float64], high: NDArray[np.float64], dt: float, *,
+                max_cells: int = 4000) -> BoxCertificate:
+    """Prove the loop stable for every plant whose input delays lie in the box ``[low, high]`` (seconds).
+
+    The box is split into cells; a cell is proved when the loop at its
+    centre is stable and the ball of :func:`clearance` around the centre,
+    in the norm ``||beta (D' - D)||`` of :func:`channel_rates`, holds the
+    cell (no eigenvalue reaches the circle inside the ball, so the count
+    outside it stays 0); a cell the ball does not hold is halved along its
+    widest side (in that norm). The proof stops at a centre found unstable
+    or at `max_cells` cells.
+    """
+    low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    beta, slack = channel_rates(plant, dt, high)
+    cells, stack = 0, [(low, high)]
+    while stack:
+        lo, hi = stack.pop()
+        center, half = (lo + hi) / 2, (hi - lo) / 2
+        current = plant.with_delays(center)
+        loop = tester.loop(current)
+        cells += 1
+        if tester.unstable(loop):
+            return BoxCertificate(False, cells, center, True)
+        radius = clearance(loop.characteristic_coefficients(), loop.dynamic, 1.0, slack)
+        if float(np.linalg.norm(beta * half)) <= radius:
+            continue
+        if cells >= max_cells or float(np.max(beta * half)) <= 1e-9 * max(float(np.max(beta * high)), 1e-300):
+            return BoxCertificate(False, cells, center, False)
+        widest = int(np.argmax(beta * half))
+        middle = hi.copy()
+        middle[widest] = center[widest]
+        upper = lo.copy()
+        upper[widest] = center[widest]
+        stack.extend([(upper, hi), (lo, middle)])
+    return BoxCertificate(True, cells, None)
 
 
 @dataclass(frozen=True)
