@@ -63,7 +63,9 @@ def ascend(problem: Any, start: Any, *, radius: float = 0.05, max_iterations: in
     run.converged, run.reason = False, ""
     for _ in range(max_iterations):
         if problem.at_cap(point):
-            run.converged, run.reason = True, "the margin is within 0.01 of the largest the definition allows (1)"
+            run.converged = True
+            run.reason = getattr(problem, "cap_reason",
+                                 "the margin is within 0.01 of the largest the definition allows (1)")
             break
         if len(run.merits) > WINDOW and run.merits[-1] - run.merits[-1 - WINDOW] < PROGRESS_TOL:
             run.converged = True

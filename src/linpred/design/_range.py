@@ -207,6 +207,8 @@ class RangeProblem:
         self.repairer = RobustProblem(family, [], decay, ()) if decay is not None else None
         self.evaluations, self.scale, self.progress = 0, 1.0, None
         self.what = "nominal decay" if objective == "decay" else "worst rate"  # the merit, in the ascent's messages
+        self.goal: float | None = None  # a merit that ends the ascent (the continuation's test of a faster decay)
+        self.cap_reason = "the worst rate reached what was asked of it"
 
     def add_sample(self, delays: NDArray[np.float64]) -> None:
         self.samples.append(self.family.model.with_delays(delays))
@@ -252,7 +254,8 @@ class RangeProblem:
         return self.evaluate(K)
 
     def at_cap(self, point: RangePoint) -> bool:
-        return False
+        """Whether the point reached `goal` (a worst rate that is enough), when one is set."""
+        return self.goal is not None and point.merit >= self.goal
 
     def refused(self, point: RangePoint, candidate: RangePoint) -> bool:
         return False

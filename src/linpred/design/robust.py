@@ -35,7 +35,7 @@ from ..linear.system import DelaySystem
 from ._ascent import Run, ascend
 from ._effort import price
 from ._problem import RobustProblem
-from ._range import INFEASIBLE, DelayRange, RangeProblem, certify, check_delay_range
+from ._range import FLOOR, INFEASIBLE, DelayRange, RangeProblem, certify, check_delay_range
 from ..exact._sensitivity import GainFamily
 
 __all__ = ["RangeDesign", "RobustDesign", "robust_gain"]
@@ -48,6 +48,8 @@ RADIUS = 0.05
 UPPER_LIMIT = 4.0
 #: Design for a range: evaluations (each on every sampled plant), certificate rounds, decays tried for a start.
 RANGE_BUDGET, ROUNDS, LADDER = 60, 3, 8
+#: Faster decays tried after a decay-maximizing ascent (each a short worst-rate ascent).
+CONTINUATION = 6
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -899,6 +901,8 @@ def _range_design(plant: DelaySystem, dt: float, decay: float | None, span: Dela
                          "horizon overflows floating point: see PredictorFeedback). Ask for a smaller decay.")
     values = np.array([p.merit if p.merit > INFEASIBLE / 2 else np.nan for p in points])
     best = _search(problem, points, RANGE_BUDGET)
+    if decay is None and best.point.merit > INFEASIBLE / 2:
+        best = _faster(problem, best)
     rounds, proof = 0, None
     while best.point.merit > INFEASIBLE / 2 and (decay is None or best.point.worst > 0):
         proof = certify(best.point.controller, plant, span)
@@ -928,6 +932,44 @@ def _range_design(plant: DelaySystem, dt: float, decay: float | None, span: Dela
                        tuple(p.K.copy() for p in points), values, best.iterations, problem.evaluations, rounds, 0.0,
                        best.converged, best.reason, own.gain_norm, first.gain_norm, own.input_h2, first.input_h2,
                        own.peak_input, first.peak_input, max_gain_norm)
+
+
+def _faster(problem: RangeProblem, run: Run) -> Run:
+    """Continuation of a decay-maximizing run: a faster decay tried by the worst-rate problem at that decay.
+
+    Maximizing the decay drives the eigenvalues of ``A + B K`` together, where
+    their gradients fail, and the ascent stops short in the basin of its
+    start (on two coupled channels, at 0.96 where 4.07 holds the range). At
+    a decay ``(1 + s)`` times the one found, the worst-rate problem (which
+    holds the decay by Newton steps) starts from the gain found and the
+    built-in starts at that decay, and stops as soon as every sampled plant
+    decays at ``FLOOR`` of it; then the decay ascent goes on from there.
+    ``s`` starts at 1/2 and is halved at each failure (down to 1/20, at
+    most `CONTINUATION` tries).
+    """
+    family, span = problem.family, problem.span
+    share, tries = 0.5, 0
+    while tries < CONTINUATION and share >= 0.05:
+        tries += 1
+        target = run.point.decay * (1 + share)
+        trial = RangeProblem(family, span, "rate", target, problem.plants, problem.max_gain_norm)
+        trial.samples, trial.goal = problem.samples, FLOOR * target
+        assert trial.repairer is not None
+        gains = [run.point.K] + [K for _, K in _starts(family.model, target, None)]
+        repaired = [K for K in (trial.repairer.repair(K) for K in gains) if K is not None]
+        starts = [point for point in (trial.evaluate(K) for K in repaired) if point is not None]
+        found = _search(trial, starts, (len(starts) + 1) * EXPLORE) if starts else None
+        problem.evaluations += trial.evaluations
+        if found is None or not trial.at_cap(found.point):
+            share /= 2
+            continue
+        point = problem.evaluate(found.point.K)
+        if point is None or point.merit <= run.point.merit:
+            share /= 2
+            continue
+        problem.scale = max(1.0, float(np.abs(point.K).max()))
+        run = ascend(problem, point, radius=RADIUS, max_evaluations=EXPLORE)
+    return run
 
 
 def _refuse_range(plant: DelaySystem, span: DelayRange, decay: float | None, point: Any,
