@@ -118,7 +118,7 @@ def _robust_design():
 def _range_design():
     from linpred.design.robust import robust_gain
 
-    return robust_gain(_integrator(), 0.1, delay_range=(0.5, 2.0), decay=0.5)
+    return robust_gain(linpred.DelaySystem([[0.0]], [[1.0]], [0.2]), 0.1, delay_range=(0.5, 2.0), decay=1.0)
 
 
 def _robust_tradeoff():

@@ -167,6 +167,14 @@ def certify(controller: PredictorFeedback, model: DelaySystem, span: DelayRange,
     return Certificate(failed is None, failed, (edges[0], edges[1]))
 
 
+def dominant(engine: Engine, loop: Any, plant: DelaySystem) -> NDArray[np.complex128]:
+    """The ``2 MODES`` largest eigenvalues of `loop` by decreasing modulus: as the engine finds them, without
+    their condition numbers where it would take the dense spectrum."""
+    if loop.order < _DENSE_ORDER:
+        return _sorted_modes(np.linalg.eigvals(loop.M))[:2 * MODES]
+    return engine.stability(loop, plant, 2 * MODES).modes
+
+
 @dataclass
 class RangePoint:
     """A gain with its controller, the rate and top modes of each sampled plant, and what it breaks."""
@@ -226,10 +234,7 @@ class RangeProblem:
         rates, modes, loops = [], [], []
         for plant in self.samples:
             loop = engine.loop(plant)
-            if loop.order < _DENSE_ORDER:  # what the engine would do, without the modes' condition numbers
-                z = _sorted_modes(np.linalg.eigvals(loop.M))[:2 * MODES]
-            else:
-                z = engine.stability(loop, plant, 2 * MODES).modes
+            z = dominant(engine, loop, plant)
             loops.append(loop)
             modes.append(z[(z.imag >= 0) & (np.abs(z) > 1e-12)][:MODES])
             radius = float(np.abs(z[0]))

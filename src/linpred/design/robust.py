@@ -35,7 +35,7 @@ from ..linear.system import DelaySystem
 from ._ascent import Run, ascend
 from ._effort import price
 from ._problem import RobustProblem
-from ._range import FLOOR, INFEASIBLE, DelayRange, RangeProblem, certify, check_delay_range
+from ._range import FLOOR, INFEASIBLE, DelayRange, RangeProblem, certify, check_delay_range, dominant
 from ..exact._sensitivity import GainFamily
 
 __all__ = ["RangeDesign", "RobustDesign", "robust_gain"]
@@ -297,11 +297,13 @@ class RangeDesign(Result):
 
     Examples
     --------
+    An integrator whose delay is between half and twice the model's 0.2 s:
+
     >>> import linpred
-    >>> sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.2])
-    >>> design = linpred.robust_gain(sys, 0.1, delay_range=(0.5, 2.0), decay=0.5)
-    >>> design.certified, design.factors, bool(design.worst_rate > 0)
-    (True, (0.5, 2.0), True)
+    >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    >>> design = linpred.robust_gain(sys, 0.1, delay_range=(0.5, 2.0), decay=1.0)
+    >>> design.certified, design.factors, bool(design.worst_rate > 0), bool(design.held[1] >= 2.0)
+    (True, (0.5, 2.0), True, True)
     """
 
     K: np.ndarray
@@ -367,8 +369,8 @@ class RangeDesign(Result):
         Examples
         --------
         >>> import linpred
-        >>> sys = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.2])
-        >>> linpred.robust_gain(sys, 0.1, delay_range=(0.5, 2.0), decay=0.5).controller().dt
+        >>> sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+        >>> linpred.robust_gain(sys, 0.1, delay_range=(0.5, 2.0), decay=1.0).controller().dt
         0.1
         """
         return PredictorFeedback(self.plant, self.K, self.dt if dt is None else dt, method=self.method)
@@ -622,10 +624,12 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float | None = None, de
     >>> bool(abs(float(linpred.mismatch_margin(sys, design.controller())) - design.margin) < 1e-12)  # recomputed
     True
 
-    For delays between half and twice the model's, the fastest nominal decay:
+    For an integrator whose delay is between half and twice the model's
+    0.2 s, the fastest nominal decay (``A + B K = K``: the decay is ``-K``):
 
-    >>> ranged = linpred.robust_gain(sys, 0.1, delay_range=(0.5, 2.0))
-    >>> ranged.objective, ranged.certified, bool(ranged.achieved_decay > 0)
+    >>> integrator = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    >>> ranged = linpred.robust_gain(integrator, 0.1, delay_range=(0.5, 2.0))
+    >>> ranged.objective, ranged.certified, bool(abs(ranged.K[0, 0] + ranged.achieved_decay) < 1e-12)
     ('decay', True, True)
     """
     if delay_range is None:
@@ -903,9 +907,10 @@ def _range_design(plant: DelaySystem, dt: float, decay: float | None, span: Dela
     best = _search(problem, points, RANGE_BUDGET)
     if decay is None and best.point.merit > INFEASIBLE / 2:
         best = _faster(problem, best)
+    reach = (0.0, 2 * span.factors[1]) if span.factors else None  # a factor range: the range held, beyond it
     rounds, proof = 0, None
     while best.point.merit > INFEASIBLE / 2 and (decay is None or best.point.worst > 0):
-        proof = certify(best.point.controller, plant, span)
+        proof = certify(best.point.controller, plant, span, reach=reach)
         rounds += 1
         if proof.certified or proof.failed is None or rounds > ROUNDS:
             break
@@ -916,12 +921,15 @@ def _range_design(plant: DelaySystem, dt: float, decay: float | None, span: Dela
                       max_evaluations=EXPLORE + max(RANGE_BUDGET - problem.evaluations, 0))
     point = best.point
     controller = point.controller
-    held = certify(controller, plant, span, reach=(0.0, 2 * span.factors[1])).edges if span.factors else None
-    if proof is None or not proof.certified:
-        _refuse_range(plant, span, decay, point, held, max_gain_norm)
+    if proof is None or not proof.certified or proof.failed is not None:
+        if proof is None or proof.failed is not None:  # the last certificate is of an earlier gain
+            proof = certify(controller, plant, span, reach=reach)
+        if not proof.certified:
+            _refuse_range(plant, span, decay, point, proof.edges, max_gain_norm)
+    held = proof.edges
     fine = [plant.with_delays(d) for d in span.fine()] + problem.samples
     engine = Engine(controller)
-    radii = np.array([engine.stability(engine.loop(p), p, 1).spectral_radius for p in fine])
+    radii = np.array([abs(dominant(engine, engine.loop(p), p)[0]) for p in fine])
     worst = int(np.argmax(radii))
     extra_radii = np.array([loop_stability(p, controller).spectral_radius for p in plants])
     best_start = points[int(np.nanargmax(values))] if np.any(np.isfinite(values)) else points[0]
