@@ -78,7 +78,7 @@ def test_without_a_decay_the_nominal_decay_is_maximized_and_beats_placement_at_t
     sys, dt, (low, high) = _integrator(), 0.1, (0.7, 1.3)
     design = robust_gain(sys, dt, delay_range=(low, high))
     assert design.objective == "decay" and design.decay is None and design.certified
-    assert design.achieved_decay > 1.5
+    assert design.achieved_decay >= 2.0  # a gain at decay 2 holds it (the range design at decay 2 finds one)
     assert all(_stable(sys, design.K, dt, f) for f in _dense(low, high))
     for start, K in _starts(sys, design.achieved_decay).items():
         lower, upper = _held(sys, K, dt, high - 1)

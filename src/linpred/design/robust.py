@@ -48,8 +48,8 @@ RADIUS = 0.05
 UPPER_LIMIT = 4.0
 #: Design for a range: evaluations (each on every sampled plant), certificate rounds, decays tried for a start.
 RANGE_BUDGET, ROUNDS, LADDER = 60, 3, 8
-#: Faster decays tried after a decay-maximizing ascent (each a short worst-rate ascent).
-CONTINUATION = 6
+#: Faster decays tried after a decay-maximizing ascent, and the evaluations of each of its starts.
+CONTINUATION, TRIAL = 8, 12
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -742,13 +742,13 @@ def _require_sampled_decay(family: GainFamily, decay: float, start: Any) -> None
                      f"{low:.3g} (to 1 %). Ask for at most that, or sample faster (a smaller `dt`).")
 
 
-def _search(problem: Any, points: list[Any], budget: int) -> Run:
-    """A few evaluations from every start (the best final gain need not come from the best start), then the
+def _search(problem: Any, points: list[Any], budget: int, explore: int = EXPLORE) -> Run:
+    """`explore` evaluations from every start (the best final gain need not come from the best start), then the
     most promising run continued with what is left of `budget`."""
     runs = []
     for point in points:
         problem.scale = max(1.0, float(np.abs(point.K).max()))
-        runs.append(ascend(problem, point, radius=RADIUS, max_evaluations=EXPLORE))
+        runs.append(ascend(problem, point, radius=RADIUS, max_evaluations=explore))
         if problem.at_cap(runs[-1].point):
             break
     best = max(runs, key=lambda run: run.point.merit)
@@ -952,12 +952,12 @@ def _faster(problem: RangeProblem, run: Run) -> Run:
     holds the decay by Newton steps) starts from the gain found and the
     built-in starts at that decay, and stops as soon as every sampled plant
     decays at ``FLOOR`` of it; then the decay ascent goes on from there.
-    ``s`` starts at 1/2 and is halved at each failure (down to 1/20, at
+    ``s`` starts at 1/2 and is halved at each failure (down to 1/50, at
     most `CONTINUATION` tries).
     """
     family, span = problem.family, problem.span
     share, tries = 0.5, 0
-    while tries < CONTINUATION and share >= 0.05:
+    while tries < CONTINUATION and share >= 0.02:
         tries += 1
         target = run.point.decay * (1 + share)
         trial = RangeProblem(family, span, "rate", target, problem.plants, problem.max_gain_norm)
@@ -966,7 +966,7 @@ def _faster(problem: RangeProblem, run: Run) -> Run:
         gains = [run.point.K] + [K for _, K in _starts(family.model, target, None)]
         repaired = [K for K in (trial.repairer.repair(K) for K in gains) if K is not None]
         starts = [point for point in (trial.evaluate(K) for K in repaired) if point is not None]
-        found = _search(trial, starts, (len(starts) + 1) * EXPLORE) if starts else None
+        found = _search(trial, starts, (len(starts) + 1) * TRIAL, TRIAL) if starts else None
         problem.evaluations += trial.evaluations
         if found is None or not trial.at_cap(found.point):
             share /= 2
