@@ -176,3 +176,21 @@ def test_a_box_of_many_uncertain_channels_is_refused():
     with pytest.raises(ValueError, match="makes 4 channels' delays uncertain independently"):
         robust_gain(sys, 0.1, delay_range=np.column_stack([sys.delays * [0.8, 0.5, 0.5, 0.5], sys.delays * 2]),
                     decay=1.0)
+
+
+@pytest.mark.slow
+def test_a_range_with_a_gain_norm_no_gain_at_the_decay_keeps_is_refused():
+    with pytest.raises(DesignInfeasibleError, match=r"no gain found at `decay` = 2 with \|\|K\|\|_2 <= 5 is stable "
+                                                     r"for every delay by a factor in \[0\.9, 1\.1\].*"
+                                                     r"with \|\|K\|\|_2 = 5\.6"):
+        robust_gain(_integrator(), 0.1, delay_range=(0.9, 1.1), decay=2.0, max_gain_norm=5.0)
+
+
+@pytest.mark.slow
+def test_a_range_design_keeps_the_extra_plants_stable():
+    sys, dt = _two_inputs(), 0.1
+    other = linpred.DelaySystem(1.3 * sys.A, sys.B, sys.delays * 1.5)
+    design = robust_gain(sys, dt, delay_range=(0.8, 1.25), decay=2.0, plants=[other])
+    assert design.certified and design.plant_radii.shape == (1,) and design.plant_radii[0] < 1
+    assert linpred.loop_stability(other, design.controller()).stable
+    assert "Stable on 1 of the 1 extra plants" in design.summary

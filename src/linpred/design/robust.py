@@ -921,11 +921,10 @@ def _range_design(plant: DelaySystem, dt: float, decay: float | None, span: Dela
                       max_evaluations=EXPLORE + max(RANGE_BUDGET - problem.evaluations, 0))
     point = best.point
     controller = point.controller
-    if proof is None or not proof.certified or proof.failed is not None:
-        if proof is None or proof.failed is not None:  # the last certificate is of an earlier gain
-            proof = certify(controller, plant, span, reach=reach)
-        if not proof.certified:
-            _refuse_range(plant, span, decay, point, proof.edges, max_gain_norm)
+    if proof is None or proof.failed is not None:  # none yet, or of an earlier gain
+        proof = certify(controller, plant, span, reach=reach)
+    if not (proof.certified and point.merit > INFEASIBLE / 2):
+        _refuse_range(plant, span, decay, point, proof.edges, max_gain_norm, plants)
     held = proof.edges
     fine = [plant.with_delays(d) for d in span.fine()] + problem.samples
     engine = Engine(controller)
@@ -981,15 +980,22 @@ def _faster(problem: RangeProblem, run: Run) -> Run:
 
 
 def _refuse_range(plant: DelaySystem, span: DelayRange, decay: float | None, point: Any,
-                  held: tuple[float, float] | None, max_gain_norm: float | None) -> None:
-    """Raise :class:`DesignInfeasibleError`: no gain found holds the range; name the best range found."""
+                  held: tuple[float, float] | None, max_gain_norm: float | None,
+                  plants: tuple[DelaySystem, ...]) -> None:
+    """Raise :class:`DesignInfeasibleError`: no gain found holds the range and the requirements; name the best
+    found (the range it holds, its norm against the bound, whether the extra plants are stable)."""
     asked = (f"every delay by a factor in [{span.factors[0]:g}, {span.factors[1]:g}]" if span.factors else
              "the box of delays " + ", ".join(f"[{lo:g}, {hi:g}]" for lo, hi in zip(span.low, span.high)) + " s")
     at = f" at `decay` = {decay:g}" if decay is not None else ""
     bound = f" with ||K||_2 <= {max_gain_norm:g}" if max_gain_norm is not None else ""
-    found = (f"the best gain found is proved stable for common factors in [{held[0]:.4g}, {held[1]:.4g}] only"
-             if held is not None else "the best gain found is not stable on all of it (worst sampled rate "
+    found = (f"the best gain found is proved stable for common factors in [{held[0]:.4g}, {held[1]:.4g}]"
+             if held is not None else "the best gain found is not proved stable on all of it (worst sampled rate "
              f"{point.worst:.4g})")
+    if max_gain_norm is not None:
+        found += f", with ||K||_2 = {np.linalg.norm(point.K, 2):.4g}"
+    if plants:
+        stable = all(loop_stability(extra, point.controller, count=1).stable for extra in plants)
+        found += ", stable on every extra plant" if stable else ", NOT stable on every extra plant"
     raise DesignInfeasibleError(f"robust_gain: no gain found{at}{bound} is stable for {asked}: {found}. Ask for a "
                                 "narrower range" + (", a smaller decay" if decay is not None else "")
                                 + (", a larger norm bound" if max_gain_norm is not None else "") + ".")
