@@ -742,9 +742,10 @@ def _require_sampled_decay(family: GainFamily, decay: float, start: Any) -> None
                      f"{low:.3g} (to 1 %). Ask for at most that, or sample faster (a smaller `dt`).")
 
 
-def _search(problem: Any, points: list[Any], budget: int, explore: int = EXPLORE) -> Run:
-    """`explore` evaluations from every start (the best final gain need not come from the best start), then the
-    most promising run continued with what is left of `budget`."""
+def _search(problem: Any, points: list[Any], budget: int, explore: int | None = None) -> Run:
+    """`explore` (default `EXPLORE`) evaluations from every start (the best final gain need not come from the best
+    start), then the most promising run continued with what is left of `budget`."""
+    explore = EXPLORE if explore is None else explore
     runs = []
     for point in points:
         problem.scale = max(1.0, float(np.abs(point.K).max()))
