@@ -1,12 +1,15 @@
 """robust_gain for a stated delay range (proved on all of it), the capped margin's upper edge, the effort bound."""
 
+import warnings
+
 import numpy as np
 import pytest
 
 import linpred
 from linpred.analysis.sampled.stability import Engine
-from linpred.design.robust import RangeDesign, robust_gain
-from linpred.errors import DesignInfeasibleError
+from linpred.design.ranged import RangeDesign
+from linpred.design.robust import robust_gain
+from linpred.errors import DesignAccuracyWarning, DesignInfeasibleError
 from linpred.exact.edges import certify_box
 
 
@@ -59,7 +62,12 @@ def _starts(sys, decay):
 def test_a_range_design_is_stable_on_the_whole_range_and_holds_what_placement_and_lqr_do_not(name):
     make, dt, decay, (low, high) = CASES[name]
     sys = make()
-    design = robust_gain(sys, dt, delay_range=(low, high), decay=decay)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DesignAccuracyWarning)
+        design = robust_gain(sys, dt, delay_range=(low, high), decay=decay)
+    # The three-state plant's ascent still improves when its budget ends: said in the result and warned.
+    assert design.converged or ("evaluation budget ran out" in design.message
+                                and any(w.category is DesignAccuracyWarning for w in caught))
     assert isinstance(design, RangeDesign) and design.certified and design.objective == "rate"
     assert np.linalg.eigvals(sys.A + sys.B @ design.K).real.max() <= -decay
     assert design.achieved_decay >= decay

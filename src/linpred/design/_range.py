@@ -59,14 +59,15 @@ class DelayRange:
     model_delays: NDArray[np.float64]
 
     def samples(self) -> list[NDArray[np.float64]]:
-        """Delays of the sampled plants: the factor range at ``SAMPLES`` points with its ends and 1, or a box's grid."""
+        """Delays of the sampled plants: the factor range at ``SAMPLES`` points with its ends and 1, or the model
+        and a box's grid."""
         if self.factors is not None:
             low, high = self.factors
             below = max(2, int(round(SAMPLES * (1 - low) / (high - low)))) if low < 1 else 0
             points = np.unique(np.concatenate([np.linspace(low, 1, below), np.linspace(1, high, SAMPLES - below)]))
             return [self.model_delays * f for f in points]
         axes = [np.linspace(lo, hi, BOX_SAMPLES) if hi > lo else np.array([lo]) for lo, hi in zip(self.low, self.high)]
-        return [np.array(point) for point in product(*axes)]
+        return [self.model_delays.copy()] + [np.array(point) for point in product(*axes)]
 
     def fine(self) -> list[NDArray[np.float64]]:
         """A finer set for the reported worst rate: 201 points of a factor range, 9 per uncertain channel of a box."""
