@@ -202,3 +202,12 @@ def test_a_range_design_keeps_the_extra_plants_stable():
     assert design.certified and design.plant_radii.shape == (1,) and design.plant_radii[0] < 1
     assert linpred.loop_stability(other, design.controller()).stable
     assert "Stable on 1 of the 1 extra plants" in design.summary
+
+
+@pytest.mark.slow
+def test_progress_of_a_range_design_is_drawn_on_request(capsys):
+    sys = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    design = robust_gain(sys, 0.1, delay_range=(0.5, 2.0), decay=1.0, progress=True)
+    assert f"{design.evaluations}/60" in capsys.readouterr().err
+    robust_gain(sys, 0.1, delay_range=(0.5, 2.0), decay=1.0, progress=False)
+    assert capsys.readouterr().err == ""

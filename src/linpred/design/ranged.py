@@ -237,7 +237,9 @@ def range_gain(plant: DelaySystem, dt: float, decay: float | None, delay_range: 
     if show:
         from tqdm import tqdm  # only when a bar is drawn
 
-        bar = tqdm(total=RANGE_BUDGET, desc="robust_gain", unit="evaluation", file=sys.stderr)
+        # Without a decay the continuation's trials add evaluations beyond the budget: no total then.
+        bar = tqdm(total=RANGE_BUDGET if decay is not None else None, desc="robust_gain", unit="evaluation",
+                   file=sys.stderr)
     try:
         with limited("loop"):
             result = _range_design(plant, dt, decay, span, extra, method, start, bound, bar)
@@ -370,7 +372,7 @@ def _faster(problem: RangeProblem, run: Run) -> Run:
         tries += 1
         target = run.point.decay * (1 + share)
         trial = RangeProblem(family, span, "rate", target, problem.plants, problem.max_gain_norm)
-        trial.samples, trial.goal = problem.samples, FLOOR * target
+        trial.samples, trial.goal, trial.progress = problem.samples, FLOOR * target, problem.progress
         assert trial.repairer is not None
         gains = [run.point.K] + [K for _, K in _starts(family.model, target, None)]
         repaired = [K for K in (trial.repairer.repair(K) for K in gains) if K is not None]
