@@ -279,12 +279,13 @@ def _range_starts(problem: RangeProblem, span: DelayRange, start: Any) -> tuple[
         add([item for item in _starts(model, 1.0, start) if item[0].startswith("start")])
     user = len(points)
 
-    def feasible(level: float) -> list[int]:
+    def feasible(level: float) -> bool:
+        """Add the built-in starts at `level`; whether one of them holds the sampled range."""
         before = len(points)
         add(_starts(model, level, None))
-        return [i for i in range(before, len(points)) if points[i].merit > INFEASIBLE / 2]
+        return any(point.merit > INFEASIBLE / 2 for point in points[before:])
 
-    level, found, last = 1.0 / max(float(span.high.max()), family.dt), [], len(points)
+    level, found, last = 1.0 / max(float(span.high.max()), family.dt), False, len(points)
     for _ in range(LADDER):  # down until a start holds the sampled range
         last = len(points)
         found = feasible(level)
@@ -335,7 +336,7 @@ def _range_design(plant: DelaySystem, dt: float, decay: float | None, span: Dela
     controller = point.controller
     if proof is None or proof.failed is not None:  # none yet, or of an earlier gain
         proof = certify(controller, plant, span, reach=reach)
-    if not (proof.certified and point.merit > INFEASIBLE / 2):
+    if not (proof.certified and point.merit > INFEASIBLE / 2 and (decay is None or point.worst > 0)):
         _refuse_range(plant, span, decay, point, proof.edges, max_gain_norm, plants)
     held = proof.edges
     fine = [plant.with_delays(d) for d in span.fine()] + problem.samples
