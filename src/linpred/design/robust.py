@@ -24,26 +24,26 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._result import Result
 from ..blas import limited
-from .._validation import check_gain, positive_scalar, show_progress, shown
-from ..analysis.sampled.norms import h2_norm
+from .._validation import positive_scalar, show_progress, shown
 from ..analysis.sampled.robustness import mismatch_margin
-from ..analysis.sampled.stability import loop_stability
-from .gains import _require_stabilizable, lqr_gain, place_gain, uncontrollable_modes
-from ..errors import DesignAccuracyWarning
-from ..exact.edges import DelayErrors
+from ..analysis.sampled.stability import Engine, loop_stability
+from ..errors import DesignAccuracyWarning, DesignInfeasibleError
+from ..exact.edges import DelayErrors, first_crossing
 from ..linear.controllers import METHODS, PredictorFeedback
 from ..linear.system import DelaySystem
-from ._ascent import ascend
+from ._common import (EXPLORE, _check_decay, _check_plant, _check_plants, _price_line, _require_sampled_decay,
+                      _search, _starts)
+from ._effort import price
 from ._problem import RobustProblem
+from .ranged import RangeDesign, range_gain
 from ..exact._sensitivity import GainFamily
 
 __all__ = ["RobustDesign", "robust_gain"]
 
-#: Steps of the final ascent; margin evaluations of each start's first ascent, and of the whole design.
-MAX_ITERATIONS, EXPLORE, BUDGET = 50, 12, 60
-#: Initial trust-region radius, relative to the largest entry of the starting gain.
-RADIUS = 0.05
-
+#: Margin evaluations of the whole design (each start's first ascent: `EXPLORE`, of :mod:`._common`).
+BUDGET = 60
+#: Certified upper edge of a capped margin: searched up to this relative error (delays 5x the model's).
+UPPER_LIMIT = 4.0
 
 @dataclass(frozen=True, eq=False, repr=False)
 class RobustDesign(Result):
@@ -101,6 +101,17 @@ class RobustDesign(Result):
         The H2 norm from the load disturbance to the inputs on the nominal
         loop (:func:`~linpred.h2_norm` with ``outputs="u"``: the RMS input
         under unit white noise), of the design and of the best start.
+    peak_input, start_peak_input : float
+        The largest ``|u_i|`` of the nominal loop from a unit initial state
+        ``x(0) = e_j`` (the worst ``j``), of the design and of the best start.
+    max_gain_norm : float or None
+        The bound on ``||K||_2`` the design kept, if one was given.
+    upper_edge : float
+        Where the margin reached its largest value (1, every delay from 0 to
+        twice the model's, `delay_error` None): the certified edge with
+        longer delays, searched up to 4 (five times the model's delays;
+        stable for every common factor in ``[0, 1 + upper_edge]``); NaN
+        otherwise.
 
     Examples
     --------
@@ -137,6 +148,10 @@ class RobustDesign(Result):
     start_gain_norm: float = np.nan
     input_h2: float = np.nan
     start_input_h2: float = np.nan
+    peak_input: float = np.nan
+    start_peak_input: float = np.nan
+    max_gain_norm: float | None = None
+    upper_edge: float = np.nan
 
     _repr_fields = ("margin", "decay", "dt", "converged")
 
@@ -184,9 +199,13 @@ class RobustDesign(Result):
                  f"{self.method} predictor: mismatch margin {self.margin:.6g} of {which}."]
         lines.append("Starts: " + ", ".join(f"{name} {margin:.4g}" for name, margin in
                                             zip(self.start_names, self.start_margins)) + ".")
-        lines.append(f"Price: gain norm ||K||_2 {self.gain_norm:.4g} against {self.start_gain_norm:.4g} for "
-                     f"{self.start_names[best]}; H2 norm from the load disturbance to the inputs "
-                     f"{self.input_h2:.4g} against {self.start_input_h2:.4g}.")
+        if np.isfinite(self.upper_edge):
+            lines.append(f"The margin is at its largest value: with longer delays the loop is proved stable up to "
+                         f"{1 + self.upper_edge:.6g} times the model's (every common factor in [0, "
+                         f"{1 + self.upper_edge:.6g}])" + (", the search limit." if self.upper_edge >= UPPER_LIMIT
+                                                             else "."))
+        lines.append(_price_line(self.gain_norm, self.start_gain_norm, self.input_h2, self.start_input_h2,
+                                 self.peak_input, self.start_peak_input, self.start_names[best], self.max_gain_norm))
         if self.plants:
             stable = self.plant_radii < 1
             lines.append(f"Stable on {int(stable.sum())} of the {len(self.plants)} extra plants (spectral radii "
@@ -196,31 +215,6 @@ class RobustDesign(Result):
         lines.append(f"{verdict} after {self.iterations} steps ({self.evaluations} margin evaluations, "
                      f"{self.seconds:.3g} s): {self.message}.")
         return "\n".join(lines)
-
-
-def _check_plant(plant: object) -> DelaySystem:
-    if not isinstance(plant, DelaySystem):
-        raise TypeError(f"`plant` must be a linpred.DelaySystem (the model the predictor is built on); found "
-                        f"{type(plant).__name__}. Build one with DelaySystem(A, B, delays).")
-    return plant
-
-
-def _check_plants(plants: Any, model: DelaySystem) -> tuple[DelaySystem, ...]:
-    if isinstance(plants, DelaySystem):
-        plants = (plants,)
-    try:
-        plants = tuple(plants)
-    except TypeError:
-        raise TypeError(f"`plants` must be a sequence of linpred.DelaySystem; found {type(plants).__name__}.") from None
-    for i, plant in enumerate(plants):
-        if not isinstance(plant, DelaySystem):
-            raise TypeError(f"`plants[{i}]` must be a linpred.DelaySystem; found {type(plant).__name__}.")
-        if (plant.n, plant.m) != (model.n, model.m):
-            raise ValueError(f"`plants[{i}]` has n={plant.n} states and m={plant.m} inputs; the model `plant` has "
-                             f"n={model.n}, m={model.m}. Every plant must have the model's dimensions (the same "
-                             "states and inputs, other matrices or delays).")
-    return plants
-
 
 def _check_delay_error(delay_error: object, delays: NDArray[np.float64]) -> list[int | None]:
     """The error directions: all channels by one factor (None), one channel (int) or each channel alone ("each").
@@ -255,48 +249,11 @@ def _check_delay_error(delay_error: object, delays: NDArray[np.float64]) -> list
                          "or delay_error=None.")
     return [int(delay_error)]
 
-
-def _check_decay(plant: DelaySystem, decay: float) -> None:
-    """Refuse a decay no gain reaches: the uncontrollable modes stay where they are."""
-    _require_stabilizable(plant.A, plant.B, "robust_gain")  # the tolerance every design function uses
-    modes = uncontrollable_modes(plant)
-    if modes.size == 0:
-        return
-    slowest = float(modes.real.max())
-    if decay > -slowest:
-        raise ValueError(f"`decay` = {decay:g} is not reachable: the uncontrollable eigenvalue "
-                         f"{modes[np.argmax(modes.real)]:.6g} of A stays where it is for every gain, so "
-                         f"max Re eig(A + B K) >= {slowest:.6g}. The largest reachable decay is {-slowest:.6g}.")
-
-
-def _starts(plant: DelaySystem, decay: float, start: Any) -> list[tuple[str, NDArray[np.float64]]]:
-    """``[(name, K)]``: the user's starts, pole placement at ``-decay (1, 1.5, 2, ...)`` and clustered at
-    ``-decay (1, 1.1, 1.2, ...)``, and LQR on ``A + decay I``."""
-    starts = []
-    if start is not None:
-        given = [start] if np.ndim(start) == 2 else list(start)
-        for i, K in enumerate(given):
-            name = "start" if len(given) == 1 else f"start[{i}]"
-            starts.append((name, check_gain(K, plant.n, plant.m, name=name)))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # an ill-conditioned placement is still a start
-        for name, spread in (("place", 0.5), ("place-clustered", 0.1)):
-            try:
-                starts.append((name, place_gain(plant, -decay * (1 + spread * np.arange(plant.n)))))
-            except ValueError:  # uncontrollable (stable) modes: LQR still works
-                pass
-        try:
-            starts.append(("lqr", lqr_gain((plant.A + decay * np.eye(plant.n), plant.B), np.eye(plant.n),
-                                           np.eye(plant.m))))
-        except ValueError:
-            pass
-    return starts
-
-
-def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int | str | None = None,
-                plants: Sequence[DelaySystem] = (), method: str = "discrete",
-                start: ArrayLike | Sequence[ArrayLike] | None = None, progress: bool | None = None) -> RobustDesign:
-    """The gain ``K`` that maximizes the delay-mismatch margin of the predictor loop at a required decay of ``A + B K``.
+def robust_gain(plant: DelaySystem, dt: float, *, decay: float | None = None, delay_range: ArrayLike | None = None,
+                delay_error: int | str | None = None, plants: Sequence[DelaySystem] = (), method: str = "discrete",
+                start: ArrayLike | Sequence[ArrayLike] | None = None, max_gain_norm: float | None = None,
+                progress: bool | None = None) -> RobustDesign | RangeDesign:
+    """The gain ``K`` that maximizes the delay-mismatch margin at a required decay, or holds a stated delay range.
 
     Maximizes the margin of :func:`~linpred.mismatch_margin` (the largest
     ``eps`` such that the sampled loop stays stable for every relative
@@ -312,7 +269,27 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
     on the plant shifted by `decay` and the user's `start`; a margin within
     0.01 of its largest possible value (1: delays from 0 to twice the
     model's) ends the search. The margin reported is recomputed by
-    :func:`~linpred.mismatch_margin`, which proves it on the whole interval. See :ref:`theory-robust-gain`.
+    :func:`~linpred.mismatch_margin`, which proves it on the whole interval. Where it reaches 1 (every
+    delay error of one factor), the certified edge with longer delays is
+    reported beyond it (`upper_edge`, searched up to five times the model's
+    delays).
+
+    With `delay_range` the loop must be stable for every delay in the
+    range, proved on all of it (not tested on a grid): as factors of the
+    model's delays, along the family of every delay by one factor (the
+    certified first crossing each way from the model lies beyond the
+    range's ends); as an ``(m, 2)`` box of per-channel delays, on the whole
+    box (covered by balls in which no eigenvalue can reach the unit circle,
+    at most 3 uncertain channels). Without `decay` the nominal decay of
+    ``A + B K`` is maximized under that requirement (each sampled plant of
+    the range must decay at least 1 % as fast); with it the decay is met
+    and the smallest decay rate ``-ln rho / dt`` over sampled plants of the
+    range is maximized. The ascent judges its steps on the sampled plants;
+    the proof follows it, and a plant where the proof fails joins the
+    samples before the ascent goes on. The result is a
+    ``RangeDesign`` (:mod:`linpred.design.ranged`); its worst rate is sampled (over the design's
+    samples and a finer set with the range's ends), its stability proved.
+    See :ref:`theory-robust-gain`.
 
     Parameters
     ----------
@@ -320,13 +297,18 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
         The model the predictor is built on, and the nominal plant.
     dt : float
         Sample period (with ``method="discrete"`` it must divide every delay).
-    decay : float
-        Required decay of the delay-free loop (> 0), ``max Re eig(A + B K) <= -decay``.
+    decay : float, optional
+        Required decay of the delay-free loop (> 0), ``max Re eig(A + B K)
+        <= -decay``. Needed without `delay_range`.
+    delay_range : array_like, optional
+        The delays the loop must tolerate: ``(low, high)`` factors of the
+        model's delays (``0 <= low <= 1 <= high``), or an ``(m, 2)`` array of
+        per-channel delays in seconds, each row holding the model's delay.
     delay_error : None, int or "each", optional
         Which delays are uncertain: None (default) every delay by the same
         relative error; an integer, that channel's delay alone; ``"each"``,
         every channel's alone (the smallest of the per-channel margins is
-        maximized).
+        maximized). Not with `delay_range`.
     plants : sequence of DelaySystem, optional
         Further plants (other matrices or delays, the model's dimensions)
         the loop must also be stable on.
@@ -334,6 +316,10 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
         Predictor law (see :class:`~linpred.PredictorFeedback`).
     start : array_like, shape (m, n), or sequence of them, optional
         Extra starting gains; each is moved onto the required decay first.
+    max_gain_norm : float, optional
+        Bound on ``||K||_2`` (> 0), a constraint of the ascent; the
+        summary states the price against the best start (gain norm, H2 norm
+        from the load to the inputs, peak input of a unit state step).
     progress : bool, optional
         Draw a progress bar (tqdm) of the margin evaluations on standard
         error, out of the design's budget of 60. None (default): only when
@@ -341,7 +327,8 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
 
     Returns
     -------
-    RobustDesign
+    RobustDesign or RangeDesign
+        ``linpred.design.ranged.RangeDesign`` with `delay_range`.
 
     Raises
     ------
@@ -353,7 +340,11 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
         starting gain at that decay gives a stable nominal sampled loop (the
         message gives the largest decay at which one does); if `plants` have
         other dimensions, `delay_error` is not a delayed channel, or a start
-        cannot be brought onto the decay.
+        cannot be brought onto the decay, or `delay_range` is not a range
+        around the model's delays.
+    DesignInfeasibleError
+        If no gain found holds the whole `delay_range` (at the decay, if
+        given), or keeps `max_gain_norm` (the message names the best found).
 
     Warns
     -----
@@ -377,14 +368,31 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float, delay_error: int
     0.19
     >>> bool(abs(float(linpred.mismatch_margin(sys, design.controller())) - design.margin) < 1e-12)  # recomputed
     True
-    """
-    return _robust_gain(plant, dt, decay, delay_error, plants, method, start, strict=True, progress=progress)
 
+    For an integrator whose delay is between half and twice the model's
+    0.2 s, the fastest nominal decay (``A + B K = K``: the decay is ``-K``):
+
+    >>> integrator = linpred.DelaySystem([[0.0]], [[1.0]], [0.2])
+    >>> ranged = linpred.robust_gain(integrator, 0.1, delay_range=(0.5, 2.0))
+    >>> ranged.objective, ranged.certified, bool(abs(ranged.K[0, 0] + ranged.achieved_decay) < 1e-12)
+    ('decay', True, True)
+    """
+    if delay_range is None:
+        if decay is None:
+            raise TypeError("robust_gain needs `decay` (the required decay: the margin is maximized), "
+                            "`delay_range` (the delays to tolerate: the decay is maximized), or both.")
+        return _robust_gain(plant, dt, decay, delay_error, plants, method, start, strict=True, progress=progress,
+                            max_gain_norm=max_gain_norm)
+    if delay_error is not None:
+        raise ValueError(f"`delay_error` = {shown(delay_error)} chooses the direction of the margin, and "
+                         "`delay_range` states the delays themselves: give one of them (per-channel delays go in "
+                         "an (m, 2) `delay_range`).")
+    return range_gain(plant, dt, decay, delay_range, plants, method, start, max_gain_norm, progress)
 
 def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int | str | None,
                  plants: Sequence[DelaySystem] | DelaySystem, method: str,
                  start: ArrayLike | Sequence[ArrayLike] | None, strict: bool, stacklevel: int = 3,
-                 progress: bool | None = False) -> RobustDesign:
+                 progress: bool | None = False, max_gain_norm: float | None = None) -> RobustDesign:
     """:func:`robust_gain`; with ``strict=False`` a start that cannot meet the decay is dropped, not refused."""
     began = time.perf_counter()
     plant = _check_plant(plant)
@@ -394,6 +402,7 @@ def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int |
         raise ValueError(f"`method` must be one of {METHODS}; found {shown(method)}.")
     channels = _check_delay_error(delay_error, plant.delays)
     plants = _check_plants(plants, plant)
+    bound = None if max_gain_norm is None else positive_scalar(max_gain_norm, "max_gain_norm")
     show = show_progress(progress)
     _check_decay(plant, decay)
     bar = None
@@ -403,11 +412,17 @@ def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int |
         bar = tqdm(total=BUDGET, desc="robust_gain", unit="evaluation", file=sys.stderr)
     try:
         with limited("loop"):
-            result = _priced(_design(plant, dt, decay, delay_error, channels, plants, method, start, strict, bar))
+            result = _priced(_design(plant, dt, decay, delay_error, channels, plants, method, start, strict, bar,
+                                     bound))
     finally:
         if bar is not None:
             bar.close()
     result = replace(result, seconds=time.perf_counter() - began)
+    if bound is not None and result.gain_norm > bound:
+        raise DesignInfeasibleError(f"robust_gain: no gain found at `decay` = {decay:g} keeps ||K||_2 <= "
+                                    f"`max_gain_norm` = {bound:g}; the smallest norm found is "
+                                    f"{result.gain_norm:.4g} (margin {result.margin:.4g}). Allow a larger norm or "
+                                    "ask for a smaller decay.")
     if not result.converged or np.any(result.plant_radii >= 1):
         problem = result.message if not result.converged else "no gain found is stable on every extra plant"
         warnings.warn(f"robust_gain did not converge: {problem}. The gain returned is the best found "
@@ -415,78 +430,22 @@ def _robust_gain(plant: DelaySystem, dt: float, decay: float, delay_error: int |
                       stacklevel=stacklevel)
     return result
 
-
 def _priced(design: RobustDesign) -> RobustDesign:
-    """`design` with its price: the gain norm and the inputs' H2 norm on the nominal loop, and the best start's."""
+    """`design` with its price (:mod:`._effort`) and the best start's."""
     best = design.start_gains[int(np.argmax(design.start_margins))]
-
-    def input_h2(K: NDArray[np.float64]) -> float:
-        with warnings.catch_warnings():  # the law's construction warnings: silenced as for every gain of the design
-            warnings.simplefilter("ignore")
-            return h2_norm(design.plant, PredictorFeedback(design.plant, K, design.dt, method=design.method),
-                           outputs="u").value
-
-    return replace(design, gain_norm=float(np.linalg.norm(design.K, 2)),
-                   start_gain_norm=float(np.linalg.norm(best, 2)), input_h2=input_h2(design.K),
-                   start_input_h2=input_h2(best))
-
-
-def _nominally_stable(family: GainFamily, decay: float, starts: list[tuple[str, NDArray[np.float64]]]) -> bool:
-    """Whether one of `starts`, moved onto `decay`, gives a predictor whose nominal sampled loop is stable."""
-    problem = RobustProblem(family, [], decay, ())
-    for _, K in starts:
-        repaired = problem.repair(K)
-        if repaired is None:
-            continue
-        try:
-            controller = family.controller(repaired)
-        except ValueError:  # an overflowing horizon
-            continue
-        if loop_stability(family.model, controller, count=1).spectral_radius < 1:
-            return True
-    return False
-
-
-def _require_sampled_decay(family: GainFamily, decay: float, start: Any) -> None:
-    """Refuse a decay at which no start gives a stable nominal sampled loop, naming the largest at which one does.
-
-    ``A + B K`` may decay as fast as asked while the sampled loop ``F + G K`` is unstable (a scalar integrator:
-    ``1 + dt K`` leaves the unit disk for ``K < -2 / dt``); from such starts every margin is 0. The largest decay
-    is found by bisection (to 1 %) on the built-in starts at each decay.
-    """
-    model = family.model
-    if _nominally_stable(family, decay, _starts(model, decay, start)):
-        return
-    low, high = decay, decay
-    for _ in range(60):
-        low /= 2
-        if _nominally_stable(family, low, _starts(model, low, None)):
-            break
-    else:
-        raise ValueError(f"`decay` = {decay:g} is not reachable by the sampled loop at dt={family.dt:g}: no starting "
-                         f"gain gives a stable nominal sampled loop at any decay down to {low:.3g}. Sample faster "
-                         "(a smaller `dt`).")
-    while high > 1.01 * low:
-        middle = np.sqrt(low * high)
-        if _nominally_stable(family, middle, _starts(model, middle, None)):
-            low = middle
-        else:
-            high = middle
-    raise ValueError(f"`decay` = {decay:g} is not reachable by the sampled loop at dt={family.dt:g}: at that decay "
-                     "no starting gain (pole placement, LQR, and `start` if given) gives a stable nominal sampled "
-                     "loop, so every delay error, even none, is unstable. The largest decay at which one does is "
-                     f"{low:.3g} (to 1 %). Ask for at most that, or sample faster (a smaller `dt`).")
-
+    own, start = (price(design.plant, K, design.dt, design.method) for K in (design.K, best))
+    return replace(design, gain_norm=own.gain_norm, start_gain_norm=start.gain_norm, input_h2=own.input_h2,
+                   start_input_h2=start.input_h2, peak_input=own.peak_input, start_peak_input=start.peak_input)
 
 def _design(plant: DelaySystem, dt: float, decay: float, delay_error: int | str | None, channels: list[int | None],
             plants: tuple[DelaySystem, ...], method: str, start: ArrayLike | Sequence[ArrayLike] | None,
-            strict: bool, bar: Any = None) -> RobustDesign:
+            strict: bool, bar: Any = None, max_gain_norm: float | None = None) -> RobustDesign:
     """The ascents from every start and the certified best (see :func:`robust_gain`); `bar` counts evaluations."""
     family = GainFamily(plant, dt, method)
     family.controller(np.zeros((plant.m, plant.n)))  # a dt that does not divide the delays is named here
     _require_sampled_decay(family, decay, start)
     problem = RobustProblem(family, [DelayErrors.channel(plant, channel) for channel in channels], decay, plants)
-    problem.progress = bar
+    problem.progress, problem.max_gain_norm = bar, max_gain_norm
 
     names, points = [], []
     for name, K in _starts(plant, decay, start):
@@ -506,26 +465,19 @@ def _design(plant: DelaySystem, dt: float, decay: float, delay_error: int | str 
                          "(the prediction horizon overflows floating point: see PredictorFeedback). Ask for a "
                          "smaller decay.")
 
-    # Every start gets a few evaluations (the best final gain need not come from the best start), then the
-    # most promising run continues with what is left of the budget.
-    runs = []
-    for point in points:
-        problem.scale = max(1.0, float(np.abs(point.K).max()))
-        runs.append(ascend(problem, point, radius=RADIUS, max_evaluations=EXPLORE))
-        if problem.at_cap(runs[-1].point):
-            break
-    best = max(runs, key=lambda run: run.point.merit)
-    if not best.converged:
-        problem.scale = max(1.0, float(np.abs(best.point.K).max()))
-        best = ascend(problem, None, max_iterations=MAX_ITERATIONS,
-                      max_evaluations=max(BUDGET - problem.evaluations, 0), run=best)
+    best = _search(problem, points, BUDGET, EXPLORE)  # read here: a test cuts them short
     K = best.point.K
     controller = family.controller(K)
     margins = tuple(mismatch_margin(controller.model, controller, channel=channel) for channel in channels)
     radii = np.array([loop_stability(extra, controller).spectral_radius for extra in plants])
+    upper_edge = np.nan
+    if delay_error is None and float(margins[0]) >= problem.cap - 1e-12:  # capped: the upper edge beyond it
+        errors = DelayErrors.channel(plant, None)
+        upper_edge = first_crossing(Engine(controller), errors, 1.0, UPPER_LIMIT,
+                                    certify=errors.lipschitz(dt, UPPER_LIMIT)).distance
     result = RobustDesign(K.copy(), min(float(m) for m in margins), margins, decay,
                           float(-np.linalg.eigvals(plant.A + plant.B @ K).real.max()), dt, method, delay_error,
                           plant, plants, radii, tuple(names), tuple(p.K.copy() for p in points),
                           np.array([p.margin for p in points]), best.iterations, problem.evaluations,
-                          0.0, best.converged, best.reason)
+                          0.0, best.converged, best.reason, max_gain_norm=max_gain_norm, upper_edge=upper_edge)
     return result
