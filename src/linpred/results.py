@@ -21,6 +21,7 @@ from .analysis.sampled.stability_map import StabilityMap
 from .analysis.sampled.worst_case import WorstCaseDecay
 from .analysis.scorecard import Scorecard
 from .design.abscissa import AbscissaDesign
+from .design.ranged import RangeDesign
 from .design.robust import RobustDesign
 from .design.tradeoff import RobustTradeoff
 from .export import CExport, FormCExport, ObserverCExport
@@ -47,6 +48,7 @@ __all__ = [
     "H2Norm",
     "HinfNorm",
     "RobustDesign",
+    "RangeDesign",
     "RobustTradeoff",
     "AbscissaDesign",
     "CExport",

@@ -59,8 +59,8 @@ class RangeDesign(Result):
         for a returned design: :func:`~linpred.robust_gain` refuses otherwise).
     certificate : str
         What was proved: for factors, along the family of every delay by one
-        factor (:func:`~linpred.exact.edges.first_crossing`, certified); for
-        a box, on the whole box (:func:`~linpred.exact.edges.certify_box`).
+        factor (the certified first crossing, ``linpred.exact.edges.first_crossing``); for
+        a box, on the whole box (``linpred.exact.edges.certify_box``).
     held : tuple of float or None
         For factors: the common factors between which the loop is proved
         stable, searched from 0 to twice the range's upper factor (the
@@ -98,7 +98,7 @@ class RangeDesign(Result):
     converged : bool
     message : str
     gain_norm, start_gain_norm, input_h2, start_input_h2, peak_input, start_peak_input : float
-        The price against the best start (see :class:`~linpred.RobustDesign`).
+        The price against the best start (see :class:`~linpred.results.RobustDesign`).
     max_gain_norm : float or None
 
     Examples

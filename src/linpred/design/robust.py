@@ -287,7 +287,7 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float | None = None, de
     range is maximized. The ascent judges its steps on the sampled plants;
     the proof follows it, and a plant where the proof fails joins the
     samples before the ascent goes on. The result is a
-    ``RangeDesign`` (:mod:`linpred.design.ranged`); its worst rate is sampled (over the design's
+    :class:`~linpred.results.RangeDesign`; its worst rate is sampled (over the design's
     samples and a finer set with the range's ends), its stability proved.
     See :ref:`theory-robust-gain`.
 
@@ -328,7 +328,7 @@ def robust_gain(plant: DelaySystem, dt: float, *, decay: float | None = None, de
     Returns
     -------
     RobustDesign or RangeDesign
-        ``linpred.design.ranged.RangeDesign`` with `delay_range`.
+        :class:`~linpred.results.RangeDesign` with `delay_range`.
 
     Raises
     ------
