@@ -21,6 +21,8 @@ ARMIJO, CURVATURE = 1e-4, 0.9
 
 #: ``f(x) -> (value, gradient)``.
 Objective = Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64]]]
+#: ``abandon(iteration, value) -> reason``: a non-empty reason ends the run after that iteration.
+Abandon = Callable[[int, float], str]
 #: Trial steps of one line search, and how many of them may double the step.
 LINE_STEPS, DOUBLINGS = 15, 5
 
@@ -36,6 +38,7 @@ class Minimum:
     evaluations: int
     converged: bool
     reason: str
+    abandoned: bool = False
 
 
 #: A step of the line search: ``(t, x_t, f_t, g_t, evaluations, wolfe)``.
@@ -75,12 +78,14 @@ def _weak_wolfe(func: Objective, x: NDArray[np.float64], value: float, slope: fl
 
 
 def minimize(func: Objective, x0: ArrayLike, *, verify: Objective | None = None, max_iterations: int = 100,
-             gtol: float = 1e-8, ftol: float = 1e-7) -> Minimum:
+             gtol: float = 1e-8, ftol: float = 1e-7, abandon: Abandon | None = None) -> Minimum:
     """Minimize ``func(x) -> (value, gradient)`` from `x0` by BFGS with a weak Wolfe line search.
 
     `verify(x) -> (value, gradient)`, if given, is the exact function: `func`
     may be a cheap local model of it (roots followed by Newton's method),
-    and every step is taken only after `verify` confirms it.
+    and every step is taken only after `verify` confirms it. `abandon`, if
+    given, is asked after every iteration whether the run is worth going on
+    (a run it stops is returned with ``abandoned`` set and its reason).
 
     Returns
     -------
@@ -117,5 +122,8 @@ def minimize(func: Objective, x0: ArrayLike, *, verify: Objective | None = None,
             H = V @ H @ V.T + rho * np.outer(s, s)
         if decrease <= ftol * max(1.0, abs(value)):
             return Minimum(x, value, gradient, iteration, evaluations, True, "the value stopped decreasing")
+        reason = abandon(iteration, value) if abandon is not None else ""
+        if reason:
+            return Minimum(x, value, gradient, iteration, evaluations, False, reason, abandoned=True)
     return Minimum(x, value, gradient, max_iterations, evaluations, False,
                    f"the iteration limit ({max_iterations}) was reached while the value still decreased")

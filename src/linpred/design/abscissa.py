@@ -36,7 +36,7 @@ from ..errors import DesignAccuracyWarning, IncompleteAnalysisWarning
 from ..linear._modes import unreachable
 from ..linear.system import DelaySystem
 from . import _bfgs
-from ..exact._sensitivity import refine_roots, root_gradient
+from ..exact._sensitivity import characteristic_matrix, refine_roots, root_gradient
 
 __all__ = ["AbscissaDesign", "minimize_abscissa"]
 
@@ -44,10 +44,16 @@ __all__ = ["AbscissaDesign", "minimize_abscissa"]
 FOLLOWED = 3
 #: Relative step at which Newton's method stops following a root (the certified computations are exact to
 #: rounding; between them the values need only decide line searches).
-NEWTON_RTOL = 1e-10
+NEWTON_RTOL, NEWTON_STEPS = 1e-10, 20
+#: Newton steps by which a trial point's iterate must lie left of a converged root to be dropped (it cannot
+#: become the rightmost: a simple root is about one step away, a k-fold one k steps).
+DOMINATED = float(__import__("os").environ.get("DOMINATED", "4"))
 #: BFGS iterations per run; runs in all (restarts from where the last one stopped) of the starts whose first
 #: run ended lowest, and how many of them get more than one.
 MAX_ITERATIONS, ROUNDS, PURSUED = 60, 4, 3
+#: A start's first run is abandoned, from this iteration on, when its abscissa lies above the best earlier
+#: start's by more than this many times its own decrease (see :func:`_abandon`).
+ABANDON_AFTER, ABANDON_RATIO = 10, 2.0
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -226,13 +232,42 @@ class _Abscissa:
         self._follow(K, np.array(distinct[:FOLLOWED + 2]))
         return self._result(K, self.followed[0])
 
+    def _rightmost(self, K: NDArray[np.float64], starts: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        """The roots Newton's method reaches from `starts` (as :func:`refine_roots`), those that may be rightmost.
+
+        An iterate stops being refined once a converged root lies right of it by more than ``DOMINATED`` of
+        its Newton steps: the points that wander left (a far root followed past where it is) no longer set
+        the number of iterations.
+        """
+        plant = self.plant
+        s = np.array(starts, dtype=complex)
+        state = np.zeros(s.size, int)  # 0: iterating, 1: converged, -1: dropped
+        for _ in range(NEWTON_STEPS):
+            index = np.flatnonzero(state == 0)
+            if index.size == 0:
+                break
+            with np.errstate(all="ignore"):
+                Delta, slope = characteristic_matrix(plant.A, plant.B, plant.delays, K, s[index])
+                try:
+                    trace = np.einsum("qii->q", np.linalg.solve(Delta, slope))
+                except np.linalg.LinAlgError:  # an exactly singular Delta: that point is a root already
+                    trace = np.full(index.size, np.inf)
+                step = np.where(np.isfinite(trace) & (trace != 0), 1 / trace, 0.0)
+            s[index] -= step
+            state[index[np.abs(step) <= NEWTON_RTOL * np.maximum(1.0, np.abs(s[index]))]] = 1
+            converged = s[state == 1].real
+            if converged.size:
+                going = state[index] == 0
+                state[index[going & (s[index].real + DOMINATED * np.abs(step) < converged.max())]] = -1
+        roots = s[state == 1]
+        return roots[np.isfinite(roots)]
+
     def __call__(self, x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         if self.followed.size == 0:
             return self.exact(x)
         K = self.gain(x)
         predicted = self.followed + np.einsum("kij,ij->k", self.slopes, K - self.base)
-        roots = refine_roots(self.plant.A, self.plant.B, self.plant.delays, K, predicted, rtol=NEWTON_RTOL)
-        roots = roots[np.isfinite(roots)]
+        roots = self._rightmost(K, predicted)
         if roots.size == 0:
             return self.estimate(x)
         return self._result(K, roots[np.argmax(roots.real)])
@@ -386,7 +421,8 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
     return result
 
 
-def _run(objective: _Abscissa, x: NDArray[np.float64], value: float, rounds: int) -> _bfgs.Minimum:
+def _run(objective: _Abscissa, x: NDArray[np.float64], value: float, rounds: int,
+         abandon: _bfgs.Abandon | None = None) -> _bfgs.Minimum:
     """Up to `rounds` BFGS runs from `x` (certified abscissa `value`); each step checked by an estimate.
 
     Each run's end is certified (:meth:`_Abscissa.exact`, which also moves
@@ -394,24 +430,41 @@ def _run(objective: _Abscissa, x: NDArray[np.float64], value: float, rounds: int
     quadratic model: HANSO's restart where the run agreed with the certified
     roots, a continuation on the new roots where one it did not see was
     further right. Runs stop when one no longer lowers the certified abscissa, or after `rounds` that stopped
-    before their iteration limit (at most ``2 rounds`` in all).
+    before their iteration limit (at most ``2 rounds`` in all), or when `abandon` ends one.
     """
     best = _bfgs.Minimum(x, value, np.zeros(x.size), 0, 0, True, "no run lowered the abscissa of the start")
     stopped = 0
     for _ in range(2 * rounds):  # a run cut by its iteration limit does not count: it goes on
-        run = _bfgs.minimize(objective, x, verify=objective.estimate, max_iterations=MAX_ITERATIONS)
+        run = _bfgs.minimize(objective, x, verify=objective.estimate, max_iterations=MAX_ITERATIONS, abandon=abandon)
         exact, gradient = objective.exact(run.x)
         if not exact < value - 1e-12 * max(1.0, abs(value)):
             if run.converged:  # a fresh run found nothing lower: where the last one was cut is a minimum
                 best.converged, best.reason = True, run.reason
+            best.abandoned = run.abandoned
             break
         run.iterations += best.iterations
         run.value, run.gradient = exact, gradient
         best, x, value = run, run.x, exact
         stopped += run.converged
-        if stopped == rounds:
+        if stopped == rounds or run.abandoned:
             break
     return best
+
+
+def _abandon(start: float, incumbent: float) -> _bfgs.Abandon:
+    """The rule that ends a first run whose abscissa stays clearly above the best run's before it.
+
+    From its ``ABANDON_AFTER``-th iteration on, a run is abandoned when its gap to the incumbent (the lowest
+    certified abscissa an earlier start's run reached) exceeds ``ABANDON_RATIO`` times the decrease it has
+    made from its start: at its average pace so far it would need that many times its iterations again to
+    draw level. A run that has come down at least half as far as it still lags is never abandoned.
+    """
+    def rule(iteration: int, value: float) -> str:
+        if iteration >= ABANDON_AFTER and value - incumbent > ABANDON_RATIO * (start - value):
+            return (f"abandoned after {iteration} iterations at {value:.4g}: {value - incumbent:.3g} above the best "
+                    f"start's {incumbent:.4g}, more than {ABANDON_RATIO:g} times its own decrease {start - value:.3g}")
+        return ""
+    return rule
 
 
 def _minimize(plant: DelaySystem, mask: NDArray[np.bool_], count: int) -> AbscissaDesign:
@@ -423,8 +476,10 @@ def _minimize(plant: DelaySystem, mask: NDArray[np.bool_], count: int) -> Abscis
         value, _ = objective.exact(x)
         names.append(name)
         before.append(value)
-        runs.append(_run(objective, x, value, 1))
-    for k in np.argsort([run.value for run in runs], kind="stable")[:PURSUED]:
+        incumbent = min([run.value for run in runs], default=np.inf)
+        runs.append(_run(objective, x, value, 1, _abandon(value, incumbent)))
+    kept = [k for k in np.argsort([run.value for run in runs], kind="stable") if not runs[k].abandoned]
+    for k in kept[:PURSUED]:
         objective.exact(runs[k].x)  # follow this start's roots again
         more = _run(objective, runs[k].x, runs[k].value, ROUNDS - 1)
         if more.value < runs[k].value:
