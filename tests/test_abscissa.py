@@ -159,3 +159,60 @@ def test_an_uncertified_final_root_computation_says_which_gain_and_what_to_do(mo
                       r"disabled.*uncompensated_roots\(plant, result.K"):
         best = linpred.minimize_abscissa(linpred.DelaySystem([[1.0]], [[1.0]], [0.5]), starts=1)
     assert best.abscissa == pytest.approx(-1.0, abs=1e-3)
+
+
+def test_the_gain_returned_is_certified_by_an_independent_root_computation():
+    sys = linpred.DelaySystem([[0.0, 1.0], [2.0, 0.5]], np.eye(2), [0.4, 0.9])
+    best = linpred.minimize_abscissa(sys, starts=2)
+    independent = linpred.uncompensated_roots(sys, best.K, count=4)
+    assert np.isfinite(independent.complete_right_of) and independent.complete_right_of < best.abscissa
+    assert abs(independent.abscissa - best.abscissa) <= 1e-9
+    assert best.abscissa <= -1.559725  # the value before the trial points dropped dominated iterates
+
+
+def test_the_abandoning_rule_needs_a_lag_of_more_than_twice_the_decrease_after_ten_iterations():
+    from linpred.design.abscissa import ABANDON_AFTER, ABANDON_RATIO, _abandon
+
+    assert (ABANDON_AFTER, ABANDON_RATIO) == (10, 2.0)
+    rule = _abandon(start=1.0, incumbent=-2.0)  # a run from 1.0 while an earlier start reached -2.0
+    assert rule(9, 0.9) == ""  # too early: however far behind
+    assert rule(10, 0.0) == ""  # lags by 2.0, came down by 1.0: exactly twice, kept
+    assert "abandoned after 10 iterations at 0.01" in rule(10, 0.01)  # lags 2.01 > 2 x 0.99
+    assert rule(40, -1.0 + 1e-9) == ""  # lags 1, came down 2: kept at any iteration
+    assert _abandon(start=1.0, incumbent=np.inf)(30, 0.99) == ""  # no earlier start: never
+
+
+@pytest.mark.slow
+def test_abandoning_cannot_drop_a_start_that_lags_but_comes_down_fast(monkeypatch):
+    """The bench plant: lqr(R=10) and lqr(R=100) lag lqr(R=1) after 10 iterations, yet end below it: kept."""
+    import linpred.design.abscissa as abscissa
+
+    rng = np.random.default_rng(4)
+    sys = linpred.DelaySystem(rng.standard_normal((4, 4)) * 0.5, rng.standard_normal((4, 3)), [0.3, 0.7, 1.2])
+    best = linpred.minimize_abscissa(sys, starts=3)
+    assert best.start_names[int(np.argmin(best.final_abscissas))] == "lqr(R=10)"
+    monkeypatch.setattr(abscissa, "ABANDON_AFTER", 10 ** 6)  # never abandon: the same result
+    assert linpred.minimize_abscissa(sys, starts=3).abscissa == pytest.approx(best.abscissa, abs=1e-12)
+    monkeypatch.setattr(abscissa, "ABANDON_AFTER", 10)  # a rule that abandons on any lag drops the winner
+    monkeypatch.setattr(abscissa, "ABANDON_RATIO", 0.0)
+    strict = linpred.minimize_abscissa(sys, starts=3)
+    assert strict.abscissa > best.abscissa + 0.1
+    assert "abandoned" not in best.message
+
+
+def test_trial_points_fall_back_to_the_certified_computation_when_newton_fails(monkeypatch):
+    """Every fast path broken (no trial point converges, no step check): each value is certified instead."""
+    import linpred.design.abscissa as abscissa
+
+    sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
+    usual = linpred.minimize_abscissa(sys, starts=1)
+
+    def diverging(A, B, delays, K, s):  # Delta = 0, Delta' = 1: a zero trace, no Newton step converges
+        return np.zeros((len(s), 1, 1), complex), np.full((len(s), 1, 1), np.nan, complex)
+
+    monkeypatch.setattr(abscissa, "characteristic_matrix", diverging)
+    monkeypatch.setattr(abscissa, "refine_roots", lambda A, B, delays, K, s, **kwargs: np.full(len(s), np.nan))
+    forced = linpred.minimize_abscissa(sys, starts=1)
+    assert forced.evaluations >= 3 * usual.evaluations  # 12 against 4: the trial points were certified
+    assert forced.abscissa < -0.9 and forced.abscissa >= usual.abscissa - 1e-9  # it descends; -1 is the minimum
+    assert abs(linpred.uncompensated_roots(sys, forced.K, count=3).abscissa - forced.abscissa) <= 1e-9

@@ -47,7 +47,7 @@ FOLLOWED = 3
 NEWTON_RTOL, NEWTON_STEPS = 1e-10, 20
 #: Newton steps by which a trial point's iterate must lie left of a converged root to be dropped (it cannot
 #: become the rightmost: a simple root is about one step away, a k-fold one k steps).
-DOMINATED = float(__import__("os").environ.get("DOMINATED", "4"))
+DOMINATED = 4.0
 #: BFGS iterations per run; runs in all (restarts from where the last one stopped) of the starts whose first
 #: run ended lowest, and how many of them get more than one.
 MAX_ITERATIONS, ROUNDS, PURSUED = 60, 4, 3
