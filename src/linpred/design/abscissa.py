@@ -470,7 +470,9 @@ def _abandon(start: float, incumbent: float) -> _bfgs.Abandon:
 def _minimize(plant: DelaySystem, mask: NDArray[np.bool_], count: int) -> AbscissaDesign:
     """One run from every start, more from the most promising ones, and the best (see :func:`minimize_abscissa`)."""
     objective = _Abscissa(plant, mask)
-    names, before, runs = [], [], []
+    names: list[str] = []
+    before: list[float] = []
+    runs: list[_bfgs.Minimum] = []
     for name, K in _starts(plant, mask, count):
         x = K.ravel()[objective.free]
         value, _ = objective.exact(x)
