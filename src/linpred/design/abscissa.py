@@ -36,7 +36,7 @@ from ..errors import DesignAccuracyWarning, IncompleteAnalysisWarning
 from ..linear._modes import unreachable
 from ..linear.system import DelaySystem
 from . import _bfgs
-from ..exact._sensitivity import characteristic_matrix, refine_roots, root_gradient
+from ..exact._sensitivity import characteristic_matrix, root_gradient
 
 __all__ = ["AbscissaDesign", "minimize_abscissa"]
 
@@ -220,24 +220,19 @@ class _Abscissa:
         plant = self.plant
         with np.errstate(all="ignore"):
             values = collocation_estimates(plant, K, self.size)[:FOLLOWED + 2]
-            roots = refine_roots(plant.A, plant.B, plant.delays, K, np.concatenate([self.followed, values]),
-                                 rtol=NEWTON_RTOL)
-        roots = roots[np.isfinite(roots)]
-        roots = np.where(roots.imag < 0, roots.conj(), roots)
-        roots = roots[np.argsort(-roots.real, kind="stable")]
-        distinct = [z for k, z in enumerate(roots)
-                    if all(abs(z - w) > 1e-8 * max(1.0, abs(z)) for w in roots[:k])]
-        if not distinct or not np.all(np.isfinite(K)):
+        distinct = _distinct(self._rightmost(K, np.concatenate([self.followed, values]), FOLLOWED + 2))
+        if not distinct.size or not np.all(np.isfinite(K)):
             return self.exact(x)
-        self._follow(K, np.array(distinct[:FOLLOWED + 2]))
+        self._follow(K, distinct[:FOLLOWED + 2])
         return self._result(K, self.followed[0])
 
-    def _rightmost(self, K: NDArray[np.float64], starts: NDArray[np.complex128]) -> NDArray[np.complex128]:
-        """The roots Newton's method reaches from `starts` (as :func:`refine_roots`), those that may be rightmost.
+    def _rightmost(self, K: NDArray[np.float64], starts: NDArray[np.complex128],
+                   keep: int = 1) -> NDArray[np.complex128]:
+        """The roots Newton's method reaches from `starts` (as ``refine_roots``) that may be the `keep` rightmost.
 
-        An iterate stops being refined once a converged root lies right of it by more than ``DOMINATED`` of
-        its Newton steps: the points that wander left (a far root followed past where it is) no longer set
-        the number of iterations.
+        An iterate stops being refined once `keep` distinct converged roots (a conjugate pair is one) lie
+        right of it by more than ``DOMINATED`` of its Newton steps: the points that wander left (a far root
+        followed past where it is, a spurious collocation value) no longer set the number of iterations.
         """
         plant = self.plant
         s = np.array(starts, dtype=complex)
@@ -255,10 +250,11 @@ class _Abscissa:
                 step = np.where(np.isfinite(trace) & (trace != 0), 1 / trace, 0.0)
             s[index] -= step
             state[index[np.abs(step) <= NEWTON_RTOL * np.maximum(1.0, np.abs(s[index]))]] = 1
-            converged = s[state == 1].real
-            if converged.size:
+            converged = _distinct(s[state == 1])
+            if converged.size >= keep:
                 going = state[index] == 0
-                state[index[going & (s[index].real + DOMINATED * np.abs(step) < converged.max())]] = -1
+                edge = converged[keep - 1].real
+                state[index[going & (s[index].real + DOMINATED * np.abs(step) < edge)]] = -1
         roots = s[state == 1]
         return roots[np.isfinite(roots)]
 
@@ -271,6 +267,15 @@ class _Abscissa:
         if roots.size == 0:
             return self.estimate(x)
         return self._result(K, roots[np.argmax(roots.real)])
+
+
+def _distinct(roots: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    """`roots` in the upper half-plane, rightmost first, each once (values within 1e-8 relative are one)."""
+    roots = roots[np.isfinite(roots)]
+    roots = np.where(roots.imag < 0, roots.conj(), roots)
+    roots = roots[np.argsort(-roots.real, kind="stable")]
+    return np.array([z for k, z in enumerate(roots) if all(abs(z - w) > 1e-8 * max(1.0, abs(z)) for w in roots[:k])],
+                    dtype=complex)
 
 
 def _check_mask(mask: ArrayLike | None, plant: DelaySystem) -> NDArray[np.bool_]:
