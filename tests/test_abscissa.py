@@ -207,12 +207,11 @@ def test_trial_points_fall_back_to_the_certified_computation_when_newton_fails(m
     sys = linpred.DelaySystem([[1.0]], [[1.0]], [0.5])
     usual = linpred.minimize_abscissa(sys, starts=1)
 
-    def diverging(A, B, delays, K, s):  # Delta = 0, Delta' = 1: a zero trace, no Newton step converges
-        return np.zeros((len(s), 1, 1), complex), np.full((len(s), 1, 1), np.nan, complex)
+    def overflowing(A, B, delays, K, s):  # Delta and Delta' not finite: Newton's method finds no root
+        return np.full((len(s), 1, 1), np.nan, complex), np.full((len(s), 1, 1), np.nan, complex)
 
-    monkeypatch.setattr(abscissa, "characteristic_matrix", diverging)
-    monkeypatch.setattr(abscissa, "refine_roots", lambda A, B, delays, K, s, **kwargs: np.full(len(s), np.nan))
+    monkeypatch.setattr(abscissa, "characteristic_matrix", overflowing)
     forced = linpred.minimize_abscissa(sys, starts=1)
-    assert forced.evaluations >= 3 * usual.evaluations  # 12 against 4: the trial points were certified
-    assert forced.abscissa < -0.9 and forced.abscissa >= usual.abscissa - 1e-9  # it descends; -1 is the minimum
+    assert forced.evaluations >= 3 * usual.evaluations  # the trial points and step checks were certified
+    assert -1.0 - 1e-9 <= forced.abscissa < -0.9  # it descends toward the minimum, -1, on certified values
     assert abs(linpred.uncompensated_roots(sys, forced.K, count=3).abscissa - forced.abscissa) <= 1e-9

@@ -247,9 +247,11 @@ class _Abscissa:
                     trace = np.einsum("qii->q", np.linalg.solve(Delta, slope))
                 except np.linalg.LinAlgError:  # an exactly singular Delta: that point is a root already
                     trace = np.full(index.size, np.inf)
-                step = np.where(np.isfinite(trace) & (trace != 0), 1 / trace, 0.0)
+                step = 1 / trace
             s[index] -= step
-            state[index[np.abs(step) <= NEWTON_RTOL * np.maximum(1.0, np.abs(s[index]))]] = 1
+            lost = ~(np.isfinite(step) & np.isfinite(s[index]))  # Delta overflowed there: no root to find
+            state[index[lost]] = -1
+            state[index[~lost & (np.abs(step) <= NEWTON_RTOL * np.maximum(1.0, np.abs(s[index])))]] = 1
             converged = _distinct(s[state == 1])
             if converged.size >= keep:
                 going = state[index] == 0
