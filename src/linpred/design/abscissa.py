@@ -171,6 +171,7 @@ class _Abscissa:
         self.slopes = np.zeros((0,) + mask.shape, complex)
         self.size = 0  # collocation size of the last exact computation
         self.evaluations = 0
+        self.certified: dict[bytes, tuple[NDArray[np.complex128], int]] = {}  # the roots of exact(), by point
 
     def gain(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         K = np.zeros(self.mask.size)
@@ -188,17 +189,20 @@ class _Abscissa:
         return float(root.real), gradient if np.all(np.isfinite(gradient)) else np.zeros(self.free.size)
 
     def exact(self, x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-        self.evaluations += 1
+        """The certified rightmost roots at `x` (computed once per point: a pursued start's end is reused)."""
         K = self.gain(x)
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                found = uncompensated_roots(self.plant, K, count=FOLLOWED)
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError):  # a gain so large that the roots overflow
-            return np.inf, np.zeros(self.free.size)
-        roots = np.asarray(found)
+        key = x.tobytes()
+        if key not in self.certified:
+            self.evaluations += 1
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    found = uncompensated_roots(self.plant, K, count=FOLLOWED)
+                self.certified[key] = (np.asarray(found), found.discretization)
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError):  # a gain so large the roots overflow
+                return np.inf, np.zeros(self.free.size)
+        roots, self.size = self.certified[key]
         self._follow(K, roots[roots.imag >= 0])
-        self.size = found.discretization
         return self._result(K, roots[0])
 
     def _follow(self, K: NDArray[np.float64], roots: NDArray[np.complex128]) -> None:
@@ -252,10 +256,10 @@ class _Abscissa:
             lost = ~(np.isfinite(step) & np.isfinite(s[index]))  # Delta overflowed there: no root to find
             state[index[lost]] = -1
             state[index[~lost & (np.abs(step) <= NEWTON_RTOL * np.maximum(1.0, np.abs(s[index])))]] = 1
-            converged = _distinct(s[state == 1])
+            converged = s[state == 1] if keep == 1 else _distinct(s[state == 1])
             if converged.size >= keep:
                 going = state[index] == 0
-                edge = converged[keep - 1].real
+                edge = converged.real.max() if keep == 1 else converged[keep - 1].real
                 state[index[going & (s[index].real + DOMINATED * np.abs(step) < edge)]] = -1
         roots = s[state == 1]
         return roots[np.isfinite(roots)]
