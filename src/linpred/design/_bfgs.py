@@ -21,6 +21,11 @@ ARMIJO, CURVATURE = 1e-4, 0.9
 
 #: ``f(x) -> (value, gradient)``.
 Objective = Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64]]]
+
+
+#: ``f(x, above) -> (value, gradient)``, which may return any value above `above` (and any gradient) once it
+#: knows that the value exceeds `above`: a trial point the line search rejects on its value alone.
+Bounded = Callable[[NDArray[np.float64], float], tuple[float, NDArray[np.float64]]]
 #: ``abandon(iteration, value) -> reason``: a non-empty reason ends the run after that iteration.
 Abandon = Callable[[int, float], str]
 #: Trial steps of one line search, and how many of them may double the step.
@@ -45,7 +50,7 @@ class Minimum:
 Step = tuple[float, NDArray[np.float64], float, NDArray[np.float64], int, bool]
 
 
-def _weak_wolfe(func: Objective, x: NDArray[np.float64], value: float, slope: float, direction: NDArray[np.float64],
+def _weak_wolfe(func: Bounded, x: NDArray[np.float64], value: float, slope: float, direction: NDArray[np.float64],
                 verify: Objective | None) -> Step | None:
     """A step along `direction`: ``(t, x_t, f_t, g_t, evaluations, wolfe)`` or None if nothing decreases.
 
@@ -57,11 +62,11 @@ def _weak_wolfe(func: Objective, x: NDArray[np.float64], value: float, slope: fl
     low, high, t, best = 0.0, np.inf, 1.0, None
     for count in range(1, LINE_STEPS + 1):
         trial = x + t * direction
-        f, g = func(trial)
-        if verify is not None and np.isfinite(f) and f <= value + ARMIJO * t * slope \
-                and g @ direction >= CURVATURE * slope:
+        bound = value + ARMIJO * t * slope
+        f, g = func(trial, bound)
+        if verify is not None and np.isfinite(f) and f <= bound and g @ direction >= CURVATURE * slope:
             f, g = verify(trial)
-        if not np.isfinite(f) or f > value + ARMIJO * t * slope:
+        if not np.isfinite(f) or f > bound:
             high = t
         elif g @ direction < CURVATURE * slope:
             low, best = t, (t, trial, f, g)
@@ -78,7 +83,8 @@ def _weak_wolfe(func: Objective, x: NDArray[np.float64], value: float, slope: fl
 
 
 def minimize(func: Objective, x0: ArrayLike, *, verify: Objective | None = None, max_iterations: int = 100,
-             gtol: float = 1e-8, ftol: float = 1e-7, abandon: Abandon | None = None) -> Minimum:
+             gtol: float = 1e-8, ftol: float = 1e-7, abandon: Abandon | None = None,
+             bounded: Bounded | None = None) -> Minimum:
     """Minimize ``func(x) -> (value, gradient)`` from `x0` by BFGS with a weak Wolfe line search.
 
     `verify(x) -> (value, gradient)`, if given, is the exact function: `func`
@@ -86,6 +92,8 @@ def minimize(func: Objective, x0: ArrayLike, *, verify: Objective | None = None,
     and every step is taken only after `verify` confirms it. `abandon`, if
     given, is asked after every iteration whether the run is worth going on
     (a run it stops is returned with ``abandoned`` set and its reason).
+    `bounded`, if given, is `func` told the value above which the line
+    search rejects a trial point (it may stop computing there).
 
     Returns
     -------
@@ -105,7 +113,7 @@ def minimize(func: Objective, x0: ArrayLike, *, verify: Objective | None = None,
         if slope >= 0:  # H lost positive definiteness to rounding: restart it
             H = np.eye(x.size) / max(float(np.linalg.norm(gradient)), 1.0)
             direction, slope = -H @ gradient, -float((H @ gradient) @ gradient)
-        found = _weak_wolfe(func, x, value, slope, direction, verify)
+        found = _weak_wolfe(bounded or (lambda trial, _: func(trial)), x, value, slope, direction, verify)
         if found is None:
             return Minimum(x, value, gradient, iteration, evaluations + LINE_STEPS, True,
                            "no step decreases the value (a kink of the function: a nonsmooth local minimum)")

@@ -230,13 +230,15 @@ class _Abscissa:
         self._follow(K, distinct[:FOLLOWED + 2])
         return self._result(K, self.followed[0])
 
-    def _rightmost(self, K: NDArray[np.float64], starts: NDArray[np.complex128],
-                   keep: int = 1) -> NDArray[np.complex128]:
+    def _rightmost(self, K: NDArray[np.float64], starts: NDArray[np.complex128], keep: int = 1,
+                   above: float = np.inf) -> NDArray[np.complex128]:
         """The roots Newton's method reaches from `starts` (as ``refine_roots``) that may be the `keep` rightmost.
 
         An iterate stops being refined once `keep` distinct converged roots (a conjugate pair is one) lie
         right of it by more than ``DOMINATED`` of its Newton steps: the points that wander left (a far root
         followed past where it is, a spurious collocation value) no longer set the number of iterations.
+        Once an iterate lies right of `above` by more than ``DOMINATED`` of its steps, only it is returned:
+        the abscissa exceeds `above`, and a line search that asked only that needs no more.
         """
         plant = self.plant
         s = np.array(starts, dtype=complex)
@@ -256,6 +258,9 @@ class _Abscissa:
             lost = ~(np.isfinite(step) & np.isfinite(s[index]))  # Delta overflowed there: no root to find
             state[index[lost]] = -1
             state[index[~lost & (np.abs(step) <= NEWTON_RTOL * np.maximum(1.0, np.abs(s[index])))]] = 1
+            beyond = index[~lost & (s[index].real - DOMINATED * np.abs(step) > above)]
+            if beyond.size:
+                return s[beyond[:1]]
             converged = s[state == 1] if keep == 1 else _distinct(s[state == 1])
             if converged.size >= keep:
                 going = state[index] == 0
@@ -264,14 +269,17 @@ class _Abscissa:
         roots = s[state == 1]
         return roots[np.isfinite(roots)]
 
-    def __call__(self, x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+    def __call__(self, x: NDArray[np.float64], above: float = np.inf) -> tuple[float, NDArray[np.float64]]:
+        """The abscissa at `x` and its gradient, or, once it is seen to exceed `above`, a value above it."""
         if self.followed.size == 0:
             return self.exact(x)
         K = self.gain(x)
         predicted = self.followed + np.einsum("kij,ij->k", self.slopes, K - self.base)
-        roots = self._rightmost(K, predicted)
+        roots = self._rightmost(K, predicted, above=above)
         if roots.size == 0:
             return self.estimate(x)
+        if roots[0].real > above:  # the line search rejects this point on its value alone
+            return float(roots[0].real), np.zeros(self.free.size)
         return self._result(K, roots[np.argmax(roots.real)])
 
 
@@ -446,7 +454,8 @@ def _run(objective: _Abscissa, x: NDArray[np.float64], value: float, rounds: int
     best = _bfgs.Minimum(x, value, np.zeros(x.size), 0, 0, True, "no run lowered the abscissa of the start")
     stopped = 0
     for _ in range(2 * rounds):  # a run cut by its iteration limit does not count: it goes on
-        run = _bfgs.minimize(objective, x, verify=objective.estimate, max_iterations=MAX_ITERATIONS, abandon=abandon)
+        run = _bfgs.minimize(objective, x, verify=objective.estimate, max_iterations=MAX_ITERATIONS, abandon=abandon,
+                             bounded=objective)
         exact, gradient = objective.exact(run.x)
         if not exact < value - 1e-12 * max(1.0, abs(value)):
             if run.converged:  # a fresh run found nothing lower: where the last one was cut is a minimum
