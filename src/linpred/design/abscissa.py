@@ -288,8 +288,8 @@ def _distinct(roots: NDArray[np.complex128]) -> NDArray[np.complex128]:
     roots = roots[np.isfinite(roots)]
     roots = np.where(roots.imag < 0, roots.conj(), roots)
     roots = roots[np.argsort(-roots.real, kind="stable")]
-    return np.array([z for k, z in enumerate(roots) if all(abs(z - w) > 1e-8 * max(1.0, abs(z)) for w in roots[:k])],
-                    dtype=complex)
+    near = np.abs(roots[:, None] - roots[None, :]) <= 1e-8 * np.maximum(1.0, np.abs(roots))[:, None]
+    return roots[~np.tril(near, -1).any(axis=1)]
 
 
 def _check_mask(mask: ArrayLike | None, plant: DelaySystem) -> NDArray[np.bool_]:
