@@ -11,12 +11,19 @@ TDS-CONTROL and HANSO do.
 
 Cost. A certified root computation (the collocation grown until the argument
 principle confirms that no root is missing) is made at each start and at the
-end of each run only. In between, the rightmost roots are followed by
-Newton's method from their first-order prediction (a line search's trial
-points), and each step is checked by one collocation at the certified size
-refined by Newton (so a root that overtakes the followed ones is seen); a run
-whose end the certified roots contradict is continued from there. Every start
-gets one run; the ``PURSUED`` whose runs ended lowest get up to ``ROUNDS``.
+end of each run only, once per point (a restart that ends where it began
+reuses it). In between, the rightmost roots are followed by Newton's method
+from their first-order prediction (a line search's trial points), and each
+step is checked by one collocation at the certified size refined by Newton
+(so a root that overtakes the followed ones is seen); a run whose end the
+certified roots contradict is continued from there. Newton's method runs on
+all followed points at once and stops refining a point once the roots that
+matter lie clearly right of it (``DOMINATED`` of its steps), and, at a trial
+point, once a root is seen beyond the value the line search would reject
+(only the verdict is used there). Every start gets one run; a first run that
+lags the best earlier start's by more than ``ABANDON_RATIO`` times its own
+decrease after ``ABANDON_AFTER`` iterations is abandoned (:func:`_abandon`);
+the ``PURSUED`` others whose runs ended lowest get up to ``ROUNDS``.
 """
 
 import time
@@ -82,7 +89,8 @@ class AbscissaDesign(Result):
     start_abscissas : numpy.ndarray
         Abscissa of each start.
     final_abscissas : numpy.ndarray
-        Abscissa each start's run reached.
+        Abscissa each start's run reached (certified; for an abandoned run,
+        where it was abandoned).
     iterations : int
         BFGS iterations of the run that gave the result.
     evaluations : int
@@ -371,9 +379,12 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
     following them in between); a simple root ``s`` moves by
     ``ds = -(w^H dDelta v) / (w^H Delta'(s) v)``, the analytic gradient that
     BFGS (weak Wolfe line search, for a nonsmooth function) follows. Every
-    start gets a run; the three whose runs ended lowest are restarted from
-    where they stopped while that lowers the abscissa (up to three times);
-    the best is returned, its roots certified. See :ref:`theory-abscissa`.
+    start gets a run, abandoned after 10 iterations or more if it then lags
+    the best earlier start's end by more than twice its own decrease; the
+    three others whose runs ended lowest are restarted from where they
+    stopped while that lowers the abscissa (up to three times); the best is
+    returned, its roots certified by an independent
+    :func:`~linpred.uncompensated_roots` call. See :ref:`theory-abscissa`.
 
     Parameters
     ----------
