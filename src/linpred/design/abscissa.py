@@ -251,29 +251,30 @@ class _Abscissa:
         plant = self.plant
         s = np.array(starts, dtype=complex)
         state = np.zeros(s.size, int)  # 0: iterating, 1: converged, -1: dropped
-        for _ in range(NEWTON_STEPS):
-            index = np.flatnonzero(state == 0)
-            if index.size == 0:
-                break
-            with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"):
+            for _ in range(NEWTON_STEPS):
+                index = np.flatnonzero(state == 0)
+                if index.size == 0:
+                    break
                 Delta, slope = characteristic_matrix(plant.A, plant.B, plant.delays, K, s[index])
                 try:
                     trace = np.einsum("qii->q", np.linalg.solve(Delta, slope))
                 except np.linalg.LinAlgError:  # an exactly singular Delta: that point is a root already
                     trace = np.full(index.size, np.inf)
                 step = 1 / trace
-            s[index] -= step
-            lost = ~(np.isfinite(step) & np.isfinite(s[index]))  # Delta overflowed there: no root to find
-            state[index[lost]] = -1
-            state[index[~lost & (np.abs(step) <= NEWTON_RTOL * np.maximum(1.0, np.abs(s[index])))]] = 1
-            beyond = index[~lost & (s[index].real - DOMINATED * np.abs(step) > above)]
-            if beyond.size:
-                return s[beyond[:1]]
-            converged = s[state == 1] if keep == 1 else _distinct(s[state == 1])
-            if converged.size >= keep:
-                going = state[index] == 0
-                edge = converged.real.max() if keep == 1 else converged[keep - 1].real
-                state[index[going & (s[index].real + DOMINATED * np.abs(step) < edge)]] = -1
+                now = s[index] - step
+                s[index] = now
+                size = np.abs(step)
+                lost = ~(np.isfinite(step) & np.isfinite(now))  # Delta overflowed there: no root to find
+                state[index[lost]] = -1
+                state[index[~lost & (size <= NEWTON_RTOL * np.maximum(1.0, np.abs(now)))]] = 1
+                beyond = index[~lost & (now.real - DOMINATED * size > above)]
+                if beyond.size:
+                    return s[beyond[:1]]
+                done = s[state == 1] if keep == 1 else _distinct(s[state == 1])  # distinct: rightmost first
+                if done.size >= keep:
+                    edge = done.real.max() if keep == 1 else done[keep - 1].real
+                    state[index[(state[index] == 0) & (now.real + DOMINATED * size < edge)]] = -1
         roots = s[state == 1]
         return roots[np.isfinite(roots)]
 
