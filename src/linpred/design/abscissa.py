@@ -11,12 +11,19 @@ TDS-CONTROL and HANSO do.
 
 Cost. A certified root computation (the collocation grown until the argument
 principle confirms that no root is missing) is made at each start and at the
-end of each run only. In between, the rightmost roots are followed by
-Newton's method from their first-order prediction (a line search's trial
-points), and each step is checked by one collocation at the certified size
-refined by Newton (so a root that overtakes the followed ones is seen); a run
-whose end the certified roots contradict is continued from there. Every start
-gets one run; the ``PURSUED`` whose runs ended lowest get up to ``ROUNDS``.
+end of each run only, once per point (a restart that ends where it began
+reuses it). In between, the rightmost roots are followed by Newton's method
+from their first-order prediction (a line search's trial points), and each
+step is checked by one collocation at the certified size refined by Newton
+(so a root that overtakes the followed ones is seen); a run whose end the
+certified roots contradict is continued from there. Newton's method runs on
+all followed points at once and stops refining a point once the roots that
+matter lie clearly right of it (``DOMINATED`` of its steps), and, at a trial
+point, once a root is seen beyond the value the line search would reject
+(only the verdict is used there). Every start gets one run; a first run that
+lags the best earlier start's by more than ``ABANDON_RATIO`` times its own
+decrease after ``ABANDON_AFTER`` iterations is abandoned (:func:`_abandon`);
+the ``PURSUED`` others whose runs ended lowest get up to ``ROUNDS``.
 """
 
 import time
@@ -36,7 +43,7 @@ from ..errors import DesignAccuracyWarning, IncompleteAnalysisWarning
 from ..linear._modes import unreachable
 from ..linear.system import DelaySystem
 from . import _bfgs
-from ..exact._sensitivity import refine_roots, root_gradient
+from ..exact._sensitivity import characteristic_matrix, root_gradient
 
 __all__ = ["AbscissaDesign", "minimize_abscissa"]
 
@@ -44,10 +51,16 @@ __all__ = ["AbscissaDesign", "minimize_abscissa"]
 FOLLOWED = 3
 #: Relative step at which Newton's method stops following a root (the certified computations are exact to
 #: rounding; between them the values need only decide line searches).
-NEWTON_RTOL = 1e-10
+NEWTON_RTOL, NEWTON_STEPS = 1e-10, 20
+#: Newton steps by which a trial point's iterate must lie left of a converged root to be dropped (it cannot
+#: become the rightmost: a simple root is about one step away, a k-fold one k steps).
+DOMINATED = 4.0
 #: BFGS iterations per run; runs in all (restarts from where the last one stopped) of the starts whose first
 #: run ended lowest, and how many of them get more than one.
 MAX_ITERATIONS, ROUNDS, PURSUED = 60, 4, 3
+#: A start's first run is abandoned, from this iteration on, when its abscissa lies above the best earlier
+#: start's by more than this many times its own decrease (see :func:`_abandon`).
+ABANDON_AFTER, ABANDON_RATIO = 10, 2.0
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -76,7 +89,8 @@ class AbscissaDesign(Result):
     start_abscissas : numpy.ndarray
         Abscissa of each start.
     final_abscissas : numpy.ndarray
-        Abscissa each start's run reached.
+        Abscissa each start's run reached (certified; for an abandoned run,
+        where it was abandoned).
     iterations : int
         BFGS iterations of the run that gave the result.
     evaluations : int
@@ -165,6 +179,7 @@ class _Abscissa:
         self.slopes = np.zeros((0,) + mask.shape, complex)
         self.size = 0  # collocation size of the last exact computation
         self.evaluations = 0
+        self.certified: dict[bytes, tuple[NDArray[np.complex128], int]] = {}  # the roots of exact(), by point
 
     def gain(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         K = np.zeros(self.mask.size)
@@ -182,17 +197,20 @@ class _Abscissa:
         return float(root.real), gradient if np.all(np.isfinite(gradient)) else np.zeros(self.free.size)
 
     def exact(self, x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-        self.evaluations += 1
+        """The certified rightmost roots at `x` (computed once per point: a pursued start's end is reused)."""
         K = self.gain(x)
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                found = uncompensated_roots(self.plant, K, count=FOLLOWED)
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError):  # a gain so large that the roots overflow
-            return np.inf, np.zeros(self.free.size)
-        roots = np.asarray(found)
+        key = x.tobytes()
+        if key not in self.certified:
+            self.evaluations += 1
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    found = uncompensated_roots(self.plant, K, count=FOLLOWED)
+                self.certified[key] = (np.asarray(found), found.discretization)
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError):  # a gain so large the roots overflow
+                return np.inf, np.zeros(self.free.size)
+        roots, self.size = self.certified[key]
         self._follow(K, roots[roots.imag >= 0])
-        self.size = found.discretization
         return self._result(K, roots[0])
 
     def _follow(self, K: NDArray[np.float64], roots: NDArray[np.complex128]) -> None:
@@ -214,28 +232,73 @@ class _Abscissa:
         plant = self.plant
         with np.errstate(all="ignore"):
             values = collocation_estimates(plant, K, self.size)[:FOLLOWED + 2]
-            roots = refine_roots(plant.A, plant.B, plant.delays, K, np.concatenate([self.followed, values]),
-                                 rtol=NEWTON_RTOL)
-        roots = roots[np.isfinite(roots)]
-        roots = np.where(roots.imag < 0, roots.conj(), roots)
-        roots = roots[np.argsort(-roots.real, kind="stable")]
-        distinct = [z for k, z in enumerate(roots)
-                    if all(abs(z - w) > 1e-8 * max(1.0, abs(z)) for w in roots[:k])]
-        if not distinct or not np.all(np.isfinite(K)):
+        distinct = _distinct(self._rightmost(K, np.concatenate([self.followed, values]), FOLLOWED + 2))
+        if not distinct.size or not np.all(np.isfinite(K)):
             return self.exact(x)
-        self._follow(K, np.array(distinct[:FOLLOWED + 2]))
+        self._follow(K, distinct[:FOLLOWED + 2])
         return self._result(K, self.followed[0])
 
-    def __call__(self, x: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+    def _rightmost(self, K: NDArray[np.float64], starts: NDArray[np.complex128], keep: int = 1,
+                   above: float = np.inf) -> NDArray[np.complex128]:
+        """The roots Newton's method reaches from `starts` (as ``refine_roots``) that may be the `keep` rightmost.
+
+        An iterate stops being refined once `keep` distinct converged roots (a conjugate pair is one) lie
+        right of it by more than ``DOMINATED`` of its Newton steps: the points that wander left (a far root
+        followed past where it is, a spurious collocation value) no longer set the number of iterations.
+        Once an iterate lies right of `above` by more than ``DOMINATED`` of its steps, only it is returned:
+        the abscissa exceeds `above`, and a line search that asked only that needs no more.
+        """
+        plant = self.plant
+        s = np.array(starts, dtype=complex)
+        state = np.zeros(s.size, int)  # 0: iterating, 1: converged, -1: dropped
+        with np.errstate(all="ignore"):
+            for _ in range(NEWTON_STEPS):
+                index = np.flatnonzero(state == 0)
+                if index.size == 0:
+                    break
+                Delta, slope = characteristic_matrix(plant.A, plant.B, plant.delays, K, s[index])
+                try:
+                    trace = np.einsum("qii->q", np.linalg.solve(Delta, slope))
+                except np.linalg.LinAlgError:  # an exactly singular Delta: that point is a root already
+                    trace = np.full(index.size, np.inf)
+                step = 1 / trace
+                now = s[index] - step
+                s[index] = now
+                size = np.abs(step)
+                lost = ~(np.isfinite(step) & np.isfinite(now))  # Delta overflowed there: no root to find
+                state[index[lost]] = -1
+                state[index[~lost & (size <= NEWTON_RTOL * np.maximum(1.0, np.abs(now)))]] = 1
+                beyond = index[~lost & (now.real - DOMINATED * size > above)]
+                if beyond.size:
+                    return s[beyond[:1]]
+                done = s[state == 1] if keep == 1 else _distinct(s[state == 1])  # distinct: rightmost first
+                if done.size >= keep:
+                    edge = done.real.max() if keep == 1 else done[keep - 1].real
+                    state[index[(state[index] == 0) & (now.real + DOMINATED * size < edge)]] = -1
+        roots = s[state == 1]
+        return roots[np.isfinite(roots)]
+
+    def __call__(self, x: NDArray[np.float64], above: float = np.inf) -> tuple[float, NDArray[np.float64]]:
+        """The abscissa at `x` and its gradient, or, once it is seen to exceed `above`, a value above it."""
         if self.followed.size == 0:
             return self.exact(x)
         K = self.gain(x)
         predicted = self.followed + np.einsum("kij,ij->k", self.slopes, K - self.base)
-        roots = refine_roots(self.plant.A, self.plant.B, self.plant.delays, K, predicted, rtol=NEWTON_RTOL)
-        roots = roots[np.isfinite(roots)]
+        roots = self._rightmost(K, predicted, above=above)
         if roots.size == 0:
             return self.estimate(x)
+        if roots[0].real > above:  # the line search rejects this point on its value alone
+            return float(roots[0].real), np.zeros(self.free.size)
         return self._result(K, roots[np.argmax(roots.real)])
+
+
+def _distinct(roots: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    """`roots` in the upper half-plane, rightmost first, each once (values within 1e-8 relative are one)."""
+    roots = roots[np.isfinite(roots)]
+    roots = np.where(roots.imag < 0, roots.conj(), roots)
+    roots = roots[np.argsort(-roots.real, kind="stable")]
+    near = np.abs(roots[:, None] - roots[None, :]) <= 1e-8 * np.maximum(1.0, np.abs(roots))[:, None]
+    return roots[~np.tril(near, -1).any(axis=1)]
 
 
 def _check_mask(mask: ArrayLike | None, plant: DelaySystem) -> NDArray[np.bool_]:
@@ -317,9 +380,12 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
     following them in between); a simple root ``s`` moves by
     ``ds = -(w^H dDelta v) / (w^H Delta'(s) v)``, the analytic gradient that
     BFGS (weak Wolfe line search, for a nonsmooth function) follows. Every
-    start gets a run; the three whose runs ended lowest are restarted from
-    where they stopped while that lowers the abscissa (up to three times);
-    the best is returned, its roots certified. See :ref:`theory-abscissa`.
+    start gets a run, abandoned after 10 iterations or more if it then lags
+    the best earlier start's end by more than twice its own decrease; the
+    three others whose runs ended lowest are restarted from where they
+    stopped while that lowers the abscissa (up to three times); the best is
+    returned, its roots certified by an independent
+    :func:`~linpred.uncompensated_roots` call. See :ref:`theory-abscissa`.
 
     Parameters
     ----------
@@ -386,7 +452,8 @@ def minimize_abscissa(plant: DelaySystem, *, mask: ArrayLike | None = None, star
     return result
 
 
-def _run(objective: _Abscissa, x: NDArray[np.float64], value: float, rounds: int) -> _bfgs.Minimum:
+def _run(objective: _Abscissa, x: NDArray[np.float64], value: float, rounds: int,
+         abandon: _bfgs.Abandon | None = None) -> _bfgs.Minimum:
     """Up to `rounds` BFGS runs from `x` (certified abscissa `value`); each step checked by an estimate.
 
     Each run's end is certified (:meth:`_Abscissa.exact`, which also moves
@@ -394,37 +461,59 @@ def _run(objective: _Abscissa, x: NDArray[np.float64], value: float, rounds: int
     quadratic model: HANSO's restart where the run agreed with the certified
     roots, a continuation on the new roots where one it did not see was
     further right. Runs stop when one no longer lowers the certified abscissa, or after `rounds` that stopped
-    before their iteration limit (at most ``2 rounds`` in all).
+    before their iteration limit (at most ``2 rounds`` in all), or when `abandon` ends one.
     """
     best = _bfgs.Minimum(x, value, np.zeros(x.size), 0, 0, True, "no run lowered the abscissa of the start")
     stopped = 0
     for _ in range(2 * rounds):  # a run cut by its iteration limit does not count: it goes on
-        run = _bfgs.minimize(objective, x, verify=objective.estimate, max_iterations=MAX_ITERATIONS)
+        run = _bfgs.minimize(objective, x, verify=objective.estimate, max_iterations=MAX_ITERATIONS, abandon=abandon,
+                             bounded=objective)
         exact, gradient = objective.exact(run.x)
         if not exact < value - 1e-12 * max(1.0, abs(value)):
             if run.converged:  # a fresh run found nothing lower: where the last one was cut is a minimum
                 best.converged, best.reason = True, run.reason
+            best.abandoned = run.abandoned
             break
         run.iterations += best.iterations
         run.value, run.gradient = exact, gradient
         best, x, value = run, run.x, exact
         stopped += run.converged
-        if stopped == rounds:
+        if stopped == rounds or run.abandoned:
             break
     return best
+
+
+def _abandon(start: float, incumbent: float) -> _bfgs.Abandon:
+    """The rule that ends a first run whose abscissa stays clearly above the best run's before it.
+
+    From its ``ABANDON_AFTER``-th iteration on, a run is abandoned when its gap to the incumbent (the lowest
+    certified abscissa an earlier start's run reached) exceeds ``ABANDON_RATIO`` times the decrease it has
+    made from its start: at its average pace so far it would need that many times its iterations again to
+    draw level. A run that has come down at least half as far as it still lags is never abandoned.
+    """
+    def rule(iteration: int, value: float) -> str:
+        if iteration >= ABANDON_AFTER and value - incumbent > ABANDON_RATIO * (start - value):
+            return (f"abandoned after {iteration} iterations at {value:.4g}: {value - incumbent:.3g} above the best "
+                    f"start's {incumbent:.4g}, more than {ABANDON_RATIO:g} times its own decrease {start - value:.3g}")
+        return ""
+    return rule
 
 
 def _minimize(plant: DelaySystem, mask: NDArray[np.bool_], count: int) -> AbscissaDesign:
     """One run from every start, more from the most promising ones, and the best (see :func:`minimize_abscissa`)."""
     objective = _Abscissa(plant, mask)
-    names, before, runs = [], [], []
+    names: list[str] = []
+    before: list[float] = []
+    runs: list[_bfgs.Minimum] = []
     for name, K in _starts(plant, mask, count):
         x = K.ravel()[objective.free]
         value, _ = objective.exact(x)
         names.append(name)
         before.append(value)
-        runs.append(_run(objective, x, value, 1))
-    for k in np.argsort([run.value for run in runs], kind="stable")[:PURSUED]:
+        incumbent = min([run.value for run in runs], default=np.inf)
+        runs.append(_run(objective, x, value, 1, _abandon(value, incumbent)))
+    kept = [k for k in np.argsort([run.value for run in runs], kind="stable") if not runs[k].abandoned]
+    for k in kept[:PURSUED]:
         objective.exact(runs[k].x)  # follow this start's roots again
         more = _run(objective, runs[k].x, runs[k].value, ROUNDS - 1)
         if more.value < runs[k].value:
