@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..blas import limited
-from ..loop.delay_schedule import require_period
+from ..loop.delay_schedule import MAX_PHASES, require_period
 from ..loop.form import LinearForm, linear_form_of
 from .lifted import LiftedLoop, PlantStep, lagged_reach
 from .loop import check_pair
@@ -131,6 +131,11 @@ class PeriodicLoop:
                         [step.lag_matrices for step in steps] + [f.H for f in forms] + [f.G for f in forms]], axis=0)
         self._plant, self._forms, self._steps, self._least = plant, forms, steps, least
         self.phases = math.lcm(len(forms), len(steps))
+        if self.phases > MAX_PHASES:
+            raise ValueError(f"The loop's period is lcm({len(forms)}, {len(steps)}) = {self.phases} samples (the "
+                             f"controller's phases and the plant's), above the {MAX_PHASES} the period map is built "
+                             "over (a lifted map per sample, minutes and gigabytes). Give the model and the plant "
+                             "commensurate periods, or simulate the loop (linpred.simulate).")
         first = self._loop(0)
         self.n, self.m, self.dt, self.order = first.n, first.m, dt, first.order
         self.lags, self.offsets = first.lags, first.offsets

@@ -112,10 +112,25 @@ def _stability_paragraph(loop: str, double: str, stability: LoopStability | None
             f"{stability_double.spectral_radius:.12g}.")
 
 
+def comment_text(text: str) -> str:
+    """`text` safe inside a C block comment: ASCII only (others as ``\\u00e9``), no ``*/`` or ``/*``.
+
+    Labels are the user's strings; ``*/`` in one would end the comment and
+    make the rest code, a non-ASCII letter would not fit the ASCII file.
+    """
+    text = text.encode("ascii", "backslashreplace").decode("ascii")
+    while "*/" in text or "/*" in text:
+        text = text.replace("*/", "* /").replace("/*", "/ *")
+    return text
+
+
 def _comment_block(paragraphs: list[str]) -> str:
-    """`paragraphs` as one C comment, lines wrapped at 96 columns, a blank comment line between paragraphs."""
+    """`paragraphs` as one C comment, lines wrapped at 96 columns, a blank comment line between paragraphs.
+
+    The text is made safe for a comment first (:func:`comment_text`).
+    """
     lines: list[str] = []
-    for paragraph in paragraphs:
+    for paragraph in map(comment_text, paragraphs):
         for line in paragraph.split("\n"):
             lines += textwrap.wrap(line, 96, subsequent_indent="  ", break_long_words=False) if len(line) > 96 \
                 else [line]

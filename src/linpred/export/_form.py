@@ -33,7 +33,7 @@ from .._version import __version__
 from ..linear.system import DelaySystem
 from ..loop.form import LinearForm
 from . import _checks, _plan, _templates
-from ._emit import _comment_block, _model_paragraph, _refuse_float, _stability, _stability_paragraph, _up, _write
+from ._emit import _comment_block, comment_text, _model_paragraph, _refuse_float, _stability, _stability_paragraph, _up, _write
 from ._results import FormCExport
 
 __all__ = ["export_form"]
@@ -161,7 +161,7 @@ def _state_text(name: str, guard: str, layout_plan: _plan.Plan, q: int, real: st
     """The ``NAME_state`` typedef: ``xi`` (when ``q > 0``), then the rings (as the state-feedback struct's)."""
     if not q:
         return _templates.state_text(name, guard, layout_plan, real)
-    shown = ", ".join(labels)
+    shown = comment_text(", ".join(labels))
     return ("typedef struct {\n"
             f"    {real} xi[{guard}_Q];  /* xi_k: ({shown if len(shown) <= 60 else shown[:57] + '...'}) */\n"
             + _templates.ring_members(name, guard, layout_plan, real) + f"}} {name}_state;\n")

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import check_gain, positive_scalar, read_only, real_array
+from .._validation import check_gain, positive_scalar, read_only, real_array, shown
 from ..errors import NotStabilizableError, UnstableGainWarning, outside_stacklevel
 from ..loop.form import LinearForm
 from ..loop._sampling import SNAP, delay_in_samples
@@ -311,6 +311,9 @@ class TrackingFeedback(FormFeedback):
             given = [name for name, value in observer.items() if value is not None]
             raise ValueError(f"`{given[0]}` designs an observer, which only measures='output' uses; leave it out, or "
                              "pass measures='output'.")
+        if not isinstance(integral, (bool, np.bool_)):  # integral="no" is truthy: integral action by mistake
+            raise TypeError(f"`integral` must be True (integral action) or False (the feedforward law); found "
+                            f"{shown(integral)} of type {type(integral).__name__}.")
         dt = positive_scalar(dt, "dt")
         C_r, names, rows = tracked_outputs(model, outputs)
         if measures == "output" and rows is None:

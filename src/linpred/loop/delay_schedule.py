@@ -31,6 +31,12 @@ __all__ = ["DelaySchedule", "PeriodicDelay", "Arrivals", "read_delays", "require
 PERIOD_POINTS = 20000
 #: Grid spacing (seconds) of the checks of an aperiodic schedule.
 RESOLUTION = 1e-3
+#: Largest joint period, in samples, that is built phase by phase (the plant's step and the predictor's kernels
+#: once per phase, the period map as a product of that many matrices): tens of seconds there for a small plant,
+#: minutes and gigabytes beyond. Above it (periods incommensurate at this `dt`, e.g. 2.3 s and 2.9 s at dt = 1e-3:
+#: lcm(2300, 2900) = 66700 samples) a simulation takes the loop sample by sample, as an aperiodic one, and the
+#: analyses that need the period map refuse it.
+MAX_PHASES = 20_000
 
 
 class DelaySchedule:
@@ -476,7 +482,13 @@ def require_period(schedules: Sequence[DelaySchedule] | None, dt: float, name: s
                              f"period map. Sample with a dt that divides the period (e.g. dt={s.period / whole:g}, "
                              f"{whole} samples a period).")
     phases = period_samples(schedules or (), dt)
-    assert phases is not None, "every schedule has a period of whole samples"
+    if phases is None:  # every channel has a period of whole samples: their joint one is too long
+        counts = [s.samples_per_period(dt) for s in schedules or ()]
+        raise ValueError(f"{name}: the joint period of the delay schedules is lcm{tuple(counts)} = "
+                         f"{math.lcm(*[c for c in counts if c is not None])} samples of dt={dt:g}, above the "
+                         f"{MAX_PHASES} this analysis builds one by one (a lifted map per sample, minutes and "
+                         "gigabytes). Give the channels commensurate periods (whose least common multiple is a few "
+                         "periods), or simulate the loop (linpred.simulate), which takes it sample by sample.")
     return phases
 
 
@@ -533,11 +545,16 @@ def rescaled_delays(plant: Any, mean: ArrayLike, amplitude: ArrayLike | None = N
 
 
 def period_samples(schedules: Sequence[DelaySchedule], dt: float) -> int | None:
-    """Samples in the joint period of `schedules` at `dt` (their least common multiple), or None if one is aperiodic."""
+    """Samples in the joint period of `schedules` at `dt` (their least common multiple), or None.
+
+    None if one is aperiodic, or if the joint period exceeds :data:`MAX_PHASES` samples: the loop is then taken
+    sample by sample, as an aperiodic one (each channel's instants still repeat with its own period).
+    """
     counts = [s.samples_per_period(dt) for s in schedules]
     if any(c is None for c in counts):
         return None
-    return math.lcm(*[c for c in counts if c is not None])
+    phases = math.lcm(*[c for c in counts if c is not None])
+    return phases if phases <= MAX_PHASES else None
 
 
 class Arrivals:

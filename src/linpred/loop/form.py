@@ -86,11 +86,39 @@ class LinearForm:
     labels: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        # A form built directly (not by `build`), e.g. by a user's linear_form(), is checked here: garbage shapes or
+        # NaN would otherwise surface as a NumPy error deep in an analysis, or as a silently wrong answer.
+        object.__setattr__(self, "dt", positive_scalar(self.dt, "dt"))
+        if not isinstance(self.measures, str) or self.measures not in MEASURED:
+            raise ValueError(f"`measures` of a LinearForm must be one of {MEASURED}; found {shown(self.measures)}.")
+        fix = "Build the form with LinearForm.build(dt, D_w=..., ...), which fills the parts not given with zeros."
+        D_w = real_array(self.D_w, "D_w", (None, None), fix=f"D_w is (m, p_w): one row per input channel. {fix}")
+        m, p_w = D_w.shape
+        A_xi = real_array(self.A_xi, "A_xi", (None, None), fix=f"A_xi is (q, q). {fix}")
+        q = A_xi.shape[0]
+        if A_xi.shape != (q, q):
+            raise ValueError(f"`A_xi` must be square, (q, q); found {A_xi.shape}. {fix}")
+        H = real_array(self.H, "H", (None, m, m), fix=f"H is (L + 1, m, m) with m = {m} (the rows of D_w). {fix}")
+        if H.shape[0] == 0 or np.any(H[0] != 0):
+            raise ValueError("`H[0]` must exist and be zero: the input u_k cannot depend on itself; put the lags from "
+                             f"1 on in H[1], H[2], ... {fix}")
+        p_r = np.shape(self.D_r)[-1] if np.ndim(self.D_r) == 2 else None
+        shapes = {"B_w": (q, p_w), "D_r": (m, p_r), "G": (H.shape[0], q, m), "C_xi": (m, q)}
+        sizes = f"q = {q} (A_xi), m = {m} and p_w = {p_w} (D_w), L = {H.shape[0] - 1} (H)"
+        checked = {name: real_array(getattr(self, name), name, shape, fix=f"Here {sizes}. {fix}")
+                   for name, shape in shapes.items()}
+        checked["B_r"] = real_array(self.B_r, "B_r", (q, checked["D_r"].shape[1]), fix=fix)
+        for name, value in {"D_w": D_w, "A_xi": A_xi, "H": H, **checked}.items():
+            object.__setattr__(self, name, read_only(value))
         if not self.labels:
             object.__setattr__(self, "labels", tuple(f"xi[{i}]" for i in range(self.q)))
+        elif (isinstance(self.labels, str) or not isinstance(self.labels, (tuple, list))
+              or not all(isinstance(label, str) for label in self.labels)):
+            raise TypeError(f"`labels` must be a tuple of strings, one per entry of xi; found {shown(self.labels)}.")
         elif len(self.labels) != self.q:
             raise ValueError(f"`labels` must name each of the q={self.q} entries of xi; found {len(self.labels)} "
                              "names.")
+        object.__setattr__(self, "labels", tuple(self.labels))
 
     @property
     def q(self) -> int:
@@ -175,8 +203,14 @@ class LinearForm:
         -------
         LinearForm
         """
-        return replace(self, **{field.name: read_only(getattr(self, field.name).astype(dtype).astype(float))
-                                for field in fields(self) if isinstance(getattr(self, field.name), np.ndarray)})
+        with np.errstate(over="ignore"):
+            stored = {field.name: getattr(self, field.name).astype(dtype).astype(float)
+                      for field in fields(self) if isinstance(getattr(self, field.name), np.ndarray)}
+        for name, value in stored.items():
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"`dtype` {np.dtype(dtype).name} cannot hold the form's `{name}`: its entries reach "
+                                 f"{np.abs(getattr(self, name)).max():.3g}, infinite in that type. Use float64.")
+        return replace(self, **stored)
 
     @classmethod
     def from_kernel(cls, kernel: ArrayLike, m: int, history_length: int, dt: float) -> LinearForm:

@@ -240,8 +240,17 @@ class FormFeedback(SampledController):
         if w.shape != (form.p_w,) + batch:
             what = "state x_k" if form.measures == "state" else "measured outputs y_k"
             raise ValueError(f"`w` must be the {what}, shape {(form.p_w,) + batch}; found shape {w.shape}.")
-        reference = np.zeros((form.p_r,) + batch) if r is None else np.broadcast_to(
-            np.asarray(r, dtype=float), (form.p_r,) + batch)
+        if r is None:
+            reference = np.zeros((form.p_r,) + batch)
+        else:
+            reference = np.asarray(r, dtype=float)
+            if batch and reference.shape == (form.p_r,):  # one reference for every trace
+                reference = reference[:, None]
+            if reference.ndim > 1 + len(batch) or not all(
+                    have in (1, want) for have, want in zip(reference.shape[::-1], ((form.p_r,) + batch)[::-1])):
+                raise ValueError(f"`r` must be the reference r_k, shape {(form.p_r,) + batch} (or {(form.p_r,)}, one "
+                                 f"for every trace); found shape {reference.shape}.")
+            reference = np.broadcast_to(reference, (form.p_r,) + batch)
         return np.concatenate([history.state, w, reference, history.vector()[:form.history_length * form.m]])
 
     def __repr__(self) -> str:

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from scipy.integrate import trapezoid
 
 from .._result import Result
-from .._validation import real_array
+from .._validation import _has_bool, real_array, shown
 
 __all__ = ["StepInfo", "step_info"]
 
@@ -114,7 +114,8 @@ def declared_tracking(controller: Any) -> tuple[NDArray[np.float64], tuple[str, 
     return C_r, tuple(getattr(controller, "output_names", [f"C_r x[{i}]" for i in range(C_r.shape[0])]))
 
 
-def tracked_outputs(model: Any, outputs: Any) -> tuple[NDArray[np.float64], tuple[str, ...], list[int] | None]:
+def tracked_outputs(model: Any, outputs: Any, name: str = "outputs"
+                    ) -> tuple[NDArray[np.float64], tuple[str, ...], list[int] | None]:
     """``(C_r, labels, rows)``: the tracked outputs named by label or index (rows of ``C``), or given as ``C_r``.
 
     Parameters
@@ -123,6 +124,8 @@ def tracked_outputs(model: Any, outputs: Any) -> tuple[NDArray[np.float64], tupl
         A linear plant or model (read through ``C``, ``n``, ``p`` and ``output_labels``).
     outputs : str, int, sequence of str or int, or array_like of shape (p_r, n)
         Rows of ``model.C`` by label or index, or the matrix ``C_r`` itself.
+    name : str, optional
+        The argument's name in the messages.
 
     Returns
     -------
@@ -132,6 +135,9 @@ def tracked_outputs(model: Any, outputs: Any) -> tuple[NDArray[np.float64], tupl
     rows : list of int or None
         The rows of ``C`` (None for a matrix).
     """
+    if _has_bool(outputs):  # True is not the index 1
+        raise TypeError(f"`{name}` must name outputs by label or index, or give C_r; found a boolean in "
+                        f"{shown(outputs)}. Write the index itself (1 rather than True).")
     if isinstance(outputs, (str, int, np.integer)):
         outputs = [outputs]
     if isinstance(outputs, Sequence) and outputs and all(isinstance(o, (str, int, np.integer)) for o in outputs):
@@ -139,21 +145,21 @@ def tracked_outputs(model: Any, outputs: Any) -> tuple[NDArray[np.float64], tupl
         for item in outputs:
             if isinstance(item, str):
                 if item not in model.output_labels:
-                    raise ValueError(f"`outputs` names {item!r}, which is not an output of the model; its outputs "
+                    raise ValueError(f"`{name}` names {item!r}, which is not an output of the model; its outputs "
                                      f"are {list(model.output_labels)} (rows of C).")
                 rows.append(model.output_labels.index(item))
             else:
                 if not 0 <= int(item) < model.p:
-                    raise ValueError(f"`outputs` holds the index {int(item)}, but the model has p={model.p} outputs "
+                    raise ValueError(f"`{name}` holds the index {int(item)}, but the model has p={model.p} outputs "
                                      f"(rows of C): indices 0 to {model.p - 1}.")
                 rows.append(int(item))
         if len(set(rows)) != len(rows):
-            raise ValueError(f"`outputs` names the same output twice ({list(outputs)}): track each output once.")
+            raise ValueError(f"`{name}` names the same output twice ({list(outputs)}): track each output once.")
         return model.C[rows].copy(), tuple(model.output_labels[r] for r in rows), rows
-    C_r = real_array(outputs, "outputs", (None, model.n),
+    C_r = real_array(outputs, name, (None, model.n),
                      fix=f"Name rows of C by label or index, or give C_r with one column per state ({model.n}).")
     if C_r.shape[0] == 0:
-        raise ValueError("`outputs` names no output to track: give at least one row of C, or a C_r with one row.")
+        raise ValueError(f"`{name}` names no output to track: give at least one row of C, or a C_r with one row.")
     return C_r, tuple(f"C_r x[{i}]" for i in range(C_r.shape[0])), None
 
 

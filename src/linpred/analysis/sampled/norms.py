@@ -236,7 +236,7 @@ def _errors(plant: DelaySystem, controller: AnalyzedLaw, p_r: int,
                               f"{list(plant.output_labels)}) or a matrix C_r, one row per reference signal ({p_r}).")
         C_r, labels = declared
     else:
-        C_r, labels, _ = tracked_outputs(plant, tracked)
+        C_r, labels, _ = tracked_outputs(plant, tracked, "tracked")
     if C_r.shape != (p_r, plant.n):
         source = "`tracked`" if tracked is not None else f"{name}.tracked_outputs"
         raise ValueError(f"{source} gives {C_r.shape[0]} tracked output(s) on {C_r.shape[1]} states, but the "
