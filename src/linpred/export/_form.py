@@ -33,7 +33,8 @@ from .._version import __version__
 from ..linear.system import DelaySystem
 from ..loop.form import LinearForm
 from . import _checks, _plan, _templates
-from ._emit import _comment_block, comment_text, _model_paragraph, _refuse_float, _stability, _stability_paragraph, _up, _write
+from ._emit import (_comment_block, _model_paragraph, _refuse_float, _stability, _stability_paragraph, _up, _write,
+                    comment_text)
 from ._results import FormCExport
 
 __all__ = ["export_form"]

@@ -246,8 +246,7 @@ class FormFeedback(SampledController):
             reference = np.asarray(r, dtype=float)
             if batch and reference.shape == (form.p_r,):  # one reference for every trace
                 reference = reference[:, None]
-            if reference.ndim > 1 + len(batch) or not all(
-                    have in (1, want) for have, want in zip(reference.shape[::-1], ((form.p_r,) + batch)[::-1])):
+            if reference.shape not in ((), (form.p_r,) + batch, (form.p_r, 1)[:1 + len(batch)]):
                 raise ValueError(f"`r` must be the reference r_k, shape {(form.p_r,) + batch} (or {(form.p_r,)}, one "
                                  f"for every trace); found shape {reference.shape}.")
             reference = np.broadcast_to(reference, (form.p_r,) + batch)
