@@ -235,3 +235,27 @@ def test_a_run_beyond_the_limit_is_the_run_phase_by_phase(monkeypatch):
     assert np.allclose(by_sample.x, by_phase.x, rtol=1e-12, atol=1e-13)
     assert np.allclose(by_sample.u, by_phase.u, rtol=1e-12, atol=1e-13)
     assert np.abs(by_phase.u).max() > 0.1
+
+
+# --- The API move: every name that left the top level says where it went ------------------------------------------
+
+@pytest.mark.parametrize(("name", "home"), [
+    *[(name, "linpred.errors") for name in ("NotStabilizableError", "DesignInfeasibleError", "UnstableGainWarning",
+                                            "DesignAccuracyWarning", "IncompleteAnalysisWarning",
+                                            "SimulationDivergedError", "DivergenceWarning", "VectorizationWarning",
+                                            "IntegrationAccuracyWarning", "ConditioningWarning", "SweepError")],
+    ("set_blas_threads", "linpred.blas"), ("blas_threads", "linpred.blas"),
+])
+def test_the_errors_and_the_blas_knobs_say_where_they_went(name, home):
+    """They left the top level with the layout, but linpred.NotStabilizableError was a bare "no attribute"."""
+    with pytest.raises(AttributeError, match=rf"linpred\.{name} moved to {home}\.{name} in linpred 0\.4"):
+        getattr(linpred, name)
+    with pytest.raises(ImportError, match=rf"moved to {home}\.{name}"):
+        exec(f"from linpred import {name}", {})
+
+
+def test_the_removed_observer_loop_names_its_replacement():
+    with pytest.raises(AttributeError, match=r"linpred\.ObserverLoop was removed in linpred 0\.4: use "
+                                             r"linpred\.exact\.LiftedLoop"):
+        linpred.ObserverLoop  # noqa: B018
+    assert not hasattr(linpred, "ObserverLoop")

@@ -117,15 +117,19 @@ MOVED = {
     **dict.fromkeys(results.__all__, "linpred.results"),
     **dict.fromkeys(loop.__all__, "linpred.loop"),
     **dict.fromkeys(exact.__all__, "linpred.exact"),
-    "SweepError": "linpred.errors",
+    **dict.fromkeys(errors.__all__, "linpred.errors"),  # SweepError among them
+    **dict.fromkeys(blas.__all__, "linpred.blas"),
 }
+#: Names removed in 0.4 for another one, and what to write instead.
+REPLACED = {"ObserverLoop": "linpred.exact.LiftedLoop (ObserverLoop was its alias; the one lifted loop)"}
 
 
 def __getattr__(name: str) -> object:
     home = MOVED.get(name)
-    if home is None:
+    if home is None and name not in REPLACED:
         raise AttributeError(f"module 'linpred' has no attribute {name!r}")
-    message = (f"linpred.{name} moved to {home}.{name} in linpred 0.4: write {home}.{name}, or "
+    message = (f"linpred.{name} was removed in linpred 0.4: use {REPLACED[name]}." if home is None else
+               f"linpred.{name} moved to {home}.{name} in linpred 0.4: write {home}.{name}, or "
                f"`from {home} import {name}`.")
     # `from linpred import X` would replace an AttributeError by a bare "cannot import name": say it there too.
     caller = _sys._getframe(1)
