@@ -259,3 +259,54 @@ def test_the_removed_observer_loop_names_its_replacement():
                                              r"linpred\.exact\.LiftedLoop"):
         linpred.ObserverLoop  # noqa: B018
     assert not hasattr(linpred, "ObserverLoop")
+
+
+# --- What a controller says about itself, and what its step is given ------------------------------------------------
+
+def _declaring(**members):
+    """A python-control PI on ``x' = -x + u(t - 0.3)`` whose class declares `members` (tracked_outputs, ...)."""
+    kind = type("Declaring", (linpred.loop.FormFeedback,), members)
+    return kind(linpred.from_control(linpred.simc_pi(1.0, 1.0, 0.3, DT)).linear_form())
+
+
+@pytest.mark.parametrize(("members", "error", "match"), [
+    ({"tracked_outputs": np.array([[np.nan]])}, ValueError, r"`Declaring\.tracked_outputs` must be finite; found nan"),
+    ({"tracked_outputs": "y"}, TypeError, r"`Declaring\.tracked_outputs` must be a numeric array"),
+    ({"tracked_outputs": np.ones(1)}, ValueError, r"`Declaring\.tracked_outputs` must have shape \(any, any\)"),
+    ({"tracked_outputs": np.ones((1, 1)), "output_names": ("a", "b")}, ValueError,
+     r"`Declaring\.output_names` must name each of the 1 tracked output\(s\) .* found \('a', 'b'\)"),
+    ({"tracked_outputs": np.ones((1, 1)), "output_names": "a"}, ValueError, r"`Declaring\.output_names` must name"),
+])
+def test_a_controller_declaring_garbage_tracked_outputs_is_refused_by_name(members, error, match):
+    """NaN gave a NaN norm and NaN step figures silently; a string NumPy's ValueError; surplus names an IndexError."""
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.3], C=[[1.0]])
+    controller = _declaring(**members)
+    with pytest.raises(error, match=match):
+        linpred.h2_norm(plant, controller, inputs="reference", outputs="tracking_error")
+    run = linpred.simulate(plant, controller, [0.0], 1.0, reference=1.0)
+    with pytest.raises(error, match=match):
+        run.tracking_error  # noqa: B018
+    with pytest.raises(error, match=match):
+        linpred.step_info(run)
+
+
+def test_a_declared_matrix_with_its_names_is_read():
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.3], C=[[1.0]])
+    controller = _declaring(tracked_outputs=np.ones((1, 1)), output_names=("level",))
+    norm = linpred.h2_norm(plant, controller, inputs="reference", outputs="tracking_error")
+    assert norm.outputs == ("e_level",)
+    same = linpred.h2_norm(plant, controller, inputs="reference", outputs="tracking_error", tracked=[[1.0]])
+    assert norm.value == same.value
+
+
+@pytest.mark.parametrize(("w", "r", "match"), [
+    ([1.0], ["a"], r"`r` must be real numbers; found list \['a'\]"),
+    (["a"], [1.0], r"`w` must be real numbers; found list \['a'\]"),
+    ([1.0], [1.0, 2.0], r"`r` must be the reference r_k, shape \(1,\); found shape \(2,\)\.$"),
+])
+def test_the_step_of_a_form_controller_names_what_it_was_given(w, r, match):
+    """A string reached NumPy ("could not convert string to float"); the shape message offered a batch shape."""
+    controller = linpred.TrackingFeedback(linpred.DelaySystem([[0.0]], [[1.0]], [0.1]), [[-2.0, 3.0]], 0.05, outputs=0)
+    for method in (controller.predict, controller.control):
+        with pytest.raises(ValueError, match=match):
+            method(0.0, w, controller.new_history(), r)

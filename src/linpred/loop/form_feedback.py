@@ -236,25 +236,34 @@ class FormFeedback(SampledController):
             raise ValueError(f"`history` must be the StateHistory of this controller; found {history!r}. Create it "
                              "with new_history() (simulate does so itself).")
         batch = () if history.traces is None else (history.traces,)
-        w = np.asarray(w, dtype=float)
+        w = _numbers(w, "w")
         if w.shape != (form.p_w,) + batch:
             what = "state x_k" if form.measures == "state" else "measured outputs y_k"
             raise ValueError(f"`w` must be the {what}, shape {(form.p_w,) + batch}; found shape {w.shape}.")
         if r is None:
             reference = np.zeros((form.p_r,) + batch)
         else:
-            reference = np.asarray(r, dtype=float)
+            reference = _numbers(r, "r")
             if batch and reference.shape == (form.p_r,):  # one reference for every trace
                 reference = reference[:, None]
             if reference.shape not in ((), (form.p_r,) + batch, (form.p_r, 1)[:1 + len(batch)]):
-                raise ValueError(f"`r` must be the reference r_k, shape {(form.p_r,) + batch} (or {(form.p_r,)}, one "
-                                 f"for every trace); found shape {reference.shape}.")
+                every = f" (or {(form.p_r,)}, one for every trace)" if batch else ""
+                raise ValueError(f"`r` must be the reference r_k, shape {(form.p_r,) + batch}{every}; found shape "
+                                 f"{reference.shape}.")
             reference = np.broadcast_to(reference, (form.p_r,) + batch)
         return np.concatenate([history.state, w, reference, history.vector()[:form.history_length * form.m]])
 
     def __repr__(self) -> str:
         return (f"FormFeedback(q={self.form.q}, m={self.m}, measures={self.measures!r}, dt={self.dt:g}, "
                 f"history_length={self.history_length})")
+
+
+def _numbers(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """`value` as a float array, or a ValueError naming `name` (not NumPy's "could not convert string to float")."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"`{name}` must be real numbers; found {type(value).__name__} {value!r:.60}.") from None
 
 
 def as_controller(controller: Any) -> Any:

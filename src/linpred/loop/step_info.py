@@ -110,8 +110,16 @@ def declared_tracking(controller: Any) -> tuple[NDArray[np.float64], tuple[str, 
     C_r = getattr(controller, "tracked_outputs", None)
     if C_r is None:
         return None
-    C_r = np.asarray(C_r, dtype=float)
-    return C_r, tuple(getattr(controller, "output_names", [f"C_r x[{i}]" for i in range(C_r.shape[0])]))
+    kind = type(controller).__name__
+    C_r = real_array(C_r, f"{kind}.tracked_outputs", (None, None),
+                     fix="It is C_r, one row per reference signal and one column per state of the plant.")
+    names = getattr(controller, "output_names", None)
+    if names is None:
+        return C_r, tuple(f"C_r x[{i}]" for i in range(C_r.shape[0]))
+    if isinstance(names, str) or not all(isinstance(name, str) for name in names) or len(names) != C_r.shape[0]:
+        raise ValueError(f"`{kind}.output_names` must name each of the {C_r.shape[0]} tracked output(s) (rows of its "
+                         f"tracked_outputs) with a string; found {shown(names)}.")
+    return C_r, tuple(names)
 
 
 def tracked_outputs(model: Any, outputs: Any, name: str = "outputs"
