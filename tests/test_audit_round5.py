@@ -310,3 +310,28 @@ def test_the_step_of_a_form_controller_names_what_it_was_given(w, r, match):
     for method in (controller.predict, controller.control):
         with pytest.raises(ValueError, match=match):
             method(0.0, w, controller.new_history(), r)
+
+
+# --- Delay schedules where a constant loop is needed ----------------------------------------------------------------
+
+def _scheduled():
+    D = linpred.PeriodicDelay(lambda t: 0.3 + 0.1 * np.sin(2 * np.pi * t), 1.0)
+    return linpred.DelaySystem([[1.0]], [[1.0]], [D], C=[[1.0]])
+
+
+def test_export_refuses_a_scheduled_predictor_saying_why(tmp_path):
+    """It said "must be a linear sampled law ... (linpred.PredictorFeedback, ...)" of a PredictorFeedback."""
+    controller = linpred.PredictorFeedback(_scheduled(), [[-2.0]], dt=0.05)
+    with pytest.raises(TypeError, match=r"is a predictor on a model with delay schedules: its law changes from "
+                                        r"sample to sample .* Export the predictor of the model with constant delays"):
+        linpred.export_c(controller, tmp_path)
+
+
+def test_simulate_refuses_output_feedback_on_a_scheduled_plant_saying_why():
+    """It said "`plant` (DelaySystem) cannot measure its outputs ...; output feedback needs a linpred.DelaySystem"."""
+    plant = _scheduled()
+    smith = linpred.SmithPredictor(plant.with_delays([0.3]), [[0.5]], 0.05)
+    with pytest.raises(TypeError, match=r"`plant` has delay schedules, and an output-feedback controller "
+                                        r"\(SmithPredictor, which reads measured outputs\) runs on a plant with "
+                                        r"constant delays only"):
+        linpred.simulate(plant, smith, [1.0], 1.0, reference=1.0)

@@ -40,6 +40,11 @@ def check_controller(controller: Any) -> LinearForm:
     if getattr(controller, "dt", 0.0) is None:
         raise ValueError(f"`controller` {controller!r} has no sample period, and the exported code runs at one: "
                          "build it as NominalFeedback(K, dt=...).")
+    if callable(getattr(controller, "linear_form_at", None)):  # a predictor on a model with delay schedules
+        raise TypeError(f"`controller` ({type(controller).__name__}) is a predictor on a model with delay schedules: "
+                        "its law changes from sample to sample (one linear form per sample or phase), and export_c "
+                        "writes one fixed law. Export the predictor of the model with constant delays (e.g. "
+                        "model.with_delays(mean delays)), or run the scheduled predictor in Python.")
     try:
         form = linear_form_of(controller)
     except TypeError:

@@ -299,6 +299,11 @@ def _sensing(plant, controller, sampled, x0, steps, dt, traces, noise, x_history
                                  f"x_k itself. Leave `{option}` out, or use an observer-based controller.")
         return None
     p, n = plant.p, plant.n
+    if not callable(getattr(sampled, "sensor", None)) and getattr(plant, "time_varying", False):
+        raise TypeError(f"`plant` has delay schedules, and an output-feedback controller ({type(controller).__name__}, "
+                        "which reads measured outputs) runs on a plant with constant delays only: its sensor model "
+                        "is sampled for constant input delays. Give the plant constant delays, or drive it with a "
+                        "state-feedback controller (linpred.PredictorFeedback, which takes the schedules).")
     if not callable(getattr(sampled, "sensor", None)):
         raise TypeError(f"`plant` ({type(plant).__name__}) cannot measure its outputs in a sampled loop (its sampled "
                         "form has no `sensor`); output feedback needs a linpred.DelaySystem.")
