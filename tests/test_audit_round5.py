@@ -335,3 +335,19 @@ def test_simulate_refuses_output_feedback_on_a_scheduled_plant_saying_why():
                                         r"\(SmithPredictor, which reads measured outputs\) runs on a plant with "
                                         r"constant delays only"):
         linpred.simulate(plant, smith, [1.0], 1.0, reference=1.0)
+
+
+def test_hinf_norm_refuses_a_loop_too_large_before_computing_its_stability(monkeypatch):
+    """The order guard came after the stability verdict: 2 minutes of eigenvalues (order 2003), then the refusal."""
+    import linpred.analysis.sampled.norms as norms
+
+    def never(*args, **kwargs):
+        raise AssertionError("the stability of a loop hinf_norm refuses was computed")
+
+    monkeypatch.setattr(norms, "pair_stability", never)
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [16.0], C=[[1.0]])
+    controller = linpred.TrackingFeedback(plant, [[-0.01, 0.001]], 0.01, outputs=0)
+    with pytest.raises(ValueError, match=r"hinf_norm: the lifted loop has order 1603, above 1500"):
+        linpred.hinf_norm(plant, controller, inputs="reference", outputs="tracking_error")  # + 1: the direct term
+    with pytest.raises(ValueError, match=r"hinf_norm: the lifted loop has order 1602, above 1500"):
+        linpred.hinf_norm(plant, controller)  # from the load: no direct term

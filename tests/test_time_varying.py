@@ -116,7 +116,7 @@ def test_scheduled_plant_refused_by_constant_delay_analyses(tmp_path):
                  lambda: linpred.lifted_loop(plant, linpred.NominalFeedback(K, dt=0.1))):
         with pytest.raises(TypeError, match=r"time-varying input delays \(channels 0, 1"):
             call()
-    with pytest.raises(TypeError, match="must be a linear sampled law.*found linpred.linear.varying.Varying"):
+    with pytest.raises(TypeError, match="VaryingPredictorFeedback.*is a predictor on a model with delay schedules"):
         linpred.export_c(linpred.PredictorFeedback(plant, K, 0.1), tmp_path)
 
 

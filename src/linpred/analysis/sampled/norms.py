@@ -246,13 +246,15 @@ def _errors(plant: DelaySystem, controller: AnalyzedLaw, p_r: int,
 
 
 def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequence[str | int], inputs: str,
-              tracked: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float,
-                                     tuple[str, ...], LoopStability, int]:
+              tracked: Any, max_order: int | None = None
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float, tuple[str, ...],
+                         LoopStability, int]:
     """``(M, B, C)`` of the loop from the chosen input to the chosen outputs, ``dt``, their names, stability, order.
 
     Rows of the matrices, not ``StateSpace[rows, :]``: python-control refuses repeated output labels, and its
     0.10.1 does not index a system with a list. A direct term (from the reference to ``u`` or ``e``) is moved
-    one sample later (the module documentation), so the triple never has one.
+    one sample later (the module documentation), so the triple never has one. A loop of more than `max_order`
+    states with that register is refused before its stability is computed (minutes at that size).
     """
     if not isinstance(inputs, str) or inputs not in INPUTS:
         raise ValueError(f"`inputs` must be one of {INPUTS} (the load disturbance d at the plant input, or the "
@@ -271,6 +273,11 @@ def _selected(plant: DelaySystem, controller: AnalyzedLaw, outputs: str | Sequen
         C = np.vstack([C, -C_r @ C[:n]])
         D = np.vstack([D, np.eye(p_r) if inputs == "reference" else np.zeros((p_r, m))])
     M, B, C, D = loop.M, (loop.E if inputs == "load" else loop.R), C[rows], D[rows]
+    order = loop.order + (B.shape[1] if np.any(D != 0) else 0)
+    if max_order is not None and order > max_order:
+        raise ValueError(f"hinf_norm: the lifted loop has order {order}, above {max_order}: each step of the "
+                         f"certified computation is a generalized eigenproblem of order {2 * order}. Use a larger "
+                         "`dt` for the controller (the order is about n + sum_i D_i / dt).")
     if np.any(D != 0):
         width = B.shape[1]
         M = np.block([[M, B], [np.zeros((width, M.shape[0] + width))]])
@@ -458,13 +465,9 @@ def hinf_norm(plant: DelaySystem, controller: AnalyzedLaw, *, outputs: str | Seq
         raise ValueError(f"`rtol` must be between {MIN_RTOL:g} and 0.5; found {rtol:g}. Below {MIN_RTOL:g} the "
                          "bracket is narrower than the rounding of sigma_max and of the pencil's eigenvalues in double "
                          "precision, so it would certify nothing; above 0.5 it brackets nothing useful.")
-    M, E, C, dt, names, stability, order = _selected(plant, controller, outputs, inputs, tracked)
+    M, E, C, dt, names, stability, order = _selected(plant, controller, outputs, inputs, tracked, MAX_ORDER)
     if not stability.stable:
         return HinfNorm(np.inf, np.inf, np.nan, names, dt, order, 0, inputs)
-    if M.shape[0] > MAX_ORDER:
-        raise ValueError(f"hinf_norm: the lifted loop has order {M.shape[0]}, above {MAX_ORDER}: each step of the "
-                         f"certified computation is a generalized eigenproblem of order {2 * order}. Use a larger "
-                         "`dt` for the controller (the order is about n + sum_i D_i / dt).")
     with limited("dense" if M.shape[0] >= 1000 else "loop"):
         return _bracket(M, E, C, stability, rtol, names, inputs)
 
