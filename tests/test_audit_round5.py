@@ -16,7 +16,7 @@ from linpred.export._emit import comment_text
 from linpred.loop.form import LinearForm
 
 DT = 0.1
-EVIL = {"states": ["p*/os", "v\u00e9\u0142"], "inputs": ["f/*orce"], "outputs": ["pos */ evil\u00e9"]}
+EVIL = {"states": ["p*/os", "v\u00e9\u0142"], "inputs": ["f/*orce??/"], "outputs": ["pos */ evil\u00e9"]}
 
 
 def _evil_plant(**options):
@@ -31,10 +31,10 @@ def _pi_form(**changes):
 
 # --- C export: the user's labels in comments ----------------------------------------------------------------------
 
-@pytest.mark.parametrize("text", ["a*/b", "a/*b", "/*/", "*/*/", "x/**/y", "\u00e9*\u2215/", "ok"])
+@pytest.mark.parametrize("text", ["a*/b", "a/*b", "/*/", "*/*/", "x/**/y", "\u00e9*\u2215/", "ok", "a??/", "???/*"])
 def test_comment_text_is_ascii_and_cannot_close_or_open_a_comment(text):
     safe = comment_text(text)
-    assert safe.isascii() and "*/" not in safe and "/*" not in safe
+    assert safe.isascii() and "*/" not in safe and "/*" not in safe and "??" not in safe
     assert safe.replace(" ", "") == text.encode("ascii", "backslashreplace").decode().replace(" ", "")
 
 

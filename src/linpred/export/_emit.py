@@ -113,14 +113,16 @@ def _stability_paragraph(loop: str, double: str, stability: LoopStability | None
 
 
 def comment_text(text: str) -> str:
-    """`text` safe inside a C block comment: ASCII only (others as ``\\u00e9``), no ``*/`` or ``/*``.
+    """`text` safe inside a C block comment: ASCII only (others as ``\\u00e9``), no ``*/``, ``/*`` or ``??``.
 
     Labels are the user's strings; ``*/`` in one would end the comment and
-    make the rest code, a non-ASCII letter would not fit the ASCII file.
+    make the rest code, ``/*`` inside a comment fails ``-Wall -Werror``, a
+    C99 trigraph (``??/`` is a backslash) can splice lines, and a non-ASCII
+    letter would not fit the ASCII file.
     """
     text = text.encode("ascii", "backslashreplace").decode("ascii")
-    while "*/" in text or "/*" in text:
-        text = text.replace("*/", "* /").replace("/*", "/ *")
+    while "*/" in text or "/*" in text or "??" in text:
+        text = text.replace("*/", "* /").replace("/*", "/ *").replace("??", "? ?")
     return text
 
 
