@@ -351,3 +351,38 @@ def test_hinf_norm_refuses_a_loop_too_large_before_computing_its_stability(monke
         linpred.hinf_norm(plant, controller, inputs="reference", outputs="tracking_error")  # + 1: the direct term
     with pytest.raises(ValueError, match=r"hinf_norm: the lifted loop has order 1602, above 1500"):
         linpred.hinf_norm(plant, controller)  # from the load: no direct term
+
+
+# --- Step figures ---------------------------------------------------------------------------------------------------
+
+def test_step_info_of_an_output_that_never_rises_to_90_percent_reports_it():
+    """A static Smith primary leaves a steady-state error: python-control's step_info raised an IndexError.
+
+    On ``x' = -x + u(t - 0.3)`` with ``C = 0.5`` the Smith loop is ``y/r = C G / (1 + C G0)`` delayed: its DC gain
+    is 0.5 / 1.5 = 1/3, reached with the time constant 1 / 1.5 s.
+    """
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.3], C=[[1.0]])
+    run = linpred.simulate(plant, linpred.SmithPredictor(plant, [[0.5]], DT), [0.0], 15.0, reference=1.0)
+    info = run.step_info()
+    assert np.isnan(info.rise_time[0]) and info.settling_time[0] == np.inf and info.overshoot[0] == 0.0
+    assert abs(info.steady_state_error[0] - 2 / 3) < 1e-6 and abs(info.peak[0] - 1 / 3) < 1e-6
+    assert "rise nan s, settling inf s" in info.summary
+
+
+@pytest.mark.parametrize(("options", "error", "match"), [
+    ({"rise_limits": (0.9, 0.1)}, ValueError, r"`rise_limits` must be two fractions 0 <= low < high <= 1"),
+    ({"rise_limits": (0.1, 2.0)}, ValueError, r"`rise_limits` must be two fractions"),
+    ({"rise_limits": (0.1,)}, ValueError, r"`rise_limits` must have shape \(2,\); found \(1,\)"),
+    ({"rise_limits": (np.nan, 0.9)}, ValueError, r"`rise_limits` must be finite"),
+    ({"rise_limits": "ab"}, TypeError, r"`rise_limits` must be a numeric array"),
+    ({"settling_threshold": -1}, ValueError, r"`settling_threshold` must be finite and > 0; found -1"),
+    ({"settling_threshold": 1.5}, ValueError, r"`settling_threshold` a fraction below 1; found .*1\.5"),
+    ({"settling_threshold": True}, TypeError, r"`settling_threshold` must be a real number"),
+])
+def test_step_info_checks_its_fractions(options, error, match):
+    """Reversed limits gave a negative rise time (-3 s) silently; (0.1,) an IndexError; a string a UFuncTypeError."""
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.3], C=[[1.0]])
+    run = linpred.simulate(plant, linpred.TrackingFeedback(plant, [[-1.0, 1.0]], DT, outputs=0), [0.0], 10.0,
+                           reference=1.0)
+    with pytest.raises(error, match=match):
+        run.step_info(**options)

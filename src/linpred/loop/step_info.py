@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from scipy.integrate import trapezoid
 
 from .._result import Result
-from .._validation import _has_bool, real_array, shown
+from .._validation import _has_bool, positive_scalar, real_array, shown
 
 __all__ = ["StepInfo", "step_info"]
 
@@ -35,9 +35,11 @@ class StepInfo(Result):
     initial, target : numpy.ndarray, shape (p_r,)
         The output at ``t = 0`` and the value it steps to.
     rise_time : numpy.ndarray, shape (p_r,)
-        From 10% to 90% of the step (python-control's ``RiseTime``).
+        From 10% to 90% of the step (python-control's ``RiseTime``); NaN for
+        an output that never reaches 90% of it (a steady-state error).
     settling_time : numpy.ndarray, shape (p_r,)
-        After it, the output stays within 2% of the step of the target.
+        After it, the output stays within 2% of the step of the target
+        (``inf`` where it never rises to 90% of the step).
     overshoot : numpy.ndarray, shape (p_r,)
         Peak beyond the target, in percent of the step.
     peak, peak_time : numpy.ndarray, shape (p_r,)
@@ -196,7 +198,8 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
     Raises
     ------
     ValueError
-        A batch, no outputs to read, a reference of another size, or a step of zero size.
+        A batch, no outputs to read, a reference of another size, a step of zero size, or `rise_limits` and
+        `settling_threshold` that are not fractions of the step (``0 <= low < high <= 1``, ``0 < threshold < 1``).
 
     Examples
     --------
@@ -209,6 +212,14 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
     """
     import control
 
+    settling_threshold = positive_scalar(settling_threshold, "settling_threshold")
+    limits = real_array(rise_limits, "rise_limits", (2,), fix="Give the fractions of the step the rise time runs "
+                        "between, e.g. (0.1, 0.9).")
+    if not (0 <= limits[0] < limits[1] <= 1 and settling_threshold < 1):
+        raise ValueError(f"`rise_limits` must be two fractions 0 <= low < high <= 1 of the step and "
+                         f"`settling_threshold` a fraction below 1; found rise_limits={shown(rise_limits)}, "
+                         f"settling_threshold={settling_threshold:g}. The defaults are (0.1, 0.9) and 0.02.")
+    rise_limits = (float(limits[0]), float(limits[1]))
     if run.traces is not None:
         raise ValueError(f"`run` is a batch of {run.traces} traces; step figures are for one run: pass "
                          "run.trace(b).")
@@ -238,8 +249,14 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
         if target[j] == initial[j]:
             raise ValueError(f"Output {names[j]} starts at its target {target[j]:g}: there is no step to measure. "
                              "Simulate a reference step or an initial condition away from the target.")
-        info = control.step_info(y[j] - initial[j], run.t, yfinal=target[j] - initial[j],
-                                 SettlingTimeThreshold=settling_threshold, RiseTimeLimits=rise_limits)
+        step = y[j] - initial[j]
+        if not np.any(step / (target[j] - initial[j]) >= rise_limits[1]):  # python-control: an IndexError
+            peak = int(np.argmax(np.abs(step)))  # never reaches the target, so no overshoot
+            info = {"RiseTime": np.nan, "SettlingTime": np.inf, "Overshoot": 0.0, "Peak": abs(step[peak]),
+                    "PeakTime": run.t[peak]}
+        else:
+            info = control.step_info(step, run.t, yfinal=target[j] - initial[j],
+                                     SettlingTimeThreshold=settling_threshold, RiseTimeLimits=rise_limits)
         for key in figures:
             figures[key].append(float(info[key]))
     error = target[:, None] - y
