@@ -386,3 +386,15 @@ def test_step_info_checks_its_fractions(options, error, match):
                            reference=1.0)
     with pytest.raises(error, match=match):
         run.step_info(**options)
+
+
+def test_a_norm_output_named_twice_is_refused_not_the_first_taken():
+    """A state labelled "e_y" and the tracking error of y: outputs="e_y" measured the state, silently."""
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [0.3], C=[[1.0]], states=["e_y"], outputs=["y"])
+    controller = linpred.TrackingFeedback(plant, [[-1.0, 1.0]], DT, outputs=0)
+    with pytest.raises(ValueError, match=r"`outputs` names 'e_y', which is the name of several of the loop's outputs "
+                                         r"\(indices \[0, 2\]"):
+        linpred.h2_norm(plant, controller, inputs="reference", outputs="e_y")
+    by_index = linpred.h2_norm(plant, controller, inputs="reference", outputs=[2])
+    assert by_index.value == linpred.h2_norm(plant, controller, inputs="reference", outputs="tracking_error").value
+    assert by_index.value > 1.0  # the error's own pulse (1 at k = 0) is in it: not the state's norm

@@ -202,6 +202,11 @@ def _outputs(outputs: str | Sequence[str | int], names: Sequence[str], n: int, m
         raise TypeError(f"{expected}; found {type(outputs).__name__} {shown(outputs)}.")
     index: list[int] = []
     for item in items:
+        if isinstance(item, str) and names.count(item) > 1:  # e.g. a state labelled "e_y" and the error of y
+            where = [i for i, name in enumerate(names) if name == item]
+            raise ValueError(f"`outputs` names {item!r}, which is the name of several of the loop's outputs (indices "
+                             f"{where} of {list(names)}: states, then inputs, then tracking errors). Give the index, "
+                             "or relabel the plant's states, inputs or outputs apart.")
         if isinstance(item, str) and item in names:
             index.append(names.index(item))
         elif isinstance(item, numbers.Integral) and not isinstance(item, bool) and 0 <= int(item) < len(names):
