@@ -17,7 +17,7 @@ inputs, as held by the actuators. The state update may read the input
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import InitVar, dataclass, fields, replace
 from typing import Any, Literal, Protocol
 
 import numpy as np
@@ -29,6 +29,26 @@ __all__ = ["LinearController", "LinearForm", "MEASURED", "kernel_form", "linear_
 
 #: What a controller's ``w_k`` is: the plant's state or its (delayed) outputs.
 MEASURED = ("state", "output")
+
+
+def _labels(labels: Any, q: int) -> tuple[str, ...]:
+    """`labels` as a tuple of `q` strings (``xi[i]`` when none are given), or the error."""
+    if not labels:
+        return tuple(f"xi[{i}]" for i in range(q))
+    if isinstance(labels, str) or not isinstance(labels, (tuple, list)) or not all(isinstance(x, str) for x in labels):
+        raise TypeError(f"`labels` must be a tuple of strings, one per entry of xi; found {shown(labels)}.")
+    if len(labels) != q:
+        raise ValueError(f"`labels` must name each of the q={q} entries of xi; found {len(labels)} names.")
+    return tuple(labels)
+
+
+def _part(value: Any, name: str, shape: tuple[int | None, ...], fix: str) -> NDArray[np.float64]:
+    """`value` as a read-only finite float array of `shape` (a read-only float64 array that is one: itself)."""
+    if (isinstance(value, np.ndarray) and value.dtype == np.float64 and not value.flags.writeable
+            and value.ndim == len(shape) and all(s is None or s == f for s, f in zip(shape, value.shape))
+            and (value.size == 0 or bool(np.isfinite(value).all()))):
+        return value  # what `build` and `rounded` pass: checked already, nobody can change it
+    return read_only(real_array(value, name, shape, fix=fix))
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,41 +104,36 @@ class LinearForm:
     D_r: NDArray[np.float64]
     H: NDArray[np.float64]
     labels: tuple[str, ...] = ()
+    _trusted: InitVar[bool] = False  # `build`'s own call: every part checked there (`replace` resets it)
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, _trusted: bool) -> None:
+        if _trusted:
+            return
         # A form built directly (not by `build`), e.g. by a user's linear_form(), is checked here: garbage shapes or
         # NaN would otherwise surface as a NumPy error deep in an analysis, or as a silently wrong answer.
         object.__setattr__(self, "dt", positive_scalar(self.dt, "dt"))
         if not isinstance(self.measures, str) or self.measures not in MEASURED:
             raise ValueError(f"`measures` of a LinearForm must be one of {MEASURED}; found {shown(self.measures)}.")
         fix = "Build the form with LinearForm.build(dt, D_w=..., ...), which fills the parts not given with zeros."
-        D_w = real_array(self.D_w, "D_w", (None, None), fix=f"D_w is (m, p_w): one row per input channel. {fix}")
+        D_w = _part(self.D_w, "D_w", (None, None), f"D_w is (m, p_w): one row per input channel. {fix}")
         m, p_w = D_w.shape
-        A_xi = real_array(self.A_xi, "A_xi", (None, None), fix=f"A_xi is (q, q). {fix}")
+        A_xi = _part(self.A_xi, "A_xi", (None, None), f"A_xi is (q, q). {fix}")
         q = A_xi.shape[0]
         if A_xi.shape != (q, q):
             raise ValueError(f"`A_xi` must be square, (q, q); found {A_xi.shape}. {fix}")
-        H = real_array(self.H, "H", (None, m, m), fix=f"H is (L + 1, m, m) with m = {m} (the rows of D_w). {fix}")
-        if H.shape[0] == 0 or np.any(H[0] != 0):
+        H = _part(self.H, "H", (None, m, m), f"H is (L + 1, m, m) with m = {m} (the rows of D_w). {fix}")
+        if H.shape[0] == 0 or H[0].any():
             raise ValueError("`H[0]` must exist and be zero: the input u_k cannot depend on itself; put the lags from "
                              f"1 on in H[1], H[2], ... {fix}")
         p_r = np.shape(self.D_r)[-1] if np.ndim(self.D_r) == 2 else None
         shapes = {"B_w": (q, p_w), "D_r": (m, p_r), "G": (H.shape[0], q, m), "C_xi": (m, q)}
         sizes = f"q = {q} (A_xi), m = {m} and p_w = {p_w} (D_w), L = {H.shape[0] - 1} (H)"
-        checked = {name: real_array(getattr(self, name), name, shape, fix=f"Here {sizes}. {fix}")
+        checked = {name: _part(getattr(self, name), name, shape, f"Here {sizes}. {fix}")
                    for name, shape in shapes.items()}
-        checked["B_r"] = real_array(self.B_r, "B_r", (q, checked["D_r"].shape[1]), fix=fix)
+        checked["B_r"] = _part(self.B_r, "B_r", (q, checked["D_r"].shape[1]), fix)
         for name, value in {"D_w": D_w, "A_xi": A_xi, "H": H, **checked}.items():
-            object.__setattr__(self, name, read_only(value))
-        if not self.labels:
-            object.__setattr__(self, "labels", tuple(f"xi[{i}]" for i in range(self.q)))
-        elif (isinstance(self.labels, str) or not isinstance(self.labels, (tuple, list))
-              or not all(isinstance(label, str) for label in self.labels)):
-            raise TypeError(f"`labels` must be a tuple of strings, one per entry of xi; found {shown(self.labels)}.")
-        elif len(self.labels) != self.q:
-            raise ValueError(f"`labels` must name each of the q={self.q} entries of xi; found {len(self.labels)} "
-                             "names.")
-        object.__setattr__(self, "labels", tuple(self.labels))
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "labels", _labels(self.labels, q))
 
     @property
     def q(self) -> int:
@@ -290,9 +305,10 @@ class LinearForm:
         if np.any(H_full[0] != 0):
             raise ValueError("`H[0]` must be zero: the input u_k cannot depend on itself; put the lags from 1 on "
                              "in H[1], H[2], ...")
+        labels = _labels(labels, q)
         return cls(dt, measures, part(A_xi, "A_xi", (q, q)), part(B_w, "B_w", (q, p_w)),
                    part(B_r, "B_r", (q, p_r)), lagged(G, "G", q), part(C_xi, "C_xi", (m, q)),
-                   read_only(D_w.copy()), part(D_r, "D_r", (m, p_r)), H_full, tuple(labels))
+                   read_only(D_w.copy()), part(D_r, "D_r", (m, p_r)), H_full, labels, True)
 
 
 class LinearController(Protocol):
