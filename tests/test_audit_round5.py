@@ -398,3 +398,15 @@ def test_a_norm_output_named_twice_is_refused_not_the_first_taken():
     by_index = linpred.h2_norm(plant, controller, inputs="reference", outputs=[2])
     assert by_index.value == linpred.h2_norm(plant, controller, inputs="reference", outputs="tracking_error").value
     assert by_index.value > 1.0  # the error's own pulse (1 at k = 0) is in it: not the state's norm
+
+
+def test_export_describes_a_user_controller_with_odd_members(tmp_path):
+    """A FormFeedback subclass with `output_names` of numbers, or a `primary` that is no python-control system:
+    a TypeError from str.join, an AttributeError from `primary.nstates`."""
+    form = _pi_form()
+    kind = type("Mine", (linpred.loop.FormFeedback,), {"output_names": (1,), "primary": 0.5, "integral": True})
+    out = linpred.export_c(kind(form), tmp_path, name="mine")
+    assert "Mine (integral action) tracking (1)" in out.header.read_text()
+    del kind.output_names
+    out = linpred.export_c(kind(form), tmp_path / "two", name="mine")
+    assert "mine.h: Mine, a linear sampled controller" in out.header.read_text()

@@ -150,11 +150,10 @@ def _describe(controller: Any) -> str:
     names = getattr(controller, "output_names", None)
     if names is not None:  # a tracking controller
         how = "integral action" if getattr(controller, "integral", False) else "feedforward, no integrator"
-        return f"{kind} ({how}) tracking ({', '.join(names)})"
-    primary = getattr(controller, "primary", None)
-    if primary is not None:
-        return f"{kind} with " + (f"a primary controller of order {primary.nstates}" if primary.nstates else
-                                  "a static primary gain")
+        return f"{kind} ({how}) tracking ({', '.join(map(str, names))})"
+    order = getattr(getattr(controller, "primary", None), "nstates", None)  # a Smith predictor's python-control C
+    if isinstance(order, (int, np.integer)):
+        return f"{kind} with " + (f"a primary controller of order {order}" if order else "a static primary gain")
     return kind
 
 
