@@ -410,3 +410,27 @@ def test_export_describes_a_user_controller_with_odd_members(tmp_path):
     del kind.output_names
     out = linpred.export_c(kind(form), tmp_path / "two", name="mine")
     assert "mine.h: Mine, a linear sampled controller" in out.header.read_text()
+
+
+@pytest.mark.parametrize(("past", "options", "match"), [
+    (np.zeros((2, 10)), {}, r"`past` must have shape \(1, any\); found \(2, 10\)"),  # was a history of 2 channels
+    (np.zeros((1, 5)), {}, r"`past` must hold at least the 10 lags the controller reads; found 5"),
+    (np.full((1, 10), np.nan), {}, r"`past` must be finite"),
+    ("a", {}, r"`past` must be a numeric array"),
+    (np.zeros((1, 2, 10)), {"traces": 3}, r"`past` must have shape \(1, 3, any\); found \(1, 2, 10\)"),
+])
+def test_load_history_of_a_form_controller_checks_the_held_inputs(past, options, match):
+    """``past`` of 2 rows for 1 channel built a 2-channel history: the step then read lags 1..5 of both channels
+    interleaved as lags 1..10 of one, silently; too few lags raised NumPy's shape error at the first step."""
+    plant = linpred.DelaySystem([[-1.0]], [[1.0]], [1.0], C=[[1.0]])
+    smith = linpred.SmithPredictor(plant, [[0.5]], DT)
+    with pytest.raises((ValueError, TypeError), match=match):
+        smith.load_history(past, **options)
+
+
+def test_load_history_names_the_estimate():
+    controller = linpred.TrackingFeedback(linpred.DelaySystem([[0.0]], [[1.0]], [0.1]), [[-2.0, 3.0]], 0.05, outputs=0)
+    with pytest.raises(ValueError, match=r"`estimate` must have shape \(1,\); found \(2,\)"):
+        controller.load_history(np.zeros((1, controller.history_length)), estimate=[1.0, 2.0])
+    history = controller.load_history(np.zeros((1, controller.history_length)), estimate=[0.5])
+    assert history.state.tolist() == [0.5]

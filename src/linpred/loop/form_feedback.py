@@ -205,6 +205,15 @@ class FormFeedback(SampledController):
         StateHistory
         """
         form = self.form
+        shape = (form.m, None) if np.ndim(past) != 3 else (form.m, traces, None)
+        past = real_array(past, "past", shape, fix=f"Held inputs in lag order: one row per input channel ({form.m})"
+                          f"{'' if traces is None else f', {traces} traces'}, at least {form.history_length} lags.")
+        if past.shape[-1] < form.history_length:
+            raise ValueError(f"`past` must hold at least the {form.history_length} lags the controller reads; found "
+                             f"{past.shape[-1]}. Give u_(-1), ..., u_(-{form.history_length}) per channel.")
+        if estimate is not None:
+            estimate = real_array(estimate, "estimate", (form.q, None) if np.ndim(estimate) == 2 else (form.q,),
+                                  fix=f"One value per entry of the controller's state xi ({form.q}).")
         return StateHistory(past, form.q, form.G[0] if np.any(form.G[0]) else None, traces, estimate)
 
     def control(self, t: float, w: ArrayLike, history: StateHistory, r: ArrayLike | None = None) -> NDArray[np.float64]:
