@@ -434,3 +434,14 @@ def test_load_history_names_the_estimate():
         controller.load_history(np.zeros((1, controller.history_length)), estimate=[1.0, 2.0])
     history = controller.load_history(np.zeros((1, controller.history_length)), estimate=[0.5])
     assert history.state.tolist() == [0.5]
+
+
+@pytest.mark.parametrize("letter", "ABCD")
+def test_from_control_names_the_system_with_a_nan(letter):
+    """The message named the form's `A_xi`, `B_w`, ..., which the user never wrote."""
+    import control
+
+    matrices = {"A": [[0.5]], "B": [[1.0]], "C": [[1.0]], "D": [[0.0]]}
+    matrices[letter] = [[np.nan]]
+    with pytest.raises(ValueError, match=rf"`C` must have finite matrices; its {letter} holds nan"):
+        linpred.from_control(control.ss(*matrices.values(), DT))

@@ -93,5 +93,9 @@ def from_control(C: Any, *, measures: Literal["state", "output"] = "output", dt:
         raise ValueError("`C` is discrete with an unspecified period (dt=True); give the period: "
                          "from_control(C, dt=...).")
     Ac, Bc, Cc, Dc = (np.asarray(matrix, dtype=float) for matrix in (C.A, C.B, C.C, C.D))
+    for letter, matrix in zip("ABCD", (Ac, Bc, Cc, Dc)):
+        if not np.all(np.isfinite(matrix)):
+            raise ValueError(f"`C` must have finite matrices; its {letter} holds {matrix[~np.isfinite(matrix)][0]}. "
+                             "Check how the controller was designed or sampled.")
     return FormFeedback(LinearForm.build(period, measures=measures, A_xi=Ac, B_w=-Bc, B_r=Bc, C_xi=Cc, D_w=-Dc,
                                          D_r=Dc))
