@@ -445,3 +445,15 @@ def test_from_control_names_the_system_with_a_nan(letter):
     matrices[letter] = [[np.nan]]
     with pytest.raises(ValueError, match=rf"`C` must have finite matrices; its {letter} holds nan"):
         linpred.from_control(control.ss(*matrices.values(), DT))
+
+
+def test_load_history_of_the_observer_predictor_checks_the_held_inputs():
+    """The same class of fault in ObserverPredictorFeedback.load_history: a 2-channel history for 1 channel."""
+    plant = linpred.DelaySystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [0.3], C=[[1.0, 0.0]], output_delays=[0.1])
+    controller = linpred.ObserverPredictorFeedback(plant, [[-2.0, -3.0]], dt=DT, observer_poles=[-4.0, -5.0])
+    L = controller.history_length
+    with pytest.raises(ValueError, match=rf"`past` must have shape \(1, any\); found \(2, {L}\)"):
+        controller.load_history(np.zeros((2, L)))
+    with pytest.raises(ValueError, match=rf"`past` must hold at least the {L} lags the controller reads"):
+        controller.load_history(np.zeros((1, L - 1)))
+    assert controller.load_history(np.ones((1, L))).window().tolist() == [[1.0] * L]

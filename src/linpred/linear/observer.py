@@ -46,7 +46,7 @@ from .._validation import (
 from ..errors import UnstableGainWarning, outside_stacklevel
 from ..loop.form import LinearForm
 from ..loop._sampling import delay_in_samples
-from ..loop.form_feedback import StateHistory
+from ..loop.form_feedback import StateHistory, checked_past
 from ..loop.history import InputHistory, initial_history
 from ..loop.protocol import SampledController
 from . import _observed, kernels as _kernels
@@ -331,7 +331,7 @@ class ObserverPredictorFeedback(SampledController):
         >>> ctrl.load_history(np.zeros((1, 1)), estimate=[2.0]).estimate
         array([2.])
         """
-        return ObserverHistory(self, past, traces, estimate)
+        return ObserverHistory(self, checked_past(past, self.m, self.history_length, traces), traces, estimate)
 
     def new_history(self, u_history: ArrayLike | None = None, *,
                     estimate: ArrayLike | None = None) -> ObserverHistory:

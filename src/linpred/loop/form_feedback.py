@@ -205,12 +205,7 @@ class FormFeedback(SampledController):
         StateHistory
         """
         form = self.form
-        shape = (form.m, None) if np.ndim(past) != 3 else (form.m, traces, None)
-        past = real_array(past, "past", shape, fix=f"Held inputs in lag order: one row per input channel ({form.m})"
-                          f"{'' if traces is None else f', {traces} traces'}, at least {form.history_length} lags.")
-        if past.shape[-1] < form.history_length:
-            raise ValueError(f"`past` must hold at least the {form.history_length} lags the controller reads; found "
-                             f"{past.shape[-1]}. Give u_(-1), ..., u_(-{form.history_length}) per channel.")
+        past = checked_past(past, form.m, form.history_length, traces)
         if estimate is not None:
             estimate = real_array(estimate, "estimate", (form.q, None) if np.ndim(estimate) == 2 else (form.q,),
                                   fix=f"One value per entry of the controller's state xi ({form.q}).")
@@ -265,6 +260,31 @@ class FormFeedback(SampledController):
     def __repr__(self) -> str:
         return (f"FormFeedback(q={self.form.q}, m={self.m}, measures={self.measures!r}, dt={self.dt:g}, "
                 f"history_length={self.history_length})")
+
+
+def checked_past(past: ArrayLike, m: int, length: int, traces: int | None) -> NDArray[np.float64]:
+    """`past` of a controller's ``load_history``: finite, ``(m, L')`` or ``(m, traces, L')``, ``L' >= length``.
+
+    Parameters
+    ----------
+    past : array_like
+        Held inputs in lag order, as the user gave them.
+    m, length : int
+        The controller's channels and the lags it reads.
+    traces : int or None
+        ``B`` for a batch.
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    shape = (m, None) if np.ndim(past) != 3 else (m, traces, None)
+    past = real_array(past, "past", shape, fix=f"Held inputs in lag order: one row per input channel ({m})"
+                      f"{'' if traces is None else f', {traces} traces'}, at least {length} lags.")
+    if past.shape[-1] < length:
+        raise ValueError(f"`past` must hold at least the {length} lags the controller reads; found {past.shape[-1]}. "
+                         f"Give u_(-1), ..., u_(-{length}) per channel.")
+    return past
 
 
 def _numbers(value: ArrayLike, name: str) -> NDArray[np.float64]:
