@@ -205,6 +205,10 @@ class FormFeedback(SampledController):
         StateHistory
         """
         form = self.form
+        past = checked_past(past, form.m, form.history_length, traces)
+        if estimate is not None:
+            estimate = real_array(estimate, "estimate", (form.q, None) if np.ndim(estimate) == 2 else (form.q,),
+                                  fix=f"One value per entry of the controller's state xi ({form.q}).")
         return StateHistory(past, form.q, form.G[0] if np.any(form.G[0]) else None, traces, estimate)
 
     def control(self, t: float, w: ArrayLike, history: StateHistory, r: ArrayLike | None = None) -> NDArray[np.float64]:
@@ -236,17 +240,59 @@ class FormFeedback(SampledController):
             raise ValueError(f"`history` must be the StateHistory of this controller; found {history!r}. Create it "
                              "with new_history() (simulate does so itself).")
         batch = () if history.traces is None else (history.traces,)
-        w = np.asarray(w, dtype=float)
+        w = _numbers(w, "w")
         if w.shape != (form.p_w,) + batch:
             what = "state x_k" if form.measures == "state" else "measured outputs y_k"
             raise ValueError(f"`w` must be the {what}, shape {(form.p_w,) + batch}; found shape {w.shape}.")
-        reference = np.zeros((form.p_r,) + batch) if r is None else np.broadcast_to(
-            np.asarray(r, dtype=float), (form.p_r,) + batch)
+        if r is None:
+            reference = np.zeros((form.p_r,) + batch)
+        else:
+            reference = _numbers(r, "r")
+            if batch and reference.shape == (form.p_r,):  # one reference for every trace
+                reference = reference[:, None]
+            if reference.shape not in ((), (form.p_r,) + batch, (form.p_r, 1)[:1 + len(batch)]):
+                every = f" (or {(form.p_r,)}, one for every trace)" if batch else ""
+                raise ValueError(f"`r` must be the reference r_k, shape {(form.p_r,) + batch}{every}; found shape "
+                                 f"{reference.shape}.")
+            reference = np.broadcast_to(reference, (form.p_r,) + batch)
         return np.concatenate([history.state, w, reference, history.vector()[:form.history_length * form.m]])
 
     def __repr__(self) -> str:
         return (f"FormFeedback(q={self.form.q}, m={self.m}, measures={self.measures!r}, dt={self.dt:g}, "
                 f"history_length={self.history_length})")
+
+
+def checked_past(past: ArrayLike, m: int, length: int, traces: int | None) -> NDArray[np.float64]:
+    """`past` of a controller's ``load_history``: finite, ``(m, L')`` or ``(m, traces, L')``, ``L' >= length``.
+
+    Parameters
+    ----------
+    past : array_like
+        Held inputs in lag order, as the user gave them.
+    m, length : int
+        The controller's channels and the lags it reads.
+    traces : int or None
+        ``B`` for a batch.
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    shape = (m, None) if np.ndim(past) != 3 else (m, traces, None)
+    past = real_array(past, "past", shape, fix=f"Held inputs in lag order: one row per input channel ({m})"
+                      f"{'' if traces is None else f', {traces} traces'}, at least {length} lags.")
+    if past.shape[-1] < length:
+        raise ValueError(f"`past` must hold at least the {length} lags the controller reads; found {past.shape[-1]}. "
+                         f"Give u_(-1), ..., u_(-{length}) per channel.")
+    return past
+
+
+def _numbers(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """`value` as a float array, or a ValueError naming `name` (not NumPy's "could not convert string to float")."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"`{name}` must be real numbers; found {type(value).__name__} {value!r:.60}.") from None
 
 
 def as_controller(controller: Any) -> Any:

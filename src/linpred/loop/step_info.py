@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from scipy.integrate import trapezoid
 
 from .._result import Result
-from .._validation import real_array
+from .._validation import _has_bool, positive_scalar, real_array, shown
 
 __all__ = ["StepInfo", "step_info"]
 
@@ -35,9 +35,11 @@ class StepInfo(Result):
     initial, target : numpy.ndarray, shape (p_r,)
         The output at ``t = 0`` and the value it steps to.
     rise_time : numpy.ndarray, shape (p_r,)
-        From 10% to 90% of the step (python-control's ``RiseTime``).
+        From 10% to 90% of the step (python-control's ``RiseTime``); NaN for
+        an output that never reaches 90% of it (a steady-state error).
     settling_time : numpy.ndarray, shape (p_r,)
-        After it, the output stays within 2% of the step of the target.
+        After it, the output stays within 2% of the step of the target
+        (``inf`` where it never rises to 90% of the step).
     overshoot : numpy.ndarray, shape (p_r,)
         Peak beyond the target, in percent of the step.
     peak, peak_time : numpy.ndarray, shape (p_r,)
@@ -110,11 +112,20 @@ def declared_tracking(controller: Any) -> tuple[NDArray[np.float64], tuple[str, 
     C_r = getattr(controller, "tracked_outputs", None)
     if C_r is None:
         return None
-    C_r = np.asarray(C_r, dtype=float)
-    return C_r, tuple(getattr(controller, "output_names", [f"C_r x[{i}]" for i in range(C_r.shape[0])]))
+    kind = type(controller).__name__
+    C_r = real_array(C_r, f"{kind}.tracked_outputs", (None, None),
+                     fix="It is C_r, one row per reference signal and one column per state of the plant.")
+    names = getattr(controller, "output_names", None)
+    if names is None:
+        return C_r, tuple(f"C_r x[{i}]" for i in range(C_r.shape[0]))
+    if isinstance(names, str) or not all(isinstance(name, str) for name in names) or len(names) != C_r.shape[0]:
+        raise ValueError(f"`{kind}.output_names` must name each of the {C_r.shape[0]} tracked output(s) (rows of its "
+                         f"tracked_outputs) with a string; found {shown(names)}.")
+    return C_r, tuple(names)
 
 
-def tracked_outputs(model: Any, outputs: Any) -> tuple[NDArray[np.float64], tuple[str, ...], list[int] | None]:
+def tracked_outputs(model: Any, outputs: Any, name: str = "outputs"
+                    ) -> tuple[NDArray[np.float64], tuple[str, ...], list[int] | None]:
     """``(C_r, labels, rows)``: the tracked outputs named by label or index (rows of ``C``), or given as ``C_r``.
 
     Parameters
@@ -123,6 +134,8 @@ def tracked_outputs(model: Any, outputs: Any) -> tuple[NDArray[np.float64], tupl
         A linear plant or model (read through ``C``, ``n``, ``p`` and ``output_labels``).
     outputs : str, int, sequence of str or int, or array_like of shape (p_r, n)
         Rows of ``model.C`` by label or index, or the matrix ``C_r`` itself.
+    name : str, optional
+        The argument's name in the messages.
 
     Returns
     -------
@@ -132,6 +145,9 @@ def tracked_outputs(model: Any, outputs: Any) -> tuple[NDArray[np.float64], tupl
     rows : list of int or None
         The rows of ``C`` (None for a matrix).
     """
+    if _has_bool(outputs):  # True is not the index 1
+        raise TypeError(f"`{name}` must name outputs by label or index, or give C_r; found a boolean in "
+                        f"{shown(outputs)}. Write the index itself (1 rather than True).")
     if isinstance(outputs, (str, int, np.integer)):
         outputs = [outputs]
     if isinstance(outputs, Sequence) and outputs and all(isinstance(o, (str, int, np.integer)) for o in outputs):
@@ -139,21 +155,21 @@ def tracked_outputs(model: Any, outputs: Any) -> tuple[NDArray[np.float64], tupl
         for item in outputs:
             if isinstance(item, str):
                 if item not in model.output_labels:
-                    raise ValueError(f"`outputs` names {item!r}, which is not an output of the model; its outputs "
+                    raise ValueError(f"`{name}` names {item!r}, which is not an output of the model; its outputs "
                                      f"are {list(model.output_labels)} (rows of C).")
                 rows.append(model.output_labels.index(item))
             else:
                 if not 0 <= int(item) < model.p:
-                    raise ValueError(f"`outputs` holds the index {int(item)}, but the model has p={model.p} outputs "
+                    raise ValueError(f"`{name}` holds the index {int(item)}, but the model has p={model.p} outputs "
                                      f"(rows of C): indices 0 to {model.p - 1}.")
                 rows.append(int(item))
         if len(set(rows)) != len(rows):
-            raise ValueError(f"`outputs` names the same output twice ({list(outputs)}): track each output once.")
+            raise ValueError(f"`{name}` names the same output twice ({list(outputs)}): track each output once.")
         return model.C[rows].copy(), tuple(model.output_labels[r] for r in rows), rows
-    C_r = real_array(outputs, "outputs", (None, model.n),
+    C_r = real_array(outputs, name, (None, model.n),
                      fix=f"Name rows of C by label or index, or give C_r with one column per state ({model.n}).")
     if C_r.shape[0] == 0:
-        raise ValueError("`outputs` names no output to track: give at least one row of C, or a C_r with one row.")
+        raise ValueError(f"`{name}` names no output to track: give at least one row of C, or a C_r with one row.")
     return C_r, tuple(f"C_r x[{i}]" for i in range(C_r.shape[0])), None
 
 
@@ -182,7 +198,8 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
     Raises
     ------
     ValueError
-        A batch, no outputs to read, a reference of another size, or a step of zero size.
+        A batch, no outputs to read, a reference of another size, a step of zero size, or `rise_limits` and
+        `settling_threshold` that are not fractions of the step (``0 <= low < high <= 1``, ``0 < threshold < 1``).
 
     Examples
     --------
@@ -195,6 +212,14 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
     """
     import control
 
+    settling_threshold = positive_scalar(settling_threshold, "settling_threshold")
+    limits = real_array(rise_limits, "rise_limits", (2,), fix="Give the fractions of the step the rise time runs "
+                        "between, e.g. (0.1, 0.9).")
+    if not (0 <= limits[0] < limits[1] <= 1 and settling_threshold < 1):
+        raise ValueError(f"`rise_limits` must be two fractions 0 <= low < high <= 1 of the step and "
+                         f"`settling_threshold` a fraction below 1; found rise_limits={shown(rise_limits)}, "
+                         f"settling_threshold={settling_threshold:g}. The defaults are (0.1, 0.9) and 0.02.")
+    rise_limits = (float(limits[0]), float(limits[1]))
     if run.traces is not None:
         raise ValueError(f"`run` is a batch of {run.traces} traces; step figures are for one run: pass "
                          "run.trace(b).")
@@ -224,8 +249,14 @@ def step_info(run: Any, outputs: Any = None, *, settling_threshold: float = 0.02
         if target[j] == initial[j]:
             raise ValueError(f"Output {names[j]} starts at its target {target[j]:g}: there is no step to measure. "
                              "Simulate a reference step or an initial condition away from the target.")
-        info = control.step_info(y[j] - initial[j], run.t, yfinal=target[j] - initial[j],
-                                 SettlingTimeThreshold=settling_threshold, RiseTimeLimits=rise_limits)
+        step = y[j] - initial[j]
+        if not np.any(step / (target[j] - initial[j]) >= rise_limits[1]):  # python-control: an IndexError
+            peak = int(np.argmax(np.abs(step)))  # never reaches the target, so no overshoot
+            info = {"RiseTime": np.nan, "SettlingTime": np.inf, "Overshoot": 0.0, "Peak": abs(step[peak]),
+                    "PeakTime": run.t[peak]}
+        else:
+            info = control.step_info(step, run.t, yfinal=target[j] - initial[j],
+                                     SettlingTimeThreshold=settling_threshold, RiseTimeLimits=rise_limits)
         for key in figures:
             figures[key].append(float(info[key]))
     error = target[:, None] - y
