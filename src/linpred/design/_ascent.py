@@ -41,6 +41,7 @@ class Run:
     iterations: int = 0
     converged: bool = False
     reason: str = ""
+    last: tuple[float, float] | None = None  # the last step tried: (predicted, achieved) improvement of the merit
 
 
 def ascend(problem: Any, start: Any, *, radius: float = 0.05, max_iterations: int = 50,
@@ -78,7 +79,7 @@ def ascend(problem: Any, start: Any, *, radius: float = 0.05, max_iterations: in
             break
         if budget is not None and problem.evaluations >= budget:
             run.reason = (f"the evaluation budget ran out ({problem.evaluations} evaluations) while the "
-                          f"{what} still improved")
+                          f"{what} still improved" + _distance(run, radius, what))
             break
         run.iterations += 1
         if linear is None:
@@ -93,6 +94,7 @@ def ascend(problem: Any, start: Any, *, radius: float = 0.05, max_iterations: in
             radius /= 2
             continue
         gain = candidate.merit - point.merit
+        run.last = (predicted, gain)
         if gain > 0:
             point, linear = candidate, None
             ratio = gain / predicted
@@ -103,9 +105,23 @@ def ascend(problem: Any, start: Any, *, radius: float = 0.05, max_iterations: in
             radius /= 4
         run.merits.append(point.merit)
     else:
-        run.reason = f"the step limit ({max_iterations}) was reached while the {what} still improved"
+        run.reason = (f"the step limit ({max_iterations}) was reached while the {what} still improved"
+                      + _distance(run, radius, what))
     run.point, run.radius = point, radius
     return run
+
+
+def _distance(run: Run, radius: float, what: str) -> str:
+    """How far a run cut short is from its stopping tests: its recent progress, its last step, its radius."""
+    merits, parts = run.merits, []
+    if len(merits) > 1:
+        window = min(WINDOW, len(merits) - 1)
+        parts.append(f"its last {window} evaluations gained {merits[-1] - merits[-1 - window]:.3g} in the {what}, "
+                     f"where it stops below {PROGRESS_TOL:g} over {WINDOW}")
+    if run.last is not None:
+        parts.append(f"its last step gained {run.last[1]:.3g} where {run.last[0]:.3g} was predicted")
+    parts.append(f"its trust radius is {radius:.3g} of the gain's scale, where it stops below {MIN_RADIUS:g}")
+    return " (" + "; ".join(parts) + ")"
 
 
 def _step(c: NDArray[np.float64], G: NDArray[np.float64], upper: float,

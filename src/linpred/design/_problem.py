@@ -20,6 +20,7 @@ exactly at every accepted gain (a violated eigenvalue is moved back by
 Newton steps before the margin is computed).
 """
 
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -45,6 +46,72 @@ DELTA_STEP = 1e-7
 CAP_TOL = 0.01
 #: Accuracy of the edges during the optimization (the final margin is recomputed to mismatch_margin's own).
 XTOL = 1e-7
+#: Plants (with their sampled plants) one design run keeps: the grid's errors recur at every gain.
+KEPT = 512
+
+
+class Samples:
+    """The plants of one design run's error families and their sampled plants, each built once.
+
+    Every gain of the ascent is tested on the same grid of delay errors, and
+    a plant's step over one sample (``e^{A dt}`` and the blocks of each
+    held input) depends only on ``(A, B, delays, dt)``, not on the gain: the
+    last `KEPT` of them are kept (per run, not globally).
+
+    Parameters
+    ----------
+    dt : float
+        Sample period.
+    """
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self._plants: OrderedDict[tuple[int, float], DelaySystem] = OrderedDict()
+        self._sampled: OrderedDict[tuple[bytes, ...], Any] = OrderedDict()
+
+    @staticmethod
+    def _kept(store: OrderedDict[Any, Any], key: Any, build: Any) -> Any:
+        """``store[key]``, built by ``build()`` if absent; the least recently used entries beyond `KEPT` dropped."""
+        if key in store:
+            store.move_to_end(key)
+            return store[key]
+        value = store[key] = build()
+        if len(store) > KEPT:
+            store.popitem(last=False)
+        return value
+
+    def plant(self, family: DelayErrors, delta: float) -> DelaySystem:
+        """``family.plant(delta)``, the same object each time (`family` lives as long as the run)."""
+        return self._kept(self._plants, (id(family), float(delta)), lambda: family.plant(delta))
+
+    def sampled(self, plant: DelaySystem) -> Any:
+        """``plant.sampled(dt)``, built once per ``(A, B, delays, C, sensor delays)``; None for delay schedules."""
+        if plant.time_varying:
+            return None
+        key = (plant.A.tobytes(), plant.B.tobytes(), plant.delays.tobytes(), plant.A.shape, plant.C.tobytes(),
+               plant.output_delays.tobytes(), plant.C.shape)  # the sensor's too, for an output-feedback loop
+        return self._kept(self._sampled, key, lambda: plant.sampled(self.dt))
+
+
+class _Family:
+    """A :class:`~linpred.exact.edges.DelayErrors` whose plants come from a run's :class:`Samples`."""
+
+    def __init__(self, family: DelayErrors, samples: Samples) -> None:
+        self.family, self.samples = family, samples
+
+    def plant(self, delta: float) -> DelaySystem:
+        return self.samples.plant(self.family, delta)
+
+
+class _Engine(Engine):
+    """The controller's :class:`~linpred.analysis.sampled.stability.Engine`, its loops on the run's sampled plants."""
+
+    def __init__(self, controller: PredictorFeedback, samples: Samples) -> None:
+        super().__init__(controller)
+        self.samples = samples
+
+    def loop(self, plant: DelaySystem) -> Any:
+        return LiftedLoop(plant, self.form, sampled=self.samples.sampled(plant))
 
 
 @dataclass
@@ -91,6 +158,8 @@ class RobustProblem:
         self.scale = 1.0
         self.target = -decay - BACKOFF * max(1.0, decay)
         self.max_gain_norm: float | None = None  # a bound on ||K||_2, if any
+        self.samples = Samples(self.dt)
+        self._families = [_Family(direction, self.samples) for direction in directions]
 
     # The true functions ------------------------------------------------------------------------------------
 
@@ -112,9 +181,9 @@ class RobustProblem:
             sides.sort(key=lambda side: order.get(side, np.inf))
         margin = self.cap
         edges: dict[tuple[int, int], float] = {}
-        engine = Engine(controller)
+        engine = _Engine(controller, self.samples)
         for index, sign in sides:
-            edge = first_crossing(engine, self.directions[index], sign, margin, xtol=XTOL)
+            edge = first_crossing(engine, self._families[index], sign, margin, xtol=XTOL)  # type: ignore[arg-type]
             if edge.found:
                 edges[index, sign] = edge.distance
                 margin = min(margin, edge.distance)

@@ -127,6 +127,9 @@ class LiftedLoop:
         The plant's step to use instead of ``plant.sampled(dt)``'s: one
         sample of a plant with delay schedules (state feedback only; every
         held input then weighs ``dt`` in `window`).
+    sampled : SampledPlant, optional
+        ``plant.sampled(dt)`` computed before (a caller that meets the same
+        plant again keeps it); ignored with `step`.
     least : array_like of int, shape (m,), optional
         Held inputs to keep per channel at least (one register layout for
         the samples of a period).
@@ -174,16 +177,15 @@ class LiftedLoop:
     """
 
     def __init__(self, plant: Any, controller: Any, *, step: PlantStep | None = None,
-                 least: ArrayLike | None = None) -> None:
+                 least: ArrayLike | None = None, sampled: Any = None) -> None:
         form = controller if isinstance(controller, LinearForm) else linear_form_of(controller)
         n, m, q, dt = plant.n, plant.m, form.q, form.dt
         outputs = form.measures == "output"
         p = plant.p if outputs else 0
         windows = None
-        sampled: Any = None
         if step is None:
             plant.delays  # noqa: B018  (a plant with delay schedules refuses here: it is given `step` by sample)
-            sampled = plant.sampled(dt)
+            sampled = plant.sampled(dt) if sampled is None else sampled
             schedule = sampled.schedule
             windows = [schedule.cells(j, 0.0, schedule.tau[j]) for j in range(m)]
             step = PlantStep(sampled.F, sampled.G, sampled.lag_matrices, plant.delays)
