@@ -34,9 +34,10 @@ def robust_rows(sys):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         design, seconds = _once(lambda: linpred.robust_gain(sys, dt, decay=decay))
+    state = "converged" if design.converged else "NOT converged"
     yield Row(f"robust_gain, decay 1, dt=0.02 (margin {design.margin:.3g} vs placement {margin:.3g}: "
-              f"{design.margin / margin:.2f}x; {design.evaluations} margin evaluations)", seconds, baseline, "s",
-              "<= 100x", "one mismatch_margin call (placement gain, single-threaded BLAS)")
+              f"{design.margin / margin:.2f}x; {design.evaluations} margin evaluations, {state})", seconds, baseline,
+              "s", "<= 30x", "one mismatch_margin call (placement gain, single-threaded BLAS)")
 
 
 def abscissa_rows(sys):
