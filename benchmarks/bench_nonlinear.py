@@ -40,9 +40,9 @@ def baseline_predict(t, x, past):
         held = past[d2 - q - 1, 1]
         if q < d1:
             u = np.array([past[d1 - q - 1, 0], held])
-            p = rk4(lambda y, s: f_array(t + y, s, u), q * DT, p, DT)
+            p = rk4(lambda y, s, u=u: f_array(t + y, s, u), q * DT, p, DT)
         else:
-            p = rk4(lambda y, s: f_array(t + y, s, np.array([k1(t + y, s), held])), q * DT, p, DT)
+            p = rk4(lambda y, s, held=held: f_array(t + y, s, np.array([k1(t + y, s), held])), q * DT, p, DT)
     return [P1, p], [k1(t + D1, P1), k2(t + D2, p)]
 
 
@@ -56,7 +56,7 @@ def baseline_loop(steps):
             t = k * DT
             u = baseline_predict(t, x, past)[1] if predict else [k1(t, x), k2(t, x)]
             acting = np.array([past[d1 - 1, 0], past[d2 - 1, 1]])
-            x = rk4(lambda y, s: f_array(y, s, acting), t, x, DT)
+            x = rk4(lambda y, s, acting=acting: f_array(y, s, acting), t, x, DT)
             past = np.vstack([u, past[:-1]])
             if not np.all(np.isfinite(x)) or np.abs(x).max() > 1e100:
                 break
@@ -117,8 +117,8 @@ def batch_rows(quick):
     # Throughput in runs per second of simulated time: shorter T for the large sizes keeps this row quick.
     for size in (1, 4, 16, 64, 256, 1024, 4096):
         T = horizon if size <= 1024 else horizon / 4
-        elapsed = median_time(lambda: linpred.simulate(CASE.plant, ctrl, x0[:, :1].repeat(size, 1) if size > 1024
-                                                       else x0[:, :size], T, DT), repeat=1)
+        start = x0[:, :1].repeat(size, 1) if size > 1024 else x0[:, :size]
+        elapsed = median_time(lambda start=start, T=T: linpred.simulate(CASE.plant, ctrl, start, T, DT), repeat=1)
         rate = size * T / elapsed / (horizon / one)  # runs per second, in units of the single run's rate
         yield Row(f"  throughput, B = {size} (T = {T:g} s), runs / s over one run's", rate, 1.0, "",
                   "", "one run")
