@@ -125,20 +125,50 @@ class DelayErrors:
         return model.with_delays(rescaled_delays(model, factors)).with_output_delays(
             model.output_delays * np.maximum(1 + delta * self.outputs, 0.0))
 
-    def lipschitz(self, dt: float, reach: float) -> tuple[float, float]:
+    def lipschitz(self, dt: float, reach: float, *, measured: bool = False) -> tuple[float, float]:
         """``(c, slack)``: ``||T(delta) - T(a)|| <= 2 |sin(theta / 2)| c |delta - a| + slack`` on the unit circle.
 
-        For the state-feedback loop and input delays only (see the module
-        documentation); `slack` bounds what the sampled plant's snapping of
-        delays within ``1e-9`` of a whole sample moves, for errors up to
-        `reach` in modulus.
+        For wrong input delays and any controller in its linear form (see the
+        module documentation): the controller's rows of ``T`` do not read
+        the plant, and the rows that do are integrals of ``e^{A s} b_i`` over
+        parts of a step, the plant's and, for a controller that measures the
+        outputs (`measured`), the sensor's, ``c_j^T x(t_k + (1 - r_j) dt)``.
+        `slack` bounds what the sampled plant's snapping of delays within
+        ``1e-9`` of a whole sample moves, for errors up to `reach` in
+        modulus.
+
+        Parameters
+        ----------
+        dt : float
+            Sample period.
+        reach : float
+            Largest ``|delta|`` the bound is used for.
+        measured : bool, optional
+            Whether the controller measures the plant's outputs (its sensor
+            rows move with the input delays too).
+
+        Returns
+        -------
+        c, slack : float
+
+        Raises
+        ------
+        ValueError
+            If the family makes sensor delays wrong: the bound does not cover them.
         """
+        if np.any(self.outputs != 0):
+            raise ValueError("DelayErrors.lipschitz bounds wrong input delays only; this family makes sensor delays "
+                             "wrong (`outputs` nonzero), where T(z) jumps as a delay crosses a whole sample. Search "
+                             "it without a certificate (first_crossing without `certify`).")
         A, B, D = self.model.A, self.model.B, self.model.delays
         mu = max(float(np.linalg.eigvalsh((A + A.T) / 2).max()), 0.0)
         beta = np.exp(mu * dt) * np.linalg.norm(B, axis=0) * (1 + 1e-12)
-        c = float(np.sqrt(np.sum((beta * D * self.inputs) ** 2)))
+        # Each sensor row j weighs channel i's inputs by c_j^T times a part of the plant's weights: a column of
+        # dT / ddelta grows by at most sqrt(1 + ||C||_F^2) (the sensor's part may cut one more piece).
+        rows, pieces = (np.sqrt(1 + float(np.sum(self.model.C ** 2))), 6) if measured else (1.0, 4)
+        c = rows * float(np.sqrt(np.sum((beta * D * self.inputs) ** 2)))
         longest = D * (1 + reach * self.inputs)
-        slack = float(np.sqrt(np.sum((beta * SNAP * dt * (4 + 2 * np.maximum(1, longest / dt))) ** 2)))
+        slack = rows * float(np.sqrt(np.sum((beta * SNAP * dt * (pieces + 2 * np.maximum(1, longest / dt))) ** 2)))
         return c, slack
 
 
