@@ -72,10 +72,11 @@ def test_the_clearance_leaves_every_error_it_covers_stable():
     plant = linpred.DelaySystem(rng.standard_normal((3, 3)) * 0.5, rng.standard_normal((3, 2)), [0.25, 0.4])
     ctrl = linpred.PredictorFeedback(plant, linpred.lqr_gain(plant, np.eye(3), np.eye(2)), 0.05)
     family = edges.DelayErrors.channel(plant, None)
-    c, slack = family.lipschitz(0.05, 1.0)
+    c, slack, constant = family.lipschitz(0.05, 1.0)
+    assert constant == 0  # no sensor delay is wrong
     for a in (0.0, 0.3):
         loop = linpred.lifted_loop(family.plant(a), ctrl)
-        length = edges.clearance(loop.characteristic_coefficients(), loop.dynamic, c, slack)
+        length = edges.clearance(loop.characteristic_coefficients(), loop.dynamic, c, slack, constant)
         assert 0 < length < np.inf
         assert all(radius(plant, ctrl, a + d, np.ones(2)) < 1 for d in np.linspace(-length, length, 15))
 
@@ -85,7 +86,8 @@ def test_the_characteristic_matrix_moves_no_faster_than_the_bound_across_sample_
     plant = linpred.DelaySystem(rng.standard_normal((2, 2)), rng.standard_normal((2, 2)), [0.3, 0.5])
     ctrl = linpred.PredictorFeedback(plant, linpred.lqr_gain(plant, np.eye(2), np.eye(2)), 0.1)
     family = edges.DelayErrors.channel(plant, None)
-    c, slack = family.lipschitz(0.1, 1.0)
+    c, slack, constant = family.lipschitz(0.1, 1.0)
+    assert constant == 0
     theta = rng.uniform(0, 2 * np.pi, 64)
     z = np.exp(1j * theta)
 
@@ -106,11 +108,16 @@ def test_the_characteristic_matrix_moves_no_faster_than_the_bound_across_sample_
     assert max(ratios) > 0.2  # the bound is not vacuous
 
 
-def test_an_output_feedback_margin_says_it_is_searched_on_the_grid_only():
+def test_an_output_feedback_margin_is_certified_and_a_period_map_says_it_is_searched_on_the_grid_only():
     sensed = linpred.DelaySystem([[1.0]], [[1.0]], [0.3], C=[[1.0]], output_delays=[0.3])
     observer = linpred.ObserverPredictorFeedback(sensed, [[-4.0]], 0.05, observer_poles=[-8.0])
     result = linpred.mismatch_margin(sensed, observer, delays="output")
-    assert not result.certified and "can be missed" in result.summary
+    assert result.certified and not result.reason and "proved stable on the whole interval" in result.summary
+    D = linpred.PeriodicDelay(lambda t: 0.3 + 0.05 * np.sin(2 * np.pi * t), 1.0)
+    constant = linpred.DelaySystem([[1.0]], [[1.0]], [0.3])
+    result = linpred.mismatch_margin(linpred.DelaySystem([[1.0]], [[1.0]], [D]),
+                                     linpred.PredictorFeedback(constant, [[-2.0]], 0.05), limit=0.2)
+    assert not result.certified and "can be missed" in result.summary and "period map" in result.reason
 
 
 def test_both_searches_are_one_and_use_one_stability_rule(monkeypatch):
@@ -164,3 +171,145 @@ def test_robust_gain_on_the_reproducer_reports_a_margin_dense_scans_confirm():
     assert design.margin == min(float(result) for result in design.margins)
     for channel, result in enumerate(design.margins):
         check(MODEL, ctrl, result, np.eye(2)[channel], 1e-4)
+
+
+# --- output feedback: input-delay errors through any linear form, and sensor-delay errors ----------------------
+
+def perturbed(plant, delta, inputs, outputs):
+    """The plant with its input delays ``D (1 + delta inputs)`` and sensor delays ``Dy (1 + delta outputs)``."""
+    return plant.with_delays(plant.delays * (1 + delta * inputs)).with_output_delays(
+        plant.output_delays * (1 + delta * outputs))
+
+
+def output_radius(plant, ctrl, delta, inputs, outputs):
+    return float(np.abs(np.linalg.eigvals(linpred.lifted_loop(perturbed(plant, delta, inputs, outputs), ctrl).M)).max())
+
+
+def characteristic(loop, z):
+    """``T(z)`` of a lifted loop at the points `z`, from its coefficients."""
+    coefficients = loop.characteristic_coefficients()
+    values = np.einsum("lij,ql->qij", coefficients, z[:, None] ** -np.arange(coefficients.shape[0]))
+    values[:, np.arange(loop.dynamic), np.arange(loop.dynamic)] += z[:, None]
+    return values
+
+
+def random_observer(rng, dt=0.1):
+    n, m, p = 2, int(rng.integers(1, 3)), int(rng.integers(1, 3))
+    plant = linpred.DelaySystem(rng.standard_normal((n, n)) * 0.7, rng.standard_normal((n, m)), rng.uniform(0.05, 0.6, m),
+                                C=rng.standard_normal((p, n)), output_delays=rng.uniform(0.05, 0.4, p))
+    return plant, linpred.ObserverPredictorFeedback(plant, linpred.place_gain(plant, -rng.uniform(1, 3, n)), dt,
+                                                     observer_poles=-rng.uniform(2, 5, n))
+
+
+def test_the_bound_bounds_an_observer_loops_input_delay_errors_across_sample_boundaries():
+    """Finite differences of T along delta never exceed the bound with the sensor's rows; the state-feedback
+    bound (without them) is exceeded: the sensor's rows move with the input delays too."""
+    rng = np.random.default_rng(31)
+    theta = rng.uniform(0, 2 * np.pi, 64)
+    z = np.exp(1j * theta)
+    ratios, without = [], []
+    for _ in range(12):
+        plant, ctrl = random_observer(rng)
+        weights = np.ones(plant.m) if rng.random() < 0.5 else np.eye(plant.m)[0]
+        family = edges.DelayErrors(plant, weights)
+        c, slack, constant = family.lipschitz(ctrl.dt, 1.0, measured=True)
+        bare = family.lipschitz(ctrl.dt, 1.0)
+        assert constant == 0 and bare[0] < c
+        for _ in range(8):  # steps up to 0.3 cross whole samples (delays up to 0.6 s at dt 0.1); short ones too
+            a = rng.uniform(-0.9, 0.9)
+            b = float(np.clip(a + rng.uniform(-0.3, 0.3) * rng.choice([1.0, 0.01]), -0.95, 1.0))
+            moved = np.linalg.norm(characteristic(linpred.lifted_loop(family.plant(b), ctrl), z)
+                                   - characteristic(linpred.lifted_loop(family.plant(a), ctrl), z), ord=2, axis=(1, 2))
+            rate = 2 * np.abs(np.sin(theta / 2)) * abs(b - a)
+            ratios.append((moved / (rate * c + slack)).max())
+            without.append((moved / (rate * bare[0] + bare[1])).max())
+    assert max(ratios) <= 1
+    assert max(ratios) > 0.5  # not vacuous
+    assert max(without) > 1  # the state-feedback bound does not hold here
+
+
+def test_the_bound_bounds_sensor_delay_errors_within_a_piece_and_T_jumps_between_pieces():
+    rng = np.random.default_rng(32)
+    theta = rng.uniform(0, 2 * np.pi, 64)
+    z = np.exp(1j * theta)
+    ratios, jumps = [], []
+    for _ in range(12):
+        plant, ctrl = random_observer(rng)
+        outputs = np.ones(plant.p) if rng.random() < 0.5 else np.eye(plant.p)[0]
+        inputs = np.ones(plant.m) if rng.random() < 0.5 else np.zeros(plant.m)  # delays="both" or "output"
+        family = edges.DelayErrors(plant, inputs, outputs)
+        c, slack, constant = family.lipschitz(ctrl.dt, 1.0)
+        assert constant > 0
+        for _ in range(8):
+            sign, a = rng.choice([-1.0, 1.0]), rng.uniform(0, 0.9)
+            lo, hi = family.piece(ctrl.dt, sign, a)
+            assert lo <= a <= hi
+            inner = 1e-6 * (min(hi, 0.95) - lo)  # off the ends, which the sampled plant may snap to the next piece
+            b = rng.choice([rng.uniform(lo, min(hi, 0.95)), lo + inner, min(hi, 0.95) - inner])
+            Ta, Tb = (characteristic(linpred.lifted_loop(family.plant(sign * d), ctrl), z) for d in (a, b))
+            moved = np.linalg.norm(Tb - Ta, ord=2, axis=(1, 2))
+            ratios.append((moved / ((2 * np.abs(np.sin(theta / 2)) * c + constant) * abs(b - a) + slack)).max())
+        lo, hi = family.piece(ctrl.dt, 1.0, 0.0)
+        if hi < 0.9:  # across the piece's end T jumps, its determinant (the spectrum) does not
+            Ta, Tb = (characteristic(linpred.lifted_loop(family.plant(hi + d), ctrl), z) for d in (-1e-7, 1e-7))
+            jumps.append(np.abs(Tb - Ta).max())
+            det_a, det_b = np.linalg.det(Ta), np.linalg.det(Tb)
+            assert np.abs(det_b - det_a).max() <= 1e-4 * np.abs(det_a).max()
+    assert max(ratios) <= 1 and max(ratios) > 0.5
+    assert jumps and max(jumps) > 1e-2
+
+
+def smith_design(rng):
+    plant = linpred.DelaySystem([[-rng.uniform(0.5, 1.5)]], [[rng.uniform(1.0, 2.0)]], [rng.uniform(0.4, 0.8)],
+                                C=[[1.0]], output_delays=[rng.uniform(0.1, 0.3)])
+    theta = float(plant.delays[0] + plant.output_delays[0])
+    primary = linpred.simc_pi(float(plant.B[0, 0] / -plant.A[0, 0]), float(1 / -plant.A[0, 0]), theta, 0.05)
+    return plant, linpred.SmithPredictor(plant, primary, 0.05)
+
+
+def pi_design(rng):
+    import control
+
+    A = np.array([[0.0, 1.0], [-1.0, -1.5]])
+    plant = linpred.DelaySystem(A, [[0.0], [1.0]], [rng.uniform(0.2, 0.5)], C=[[1.0, 0.0]],
+                                output_delays=[rng.uniform(0.1, 0.3)])
+    kp, Ti = rng.uniform(0.5, 1.5), rng.uniform(1.5, 3.0)
+    return plant, linpred.from_control(control.sample_system(control.tf([kp * Ti, kp], [Ti, 0.0]), 0.05, "zoh"))
+
+
+def observer_design(rng):
+    n = int(rng.integers(2, 4))
+    while True:
+        plant = linpred.DelaySystem(rng.standard_normal((n, n)) * 0.6, rng.standard_normal((n, 1)),
+                                    [rng.integers(2, 10) * 0.05], C=rng.standard_normal((1, n)),
+                                    output_delays=[rng.uniform(0.05, 0.3)])
+        if not linpred.uncontrollable_modes(plant).size:
+            break
+    K = linpred.place_gain(plant, -rng.uniform(1.0, 3.0, n))
+    return plant, linpred.ObserverPredictorFeedback(plant, K, 0.05, observer_poles=-rng.uniform(3.0, 6.0, n))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("design, delays", [(observer_design, "input"), (observer_design, "output"),
+                                            (smith_design, "input"), (pi_design, "both")])
+def test_output_feedback_margins_survive_dense_scans(design, delays):
+    rng = np.random.default_rng(200 + ["input", "output", "both"].index(delays) + 7 * (design is smith_design))
+    plant, ctrl = design(rng)
+    assert linpred.loop_stability(plant, ctrl).stable
+    result = linpred.mismatch_margin(plant, ctrl, limit=0.5, delays=delays)
+    assert result.certified and "proved stable on the whole interval" in result.summary
+    inputs = np.zeros(plant.m) if delays == "output" else np.ones(plant.m)
+    outputs = np.zeros(plant.p) if delays == "input" else np.ones(plant.p)
+    lower, upper = result.lower, result.upper
+    inside = np.concatenate([np.arange(lower, upper, 1e-4), np.arange(lower, lower + 1e-4, 1e-6),
+                             np.arange(upper - 1e-4, upper, 1e-6), [upper]])
+    inside = inside[(inside >= lower) & (inside <= upper)]
+    radii = np.array([output_radius(plant, ctrl, d, inputs, outputs) for d in inside])
+    assert np.all(radii < 1), f"unstable inside the margin at delta = {inside[np.argmax(radii)]} ({radii.max()})"
+    found = 0
+    for side, edge, mode in ((-1, lower, result.lower_mode), (1, upper, result.upper_mode)):
+        if mode is not None:  # lost within EDGE_TOL beyond the edge
+            found += 1
+            points = edge + side * np.arange(1, 11) * (EDGE_TOL / 10)
+            assert max(output_radius(plant, ctrl, d, inputs, outputs) for d in points) >= 1, side
+    assert found  # an edge was checked

@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
-from ..loop._sampling import SNAP
+from ..loop._sampling import SNAP, delay_in_samples
 from ..loop.delay_schedule import rescaled_delays
 
 __all__ = ["DelayErrors", "Edge", "Tester", "clearance", "first_crossing"]
@@ -125,17 +125,21 @@ class DelayErrors:
         return model.with_delays(rescaled_delays(model, factors)).with_output_delays(
             model.output_delays * np.maximum(1 + delta * self.outputs, 0.0))
 
-    def lipschitz(self, dt: float, reach: float, *, measured: bool = False) -> tuple[float, float]:
-        """``(c, slack)``: ``||T(delta) - T(a)|| <= 2 |sin(theta / 2)| c |delta - a| + slack`` on the unit circle.
+    def lipschitz(self, dt: float, reach: float, *, measured: bool = False) -> tuple[float, float, float]:
+        """``(c, slack, constant)``: how fast the characteristic matrix ``T`` moves with the error on the unit circle.
 
-        For wrong input delays and any controller in its linear form (see the
-        module documentation): the controller's rows of ``T`` do not read
-        the plant, and the rows that do are integrals of ``e^{A s} b_i`` over
-        parts of a step, the plant's and, for a controller that measures the
-        outputs (`measured`), the sensor's, ``c_j^T x(t_k + (1 - r_j) dt)``.
-        `slack` bounds what the sampled plant's snapping of delays within
-        ``1e-9`` of a whole sample moves, for errors up to `reach` in
-        modulus.
+        ``||T(delta) - T(a)|| <= (2 |sin(theta / 2)| c + constant) |delta - a|
+        + slack`` for errors `delta` and `a` in one piece (:meth:`piece`;
+        every error is in one piece when no sensor delay is wrong). The input
+        delays (``c``): the controller's rows of ``T`` do not read the plant,
+        and the rows that do are integrals of ``e^{A s} b_i`` over parts of a
+        step, the plant's and, for a controller that measures the outputs
+        (`measured`), the sensor's, ``c_j^T x(t_k + (1 - r_j) dt)``. The
+        sensor delays (``constant``): only the sensor's rows move, at the
+        rate ``c_j^T (A x + B u)`` of the state they measure (see the module
+        documentation). `slack` bounds what the sampled plant's snapping of
+        delays within ``1e-9`` of a whole sample moves, for errors up to
+        `reach` in modulus.
 
         Parameters
         ----------
@@ -149,27 +153,67 @@ class DelayErrors:
 
         Returns
         -------
-        c, slack : float
-
-        Raises
-        ------
-        ValueError
-            If the family makes sensor delays wrong: the bound does not cover them.
+        c, slack, constant : float
         """
-        if np.any(self.outputs != 0):
-            raise ValueError("DelayErrors.lipschitz bounds wrong input delays only; this family makes sensor delays "
-                             "wrong (`outputs` nonzero), where T(z) jumps as a delay crosses a whole sample. Search "
-                             "it without a certificate (first_crossing without `certify`).")
-        A, B, D = self.model.A, self.model.B, self.model.delays
+        model = self.model
+        A, B, D, C = model.A, model.B, model.delays, model.C
         mu = max(float(np.linalg.eigvalsh((A + A.T) / 2).max()), 0.0)
-        beta = np.exp(mu * dt) * np.linalg.norm(B, axis=0) * (1 + 1e-12)
+        columns = np.linalg.norm(B, axis=0)
+        beta = np.exp(mu * dt) * columns * (1 + 1e-12)
         # Each sensor row j weighs channel i's inputs by c_j^T times a part of the plant's weights: a column of
         # dT / ddelta grows by at most sqrt(1 + ||C||_F^2) (the sensor's part may cut one more piece).
-        rows, pieces = (np.sqrt(1 + float(np.sum(self.model.C ** 2))), 6) if measured else (1.0, 4)
+        measured = measured or bool(np.any(self.outputs != 0))
+        rows, pieces = (np.sqrt(1 + float(np.sum(C ** 2))), 6) if measured else (1.0, 4)
         c = rows * float(np.sqrt(np.sum((beta * D * self.inputs) ** 2)))
         longest = D * (1 + reach * self.inputs)
         slack = rows * float(np.sqrt(np.sum((beta * SNAP * dt * (pieces + 2 * np.maximum(1, longest / dt))) ** 2)))
-        return c, slack
+        if not np.any(self.outputs != 0):
+            return c, slack, 0.0
+        # Sensor j's row moves at ||c_j|| g per second of its delay: g bounds [A e^{A tau}, A W(tau) + b_i z^-l]
+        # for tau up to a step (and the snapping's 1e-9 beyond it).
+        Dy = model.output_delays
+        ratios = Dy * (1 + reach * np.abs(self.outputs)) / dt
+        span = dt * (1 + 2 * SNAP * max(1.0, float(ratios.max())))
+        grow, norm = np.exp(mu * span) * (1 + 1e-12), float(np.linalg.norm(A, 2))
+        g = float(np.sqrt((norm * grow) ** 2 + np.sum((columns * (1 + norm * span * grow)) ** 2)))
+        sensors = np.linalg.norm(C, axis=1)
+        constant = g * float(np.sqrt(np.sum((sensors * Dy * self.outputs) ** 2)))
+        moved = 2 * g * float(np.sqrt(np.sum((sensors * SNAP * dt * np.maximum(1, ratios)) ** 2)))
+        return c, slack + moved, constant
+
+    def piece(self, dt: float, sign: float, distance: float) -> tuple[float, float]:
+        """The distances ``|delta|`` (on the side `sign`) over which ``T`` at `distance` is continuous: one piece.
+
+        A wrong sensor delay ``Dy_j = (d_j + r_j) dt`` keeps its values in
+        flight at ``t_k + (1 - r_j) dt``; where it crosses a whole sample they
+        are taken at another point of another step, and ``T`` jumps (its
+        determinant does not). The piece of `distance` is where each wrong
+        sensor delay stays in ``[d_j - 1e-9, d_j + 1] dt`` (``d_j`` the whole
+        samples the sampled plant takes at `distance`, after snapping), within
+        which :meth:`lipschitz` bounds the movement.
+
+        Parameters
+        ----------
+        dt : float
+            Sample period.
+        sign : {1, -1}
+            The side of ``delta = 0``.
+        distance : float
+            ``|delta|``.
+
+        Returns
+        -------
+        lo, hi : float
+            The piece's ends, ``lo <= distance <= hi`` (``(0, inf)`` if no sensor delay is wrong).
+        """
+        Dy = self.model.output_delays
+        wrong = (self.outputs != 0) & (Dy > 0)
+        if not wrong.any():
+            return 0.0, np.inf
+        whole = delay_in_samples(Dy * np.maximum(1 + sign * distance * self.outputs, 0.0), dt)[1][wrong]
+        ends = (np.array([whole - SNAP * np.maximum(1, whole), whole + 1.0]) * dt / Dy[wrong] - 1) \
+            / (sign * self.outputs[wrong])  # the distances at which each delay reaches its piece's two ends
+        return max(float(np.max(ends.min(axis=0))), 0.0), float(np.min(ends.max(axis=0)))
 
 
 @dataclass(frozen=True)
@@ -199,7 +243,7 @@ class Edge:
 
 
 def first_crossing(tester: Tester, family: DelayErrors, sign: float, end: float, *, step: float = STEP,
-                   xtol: float = 1e-8, certify: tuple[float, float] | None = None) -> Edge:
+                   xtol: float = 1e-8, certify: tuple[float, float, float] | None = None) -> Edge:
     """The first error of sign `sign` in ``(0, end]`` at which the loop loses stability.
 
     The loop at ``delta = 0`` must be stable (the caller has tested it).
@@ -218,7 +262,7 @@ def first_crossing(tester: Tester, family: DelayErrors, sign: float, end: float,
     xtol : float, optional
         Accuracy of the crossing; the certificate ends at most about this
         far before a point proved unstable.
-    certify : (c, slack), optional
+    certify : (c, slack, constant), optional
         :meth:`DelayErrors.lipschitz` of the family: prove the interval
         before the edge stable (:func:`clearance`). Without it the
         interval is only tested on the grid.
@@ -240,32 +284,37 @@ def first_crossing(tester: Tester, family: DelayErrors, sign: float, end: float,
 
 
 def _certified(tester: Tester, family: DelayErrors, sign: float, crossing: float, mode: complex | None,
-               xtol: float, lipschitz: tuple[float, float]) -> Edge:
+               xtol: float, lipschitz: tuple[float, float, float]) -> Edge:
     """Prove ``[0, crossing - xtol]`` stable step by step (``crossing`` if no edge); stop at a window the grid missed.
 
-    The certificate also stops where its step falls below ``xtol / 64``: an
+    Each step proves the errors within the clearance of its base and in the
+    base's piece (:meth:`DelayErrors.piece`): with wrong sensor delays ``T``
+    jumps between pieces, and a step does not cross into the next one. The
+    certificate also stops where its step falls below ``xtol / 64``: an
     eigenvalue is at (or, near a double eigenvalue, within rounding of) the
     circle there, the start of a window the grid missed or a mode that
     touches the circle; the edge is put there (conservative), its mode
     taken from the loop ``xtol`` beyond if that is unstable, else from
     where the certificate ended.
     """
-    c, slack = lipschitz
+    c, slack, constant = lipschitz
     target = crossing - xtol if mode is not None else crossing
-    # reached: proved stable up to there. Each step proves [base - length, base + length], its base ahead of
-    # `reached` by what the last step suggests (length ~ distance to the crossing / C), back on a miss.
+    # reached: proved stable up to there. Each step proves [base - length, base + length] within the base's
+    # piece, its base ahead of `reached` by what the last step suggests (length ~ distance to the crossing / C),
+    # back on a miss.
     reached, ahead, steps = 0.0, 0.0, 0
     while reached < target and steps < MAX_STEPS:
         base = min(reached + ahead, target)
         loop = tester.loop(family.plant(sign * base))
-        length = clearance(loop.characteristic_coefficients(), loop.dynamic, c, slack)
+        length = clearance(loop.characteristic_coefficients(), loop.dynamic, c, slack, constant)
+        lo, hi = family.piece(loop.dt, sign, base)
         steps += 1
-        if base - length > reached:  # a gap before the base: try again closer
-            ahead = 0.9 * length
+        if max(base - length, lo) > reached:  # a gap before the base (or a piece between): try again closer
+            ahead = 0.9 * length if lo <= reached else 0.5 * (lo - reached)
             continue
         if length < xtol / 64:
             break
-        reached = min(base + length, target)
+        reached = min(base + length, hi, target)
         ratio = max((crossing - base) / length, 1.0)
         ahead = 0.9 * (crossing - reached) / (ratio + 1) if mode is not None else 0.9 * length
     if reached >= target:
@@ -276,7 +325,7 @@ def _certified(tester: Tester, family: DelayErrors, sign: float, crossing: float
     return Edge(float(reached), complex(tester.dominant(tester.loop(near), near)[0]), True, True, steps)
 
 
-def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> float:
+def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0, constant: float = 0.0) -> float:
     """How far the error may move from the loop with characteristic coefficients `T` before a mode reaches the circle.
 
     A lower bound of ``sigma_min(T(e^{i theta}))`` on every arc of a grid of
@@ -301,6 +350,8 @@ def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> f
         The rate ``c`` of :meth:`DelayErrors.lipschitz`.
     slack : float, optional
         What may move besides (not proportional to the error).
+    constant : float, optional
+        A rate that does not vanish at ``z = 1`` (the sensor delays'), added to ``2 |sin(theta / 2)| c``.
 
     Returns
     -------
@@ -340,8 +391,8 @@ def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> f
                      + h ** 2 / 2 * curvature / np.array([sigma, np.roll(sigma, -1)]))  # ||E|| from each end
             ends = np.where(moved < 1, np.array([sigma, np.roll(sigma, -1)]) * (1 - moved), 0.0)
         lower = ends.max(axis=0) - rounding - slack
-        rate = 2 * c * np.where((theta <= np.pi) & (following >= np.pi), 1.0,
-                                np.maximum(np.abs(np.sin(theta / 2)), np.abs(np.sin(following / 2))))
+        rate = constant + 2 * c * np.where((theta <= np.pi) & (following >= np.pi), 1.0,
+                                           np.maximum(np.abs(np.sin(theta / 2)), np.abs(np.sin(following / 2))))
         with np.errstate(divide="ignore"):
             lengths = np.where(lower > 0, lower / rate, 0.0)  # rate 0 (no delay moves): any length
         best = float(lengths.min())

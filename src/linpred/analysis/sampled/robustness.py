@@ -39,9 +39,6 @@ ERRORS = ("input", "output", "both")
 #: Why a margin is not certified.
 _SCHEDULES = ("the loop has delay schedules: the certificate bounds how the characteristic matrix T(z) of a "
               "constant-delay loop moves with the delays, and a period map has no such matrix")
-_SENSORS = ("the certificate covers wrong input delays only: where a sensor delay crosses a whole sample, its "
-            "values in flight are taken at another point of another step, so the characteristic matrix T(z) jumps "
-            "(its determinant does not) and the closed-form bound of how fast T moves does not hold across it")
 
 
 def _check_channel(channel: int | None, plant: DelaySystem, delays: str = "input") -> int | None:
@@ -305,7 +302,7 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     undelayed = tuple(int(i) for i in np.flatnonzero(mean_delays(plant) == 0)) \
         if channel is None and delays != "output" else ()
     family = DelayErrors(plant, *wrong)
-    reason = _SCHEDULES if isinstance(engine, PeriodicEngine) else _SENSORS if delays != "input" else ""
+    reason = _SCHEDULES if isinstance(engine, PeriodicEngine) else ""
     certify = None if reason else family.lipschitz(dt, max(limit, 1.0), measured=outputs)
     result = partial(MismatchMargin, channel=channel, dt=dt, step=step, undelayed=undelayed, delays=delays,
                      certified=not reason, reason=reason, schedules=bool(plant.time_varying))
