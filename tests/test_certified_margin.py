@@ -195,8 +195,9 @@ def characteristic(loop, z):
 
 def random_observer(rng, dt=0.1):
     n, m, p = 2, int(rng.integers(1, 3)), int(rng.integers(1, 3))
-    plant = linpred.DelaySystem(rng.standard_normal((n, n)) * 0.7, rng.standard_normal((n, m)), rng.uniform(0.05, 0.6, m),
-                                C=rng.standard_normal((p, n)), output_delays=rng.uniform(0.05, 0.4, p))
+    plant = linpred.DelaySystem(rng.standard_normal((n, n)) * 0.7, rng.standard_normal((n, m)),
+                                rng.uniform(0.05, 0.6, m), C=rng.standard_normal((p, n)),
+                                output_delays=rng.uniform(0.05, 0.4, p))
     return plant, linpred.ObserverPredictorFeedback(plant, linpred.place_gain(plant, -rng.uniform(1, 3, n)), dt,
                                                      observer_poles=-rng.uniform(2, 5, n))
 
@@ -259,22 +260,27 @@ def test_the_bound_bounds_sensor_delay_errors_within_a_piece_and_T_jumps_between
     assert jumps and max(jumps) > 1e-2
 
 
+#: A second-order plant for python-control's PI: (s^2 + 1.5 s + 1) y = u(t - D), measured as y(t - Dy).
+SECOND_ORDER = np.array([[0.0, 1.0], [-1.0, -1.5]])
+
+
+def control_pi(kp, Ti, dt=0.05):
+    import control
+
+    return control.sample_system(control.tf([kp * Ti, kp], [Ti, 0.0]), dt, "zoh")
+
+
 def smith_design(rng):
-    plant = linpred.DelaySystem([[-rng.uniform(0.5, 1.5)]], [[rng.uniform(1.0, 2.0)]], [rng.uniform(0.4, 0.8)],
-                                C=[[1.0]], output_delays=[rng.uniform(0.1, 0.3)])
-    theta = float(plant.delays[0] + plant.output_delays[0])
-    primary = linpred.simc_pi(float(plant.B[0, 0] / -plant.A[0, 0]), float(1 / -plant.A[0, 0]), theta, 0.05)
-    return plant, linpred.SmithPredictor(plant, primary, 0.05)
+    """A Smith predictor around a PI tuned hard enough that shorter delays lose it (edge about -0.557)."""
+    plant = linpred.DelaySystem(SECOND_ORDER, [[0.0], [1.0]], [0.8], C=[[1.0, 0.0]], output_delays=[0.1])
+    return plant, linpred.SmithPredictor(plant, control_pi(4.0, 1.5), 0.05)
 
 
 def pi_design(rng):
-    import control
-
-    A = np.array([[0.0, 1.0], [-1.0, -1.5]])
-    plant = linpred.DelaySystem(A, [[0.0], [1.0]], [rng.uniform(0.2, 0.5)], C=[[1.0, 0.0]],
+    """python-control's PI on the plant with drawn input and sensor delays (longer ones lose it)."""
+    plant = linpred.DelaySystem(SECOND_ORDER, [[0.0], [1.0]], [rng.uniform(0.2, 0.5)], C=[[1.0, 0.0]],
                                 output_delays=[rng.uniform(0.1, 0.3)])
-    kp, Ti = rng.uniform(0.5, 1.5), rng.uniform(1.5, 3.0)
-    return plant, linpred.from_control(control.sample_system(control.tf([kp * Ti, kp], [Ti, 0.0]), 0.05, "zoh"))
+    return plant, linpred.from_control(control_pi(2.0, 2.0))
 
 
 def observer_design(rng):

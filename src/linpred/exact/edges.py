@@ -11,7 +11,7 @@ every caller.
 
 A grid misses a window of instability between two of its points. The
 certificate closes the gaps (:func:`clearance`). The loop's nonzero
-spectrum is the set of roots of ``det T(z, delta)``, ``T`` its ``(n + m)``
+spectrum is the set of roots of ``det T(z, delta)``, ``T`` its
 characteristic matrix, and ``T`` is continuous in ``delta``: the input
 ``u_{k-l}`` of a channel whose delay is ``(d + f) dt`` weighs
 ``int_0^{(1 - f) dt} e^{A s} ds b`` at lag ``d`` and the rest of the step,
@@ -24,10 +24,26 @@ unit circle, across the breakpoints too,
     ||T(e^{i theta}, delta) - T(e^{i theta}, a)|| <= 2 |sin(theta / 2)| c |delta - a|,
     c = sqrt(sum_i (beta_i D_i w_i)^2),  beta_i = e^{mu(A) dt} ||b_i|| >= max_{s <= dt} ||e^{A s} b_i||
 
-(``mu`` the logarithmic norm). While that stays below the smallest singular
-value of ``T(., a)`` along the circle, no eigenvalue reaches the circle, so
-the number outside it does not change (the argument principle: it is ``n``
-minus the winding number of ``det T``). From ``delta = 0`` (proved stable)
+(``mu`` the logarithmic norm). The controller's rows of ``T`` do not read
+the plant; a controller that measures the outputs adds the sensor's rows,
+``s_j(k) = c_j^T x(t_k + tau_j)`` with ``tau_j = (1 - r_j) dt`` for a sensor
+delay ``(d_j + r_j) dt``: integrals of the same held inputs over
+``[0, tau_j]``, moving at most ``||c_j||`` times as fast, so ``c`` gains the
+factor ``sqrt(1 + ||C||_F^2)``. A wrong sensor delay moves only its row,
+through ``tau_j``, at the rate ``c_j^T (A x + B u)`` of the measured state:
+at most ``||c_j|| g`` per second, ``g^2 = (||A|| e^{mu dt})^2 + sum_i
+||b_i||^2 (1 + ||A|| dt e^{mu dt})^2``, a rate ``constant = g sqrt(sum_j
+(||c_j|| Dy_j v_j)^2)`` added to ``2 |sin(theta / 2)| c`` (it does not vanish
+at ``z = 1``). Where a sensor delay crosses a whole sample its value in
+flight is taken at the end of another step (``tau_j`` jumps from 0 to
+``dt``) and ``T`` jumps, though ``det T`` does not (the two matrices differ
+by multiples of the plant's rows added to the controller's): the bound
+holds on each piece of fixed ``d_j`` (:meth:`DelayErrors.piece`), closed at
+both ends by continuity, and no step crosses a piece's end. While the
+movement stays below the smallest singular value of ``T(., a)`` along the
+circle, no eigenvalue reaches the circle, so the number outside it does not
+change (the argument principle: it is ``n + q`` minus the winding number of
+``det T``, continuous across the pieces). From ``delta = 0`` (proved stable)
 the certificate steps by the length this proves, until the crossing the
 search found; a window the grid missed stops it, and the window is then
 found beyond where it stopped. The edge reported is where the certificate

@@ -100,10 +100,10 @@ class MismatchMargin(Result):
         Which delays are wrong: ``"input"``, ``"output"`` (the sensor
         delays) or ``"both"``.
     certified : bool
-        Whether ``[lower, upper]`` is proved stable as a whole (state
-        feedback, input delays, no delay schedules); False: tested on the
-        grid and at the crossings only, and a window of instability
-        narrower than `step` can be missed.
+        Whether ``[lower, upper]`` is proved stable as a whole (every linear
+        controller, input and sensor delays, no delay schedules); False:
+        tested on the grid and at the crossings only, and a window of
+        instability narrower than `step` can be missed.
     reason : str
         Why the margin is not certified (empty when it is).
     schedules : bool
@@ -192,21 +192,21 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     the ``(n + m)`` characteristic matrix), the earliest crossing taken;
     whatever goes wrong, bisection on the exact stability test.
 
-    A grid can step over a window of instability. For a state-feedback
-    controller and input delays the interval is then proved stable as a
-    whole (``certified``): the characteristic matrix ``T(z)`` moves with the
-    delays at a rate bounded in closed form, continuously across the points
-    where a delay crosses a whole sample, and from ``delta = 0`` each step
-    covers the errors over which that movement stays below the smallest
-    singular value of ``T`` along the unit circle (bounded between the
-    points where it is computed), so no eigenvalue can reach the circle
+    A grid can step over a window of instability. The interval is then
+    proved stable as a whole (``certified``), for every linear controller
+    (state or output feedback) and wrong input delays, sensor delays or
+    both: the characteristic matrix ``T(z)`` moves with the delays at a rate
+    bounded in closed form (continuously across the points where an input
+    delay crosses a whole sample; piece by piece where a sensor delay does,
+    ``det T`` continuous across), and from ``delta = 0`` each step covers
+    the errors over which that movement stays below the smallest singular
+    value of ``T`` along the unit circle (bounded between the points where
+    it is computed), so no eigenvalue can reach the circle
     (``linpred.exact.edges``; the one assumption on floating point is
     that LAPACK's singular values are exact to a stated rounding allowance).
     The edges are where the proof ends: at most about `xtol` before a point
     proved unstable, a window the grid missed included, or, where a mode
-    only touches the circle, at the touch. Otherwise (an output-feedback
-    controller, sensor delays) the interval is tested only at the grid's
-    points (lower `step` to narrow what can be missed).
+    only touches the circle, at the touch.
 
     Periodic delay schedules (:class:`~linpred.PeriodicDelay`) on the plant,
     the controller's model or both: every plant is decided by the spectrum of
@@ -267,6 +267,8 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     >>> late = linpred.mismatch_margin(sensed, observer, delays="output")
     >>> late.delays, round(late.lower, 3), round(late.upper, 3)      # the sensor delay may be 0.3 s +- 52 %
     ('output', -0.518, 0.588)
+    >>> late.certified   # proved on the whole interval, as for state feedback
+    True
 
     The same predictor (built for a constant 0.3 s) on a plant whose delay
     swings by 0.05 s about that mean: the search below 0 ends where the
