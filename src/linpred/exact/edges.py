@@ -11,7 +11,7 @@ every caller.
 
 A grid misses a window of instability between two of its points. The
 certificate closes the gaps (:func:`clearance`). The loop's nonzero
-spectrum is the set of roots of ``det T(z, delta)``, ``T`` its ``(n + m)``
+spectrum is the set of roots of ``det T(z, delta)``, ``T`` its
 characteristic matrix, and ``T`` is continuous in ``delta``: the input
 ``u_{k-l}`` of a channel whose delay is ``(d + f) dt`` weighs
 ``int_0^{(1 - f) dt} e^{A s} ds b`` at lag ``d`` and the rest of the step,
@@ -24,10 +24,26 @@ unit circle, across the breakpoints too,
     ||T(e^{i theta}, delta) - T(e^{i theta}, a)|| <= 2 |sin(theta / 2)| c |delta - a|,
     c = sqrt(sum_i (beta_i D_i w_i)^2),  beta_i = e^{mu(A) dt} ||b_i|| >= max_{s <= dt} ||e^{A s} b_i||
 
-(``mu`` the logarithmic norm). While that stays below the smallest singular
-value of ``T(., a)`` along the circle, no eigenvalue reaches the circle, so
-the number outside it does not change (the argument principle: it is ``n``
-minus the winding number of ``det T``). From ``delta = 0`` (proved stable)
+(``mu`` the logarithmic norm). The controller's rows of ``T`` do not read
+the plant; a controller that measures the outputs adds the sensor's rows,
+``s_j(k) = c_j^T x(t_k + tau_j)`` with ``tau_j = (1 - r_j) dt`` for a sensor
+delay ``(d_j + r_j) dt``: integrals of the same held inputs over
+``[0, tau_j]``, moving at most ``||c_j||`` times as fast, so ``c`` gains the
+factor ``sqrt(1 + ||C||_F^2)``. A wrong sensor delay moves only its row,
+through ``tau_j``, at the rate ``c_j^T (A x + B u)`` of the measured state:
+at most ``||c_j|| g`` per second, ``g^2 = (||A|| e^{mu dt})^2 + sum_i
+||b_i||^2 (1 + ||A|| dt e^{mu dt})^2``, a rate ``constant = g sqrt(sum_j
+(||c_j|| Dy_j v_j)^2)`` added to ``2 |sin(theta / 2)| c`` (it does not vanish
+at ``z = 1``). Where a sensor delay crosses a whole sample its value in
+flight is taken at the end of another step (``tau_j`` jumps from 0 to
+``dt``) and ``T`` jumps, though ``det T`` does not (the two matrices differ
+by multiples of the plant's rows added to the controller's): the bound
+holds on each piece of fixed ``d_j`` (:meth:`DelayErrors.piece`), closed at
+both ends by continuity, and no step crosses a piece's end. While the
+movement stays below the smallest singular value of ``T(., a)`` along the
+circle, no eigenvalue reaches the circle, so the number outside it does not
+change (the argument principle: it is ``n + q`` minus the winding number of
+``det T``, continuous across the pieces). From ``delta = 0`` (proved stable)
 the certificate steps by the length this proves, until the crossing the
 search found; a window the grid missed stops it, and the window is then
 found beyond where it stopped. The edge reported is where the certificate
@@ -43,7 +59,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
-from ..loop._sampling import SNAP
+from ..loop._sampling import SNAP, delay_in_samples
 from ..loop.delay_schedule import rescaled_delays
 
 __all__ = ["BoxCertificate", "DelayErrors", "Edge", "Tester", "certify_box", "channel_rates", "clearance",
@@ -126,20 +142,101 @@ class DelayErrors:
         return model.with_delays(rescaled_delays(model, factors)).with_output_delays(
             model.output_delays * np.maximum(1 + delta * self.outputs, 0.0))
 
-    def lipschitz(self, dt: float, reach: float) -> tuple[float, float]:
-        """``(c, slack)``: ``||T(delta) - T(a)|| <= 2 |sin(theta / 2)| c |delta - a| + slack`` on the unit circle.
+    def lipschitz(self, dt: float, reach: float, *, measured: bool = False) -> tuple[float, float, float]:
+        """``(c, slack, constant)``: how fast the characteristic matrix ``T`` moves with the error on the unit circle.
 
-        For the state-feedback loop and input delays only (see the module
-        documentation); `slack` bounds what the sampled plant's snapping of
+        ``||T(delta) - T(a)|| <= (2 |sin(theta / 2)| c + constant) |delta - a|
+        + slack`` for errors `delta` and `a` in one piece (:meth:`piece`;
+        every error is in one piece when no sensor delay is wrong). The input
+        delays (``c``): the controller's rows of ``T`` do not read the plant,
+        and the rows that do are integrals of ``e^{A s} b_i`` over parts of a
+        step, the plant's and, for a controller that measures the outputs
+        (`measured`), the sensor's, ``c_j^T x(t_k + (1 - r_j) dt)``. The
+        sensor delays (``constant``): only the sensor's rows move, at the
+        rate ``c_j^T (A x + B u)`` of the state they measure (see the module
+        documentation). `slack` bounds what the sampled plant's snapping of
         delays within ``1e-9`` of a whole sample moves, for errors up to
         `reach` in modulus.
+
+        Parameters
+        ----------
+        dt : float
+            Sample period.
+        reach : float
+            Largest ``|delta|`` the bound is used for.
+        measured : bool, optional
+            Whether the controller measures the plant's outputs (its sensor
+            rows move with the input delays too).
+
+        Returns
+        -------
+        c, slack, constant : float
         """
-        D = self.model.delays
-        beta, slack = channel_rates(self.model, dt, D * (1 + reach * self.inputs))
-        return float(np.sqrt(np.sum((beta * D * self.inputs) ** 2))), slack
+        model = self.model
+        A, B, D, C = model.A, model.B, model.delays, model.C
+        # Each sensor row j weighs channel i's inputs by c_j^T times a part of the plant's weights: a column of
+        # dT / ddelta grows by at most sqrt(1 + ||C||_F^2) (the sensor's part may cut one more piece).
+        measured = measured or bool(np.any(self.outputs != 0))
+        rows, pieces = (np.sqrt(1 + float(np.sum(C ** 2))), 6) if measured else (1.0, 4)
+        beta, slack = channel_rates(model, dt, D * (1 + reach * self.inputs), pieces)
+        c, slack = rows * float(np.sqrt(np.sum((beta * D * self.inputs) ** 2))), rows * slack
+        if not np.any(self.outputs != 0):
+            return c, slack, 0.0
+        # Sensor j's row moves at ||c_j|| g per second of its delay: g bounds [A e^{A tau}, A W(tau) + b_i z^-l]
+        # for tau up to a step (and the snapping's 1e-9 beyond it).
+        Dy = model.output_delays
+        mu, columns = _growth(A), np.linalg.norm(B, axis=0)
+        ratios = Dy * (1 + reach * np.abs(self.outputs)) / dt
+        span = dt * (1 + 2 * SNAP * max(1.0, float(ratios.max())))
+        grow, norm = np.exp(mu * span) * (1 + 1e-12), float(np.linalg.norm(A, 2))
+        g = float(np.sqrt((norm * grow) ** 2 + np.sum((columns * (1 + norm * span * grow)) ** 2)))
+        sensors = np.linalg.norm(C, axis=1)
+        constant = g * float(np.sqrt(np.sum((sensors * Dy * self.outputs) ** 2)))
+        moved = 2 * g * float(np.sqrt(np.sum((sensors * SNAP * dt * np.maximum(1, ratios)) ** 2)))
+        return c, slack + moved, constant
+
+    def piece(self, dt: float, sign: float, distance: float) -> tuple[float, float]:
+        """The distances ``|delta|`` (on the side `sign`) over which ``T`` at `distance` is continuous: one piece.
+
+        A wrong sensor delay ``Dy_j = (d_j + r_j) dt`` keeps its values in
+        flight at ``t_k + (1 - r_j) dt``; where it crosses a whole sample they
+        are taken at another point of another step, and ``T`` jumps (its
+        determinant does not). The piece of `distance` is where each wrong
+        sensor delay stays in ``[d_j - 1e-9, d_j + 1] dt`` (``d_j`` the whole
+        samples the sampled plant takes at `distance`, after snapping), within
+        which :meth:`lipschitz` bounds the movement.
+
+        Parameters
+        ----------
+        dt : float
+            Sample period.
+        sign : {1, -1}
+            The side of ``delta = 0``.
+        distance : float
+            ``|delta|``.
+
+        Returns
+        -------
+        lo, hi : float
+            The piece's ends, ``lo <= distance <= hi`` (``(0, inf)`` if no sensor delay is wrong).
+        """
+        Dy = self.model.output_delays
+        wrong = (self.outputs != 0) & (Dy > 0)
+        if not wrong.any():
+            return 0.0, np.inf
+        whole = delay_in_samples(Dy * np.maximum(1 + sign * distance * self.outputs, 0.0), dt)[1][wrong]
+        ends = (np.array([whole - SNAP * np.maximum(1, whole), whole + 1.0]) * dt / Dy[wrong] - 1) \
+            / (sign * self.outputs[wrong])  # the distances at which each delay reaches its piece's two ends
+        return max(float(np.max(ends.min(axis=0))), 0.0), float(np.min(ends.max(axis=0)))
 
 
-def channel_rates(plant: Any, dt: float, longest: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+def _growth(A: NDArray[np.float64]) -> float:
+    """``mu = max(0, lambda_max((A + A^T) / 2))``: ``||e^{A s}|| <= e^{mu s}`` for ``s >= 0``."""
+    return max(float(np.linalg.eigvalsh((A + A.T) / 2).max()), 0.0)
+
+
+def channel_rates(plant: Any, dt: float, longest: NDArray[np.float64],
+                  pieces: int = 4) -> tuple[NDArray[np.float64], float]:
     """``(beta, slack)``: ``||T(D') - T(D)|| <= 2 |sin(theta / 2)| ||beta (D' - D)|| + slack`` on the unit circle.
 
     `D`, `D'` any input delays (seconds) up to `longest`: each channel's
@@ -147,10 +244,8 @@ def channel_rates(plant: Any, dt: float, longest: NDArray[np.float64]) -> tuple[
     (the module documentation), and `slack` bounds the snapping of delays
     within ``1e-9`` of a whole sample.
     """
-    A, B = plant.A, plant.B
-    mu = max(float(np.linalg.eigvalsh((A + A.T) / 2).max()), 0.0)
-    beta = np.exp(mu * dt) * np.linalg.norm(B, axis=0) * (1 + 1e-12)
-    slack = float(np.sqrt(np.sum((beta * SNAP * dt * (4 + 2 * np.maximum(1, np.asarray(longest) / dt))) ** 2)))
+    beta = np.exp(_growth(plant.A) * dt) * np.linalg.norm(plant.B, axis=0) * (1 + 1e-12)
+    slack = float(np.sqrt(np.sum((beta * SNAP * dt * (pieces + 2 * np.maximum(1, np.asarray(longest) / dt))) ** 2)))
     return beta, slack
 
 
@@ -242,7 +337,7 @@ class Edge:
 
 
 def first_crossing(tester: Tester, family: DelayErrors, sign: float, end: float, *, step: float = STEP,
-                   xtol: float = 1e-8, certify: tuple[float, float] | None = None) -> Edge:
+                   xtol: float = 1e-8, certify: tuple[float, float, float] | None = None) -> Edge:
     """The first error of sign `sign` in ``(0, end]`` at which the loop loses stability.
 
     The loop at ``delta = 0`` must be stable (the caller has tested it).
@@ -261,7 +356,7 @@ def first_crossing(tester: Tester, family: DelayErrors, sign: float, end: float,
     xtol : float, optional
         Accuracy of the crossing; the certificate ends at most about this
         far before a point proved unstable.
-    certify : (c, slack), optional
+    certify : (c, slack, constant), optional
         :meth:`DelayErrors.lipschitz` of the family: prove the interval
         before the edge stable (:func:`clearance`). Without it the
         interval is only tested on the grid.
@@ -283,32 +378,37 @@ def first_crossing(tester: Tester, family: DelayErrors, sign: float, end: float,
 
 
 def _certified(tester: Tester, family: DelayErrors, sign: float, crossing: float, mode: complex | None,
-               xtol: float, lipschitz: tuple[float, float]) -> Edge:
+               xtol: float, lipschitz: tuple[float, float, float]) -> Edge:
     """Prove ``[0, crossing - xtol]`` stable step by step (``crossing`` if no edge); stop at a window the grid missed.
 
-    The certificate also stops where its step falls below ``xtol / 64``: an
+    Each step proves the errors within the clearance of its base and in the
+    base's piece (:meth:`DelayErrors.piece`): with wrong sensor delays ``T``
+    jumps between pieces, and a step does not cross into the next one. The
+    certificate also stops where its step falls below ``xtol / 64``: an
     eigenvalue is at (or, near a double eigenvalue, within rounding of) the
     circle there, the start of a window the grid missed or a mode that
     touches the circle; the edge is put there (conservative), its mode
     taken from the loop ``xtol`` beyond if that is unstable, else from
     where the certificate ended.
     """
-    c, slack = lipschitz
+    c, slack, constant = lipschitz
     target = crossing - xtol if mode is not None else crossing
-    # reached: proved stable up to there. Each step proves [base - length, base + length], its base ahead of
-    # `reached` by what the last step suggests (length ~ distance to the crossing / C), back on a miss.
+    # reached: proved stable up to there. Each step proves [base - length, base + length] within the base's
+    # piece, its base ahead of `reached` by what the last step suggests (length ~ distance to the crossing / C),
+    # back on a miss.
     reached, ahead, steps = 0.0, 0.0, 0
     while reached < target and steps < MAX_STEPS:
         base = min(reached + ahead, target)
         loop = tester.loop(family.plant(sign * base))
-        length = clearance(loop.characteristic_coefficients(), loop.dynamic, c, slack)
+        length = clearance(loop.characteristic_coefficients(), loop.dynamic, c, slack, constant)
+        lo, hi = family.piece(loop.dt, sign, base)
         steps += 1
-        if base - length > reached:  # a gap before the base: try again closer
-            ahead = 0.9 * length
+        if max(base - length, lo) > reached:  # a gap before the base (or a piece between): try again closer
+            ahead = 0.9 * length if lo <= reached else 0.5 * (lo - reached)
             continue
         if length < xtol / 64:
             break
-        reached = min(base + length, target)
+        reached = min(base + length, hi, target)
         ratio = max((crossing - base) / length, 1.0)
         ahead = 0.9 * (crossing - reached) / (ratio + 1) if mode is not None else 0.9 * length
     if reached >= target:
@@ -319,7 +419,7 @@ def _certified(tester: Tester, family: DelayErrors, sign: float, crossing: float
     return Edge(float(reached), complex(tester.dominant(tester.loop(near), near)[0]), True, True, steps)
 
 
-def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> float:
+def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0, constant: float = 0.0) -> float:
     """How far the error may move from the loop with characteristic coefficients `T` before a mode reaches the circle.
 
     A lower bound of ``sigma_min(T(e^{i theta}))`` on every arc of a grid of
@@ -344,6 +444,8 @@ def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> f
         The rate ``c`` of :meth:`DelayErrors.lipschitz`.
     slack : float, optional
         What may move besides (not proportional to the error).
+    constant : float, optional
+        A rate that does not vanish at ``z = 1`` (the sensor delays'), added to ``2 |sin(theta / 2)| c``.
 
     Returns
     -------
@@ -383,8 +485,8 @@ def clearance(T: NDArray[np.float64], n: int, c: float, slack: float = 0.0) -> f
                      + h ** 2 / 2 * curvature / np.array([sigma, np.roll(sigma, -1)]))  # ||E|| from each end
             ends = np.where(moved < 1, np.array([sigma, np.roll(sigma, -1)]) * (1 - moved), 0.0)
         lower = ends.max(axis=0) - rounding - slack
-        rate = 2 * c * np.where((theta <= np.pi) & (following >= np.pi), 1.0,
-                                np.maximum(np.abs(np.sin(theta / 2)), np.abs(np.sin(following / 2))))
+        rate = constant + 2 * c * np.where((theta <= np.pi) & (following >= np.pi), 1.0,
+                                           np.maximum(np.abs(np.sin(theta / 2)), np.abs(np.sin(following / 2))))
         with np.errstate(divide="ignore"):
             lengths = np.where(lower > 0, lower / rate, 0.0)  # rate 0 (no delay moves): any length
         best = float(lengths.min())

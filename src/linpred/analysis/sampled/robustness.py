@@ -39,7 +39,6 @@ ERRORS = ("input", "output", "both")
 #: Why a margin is not certified.
 _SCHEDULES = ("the loop has delay schedules: the certificate bounds how the characteristic matrix T(z) of a "
               "constant-delay loop moves with the delays, and a period map has no such matrix")
-_OUTPUTS = "the certificate covers state feedback and input delays only"
 
 
 def _check_channel(channel: int | None, plant: DelaySystem, delays: str = "input") -> int | None:
@@ -101,10 +100,10 @@ class MismatchMargin(Result):
         Which delays are wrong: ``"input"``, ``"output"`` (the sensor
         delays) or ``"both"``.
     certified : bool
-        Whether ``[lower, upper]`` is proved stable as a whole (state
-        feedback, input delays, no delay schedules); False: tested on the
-        grid and at the crossings only, and a window of instability
-        narrower than `step` can be missed.
+        Whether ``[lower, upper]`` is proved stable as a whole (every linear
+        controller, input and sensor delays, no delay schedules); False:
+        tested on the grid and at the crossings only, and a window of
+        instability narrower than `step` can be missed.
     reason : str
         Why the margin is not certified (empty when it is).
     schedules : bool
@@ -175,7 +174,8 @@ class MismatchMargin(Result):
 
 
 def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int | None = None, step: float = STEP,
-                    limit: float = 1.0, xtol: float = 1e-8, delays: str = "input") -> MismatchMargin:
+                    limit: float = 1.0, xtol: float = 1e-8, delays: str = "input",
+                    certify: bool | None = None) -> MismatchMargin:
     """Largest ``eps`` such that the loop stays stable for every delay error ``delta`` in ``[-eps, eps]``.
 
     `controller` (built on some model, sampled every ``controller.dt``) is
@@ -193,21 +193,21 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     the ``(n + m)`` characteristic matrix), the earliest crossing taken;
     whatever goes wrong, bisection on the exact stability test.
 
-    A grid can step over a window of instability. For a state-feedback
-    controller and input delays the interval is then proved stable as a
-    whole (``certified``): the characteristic matrix ``T(z)`` moves with the
-    delays at a rate bounded in closed form, continuously across the points
-    where a delay crosses a whole sample, and from ``delta = 0`` each step
-    covers the errors over which that movement stays below the smallest
-    singular value of ``T`` along the unit circle (bounded between the
-    points where it is computed), so no eigenvalue can reach the circle
+    A grid can step over a window of instability. The interval is then
+    proved stable as a whole (``certified``), for every linear controller
+    (state or output feedback) and wrong input delays, sensor delays or
+    both: the characteristic matrix ``T(z)`` moves with the delays at a rate
+    bounded in closed form (continuously across the points where an input
+    delay crosses a whole sample; piece by piece where a sensor delay does,
+    ``det T`` continuous across), and from ``delta = 0`` each step covers
+    the errors over which that movement stays below the smallest singular
+    value of ``T`` along the unit circle (bounded between the points where
+    it is computed), so no eigenvalue can reach the circle
     (``linpred.exact.edges``; the one assumption on floating point is
     that LAPACK's singular values are exact to a stated rounding allowance).
     The edges are where the proof ends: at most about `xtol` before a point
     proved unstable, a window the grid missed included, or, where a mode
-    only touches the circle, at the touch. Otherwise (an output-feedback
-    controller, sensor delays) the interval is tested only at the grid's
-    points (lower `step` to narrow what can be missed).
+    only touches the circle, at the touch.
 
     Periodic delay schedules (:class:`~linpred.PeriodicDelay`) on the plant,
     the controller's model or both: every plant is decided by the spectrum of
@@ -218,6 +218,15 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     Below 0 the search ends where the first wrong schedule touches zero. The
     certificate does not apply to a period map (it has no characteristic
     matrix ``T(z)``): the result is not `certified`, and says so.
+
+    The certificate of wrong sensor delays costs far more than the search:
+    their rows of ``T`` move at a rate that does not vanish at ``z = 1``,
+    where the smallest singular value of ``T`` is only about the slowest
+    mode's distance to 1, so the proof's steps are short (a thousand times
+    the grid search on a small loop at ``dt = 0.02``). It is therefore made
+    on request, ``certify=True``; by default (``certify=None``) wrong input
+    delays are certified and wrong sensor delays searched on the grid,
+    saying so.
 
     Parameters
     ----------
@@ -241,6 +250,10 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     delays : {"input", "output", "both"}, optional
         Which delays of `plant` are wrong; the sensor delays only matter to
         an output-feedback controller.
+    certify : bool, optional
+        Whether to prove the interval (see above): True always (not possible
+        with delay schedules: refused), False never (the grid search alone,
+        faster), None (default) where it is cheap, for wrong input delays.
 
     Returns
     -------
@@ -268,6 +281,11 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     >>> late = linpred.mismatch_margin(sensed, observer, delays="output")
     >>> late.delays, round(late.lower, 3), round(late.upper, 3)      # the sensor delay may be 0.3 s +- 52 %
     ('output', -0.518, 0.588)
+    >>> late.certified, late.reason[:27]   # searched on the grid by default
+    (False, 'the sensor delays are wrong')
+    >>> proved = linpred.mismatch_margin(sensed, observer, delays="output", certify=True)
+    >>> proved.certified, bool(abs(proved.upper - late.upper) < 1e-5)   # proved on the whole interval
+    (True, True)
 
     The same predictor (built for a constant 0.3 s) on a plant whose delay
     swings by 0.05 s about that mean: the search below 0 ends where the
@@ -303,8 +321,19 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     undelayed = tuple(int(i) for i in np.flatnonzero(mean_delays(plant) == 0)) \
         if channel is None and delays != "output" else ()
     family = DelayErrors(plant, *wrong)
-    reason = (_SCHEDULES if isinstance(engine, PeriodicEngine) else _OUTPUTS if outputs or delays != "input" else "")
-    certify = None if reason else family.lipschitz(dt, max(limit, 1.0))
+    if certify not in (None, True, False):
+        raise TypeError(f"`certify` must be True, False or None (certify where cheap: wrong input delays); found "
+                        f"{shown(certify)}.")
+    reason = _SCHEDULES if isinstance(engine, PeriodicEngine) else ""
+    if reason and certify:
+        raise ValueError(f"certify=True cannot be met: {reason}. Leave `certify` out for the grid search.")
+    if not reason and certify is False:
+        reason = "certify=False: the grid search alone was asked for"
+    elif not reason and certify is None and delays != "input":
+        reason = ("the sensor delays are wrong, whose certificate costs about a thousand times the grid search "
+                  "(their rows of T(z) move fast where T is nearly singular, near z = 1); ask for it with "
+                  "certify=True")
+    bound = None if reason else family.lipschitz(dt, max(limit, 1.0), measured=outputs)
     result = partial(MismatchMargin, channel=channel, dt=dt, step=step, undelayed=undelayed, delays=delays,
                      certified=not reason, reason=reason, schedules=bool(plant.time_varying))
     with limited():
@@ -313,6 +342,6 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
                           "Check the gain (F + G K must be Schur) and the plant.", IncompleteAnalysisWarning,
                           stacklevel=2)
             return result(0.0, 0.0, 0.0, None, None)
-        lower, upper = (first_crossing(engine, family, sign, end, step=step, xtol=xtol, certify=certify)
+        lower, upper = (first_crossing(engine, family, sign, end, step=step, xtol=xtol, certify=bound)
                         for sign, end in ((-1.0, family.shortest), (1.0, limit)))
     return result(min(lower.distance, upper.distance), -lower.distance, upper.distance, lower.mode, upper.mode)
