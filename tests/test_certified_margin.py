@@ -116,8 +116,12 @@ def test_an_output_feedback_margin_is_certified_and_a_period_map_says_it_is_sear
     searched = linpred.mismatch_margin(sensed, observer, delays="output")  # by default: the grid, saying so
     assert not searched.certified and "certify=True" in searched.reason and "can be missed" in searched.summary
     assert abs(searched.upper - result.upper) < 1e-5 and abs(searched.lower - result.lower) < 1e-5
-    inputs = linpred.mismatch_margin(sensed, observer)  # wrong input delays: certified by default
-    assert inputs.certified and not linpred.mismatch_margin(sensed, observer, certify=False).certified
+    inputs = linpred.mismatch_margin(sensed, observer)  # output feedback: on request
+    assert not inputs.certified and "measures outputs" in inputs.reason
+    assert linpred.mismatch_margin(sensed, observer, certify=True).certified
+    state = linpred.PredictorFeedback(linpred.DelaySystem([[1.0]], [[1.0]], [0.3]), [[-2.0]], 0.05)
+    assert linpred.mismatch_margin(state.model, state).certified  # state feedback: by default
+    assert not linpred.mismatch_margin(state.model, state, certify=False).certified
     with pytest.raises(TypeError, match=r"`certify` must be True, False or None .*found 'yes'"):
         linpred.mismatch_margin(sensed, observer, certify="yes")
     D = linpred.PeriodicDelay(lambda t: 0.3 + 0.05 * np.sin(2 * np.pi * t), 1.0)

@@ -224,9 +224,11 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     where the smallest singular value of ``T`` is only about the slowest
     mode's distance to 1, so the proof's steps are short (a thousand times
     the grid search on a small loop at ``dt = 0.02``). It is therefore made
-    on request, ``certify=True``; by default (``certify=None``) wrong input
-    delays are certified and wrong sensor delays searched on the grid,
-    saying so.
+    on request, ``certify=True``, and so is that of an output-feedback
+    controller (several to hundreds of times the grid search: a
+    controller's integrator leaves ``T`` nearly singular near ``z = 1``); by
+    default (``certify=None``) wrong input delays of a state-feedback
+    controller are certified and the rest searched on the grid, saying so.
 
     Parameters
     ----------
@@ -253,7 +255,8 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     certify : bool, optional
         Whether to prove the interval (see above): True always (not possible
         with delay schedules: refused), False never (the grid search alone,
-        faster), None (default) where it is cheap, for wrong input delays.
+        faster), None (default) where it is cheap: wrong input delays of a
+        state-feedback controller.
 
     Returns
     -------
@@ -332,6 +335,10 @@ def mismatch_margin(plant: DelaySystem, controller: AnalyzedLaw, *, channel: int
     elif not reason and certify is None and delays != "input":
         reason = ("the sensor delays are wrong, whose certificate costs about a thousand times the grid search "
                   "(their rows of T(z) move fast where T is nearly singular, near z = 1); ask for it with "
+                  "certify=True")
+    elif not reason and certify is None and outputs:
+        reason = ("the controller measures outputs, whose certificate costs several to hundreds of times the grid "
+                  "search (a controller's integrator leaves T(z) nearly singular near z = 1); ask for it with "
                   "certify=True")
     bound = None if reason else family.lipschitz(dt, max(limit, 1.0), measured=outputs)
     result = partial(MismatchMargin, channel=channel, dt=dt, step=step, undelayed=undelayed, delays=delays,
